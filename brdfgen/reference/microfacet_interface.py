@@ -1,0 +1,86 @@
+"""Twin of ``kernels/microfacet_interface.h``: one rough interface as a BSDF.
+
+f in 1/sr without the cosine; wi toward the light, wo toward the viewer, both in the
+layer's own frame.  Walter et al. 2007 for the transmission BTDF (eq. 21).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .frame import dot, half_vector, to_layer_frame
+from .fresnel import fresnel_conductor, fresnel_dielectric
+from .microfacet_ggx import ggx_d, smith_g2
+
+__all__ = ["microfacet_reflection_dg", "microfacet_reflection_brdf", "dielectric_btdf",
+           "interface_reflection_rgb"]
+
+
+def microfacet_reflection_dg(wi, wo, alpha_x, alpha_y):
+    """D(wm) G2(wi, wo) / (4 cos θi cos θo) and the half vector wm, as ``(dg, wm)``.
+
+    dg is 0 unless both directions are strictly above the horizon.
+    """
+    wi = np.asarray(wi, np.float64)
+    wo = np.asarray(wo, np.float64)
+    wm = half_vector(wi, wo)
+    ok = (wi[..., 2] > 0.0) & (wo[..., 2] > 0.0) & (wm[..., 2] > 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dg = ggx_d(wm, alpha_x, alpha_y) * smith_g2(wi, wo, alpha_x, alpha_y) / (
+            4.0 * wi[..., 2] * wo[..., 2])
+    return np.where(ok, dg, 0.0), wm
+
+
+def microfacet_reflection_brdf(wi, wo, alpha_x, alpha_y, eta, k):
+    """F(wi·wm; eta, k) D G2 / (4 cos θi cos θo) for one channel (k = 0: dielectric)."""
+    dg, wm = microfacet_reflection_dg(wi, wo, alpha_x, alpha_y)
+    cos_theta_d = dot(wi, wm)
+    k = np.asarray(k, np.float64)
+    f = np.where(k > 0.0, fresnel_conductor(cos_theta_d, eta, k),
+                 fresnel_dielectric(cos_theta_d, eta))
+    return np.where(dg > 0.0, f * dg, 0.0)
+
+
+def dielectric_btdf(wi, wo, alpha_x, alpha_y, eta):
+    """Rough dielectric transmission (Walter eq. 21, height-correlated G2), radiance form.
+
+    eta = η_below/η_above; wi and wo on opposite sides.  Includes (η_o/η_i)², η_o the IOR on
+    the side of wo (the viewer): multiply by (η_i/η_o)² for importance transport.
+    """
+    wi = np.asarray(wi, np.float64)
+    wo = np.asarray(wo, np.float64)
+    eta = np.asarray(eta, np.float64)
+    opposite = wi[..., 2] * wo[..., 2] < 0.0
+    eta_p = np.where(wi[..., 2] < 0.0, eta, 1.0 / eta)
+    wm = wi * eta_p[..., None] + wo
+    len2 = dot(wm, wm)
+    ok = opposite & (len2 > 0.0)
+    wm = wm / np.sqrt(np.where(len2 > 0.0, len2, 1.0))[..., None]
+    wm = np.where((wm[..., 2] < 0.0)[..., None], -wm, wm)
+    wi_m = dot(wi, wm)
+    wo_m = dot(wo, wm)
+    ok &= (wi_m * wi[..., 2] > 0.0) & (wo_m * wo[..., 2] > 0.0)
+    f = fresnel_dielectric(wo_m, eta)
+    denom = (wi_m * eta_p + wo_m) ** 2
+    ok &= denom > 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ft = ggx_d(wm, alpha_x, alpha_y) * (1.0 - f) * smith_g2(wi, wo, alpha_x, alpha_y) * np.abs(
+            wi_m * wo_m / (denom * wi[..., 2] * wo[..., 2]))
+    return np.where(ok, ft, 0.0)
+
+
+def interface_reflection_rgb(wi, wo, alpha_x, alpha_y, cos_phi, sin_phi, eta, k):
+    """RGB reflection BRDF (..., 3) of an interface turned by φ about z.
+
+    wi, wo in the surface frame; eta, k arrays (..., 3) or (3,) relative to the medium above
+    (all k = 0: dielectric Fresnel on every channel, else conductor Fresnel).
+    """
+    wi_l = to_layer_frame(wi, cos_phi, sin_phi)
+    wo_l = to_layer_frame(wo, cos_phi, sin_phi)
+    dg, wm = microfacet_reflection_dg(wi_l, wo_l, alpha_x, alpha_y)
+    c = dot(wi_l, wm)[..., None]
+    eta = np.asarray(eta, np.float64)
+    k = np.asarray(k, np.float64)
+    conductor = np.any(k > 0.0, axis=-1, keepdims=True)
+    f = np.where(conductor, fresnel_conductor(c, eta, k), fresnel_dielectric(c, eta))
+    return np.where((dg > 0.0)[..., None], f * dg[..., None], 0.0)

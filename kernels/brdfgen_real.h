@@ -1,0 +1,41 @@
+/* brdfgen_real.h -- the precision switch and the small helpers every kernel header uses.
+ *
+ * The build defines BRDFGEN_DOUBLE to 0 or 1 (brdfgen/cl/runtime.py); `real` is then float
+ * or double and every header is written once for both.  Twin: brdfgen/reference/frame.py
+ * holds the NumPy versions of the vector helpers.
+ */
+#ifndef BRDFGEN_REAL_H
+#define BRDFGEN_REAL_H
+
+#ifndef BRDFGEN_DOUBLE
+#error "BRDFGEN_DOUBLE must be defined to 0 or 1 by the build options"
+#endif
+
+#if BRDFGEN_DOUBLE
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+typedef double real;
+typedef double2 real2;
+typedef double3 real3;
+#define R(x) (x)
+#define REAL_EPS DBL_EPSILON
+#define REAL_MIN_POS DBL_MIN
+#else
+typedef float real;
+typedef float2 real2;
+typedef float3 real3;
+#define R(x) (x##f)
+#define REAL_EPS FLT_EPSILON
+#define REAL_MIN_POS FLT_MIN
+#endif
+
+#define BRDFGEN_PI R(3.14159265358979323846)
+#define BRDFGEN_INV_PI R(0.31830988618379067154)
+
+inline real sqr(real x) { return x * x; }
+
+/* sqrt that returns 0 for the tiny negative arguments rounding produces near 0. */
+inline real safe_sqrt(real x) { return sqrt(fmax(x, R(0.0))); }
+
+inline real clamp01(real x) { return fmin(fmax(x, R(0.0)), R(1.0)); }
+
+#endif

@@ -1,0 +1,29 @@
+/* eval_brdf.cl -- entry points that evaluate a material's BRDF at arrays of direction
+ * pairs.  Work item i reads wi[i], wo[i] (structure-of-arrays: PoCL does not vectorise
+ * float4 loads, toolchain.md §1) and writes f(wi, wo) as three planar RGB arrays.
+ * Inputs: unit directions in the surface frame; layer: the packed stack (layer_layout.h).
+ */
+#include "brdfgen_real.h"
+#include "layer_layout.h"
+#include "microfacet_interface.h"
+
+/* A material of one interface (dielectric or conductor) under air. */
+__kernel void eval_single_interface(__global const real *wi_x, __global const real *wi_y,
+                                    __global const real *wi_z, __global const real *wo_x,
+                                    __global const real *wo_y, __global const real *wo_z,
+                                    __constant real *layer,
+                                    __global real *f_r, __global real *f_g, __global real *f_b,
+                                    const int n)
+{
+    int i = get_global_id(0);
+    if (i >= n) return;
+    real3 wi = (real3)(wi_x[i], wi_y[i], wi_z[i]);
+    real3 wo = (real3)(wo_x[i], wo_y[i], wo_z[i]);
+    real3 eta = (real3)(layer[LAYER_ETA], layer[LAYER_ETA + 1], layer[LAYER_ETA + 2]);
+    real3 k = (real3)(layer[LAYER_K], layer[LAYER_K + 1], layer[LAYER_K + 2]);
+    real3 f = interface_reflection_rgb(wi, wo, layer[LAYER_ALPHA_X], layer[LAYER_ALPHA_Y],
+                                       layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI], eta, k);
+    f_r[i] = f.x;
+    f_g[i] = f.y;
+    f_b[i] = f.z;
+}

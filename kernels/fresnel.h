@@ -1,0 +1,61 @@
+/* fresnel.h -- exact unpolarised Fresnel reflectance (DESIGN.md §1: no Schlick in the model).
+ *
+ * Twin: brdfgen/reference/fresnel.py.  Both functions take the cosine between the incident
+ * direction and the (micro)normal and the relative IOR eta = η_t / η_i of the far side.
+ */
+#ifndef BRDFGEN_FRESNEL_H
+#define BRDFGEN_FRESNEL_H
+#include "brdfgen_real.h"
+
+/* Dielectric Fresnel reflectance, unpolarised (mean of s and p, Born & Wolf §1.5).
+ * cos_theta_i < 0 means the incident light is on the far side: eta is inverted.
+ * Returns 1 under total internal reflection. */
+inline real fresnel_dielectric(real cos_theta_i, real eta)
+{
+    if (cos_theta_i < R(0.0)) {
+        eta = R(1.0) / eta;
+        cos_theta_i = -cos_theta_i;
+    }
+    cos_theta_i = fmin(cos_theta_i, R(1.0));
+    real sin2_theta_i = R(1.0) - cos_theta_i * cos_theta_i;
+    real sin2_theta_t = sin2_theta_i / (eta * eta);
+    if (sin2_theta_t >= R(1.0)) return R(1.0);
+    real cos_theta_t = sqrt(R(1.0) - sin2_theta_t);
+    real r_parl = (eta * cos_theta_i - cos_theta_t) / (eta * cos_theta_i + cos_theta_t);
+    real r_perp = (cos_theta_i - eta * cos_theta_t) / (cos_theta_i + eta * cos_theta_t);
+    return R(0.5) * (r_parl * r_parl + r_perp * r_perp);
+}
+
+/* Conductor Fresnel reflectance for the complex relative IOR eta + i k, unpolarised.
+ * With a + i b = sqrt(η̃² − sin²θ) (so a² − b² = t0 = η² − k² − sin²θ and a b = η k):
+ *     Rs = ((a − cos)² + b²) / ((a + cos)² + b²)
+ *     Rp = Rs ((a cos − sin²)² + b² cos²) / ((a cos + sin²)² + b² cos²)
+ * (Born & Wolf §14.2; the same quantities as pbrt-v3's FrConductor, but written as sums of
+ * squares so nothing cancels: a² or b² is taken from whichever of (|t0| ± t0)/2 does not
+ * cancel and the other from a b = η k).  With k = 0 it equals fresnel_dielectric for
+ * cos_theta_i >= 0, TIR included.  cos_theta_i is clamped to [0, 1]. */
+inline real fresnel_conductor(real cos_theta_i, real eta, real k)
+{
+    real c = clamp01(cos_theta_i);
+    real c2 = c * c;
+    real s2 = R(1.0) - c2;
+    real t0 = eta * eta - k * k - s2;
+    real a2_plus_b2 = hypot(t0, R(2.0) * eta * k);
+    real a, b;
+    if (t0 >= R(0.0)) {
+        a = sqrt(R(0.5) * (a2_plus_b2 + t0));
+        b = a > R(0.0) ? eta * k / a : R(0.0);
+    } else {
+        b = sqrt(R(0.5) * (a2_plus_b2 - t0));
+        a = eta * k / b;
+    }
+    real b2 = b * b;
+    real rs_num = sqr(a - c) + b2, rs_den = sqr(a + c) + b2;
+    real rp_num = sqr(a * c - s2) + b2 * c2, rp_den = sqr(a * c + s2) + b2 * c2;
+    /* A zero denominator needs c = 0 and a = b = 0 (no medium at all): reflect fully. */
+    real r_s = rs_den > R(0.0) ? rs_num / rs_den : R(1.0);
+    real r_p = rp_den > R(0.0) ? r_s * rp_num / rp_den : R(1.0);
+    return clamp01(R(0.5) * (r_s + r_p));
+}
+
+#endif
