@@ -1,0 +1,1 @@
+"""One module per ``brdfgen`` subcommand, each with ``register(subparsers)``."""

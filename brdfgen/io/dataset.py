@@ -1,0 +1,181 @@
+"""The in-memory form of every LUT and table brdfgen writes or reads (DESIGN.md §4).
+
+A :class:`Dataset` is ``data`` shaped (n_axis0, …, n_axisK, n_channels), its :class:`Axis`
+list in data order, channel names and a JSON-able ``meta`` dict.  Each axis records the
+physical coordinate of every sample (``values``), the warp under which samples are evenly
+spaced, the sampling (cell ``centers`` or ``nodes``) and its ``range``.
+:meth:`Dataset.sample` interpolates multilinearly in the warped coordinates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["Axis", "Dataset", "WARPS", "warp_forward", "warp_inverse", "axis_values"]
+
+#: Axis names fixed by DESIGN.md §4.
+AXIS_NAMES = ("cos_theta", "alpha", "eta", "kappa", "theta_h", "phi_h", "theta_d", "phi_d",
+              "theta_i", "phi_i", "theta_o", "phi_o")
+
+#: warp name -> (forward x -> u, inverse u -> x); samples are evenly spaced in u.
+WARPS = {
+    "linear": (lambda x: x, lambda u: u),
+    # MERL's θh and perceptual roughness: u = sqrt(x) (x ≥ 0)
+    "sqrt": (lambda x: np.sqrt(np.maximum(x, 0.0)), lambda u: np.square(u)),
+    "square": (lambda x: np.square(x), lambda u: np.sqrt(np.maximum(u, 0.0))),
+    "log": (lambda x: np.log(x), lambda u: np.exp(u)),
+}
+SAMPLINGS = ("centers", "nodes")
+
+
+def warp_forward(warp: str, x):
+    return WARPS[warp][0](np.asarray(x, np.float64))
+
+
+def warp_inverse(warp: str, u):
+    return WARPS[warp][1](np.asarray(u, np.float64))
+
+
+def axis_values(lo: float, hi: float, n: int, warp: str = "linear",
+                sampling: str = "centers") -> np.ndarray:
+    """Physical coordinates of n samples over [lo, hi], evenly spaced in the warped
+    coordinate: cell centres ((i + ½)/n) or nodes (i/(n − 1), both ends included)."""
+    if warp not in WARPS:
+        raise InputError("warp", f"{warp!r} is not one of {', '.join(WARPS)}")
+    if sampling not in SAMPLINGS:
+        raise InputError("sampling", f"{sampling!r} is not one of {', '.join(SAMPLINGS)}")
+    ulo, uhi = warp_forward(warp, lo), warp_forward(warp, hi)
+    if sampling == "centers":
+        t = (np.arange(n) + 0.5) / n
+    else:
+        t = np.arange(n) / (n - 1) if n > 1 else np.zeros(1)
+    return warp_inverse(warp, ulo + (uhi - ulo) * t)
+
+
+@dataclass
+class Axis:
+    """One axis of a dataset.  ``values`` in the axis's physical unit (radians for angles,
+    α for roughness even when warped perceptually)."""
+
+    name: str
+    values: np.ndarray
+    warp: str = "linear"
+    sampling: str = "centers"
+    range: tuple[float, float] | None = None
+    periodic: bool = False
+
+    def __post_init__(self):
+        self.values = np.asarray(self.values, np.float64)
+        if self.range is None:
+            self.range = (float(self.values[0]), float(self.values[-1]))
+        self.range = (float(self.range[0]), float(self.range[1]))
+
+    @classmethod
+    def regular(cls, name, lo, hi, n, warp="linear", sampling="centers", periodic=False):
+        return cls(name, axis_values(lo, hi, n, warp, sampling), warp, sampling, (lo, hi),
+                   periodic)
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "size": int(self.values.size), "warp": self.warp,
+                "sampling": self.sampling, "range": list(self.range),
+                "periodic": self.periodic, "values": [float(v) for v in self.values]}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "Axis":
+        return cls(d["name"], np.asarray(d["values"], np.float64), d["warp"], d["sampling"],
+                   tuple(d["range"]), bool(d.get("periodic", False)))
+
+    def continuous_index(self, x) -> np.ndarray:
+        """Fractional sample index of coordinates x (clamped to the end samples, wrapped
+        on periodic axes)."""
+        u = warp_forward(self.warp, x)
+        uv = warp_forward(self.warp, self.values)
+        n = uv.size
+        if n == 1:
+            return np.zeros_like(u)
+        if self.periodic:
+            ulo, uhi = warp_forward(self.warp, self.range[0]), warp_forward(self.warp, self.range[1])
+            period = uhi - ulo
+            step = period / n
+            return np.mod((u - uv[0]) / step, n)
+        return np.interp(u, uv, np.arange(n, dtype=np.float64))
+
+
+@dataclass
+class Dataset:
+    """data (n0, …, nK, C), axes in data order, channel names, metadata."""
+
+    data: np.ndarray
+    axes: list
+    channels: tuple
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.channels = tuple(self.channels)
+        shape = tuple(a.values.size for a in self.axes) + (len(self.channels),)
+        if self.data.shape != shape:
+            raise ValueError(f"data shape {self.data.shape} does not match axes and channels "
+                             f"{shape}")
+
+    def axis(self, name: str) -> Axis:
+        for a in self.axes:
+            if a.name == name:
+                return a
+        raise KeyError(name)
+
+    def layout_json(self) -> dict:
+        return {"axes": [a.to_json() for a in self.axes], "channels": list(self.channels),
+                "dtype": str(self.data.dtype), "shape": list(self.data.shape)}
+
+    def sample(self, method: str = "linear", **coords) -> np.ndarray:
+        """Interpolate at coordinates given per axis name (arrays broadcast together);
+        returns (..., n_channels).  method: "linear" (multilinear in the warped
+        coordinates) or "nearest"."""
+        names = [a.name for a in self.axes]
+        missing = [n for n in names if n not in coords]
+        extra = [n for n in coords if n not in names]
+        if missing or extra:
+            raise InputError("coords", f"need exactly the axes {names}; missing {missing}, "
+                             f"unknown {extra}")
+        xs = np.broadcast_arrays(*[np.asarray(coords[n], np.float64) for n in names])
+        shape = xs[0].shape
+        idx = [a.continuous_index(x.ravel()) for a, x in zip(self.axes, xs)]
+        data = self.data
+        if method == "nearest":
+            ii = []
+            for a, t in zip(self.axes, idx):
+                n = a.values.size
+                k = np.rint(t).astype(np.int64)
+                ii.append(np.mod(k, n) if a.periodic else np.clip(k, 0, n - 1))
+            return data[tuple(ii)].reshape(shape + (data.shape[-1],)).astype(np.float64)
+        if method != "linear":
+            raise InputError("method", f"{method!r} is not one of linear, nearest")
+        lo, frac = [], []
+        for a, t in zip(self.axes, idx):
+            n = a.values.size
+            f = np.floor(t)
+            lo.append(f.astype(np.int64))
+            frac.append(t - f)
+        out = np.zeros((len(idx[0]), data.shape[-1]), np.float64)
+        for corner in range(1 << len(self.axes)):
+            w = np.ones(len(idx[0]))
+            sel = []
+            for d, a in enumerate(self.axes):
+                n = a.values.size
+                bit = (corner >> d) & 1
+                k = lo[d] + bit
+                k = np.mod(k, n) if a.periodic else np.clip(k, 0, n - 1)
+                w = w * (frac[d] if bit else 1.0 - frac[d])
+                sel.append(k)
+            out += w[:, None] * data[tuple(sel)]
+        return out.reshape(shape + (data.shape[-1],))
+
+
+def finite_float(x) -> float:
+    v = float(x)
+    return v if math.isfinite(v) else float("nan")
