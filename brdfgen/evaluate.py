@@ -91,5 +91,8 @@ def _single_interface_numpy(material: Material, wi, wo) -> np.ndarray:
 
 def _single_interface_opencl(material: Material, wi, wo, precision, device) -> np.ndarray:
     from .cl.launch import run_pairs_kernel
-    return run_pairs_kernel("eval_brdf.cl", "eval_single_interface", material.pack(), wi, wo,
-                            precision, device, chunk=CHUNK)
+    from .cl.runtime import get_runtime
+    from .model import material_kernel_args
+    args = material_kernel_args(material, None, get_runtime(device), precision)
+    return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision, device,
+                            chunk=CHUNK)

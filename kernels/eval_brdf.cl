@@ -5,7 +5,7 @@
  */
 #include "brdfgen_real.h"
 #include "layer_layout.h"
-#include "microfacet_interface.h"
+#include "material.h"
 
 /* A material of one interface (dielectric or conductor) under air. */
 __kernel void eval_single_interface(__global const real *wi_x, __global const real *wi_y,
@@ -23,6 +23,24 @@ __kernel void eval_single_interface(__global const real *wi_x, __global const re
     real3 k = (real3)(layer[LAYER_K], layer[LAYER_K + 1], layer[LAYER_K + 2]);
     real3 f = interface_reflection_rgb(wi, wo, layer[LAYER_ALPHA_X], layer[LAYER_ALPHA_Y],
                                        layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI], eta, k);
+    f_r[i] = f.x;
+    f_g[i] = f.y;
+    f_b[i] = f.z;
+}
+
+/* Any material stack (material.h): the entry point brdfgen.evaluate uses. */
+__kernel void eval_material(__global const real *wi_x, __global const real *wi_y,
+                            __global const real *wi_z, __global const real *wo_x,
+                            __global const real *wo_y, __global const real *wo_z,
+                            MATERIAL_PARAMS,
+                            __global real *f_r, __global real *f_g, __global real *f_b,
+                            const int n)
+{
+    int i = get_global_id(0);
+    if (i >= n) return;
+    real3 wi = (real3)(wi_x[i], wi_y[i], wi_z[i]);
+    real3 wo = (real3)(wo_x[i], wo_y[i], wo_z[i]);
+    real3 f = material_brdf(wi, wo, MATERIAL_ARGS);
     f_r[i] = f.x;
     f_g[i] = f.y;
     f_b[i] = f.z;

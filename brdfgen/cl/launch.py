@@ -9,12 +9,12 @@ from .runtime import get_runtime
 __all__ = ["run_pairs_kernel"]
 
 
-def run_pairs_kernel(source: str, kernel_name: str, packed_layers: np.ndarray, wi, wo,
-                     precision: str, device=None, chunk: int = 1 << 21,
-                     extra_args=()) -> np.ndarray:
-    """Run a kernel with signature (wi_x, wi_y, wi_z, wo_x, wo_y, wo_z, layers,
-    [extra_args...,] f_r, f_g, f_b, n) over (N, 3) direction arrays, in chunks.
+def run_pairs_kernel(source: str, kernel_name: str, middle_args, wi, wo, precision: str,
+                     device=None, chunk: int = 1 << 21) -> np.ndarray:
+    """Run a kernel with signature (wi_x, wi_y, wi_z, wo_x, wo_y, wo_z, *middle_args,
+    f_r, f_g, f_b, n) over (N, 3) direction arrays, in chunks of at most ``chunk`` pairs.
 
+    middle_args: device buffers / numpy scalars (e.g. brdfgen.model.material_kernel_args).
     Returns (N, 3) values in the precision's dtype.
     """
     import pyopencl as cl
@@ -24,8 +24,6 @@ def run_pairs_kernel(source: str, kernel_name: str, packed_layers: np.ndarray, w
     kernel = rt.kernel(source, kernel_name, precision)
     q, ctx = rt.queue, rt.context
     mf = cl.mem_flags
-    layers = np.ascontiguousarray(packed_layers, dtype=dtype).ravel()
-    layers_buf = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=layers)
     n_total = wi.shape[0]
     out = np.empty((n_total, 3), dtype)
     m = min(chunk, max(n_total, 1))
@@ -34,10 +32,11 @@ def run_pairs_kernel(source: str, kernel_name: str, packed_layers: np.ndarray, w
     host_out = [np.empty(m, dtype) for _ in range(3)]
     for start in range(0, n_total, m):
         n = min(m, n_total - start)
-        cols = [wi[start:start + n, j] for j in range(3)] + [wo[start:start + n, j] for j in range(3)]
+        cols = [wi[start:start + n, j] for j in range(3)] + [wo[start:start + n, j]
+                                                             for j in range(3)]
         for buf, col in zip(in_bufs, cols):
             cl.enqueue_copy(q, buf, np.ascontiguousarray(col, dtype=dtype), is_blocking=False)
-        kernel(q, (n,), None, *in_bufs, layers_buf, *extra_args, *out_bufs, np.int32(n))
+        kernel(q, (n,), None, *in_bufs, *middle_args, *out_bufs, np.int32(n))
         for buf, host in zip(out_bufs, host_out):
             cl.enqueue_copy(q, host[:n], buf, is_blocking=False)
         q.finish()

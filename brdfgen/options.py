@@ -1,0 +1,78 @@
+"""Named options of the analytic layered model (DESIGN.md §2): every choice the literature
+disagrees on is an option, so the accuracy benchmark can compare them.
+
+The kernel sees them as the bit field of ``kernels/model_options.h``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from .errors import InputError
+
+__all__ = ["ModelOptions", "ENERGY_MODES", "S_MODES", "COSINE_MODES"]
+
+ENERGY_MODES = ("fresnel", "fgd", "fgd_tir")
+S_MODES = ("normal", "angular")
+COSINE_MODES = ("view", "half")
+
+OPT_ENERGY_MASK = 3
+OPT_S_ANGULAR = 4
+OPT_HALF_VECTOR = 8
+OPT_EXACT_TOP = 16
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """energy: interface energies from exact Fresnel at the propagated mean cosine
+    ("fresnel"), the FGD LUT ("fgd") or FGD plus the TIR LUT ("fgd_tir").
+    s_mode: transmitted-roughness scale at normal incidence ("normal", Belcour's reference
+    code) or angle-dependent ("angular", the paper / HDRP).
+    cosine: recursion driven by the view cosine ("view", Yamaguchi / HDRP) or by |wi·h|
+    ("half", reciprocal).  exact_top: the top lobe as the exact microfacet BRDF with
+    Fresnel at the half vector instead of a statistical lobe."""
+
+    energy: str = "fresnel"
+    s_mode: str = "normal"
+    cosine: str = "view"
+    exact_top: bool = True
+
+    def __post_init__(self):
+        for name, allowed in (("energy", ENERGY_MODES), ("s_mode", S_MODES),
+                              ("cosine", COSINE_MODES)):
+            v = getattr(self, name)
+            if v not in allowed:
+                raise InputError(f"options.{name}", f"{v!r} is not one of {', '.join(allowed)}")
+        if not isinstance(self.exact_top, bool):
+            raise InputError("options.exact_top", f"must be true or false, got {self.exact_top!r}")
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "ModelOptions":
+        d = dict(d or {})
+        valid = ("energy", "s_mode", "cosine", "exact_top")
+        for k in d:
+            if k not in valid:
+                raise InputError(f"options.{k}", f"unknown option; valid: {', '.join(valid)}")
+        return cls(**d)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def bits(self) -> int:
+        b = ENERGY_MODES.index(self.energy)
+        if self.s_mode == "angular":
+            b |= OPT_S_ANGULAR
+        if self.cosine == "half":
+            b |= OPT_HALF_VECTOR
+        if self.exact_top:
+            b |= OPT_EXACT_TOP
+        return b
+
+    @property
+    def needs_luts(self) -> tuple[str, ...]:
+        return {"fresnel": (), "fgd": ("fgd",), "fgd_tir": ("fgd", "tir")}[self.energy]
+
+    @property
+    def reciprocal(self) -> bool:
+        """Whether f(wi, wo) = f(wo, wi) holds for every stack under these options."""
+        return self.cosine == "half"

@@ -1,0 +1,44 @@
+/* material.h -- f(wi, wo) of a whole material stack: the one device function every entry
+ * kernel (evaluation, table baking, previews) calls.
+ *
+ * Kernels declare the material with MATERIAL_PARAMS in their parameter list and pass it on
+ * with MATERIAL_ARGS; brdfgen/model.py builds the matching argument list
+ * (material_kernel_args).  layers: n_layers packed rows (layer_layout.h); lut_fgd, lut_tir:
+ * packed LUTs for the FGD energy back-ends (a 1-element dummy when unused); options: the
+ * model's option bits (model_options.h).
+ */
+#ifndef BRDFGEN_MATERIAL_H
+#define BRDFGEN_MATERIAL_H
+#include "brdfgen_real.h"
+#include "layer_layout.h"
+#include "model_options.h"
+#include "microfacet_interface.h"
+
+#define MATERIAL_PARAMS __global const real *layers, const int n_layers, \
+    __global const real *lut_fgd, __global const real *lut_tir, const int options
+#define MATERIAL_ARGS layers, n_layers, lut_fgd, lut_tir, options
+
+inline real3 layer_eta(__global const real *layer)
+{
+    return (real3)(layer[LAYER_ETA], layer[LAYER_ETA + 1], layer[LAYER_ETA + 2]);
+}
+
+inline real3 layer_k(__global const real *layer)
+{
+    return (real3)(layer[LAYER_K], layer[LAYER_K + 1], layer[LAYER_K + 2]);
+}
+
+/* Reflection of the top interface alone (relative IOR = absolute: the outside is air). */
+inline real3 top_interface_brdf(real3 wi, real3 wo, __global const real *layer)
+{
+    return interface_reflection_rgb(wi, wo, layer[LAYER_ALPHA_X], layer[LAYER_ALPHA_Y],
+                                    layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI],
+                                    layer_eta(layer), layer_k(layer));
+}
+
+inline real3 material_brdf(real3 wi, real3 wo, MATERIAL_PARAMS)
+{
+    return top_interface_brdf(wi, wo, layers);
+}
+
+#endif
