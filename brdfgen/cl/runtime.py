@@ -84,6 +84,11 @@ def available_devices():
     return out
 
 
+def _pyopencl_include_dir() -> Path:
+    import pyopencl
+    return Path(pyopencl.__file__).resolve().parent / "cl"
+
+
 def _describe(p, d) -> str:
     return f"{p.name.strip()} / {d.name.strip()}"
 
@@ -146,7 +151,10 @@ class Runtime:
 
     # -- builds -------------------------------------------------------------------------
     def build_options(self, precision: str, defines: dict | None = None) -> list[str]:
-        opts = ["-I", str(kernels_dir()), f"-DBRDFGEN_DOUBLE={int(precision == 'float64')}"]
+        # pyopencl's own headers (Random123's philox.cl, pyopencl-complex.h) are on the path
+        # too: `#include <pyopencl-random123/philox.cl>`.
+        opts = ["-I", str(kernels_dir()), "-I", str(_pyopencl_include_dir()),
+                f"-DBRDFGEN_DOUBLE={int(precision == 'float64')}"]
         for k, v in sorted((defines or {}).items()):
             opts.append(f"-D{k}={v}")
         return opts
