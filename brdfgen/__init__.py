@@ -7,7 +7,9 @@ Public API: :class:`Material` (stacks of interfaces and media), :func:`evaluate`
 from ._version import __version__
 from .errors import BrdfgenError, InputError
 from .evaluate import evaluate
+from .layered import Lobe, lobes
+from .options import ModelOptions
 from .material import Interface, Material, Medium
 
-__all__ = ["__version__", "Material", "Interface", "Medium", "evaluate", "BrdfgenError",
-           "InputError"]
+__all__ = ["__version__", "Material", "Interface", "Medium", "evaluate", "lobes", "Lobe",
+           "ModelOptions", "BrdfgenError", "InputError"]

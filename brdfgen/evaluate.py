@@ -50,15 +50,19 @@ def _check_material(material) -> Material:
 
 
 def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float64",
-             device: str | None = None) -> np.ndarray:
+             device: str | None = None, options=None) -> np.ndarray:
     """f(wi, wo) of ``material`` in 1/sr, shape (..., 3) (RGB), without the cosine.
 
     wi, wo: unit vectors (..., 3) in the surface frame (z = normal), broadcast together.
     backend: "opencl" or "numpy" (float64 reference; ``precision`` then only sets the
     output dtype).  precision: "float32" or "float64".  device: OpenCL device spec (see
-    :mod:`brdfgen.cl.runtime`).  Pairs with either direction at or below the horizon give 0.
+    :mod:`brdfgen.cl.runtime`).  options: :class:`brdfgen.options.ModelOptions` or a dict
+    of its fields (layered stacks only).  Pairs with either direction at or below the
+    horizon give 0.
     """
+    from .options import ModelOptions
     material = _check_material(material)
+    options = options if isinstance(options, ModelOptions) else ModelOptions.from_dict(options)
     if backend not in BACKENDS:
         raise InputError("backend", f"{backend!r} is not one of {', '.join(BACKENDS)}")
     dtype = precision_dtype(precision)
@@ -70,10 +74,10 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
         raise InputError("wo", f"shape {wo.shape} does not broadcast with wi {wi.shape}") from None
     wi = np.broadcast_to(wi, shape + (3,)).reshape(-1, 3)
     wo = np.broadcast_to(wo, shape + (3,)).reshape(-1, 3)
-    if not material.is_single_interface:
+    if not (material.is_single_interface and options.exact_top):
         from .layered import evaluate_layered
         out = evaluate_layered(material, wi, wo, backend=backend, precision=precision,
-                               device=device)
+                               device=device, options=options)
     elif backend == "numpy":
         out = _single_interface_numpy(material, wi, wo)
     else:

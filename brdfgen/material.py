@@ -33,6 +33,8 @@ LAYER_KIND, LAYER_ETA, LAYER_K = 0, 1, 4
 LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_SIN_PHI = 7, 8, 9, 10
 LAYER_THICKNESS, LAYER_SIGMA_A, LAYER_SIGMA_S, LAYER_HG_G = 11, 12, 15, 16
 LAYER_STRIDE = 17
+#: Interfaces per stack the kernels accept (kernels/layered.h).
+MAX_INTERFACES = 8
 
 
 class BrdfgenWarning(UserWarning):
@@ -240,6 +242,10 @@ class Material:
         where = f"{self.name}.layers"
         if not self.layers:
             raise InputError(where, "a material needs at least one interface")
+        n_interfaces = sum(isinstance(x, Interface) for x in self.layers)
+        if n_interfaces > MAX_INTERFACES:
+            raise InputError(where, f"{n_interfaces} interfaces; at most {MAX_INTERFACES} "
+                             "are supported (kernels/layered.h MAX_INTERFACES)")
         for i, layer in enumerate(self.layers):
             if isinstance(layer, Interface) and layer.is_conductor and i != len(self.layers) - 1:
                 raise InputError(f"{where}[{i}]", "a conductor must be the last layer "

@@ -16,6 +16,7 @@
 typedef double real;
 typedef double2 real2;
 typedef double3 real3;
+typedef double4 real4;
 #define R(x) (x)
 #define REAL_EPS DBL_EPSILON
 #define REAL_MIN_POS DBL_MIN
@@ -23,6 +24,7 @@ typedef double3 real3;
 typedef float real;
 typedef float2 real2;
 typedef float3 real3;
+typedef float4 real4;
 #define R(x) (x##f)
 #define REAL_EPS FLT_EPSILON
 #define REAL_MIN_POS FLT_MIN

@@ -9,21 +9,27 @@
 
 /* Dielectric Fresnel reflectance, unpolarised (mean of s and p, Born & Wolf §1.5).
  * cos_theta_i < 0 means the incident light is on the far side: eta is inverted.
- * Returns 1 under total internal reflection. */
+ * Returns 1 under total internal reflection.  Written with g = η cos θt =
+ * sqrt(η² − 1 + cos²θi) and the factored amplitudes
+ *     r_s = (1 − η²) / (c + g)²,   r_p = (η² − 1)(c² (η² + 1) − 1) / (η² c + g)²
+ * (equal to the textbook (c − g)/(c + g) and (η² c − g)/(η² c + g)) so that η → 1, where
+ * the reflectance is O((η − 1)²), keeps its relative precision in float32. */
 inline real fresnel_dielectric(real cos_theta_i, real eta)
 {
     if (cos_theta_i < R(0.0)) {
         eta = R(1.0) / eta;
         cos_theta_i = -cos_theta_i;
     }
-    cos_theta_i = fmin(cos_theta_i, R(1.0));
-    real sin2_theta_i = R(1.0) - cos_theta_i * cos_theta_i;
-    real sin2_theta_t = sin2_theta_i / (eta * eta);
-    if (sin2_theta_t >= R(1.0)) return R(1.0);
-    real cos_theta_t = sqrt(R(1.0) - sin2_theta_t);
-    real r_parl = (eta * cos_theta_i - cos_theta_t) / (eta * cos_theta_i + cos_theta_t);
-    real r_perp = (cos_theta_i - eta * cos_theta_t) / (cos_theta_i + eta * cos_theta_t);
-    return R(0.5) * (r_parl * r_parl + r_perp * r_perp);
+    real c = fmin(cos_theta_i, R(1.0));
+    real eta2_m1 = (eta - R(1.0)) * (eta + R(1.0));
+    real g2 = eta2_m1 + c * c;
+    if (!(g2 > R(0.0))) return R(1.0);
+    real g = sqrt(g2);
+    real eta2 = eta * eta;
+    real r_s = -eta2_m1 / sqr(c + g);
+    real den_p = sqr(eta2 * c + g);
+    real r_p = den_p > R(0.0) ? eta2_m1 * (c * c * (eta2 + R(1.0)) - R(1.0)) / den_p : R(1.0);
+    return clamp01(R(0.5) * (r_s * r_s + r_p * r_p));
 }
 
 /* Conductor Fresnel reflectance for the complex relative IOR eta + i k, unpolarised.

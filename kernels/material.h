@@ -13,6 +13,7 @@
 #include "layer_layout.h"
 #include "model_options.h"
 #include "microfacet_interface.h"
+#include "layered.h"
 
 #define MATERIAL_PARAMS __global const real *layers, const int n_layers, \
     __global const real *lut_fgd, __global const real *lut_tir, const int options
@@ -36,8 +37,12 @@ inline real3 top_interface_brdf(real3 wi, real3 wo, __global const real *layer)
                                     layer_eta(layer), layer_k(layer));
 }
 
+/* One interface with the exact top lobe: the exact microfacet BRDF (the layered model's
+ * limit, computed without the recursion); otherwise the layered model (layered.h). */
 inline real3 material_brdf(real3 wi, real3 wo, MATERIAL_PARAMS)
 {
+    if (n_layers > 1 || !(options & OPT_EXACT_TOP))
+        return layered_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options);
     return top_interface_brdf(wi, wo, layers);
 }
 

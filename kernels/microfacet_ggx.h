@@ -62,6 +62,18 @@ inline real smith_g2(real3 wi, real3 wo, real alpha_x, real alpha_y)
     return denom > R(0.0) ? R(2.0) * zi * zo / denom : R(0.0);
 }
 
+/* G2(wi, wo) / (|cos θi| |cos θo|) = 2 / (|zo| si + |zi| so): the form every BRDF needs,
+ * free of the 1/(cos θi cos θo) that underflows to 0 (and gives inf/NaN) when both
+ * cosines are tiny.  0 when both directions are exactly grazing. */
+inline real smith_g2_over_cos(real3 wi, real3 wo, real alpha_x, real alpha_y)
+{
+    real zi = fabs(wi.z), zo = fabs(wo.z);
+    real si = sqrt(zi * zi + ggx_projected_q(wi, alpha_x, alpha_y));
+    real so = sqrt(zo * zo + ggx_projected_q(wo, alpha_x, alpha_y));
+    real denom = zo * si + zi * so;
+    return denom > R(0.0) ? R(2.0) / denom : R(0.0);
+}
+
 /* Distribution of visible normals D_w(wm) = G1(w) max(0, w·wm) D(wm) / cos θ_w
  * (Heitz 2014 eq. 2).  1/sr; 0 for w at or below the horizon. */
 inline real ggx_vndf_pdf(real3 w, real3 wm, real alpha_x, real alpha_y)

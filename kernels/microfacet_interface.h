@@ -20,8 +20,7 @@ inline real microfacet_reflection_dg(real3 wi, real3 wo, real alpha_x, real alph
 {
     *wm = half_vector(wi, wo);
     if (!(wi.z > R(0.0)) || !(wo.z > R(0.0)) || !((*wm).z > R(0.0))) return R(0.0);
-    return ggx_d(*wm, alpha_x, alpha_y) * smith_g2(wi, wo, alpha_x, alpha_y)
-           / (R(4.0) * wi.z * wo.z);
+    return R(0.25) * ggx_d(*wm, alpha_x, alpha_y) * smith_g2_over_cos(wi, wo, alpha_x, alpha_y);
 }
 
 /* Single-interface reflection BRDF for one colour channel: F(wi·wm; eta, k) · D G2 /
@@ -62,8 +61,8 @@ inline real dielectric_btdf(real3 wi, real3 wo, real alpha_x, real alpha_y, real
     if (!(denom > R(0.0))) return R(0.0);
     /* Walter eq. 21 divided through by η_i²: η_o² / (η_i wi·m + η_o wo·m)² =
      * 1 / (eta_p wi·m + wo·m)², which is where the radiance factor (η_o/η_i)² lives. */
-    return ggx_d(wm, alpha_x, alpha_y) * (R(1.0) - f) * smith_g2(wi, wo, alpha_x, alpha_y)
-           * fabs(wi_m * wo_m / (denom * wi.z * wo.z));
+    return ggx_d(wm, alpha_x, alpha_y) * (R(1.0) - f)
+           * smith_g2_over_cos(wi, wo, alpha_x, alpha_y) * fabs(wi_m * wo_m / denom);
 }
 
 /* RGB reflection BRDF of one interface whose frame is turned by φ about z (cos_phi,

@@ -11,20 +11,24 @@ def fresnel_dielectric(cos_theta_i, eta):
     """Unpolarised dielectric reflectance for relative IOR eta = η_t/η_i, in [0, 1].
 
     ``cos_theta_i < 0`` means light arrives from the far side (eta is inverted).  Returns 1
-    under total internal reflection.
+    under total internal reflection.  Factored amplitudes with g = sqrt(η² − 1 + c²):
+    r_s = (1 − η²)/(c + g)², r_p = (η² − 1)(c²(η² + 1) − 1)/(η² c + g)² (precise as η → 1).
     """
     cos_theta_i, eta = np.broadcast_arrays(np.asarray(cos_theta_i, np.float64),
                                            np.asarray(eta, np.float64))
     flip = cos_theta_i < 0.0
     eta = np.where(flip, 1.0 / eta, eta)
     c = np.minimum(np.abs(cos_theta_i), 1.0)
-    sin2_t = (1.0 - c * c) / (eta * eta)
-    tir = sin2_t >= 1.0
-    cos_t = np.sqrt(np.where(tir, 0.0, 1.0 - sin2_t))
+    eta2_m1 = (eta - 1.0) * (eta + 1.0)
+    g2 = eta2_m1 + c * c
+    tir = ~(g2 > 0.0)
+    g = np.sqrt(np.where(tir, 1.0, g2))
+    eta2 = eta * eta
     with np.errstate(invalid="ignore", divide="ignore"):
-        r_parl = (eta * c - cos_t) / (eta * c + cos_t)
-        r_perp = (c - eta * cos_t) / (c + eta * cos_t)
-        r = 0.5 * (r_parl**2 + r_perp**2)
+        r_s = -eta2_m1 / (c + g) ** 2
+        den_p = (eta2 * c + g) ** 2
+        r_p = np.where(den_p > 0.0, eta2_m1 * (c * c * (eta2 + 1.0) - 1.0) / den_p, 1.0)
+        r = np.clip(0.5 * (r_s * r_s + r_p * r_p), 0.0, 1.0)
     return np.where(tir, 1.0, r)
 
 

@@ -12,7 +12,8 @@ import numpy as np
 from .frame import dot, safe_sqrt
 
 __all__ = [
-    "ggx_d", "ggx_projected_q", "ggx_lambda", "smith_g1", "smith_g2", "ggx_vndf_pdf",
+    "ggx_d", "ggx_projected_q", "ggx_lambda", "smith_g1", "smith_g2", "smith_g2_over_cos",
+    "ggx_vndf_pdf",
     "sample_ggx_vndf",
 ]
 
@@ -61,6 +62,20 @@ def smith_g2(wi, wo, alpha_x, alpha_y):
     denom = zo * si + zi * so
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(denom > 0.0, 2.0 * zi * zo / denom, 0.0)
+
+
+def smith_g2_over_cos(wi, wo, alpha_x, alpha_y):
+    """G2 / (|cos θi| |cos θo|) = 2 / (|zo| si + |zi| so), without the underflow of the
+    product of two tiny cosines; 0 when both are exactly grazing."""
+    wi = np.asarray(wi, np.float64)
+    wo = np.asarray(wo, np.float64)
+    zi = np.abs(wi[..., 2])
+    zo = np.abs(wo[..., 2])
+    si = np.sqrt(zi * zi + ggx_projected_q(wi, alpha_x, alpha_y))
+    so = np.sqrt(zo * zo + ggx_projected_q(wo, alpha_x, alpha_y))
+    denom = zo * si + zi * so
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(denom > 0.0, 2.0 / np.where(denom > 0.0, denom, 1.0), 0.0)
 
 
 def ggx_vndf_pdf(w, wm, alpha_x, alpha_y):

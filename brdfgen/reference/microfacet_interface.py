@@ -10,7 +10,7 @@ import numpy as np
 
 from .frame import dot, half_vector, to_layer_frame
 from .fresnel import fresnel_conductor, fresnel_dielectric
-from .microfacet_ggx import ggx_d, smith_g2
+from .microfacet_ggx import ggx_d, smith_g2_over_cos
 
 __all__ = ["microfacet_reflection_dg", "microfacet_reflection_brdf", "dielectric_btdf",
            "interface_reflection_rgb"]
@@ -25,9 +25,7 @@ def microfacet_reflection_dg(wi, wo, alpha_x, alpha_y):
     wo = np.asarray(wo, np.float64)
     wm = half_vector(wi, wo)
     ok = (wi[..., 2] > 0.0) & (wo[..., 2] > 0.0) & (wm[..., 2] > 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dg = ggx_d(wm, alpha_x, alpha_y) * smith_g2(wi, wo, alpha_x, alpha_y) / (
-            4.0 * wi[..., 2] * wo[..., 2])
+    dg = 0.25 * ggx_d(wm, alpha_x, alpha_y) * smith_g2_over_cos(wi, wo, alpha_x, alpha_y)
     return np.where(ok, dg, 0.0), wm
 
 
@@ -64,8 +62,8 @@ def dielectric_btdf(wi, wo, alpha_x, alpha_y, eta):
     denom = (wi_m * eta_p + wo_m) ** 2
     ok &= denom > 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
-        ft = ggx_d(wm, alpha_x, alpha_y) * (1.0 - f) * smith_g2(wi, wo, alpha_x, alpha_y) * np.abs(
-            wi_m * wo_m / (denom * wi[..., 2] * wo[..., 2]))
+        ft = ggx_d(wm, alpha_x, alpha_y) * (1.0 - f) * smith_g2_over_cos(
+            wi, wo, alpha_x, alpha_y) * np.abs(wi_m * wo_m / denom)
     return np.where(ok, ft, 0.0)
 
 

@@ -1,0 +1,226 @@
+/* layered.h -- the statistical layered model: Belcour 2018's adding-doubling on energy and
+ * variance, with 2x2 covariances per lobe after Yamaguchi, Tokuyoshi, Yatagawa & Morishima
+ * 2019 (layering.md §1.5 step by step, §1.8 media, §2.3-2.4 matrix form).
+ *
+ * State of "everything above the current layer": reflectances R↓ (seen from the top) and
+ * R↑ (seen from below), transmittances T↓, T↑ (RGB); their covariances in h-space; the
+ * cumulative Jacobians J0i, Ji0; the propagated cosine μ of the central path.  Lobe k =
+ * paths that reach interface k and go no deeper.  Twin: brdfgen/reference/layered.py.
+ */
+#ifndef BRDFGEN_LAYERED_H
+#define BRDFGEN_LAYERED_H
+#include "brdfgen_real.h"
+#include "covariance.h"
+#include "frame.h"
+#include "fresnel.h"
+#include "layer_layout.h"
+#include "lut_lookup.h"
+#include "microfacet_interface.h"
+#include "model_options.h"
+
+/* Interfaces per stack the kernels accept (brdfgen/material.py enforces it). */
+#define MAX_INTERFACES 8
+/* Lower bound of the propagated cosine (HDRP ComputeAdding): d/μ and J stay finite. */
+#define MU_MIN R(1e-4)
+
+typedef struct {
+    real3 energy;       /* e_k, RGB */
+    real3 cov;          /* (a, b, c) in h-space, surface frame, top-medium units */
+} layer_lobe;
+
+inline real avg3(real3 x) { return (x.x + x.y + x.z) * R(0.3333333333333333); }
+
+/* μ0 driving the recursion: cos θo of the viewer, or |wi·h| (reciprocal variant). */
+inline real recursion_cosine(real3 wi, real3 wo, int options)
+{
+    if (options & OPT_HALF_VECTOR) return fabs(dot(wi, half_vector(wi, wo)));
+    return wo.z;
+}
+
+/* (s↓, s↑) of layering.md §1.4; eta = η_below/η_above, mu/mu_t the cosines above/below. */
+inline real2 transmitted_roughness_scale(real eta, real mu, real mu_t, int options)
+{
+    if (options & OPT_S_ANGULAR) {
+        if (!(mu_t > R(0.0))) return (real2)(R(0.0), R(0.0));
+        return (real2)(R(0.5) * fabs(eta * mu_t - mu) / (eta * mu_t),
+                       R(0.5) * fabs(mu / eta - mu_t) / (mu / eta));
+    }
+    real s = R(0.5) * fabs(eta - R(1.0));
+    return (real2)(s / eta, s);
+}
+
+/* (1 + σs d/μ) exp(−(σa + σs) d/μ) per channel (layering.md §1.3, §1.8). */
+inline real3 medium_transmittance(real thickness, real3 sigma_a, real sigma_s, real mu)
+{
+    real path = thickness / mu;
+    return (R(1.0) + sigma_s * path) * exp(-(sigma_a + sigma_s) * path);
+}
+
+/* Reflected energy per channel at cosine μ: exact Fresnel, or FGD(μ, α_eff, η, κ). */
+inline real3 interface_energy(real mu, real3 eta, real3 k, real alpha_eff, int options,
+                              __global const real *lut_fgd)
+{
+    if ((options & OPT_ENERGY_MASK) == OPT_ENERGY_FRESNEL) {
+        if (k.x > R(0.0) || k.y > R(0.0) || k.z > R(0.0))
+            return (real3)(fresnel_conductor(mu, eta.x, k.x), fresnel_conductor(mu, eta.y, k.y),
+                           fresnel_conductor(mu, eta.z, k.z));
+        return (real3)(fresnel_dielectric(mu, eta.x), fresnel_dielectric(mu, eta.y),
+                       fresnel_dielectric(mu, eta.z));
+    }
+    return (real3)(lut_lookup4(lut_fgd, mu, alpha_eff, eta.x, k.x),
+                   lut_lookup4(lut_fgd, mu, alpha_eff, eta.y, k.y),
+                   lut_lookup4(lut_fgd, mu, alpha_eff, eta.z, k.z));
+}
+
+/* The recursion for one cosine μ0; writes one lobe per interface, returns their count. */
+inline int layered_lobes(__global const real *layers, int n_layers, real mu0, int options,
+                         __global const real *lut_fgd, __global const real *lut_tir,
+                         layer_lobe *lobes)
+{
+    const real3 zero3 = (real3)(R(0.0), R(0.0), R(0.0));
+    real3 r_dn = zero3, t_dn = (real3)(R(1.0), R(1.0), R(1.0)), r_up = zero3, t_up = t_dn;
+    real3 s_rdn = zero3, s_tdn = zero3, s_rup = zero3, s_tup = zero3;
+    real j0i = R(1.0), ji0 = R(1.0);
+    real mu = fmax(mu0, MU_MIN);
+    real eta_above = R(1.0);
+    real eta_exit = R(-1.0);   /* η_above/η_below of the last dielectric; < 0: none yet */
+    int n_lobes = 0;
+    for (int l = 0; l < n_layers && n_lobes < MAX_INTERFACES; ++l) {
+        __global const real *layer = layers + l * LAYER_STRIDE;
+        int kind = (int)layer[LAYER_KIND];
+        real3 r, rr_up, tt_dn, tt_up, sig_r, sig_tdn, sig_tup;
+        real j_dn = R(1.0), mu_t = mu, eta_s = R(1.0);
+        int is_interface = kind != LAYER_KIND_MEDIUM;
+        if (!is_interface) {
+            real3 sigma_a = (real3)(layer[LAYER_SIGMA_A], layer[LAYER_SIGMA_A + 1],
+                                    layer[LAYER_SIGMA_A + 2]);
+            real3 tau = medium_transmittance(layer[LAYER_THICKNESS], sigma_a,
+                                             layer[LAYER_SIGMA_S], mu);
+            real var = layer[LAYER_SIGMA_S] > R(0.0) ? hg_variance(layer[LAYER_HG_G]) : R(0.0);
+            r = zero3; rr_up = zero3; tt_dn = tau; tt_up = tau;
+            sig_r = zero3; sig_tdn = (real3)(var, R(0.0), var); sig_tup = sig_tdn;
+        } else {
+            int conductor = kind == LAYER_KIND_CONDUCTOR;
+            real inv_above = R(1.0) / eta_above;
+            real3 eta = (real3)(layer[LAYER_ETA], layer[LAYER_ETA + 1], layer[LAYER_ETA + 2])
+                        * inv_above;
+            real3 k = (real3)(layer[LAYER_K], layer[LAYER_K + 1], layer[LAYER_K + 2]) * inv_above;
+            eta_s = avg3(eta);
+            /* Snell on the central path: cos²θt = (η² − 1 + μ²)/η², so that an
+             * index-matched layer (η = 1) passes μ through exactly even at grazing angles */
+            real cos2_t_eta2 = eta_s * eta_s - R(1.0) + mu * mu;
+            int transmissive = cos2_t_eta2 > R(0.0) && !conductor;
+            mu_t = transmissive ? sqrt(cos2_t_eta2) / eta_s : R(1.0);
+            real cphi = layer[LAYER_COS_PHI], sphi = layer[LAYER_SIN_PHI];
+            real ax = layer[LAYER_ALPHA_X], ay = layer[LAYER_ALPHA_Y];
+            sig_r = cov_rotated_diag(roughness_to_variance(ax), roughness_to_variance(ay),
+                                     cphi, sphi);
+            sig_tdn = zero3;
+            sig_tup = zero3;
+            if (transmissive) {
+                real2 s = transmitted_roughness_scale(eta_s, mu, mu_t, options);
+                sig_tdn = cov_rotated_diag(roughness_to_variance(s.x * ax),
+                                           roughness_to_variance(s.x * ay), cphi, sphi);
+                sig_tup = cov_rotated_diag(roughness_to_variance(s.y * ax),
+                                           roughness_to_variance(s.y * ay), cphi, sphi);
+                j_dn = eta_s * mu_t / mu;
+            }
+            /* the incident beam already carries the spread accumulated above (§1.5 step 3);
+             * the isotropic FGD is read at the mean of the two principal variances */
+            real alpha_eff = variance_to_roughness(
+                R(0.5) * (s_tdn.x + s_tdn.z + sig_r.x + sig_r.z));
+            r = interface_energy(mu, eta, k, alpha_eff, options, lut_fgd);
+            real3 t = conductor ? zero3 : (real3)(R(1.0), R(1.0), R(1.0)) - r;
+            rr_up = transmissive ? r : zero3;
+            tt_dn = transmissive ? t : zero3;
+            tt_up = tt_dn;
+            if ((options & OPT_ENERGY_MASK) == OPT_ENERGY_FGD_TIR && eta_exit > R(0.0)) {
+                /* the part of an upward lobe that the interface above reflects totally is
+                 * moved from T↑ into R↑ (§1.5 step 4, with the coat's own ratio, §1.7) */
+                real tau = lut_lookup3(lut_tir, mu, alpha_eff, eta_exit);
+                r_up = clamp(r_up + (R(1.0) - tau) * t_up, R(0.0), R(1.0));
+                t_up = tau * t_up;
+            }
+        }
+        real j_up = R(1.0) / j_dn;
+        /* §1.5 steps 5-8 */
+        real3 d = (real3)(R(1.0), R(1.0), R(1.0)) - r_up * r;
+        int valid = avg3(d) > R(0.0);
+        real3 dd = valid ? d : (real3)(R(1.0), R(1.0), R(1.0));
+        real3 m_r = valid ? t_dn * r * t_up / dd : zero3;
+        real3 m_ri = valid ? tt_up * r_up * tt_dn / dd : zero3;
+        real m = valid ? avg3(r_up * r / dd) : R(0.0);
+        real3 v_k = s_tup + j0i * (s_tdn + sig_r + m * (sig_r + s_rup));
+        real3 new_r_dn = r_dn + m_r;
+        real3 new_t_dn = valid ? t_dn * tt_dn / dd : zero3;
+        real3 new_r_up = rr_up + m_ri;
+        real3 new_t_up = valid ? tt_up * t_up / dd : zero3;
+        real a_new_rdn = avg3(new_r_dn), a_new_rup = avg3(new_r_up);
+        real3 new_s_rdn = a_new_rdn > R(0.0)
+            ? (avg3(r_dn) * s_rdn + avg3(m_r) * v_k) / a_new_rdn : zero3;
+        real3 new_s_rup = a_new_rup > R(0.0)
+            ? (avg3(rr_up) * sig_r + avg3(m_ri) * (sig_tdn + j_dn * (sig_tup + s_rup
+               + m * (sig_r + s_rup)))) / a_new_rup : zero3;
+        real3 new_s_tdn = j_dn * s_tdn + sig_tdn + j_dn * (sig_r + s_rup) * m;
+        real3 new_s_tup = ji0 * sig_tup + s_tup + ji0 * (sig_r + s_rup) * m;
+        if (is_interface) {
+            int ok = avg3(m_r) > R(0.0);
+            lobes[n_lobes].energy = ok ? m_r : zero3;
+            lobes[n_lobes].cov = ok ? v_k : zero3;
+            ++n_lobes;
+            eta_exit = R(1.0) / eta_s;
+            if (kind != LAYER_KIND_CONDUCTOR) eta_above = layer[LAYER_ETA];
+        }
+        r_dn = new_r_dn; t_dn = new_t_dn; r_up = new_r_up; t_up = new_t_up;
+        s_rdn = new_s_rdn; s_tdn = new_s_tdn; s_rup = new_s_rup; s_tup = new_s_tup;
+        mu = fmax(mu_t, MU_MIN);
+        j0i *= j_dn;
+        ji0 *= j_up;
+    }
+    return n_lobes;
+}
+
+/* Covariance → (α_u, α_v) along the principal axes (clamped to [1e-4, 1]) and the u axis
+ * direction (cos ψ, sin ψ), as a real4 (α_u, α_v, cos ψ, sin ψ). */
+inline real4 lobe_to_ggx(real3 cov)
+{
+    real lmax, lmin, c, s;
+    cov_principal(cov, &lmax, &lmin, &c, &s);
+    real au = clamp(variance_to_roughness(lmax), R(1e-4), R(1.0));
+    real av = clamp(variance_to_roughness(lmin), R(1e-4), R(1.0));
+    return (real4)(au, av, c, s);
+}
+
+/* f(wi, wo) of the stack: Σ_k e_k D_k G2_k / (4 cos θi cos θo) (DESIGN.md §2). */
+inline real3 layered_brdf(real3 wi, real3 wo, __global const real *layers, int n_layers,
+                          __global const real *lut_fgd, __global const real *lut_tir,
+                          int options)
+{
+    const real3 zero3 = (real3)(R(0.0), R(0.0), R(0.0));
+    if (!(wi.z > R(0.0)) || !(wo.z > R(0.0))) return zero3;
+    layer_lobe lobes[MAX_INTERFACES];
+    int n = layered_lobes(layers, n_layers, recursion_cosine(wi, wo, options), options,
+                          lut_fgd, lut_tir, lobes);
+    real3 f = zero3;
+    int first = 0;
+    if (options & OPT_EXACT_TOP) {
+        f = interface_reflection_rgb(wi, wo, layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
+                                     layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI],
+                                     (real3)(layers[LAYER_ETA], layers[LAYER_ETA + 1],
+                                             layers[LAYER_ETA + 2]),
+                                     (real3)(layers[LAYER_K], layers[LAYER_K + 1],
+                                             layers[LAYER_K + 2]));
+        first = 1;
+    }
+    for (int k = first; k < n; ++k) {
+        if (!(avg3(lobes[k].energy) > R(0.0))) continue;
+        real4 g = lobe_to_ggx(lobes[k].cov);
+        real3 wm;
+        real dg = microfacet_reflection_dg(to_layer_frame(wi, g.z, g.w),
+                                           to_layer_frame(wo, g.z, g.w), g.x, g.y, &wm);
+        f += lobes[k].energy * dg;
+    }
+    return f;
+}
+
+#endif

@@ -1,0 +1,133 @@
+"""Numerical stress suite (issue 8): property-based draws over the whole parameter space of
+stacks and directions — α 1e-4…1, θ to 90°, absolute IORs 1.0001…4 (so relative η and its
+inverse, TIR geometries), κ to 10, thin to thick media, any rotation.
+
+Asserted for every draw: finite, non-negative values; lobe energies Σ e_k ≤ 1 + 1e-9;
+float32 within a stated bound of float64.  The default suite runs a small draw; the
+``slow`` run draws ≥ 10⁵ (stack, direction-pair) cases and writes its worst cases to
+``$BRDFGEN_STRESS_REPORT`` (default ``stress-report.json`` in the working directory).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import brdfgen
+from brdfgen.material import Material
+from brdfgen.options import ModelOptions
+from brdfgen.reference.layered import layered_lobes
+
+#: float32 vs float64: |f32 − f64| ≤ F32_RTOL·max(f64, F32_FLOOR·f_max) where f_max is the
+#: largest value of the draw (relative where the value matters, absolute near zero).
+F32_RTOL, F32_FLOOR = 5e-2, 1e-3
+
+alphas = st.floats(-4.0, 0.0).map(lambda e: 10.0 ** e)
+iors = st.floats(0.0, 1.0).map(lambda u: 1.0001 + (4.0 - 1.0001) * u)
+rotations = st.floats(-180.0, 180.0)
+
+
+@st.composite
+def interfaces(draw, last):
+    alpha = [draw(alphas), draw(alphas)]
+    if last and draw(st.booleans()):
+        return {"type": "conductor", "ior": [draw(st.floats(0.01, 4.0)) for _ in range(3)],
+                "k": [draw(st.floats(0.0, 10.0)) for _ in range(3)], "alpha": alpha,
+                "rotation_deg": draw(rotations)}
+    return {"type": "dielectric", "ior": draw(iors), "alpha": alpha,
+            "rotation_deg": draw(rotations)}
+
+
+@st.composite
+def media(draw):
+    return {"type": "medium", "thickness": draw(st.floats(-3, 2).map(lambda e: 10.0 ** e)),
+            "sigma_a": [draw(st.floats(0.0, 50.0)) for _ in range(3)],
+            "sigma_s": draw(st.sampled_from([0.0, 0.0, 0.5, 5.0])),
+            "g": draw(st.floats(0.0, 0.999))}
+
+
+@st.composite
+def stacks(draw):
+    n = draw(st.integers(1, 4))
+    layers = []
+    for i in range(n):
+        layers.append(draw(interfaces(last=i == n - 1)))
+        if i < n - 1 and draw(st.booleans()):
+            layers.append(draw(media()))
+    return layers
+
+
+@st.composite
+def directions(draw, n):
+    # cos θ drawn on a log scale too, so that grazing angles (down to θ = 90° exactly) are
+    # common; cosines below 1e-9 are left out (float32 flushes them to 0 or denormals, so
+    # the float32-vs-float64 bound cannot hold there — θ = 90° itself is drawn)
+    z = np.array([draw(st.one_of(st.floats(1e-9, 1.0), st.floats(-9, 0).map(lambda e: 10.0 ** e),
+                                 st.just(0.0))) for _ in range(n)])
+    phi = np.array([draw(st.floats(0.0, 2 * np.pi)) for _ in range(n)])
+    s = np.sqrt(1 - z * z)
+    return np.stack([s * np.cos(phi), s * np.sin(phi), z], -1)
+
+
+OPTION_SETS = [ModelOptions(), ModelOptions(s_mode="angular"),
+               ModelOptions(cosine="half", exact_top=False)]
+
+
+def check_case(layers, wi, wo, worst=None):
+    import warnings
+    from brdfgen.material import BrdfgenWarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BrdfgenWarning)
+        m = Material.from_dict({"layers": layers}, name="stress")
+    for opts in OPTION_SETS:
+        f64 = brdfgen.evaluate(m, wi, wo, precision="float64", options=opts)
+        f32 = brdfgen.evaluate(m, wi, wo, precision="float32", options=opts).astype(np.float64)
+        for f in (f64, f32):
+            assert np.all(np.isfinite(f)) and np.all(f >= 0), (layers, opts)
+        floor = F32_FLOOR * max(float(f64.max()), 1e-300)
+        rel = np.abs(f32 - f64) / np.maximum(f64, floor)
+        e, _ = layered_lobes(m.pack(), np.maximum(wo[:, 2], 0.0), opts.bits())
+        total = e.sum(axis=1).max()
+        if worst is not None:
+            worst.append({"f32_rel": float(rel.max()), "energy": float(total),
+                          "layers": layers, "options": opts.to_dict(),
+                          "wi": wi[np.argmax(rel.max(axis=1))].tolist(),
+                          "wo": wo[np.argmax(rel.max(axis=1))].tolist()})
+        assert total <= 1.0 + 1e-9, (layers, total)
+        assert rel.max() <= F32_RTOL, (layers, opts, float(rel.max()))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow],
+          derandomize=True)
+@given(stacks(), directions(32), directions(32))
+def test01_stress_small_draw(layers, wi, wo):
+    check_case(layers, wi, wo)
+
+
+@pytest.mark.slow
+@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+          HealthCheck.data_too_large], derandomize=True)
+@given(stacks(), directions(100), directions(100))
+def test02_stress_large_draw(layers, wi, wo):
+    """1000 stacks × 100 direction pairs × 3 option sets ≥ 10⁵ cases; worst cases kept."""
+    check_case(layers, wi, wo, _WORST)
+
+
+_WORST: list = []
+
+
+def teardown_module(module):
+    if not _WORST:
+        return
+    path = os.environ.get("BRDFGEN_STRESS_REPORT", "stress-report.json")
+    worst = sorted(_WORST, key=lambda r: -r["f32_rel"])[:20]
+    doc = {"cases": len(_WORST) * 100, "f32_rtol": F32_RTOL, "f32_floor": F32_FLOOR,
+           "max_f32_rel": worst[0]["f32_rel"],
+           "max_energy": max(r["energy"] for r in _WORST), "worst_f32": worst}
+    with open(path, "w") as fh:
+        json.dump(doc, fh, indent=1)
