@@ -102,7 +102,7 @@ def check_case(layers, wi, wo, worst=None):
         assert rel.max() <= F32_RTOL, (layers, opts, float(rel.max()))
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow],
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow], database=None,
           derandomize=True)
 @given(stacks(), directions(32), directions(32))
 def test01_stress_small_draw(layers, wi, wo):
@@ -110,7 +110,7 @@ def test01_stress_small_draw(layers, wi, wo):
 
 
 @pytest.mark.slow
-@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+@settings(max_examples=1000, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow,
           HealthCheck.data_too_large], derandomize=True)
 @given(stacks(), directions(100), directions(100))
 def test02_stress_large_draw(layers, wi, wo):
