@@ -9,18 +9,29 @@ from __future__ import annotations
 
 import numpy as np
 
-from .material import Material
+from .errors import InputError
+from .material import MAX_INTERFACES, Material
 from .options import ModelOptions
+
+#: Reals per lobe per node of the lobe cache (kernels/layered.h LOBE_RECORD).
+LOBE_RECORD = 8
+#: Default lobe-cache size for tables (uniform in μ0; the interpolation error this gives is
+#: reported by the accuracy benchmark and bounded in tests/test_lobe_cache.py).
+TABLE_LOBE_CACHE_NODES = 4096
 
 __all__ = ["material_kernel_args"]
 
 
 def material_kernel_args(material: Material, options: ModelOptions | None, runtime,
-                         precision: str, luts: dict | None = None) -> list:
-    """[layers buffer, n_layers, lut_fgd buffer, lut_tir buffer, option bits].
+                         precision: str, luts: dict | None = None,
+                         lobe_cache_nodes: int = 0) -> list:
+    """[layers, n_layers, lut_fgd, lut_tir, option bits, lobe cache, cache nodes].
 
     luts: name -> packed float64 array (brdfgen.lut device packing) for the LUTs the
     options need; a 1-element dummy buffer stands in for unused ones.
+    lobe_cache_nodes: 0 evaluates the layered recursion per pair (exact); n ≥ 2 tabulates
+    the lobes once on n nodes of μ0 and interpolates (layered.h "Lobe cache") — what tables
+    use.  Ignored for single interfaces with the exact top lobe.
     """
     import pyopencl as cl
 
@@ -35,5 +46,15 @@ def material_kernel_args(material: Material, options: ModelOptions | None, runti
 
     luts = luts or {}
     dummy = np.zeros(1)
-    return [buf(material.pack()), np.int32(len(material.layers)),
+    args = [buf(material.pack()), np.int32(len(material.layers)),
             buf(luts.get("fgd", dummy)), buf(luts.get("tir", dummy)), np.int32(options.bits())]
+    exact_single = len(material.layers) == 1 and options.exact_top
+    if lobe_cache_nodes and not exact_single:
+        if lobe_cache_nodes < 2:
+            raise InputError("lobe_cache_nodes", f"must be 0 or >= 2, got {lobe_cache_nodes}")
+        cache = cl.Buffer(ctx, mf.READ_WRITE,
+                          lobe_cache_nodes * MAX_INTERFACES * LOBE_RECORD * dtype.itemsize)
+        kernel = runtime.kernel("eval_brdf.cl", "layered_lobe_table", precision)
+        kernel(runtime.queue, (lobe_cache_nodes,), None, *args, np.int32(lobe_cache_nodes), cache)
+        return args + [cache, np.int32(lobe_cache_nodes)]
+    return args + [buf(dummy), np.int32(0)]

@@ -45,3 +45,15 @@ __kernel void eval_material(__global const real *wi_x, __global const real *wi_y
     f_g[i] = f.y;
     f_b[i] = f.z;
 }
+
+/* Lobe cache of layered.h: records of every lobe at μ0_j = j/(n_nodes − 1). */
+__kernel void layered_lobe_table(__global const real *layers, const int n_layers,
+                                 __global const real *lut_fgd, __global const real *lut_tir,
+                                 const int options, const int n_nodes, __global real *records)
+{
+    int j = get_global_id(0);
+    if (j >= n_nodes) return;
+    real mu0 = (real)j / (real)(n_nodes - 1);
+    layered_lobe_records(layers, n_layers, mu0, options, lut_fgd, lut_tir,
+                         records + j * (MAX_INTERFACES * LOBE_RECORD));
+}

@@ -223,4 +223,69 @@ inline real3 layered_brdf(real3 wi, real3 wo, __global const real *layers, int n
     return f;
 }
 
+/* ---- Lobe cache ------------------------------------------------------------------
+ * The recursion depends on the directions only through the scalar μ0 (cos θo in view
+ * mode, |wi·h| in half mode; the layer rotations enter the covariances, not μ0), so the
+ * lobes are a function of one variable.  Tables evaluate millions of pairs: they tabulate
+ * the lobes once on LOBE_CACHE nodes μ0_j = j/(n − 1) (kernel layered_lobe_table in
+ * eval_brdf.cl) and interpolate linearly in μ0, leaving per pair only n_lobes × (D, G2).
+ * The interpolation error is measured by the accuracy benchmark (tests bound it).
+ * Record of one lobe at one node: e.r, e.g, e.b, α_u, α_v, cos ψ, sin ψ, (pad). */
+#define LOBE_RECORD 8
+
+/* Write the records of all MAX_INTERFACES lobe slots for one μ0 (unused slots: e = 0). */
+inline void layered_lobe_records(__global const real *layers, int n_layers, real mu0,
+                                 int options, __global const real *lut_fgd,
+                                 __global const real *lut_tir, __global real *rec)
+{
+    layer_lobe lobes[MAX_INTERFACES];
+    int n = layered_lobes(layers, n_layers, mu0, options, lut_fgd, lut_tir, lobes);
+    for (int k = 0; k < MAX_INTERFACES; ++k) {
+        __global real *r = rec + k * LOBE_RECORD;
+        real4 g = k < n ? lobe_to_ggx(lobes[k].cov) : (real4)(R(1.0), R(1.0), R(1.0), R(0.0));
+        real3 e = k < n ? lobes[k].energy : (real3)(R(0.0), R(0.0), R(0.0));
+        r[0] = e.x; r[1] = e.y; r[2] = e.z;
+        r[3] = g.x; r[4] = g.y; r[5] = g.z; r[6] = g.w; r[7] = R(0.0);
+    }
+}
+
+/* f(wi, wo) from the lobe cache (n_nodes ≥ 2 records of MAX_INTERFACES lobes each). */
+inline real3 layered_brdf_cached(real3 wi, real3 wo, __global const real *layers,
+                                 int options, __global const real *cache, int n_nodes)
+{
+    const real3 zero3 = (real3)(R(0.0), R(0.0), R(0.0));
+    if (!(wi.z > R(0.0)) || !(wo.z > R(0.0))) return zero3;
+    real t = clamp01(recursion_cosine(wi, wo, options)) * (real)(n_nodes - 1);
+    int j = min((int)t, n_nodes - 2);
+    real w = t - (real)j;
+    __global const real *a = cache + j * (MAX_INTERFACES * LOBE_RECORD);
+    __global const real *b = a + MAX_INTERFACES * LOBE_RECORD;
+    real3 f = zero3;
+    int first = 0;
+    if (options & OPT_EXACT_TOP) {
+        f = interface_reflection_rgb(wi, wo, layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
+                                     layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI],
+                                     (real3)(layers[LAYER_ETA], layers[LAYER_ETA + 1],
+                                             layers[LAYER_ETA + 2]),
+                                     (real3)(layers[LAYER_K], layers[LAYER_K + 1],
+                                             layers[LAYER_K + 2]));
+        first = 1;
+    }
+    for (int k = first; k < MAX_INTERFACES; ++k) {
+        __global const real *ra = a + k * LOBE_RECORD, *rb = b + k * LOBE_RECORD;
+        real3 e = mix((real3)(ra[0], ra[1], ra[2]), (real3)(rb[0], rb[1], rb[2]), w);
+        if (!(e.x + e.y + e.z > R(0.0))) continue;
+        real au = mix(ra[3], rb[3], w), av = mix(ra[4], rb[4], w);
+        /* orientation: interpolate the unit vector (both records' ψ are from the same
+         * continuous eigenvector branch except at isotropy, where ψ does not matter) */
+        real c = mix(ra[5], rb[5], w), s = mix(ra[6], rb[6], w);
+        real n2 = c * c + s * s;
+        if (n2 > R(0.0)) { real inv = rsqrt(n2); c *= inv; s *= inv; } else { c = R(1.0); s = R(0.0); }
+        real3 wm;
+        f += e * microfacet_reflection_dg(to_layer_frame(wi, c, s), to_layer_frame(wo, c, s),
+                                          au, av, &wm);
+    }
+    return f;
+}
+
 #endif

@@ -5,7 +5,8 @@
  * with MATERIAL_ARGS; brdfgen/model.py builds the matching argument list
  * (material_kernel_args).  layers: n_layers packed rows (layer_layout.h); lut_fgd, lut_tir:
  * packed LUTs for the FGD energy back-ends (a 1-element dummy when unused); options: the
- * model's option bits (model_options.h).
+ * model's option bits (model_options.h); lobe_cache, lobe_cache_nodes: the tabulated lobes
+ * of layered.h's lobe cache (nodes = 0: evaluate the recursion per pair, exactly).
  */
 #ifndef BRDFGEN_MATERIAL_H
 #define BRDFGEN_MATERIAL_H
@@ -16,8 +17,9 @@
 #include "layered.h"
 
 #define MATERIAL_PARAMS __global const real *layers, const int n_layers, \
-    __global const real *lut_fgd, __global const real *lut_tir, const int options
-#define MATERIAL_ARGS layers, n_layers, lut_fgd, lut_tir, options
+    __global const real *lut_fgd, __global const real *lut_tir, const int options, \
+    __global const real *lobe_cache, const int lobe_cache_nodes
+#define MATERIAL_ARGS layers, n_layers, lut_fgd, lut_tir, options, lobe_cache, lobe_cache_nodes
 
 inline real3 layer_eta(__global const real *layer)
 {
@@ -41,8 +43,11 @@ inline real3 top_interface_brdf(real3 wi, real3 wo, __global const real *layer)
  * limit, computed without the recursion); otherwise the layered model (layered.h). */
 inline real3 material_brdf(real3 wi, real3 wo, MATERIAL_PARAMS)
 {
-    if (n_layers > 1 || !(options & OPT_EXACT_TOP))
+    if (n_layers > 1 || !(options & OPT_EXACT_TOP)) {
+        if (lobe_cache_nodes > 1)
+            return layered_brdf_cached(wi, wo, layers, options, lobe_cache, lobe_cache_nodes);
         return layered_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options);
+    }
     return top_interface_brdf(wi, wo, layers);
 }
 
