@@ -27,6 +27,10 @@ def atomic_path(path, suffix: str | None = None):
     suffix = path.suffix if suffix is None else suffix
     fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX + path.name + ".", suffix=suffix,
                                dir=path.parent)
+    # mkstemp creates 0600 files; give the result the permissions open() would (umask)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.fchmod(fd, 0o666 & ~umask)
     os.close(fd)
     tmp = Path(tmp)
     try:

@@ -1,0 +1,164 @@
+"""Looking a baked table up at arbitrary direction pairs.
+
+:func:`sample_table` converts (wi, wo) to the table's parameterisation (Rusinkiewicz
+half/difference angles or the two directions' spherical angles, the NumPy twin of
+kernels/table_param.h), applies the table's folds (module docstring of
+:mod:`brdfgen.tables.spec`) and interpolates multilinearly in the axes' warped
+coordinates (:meth:`brdfgen.io.Axis.continuous_index`: θh's sqrt warp inverted, periodic
+axes wrapped, others clamped to the end samples).  Cells without a value (negative,
+below the horizon) are left out of the interpolation and the weights of the others
+renormalised, so a lookup near the horizon is not dragged toward −1; a pair with a
+direction at or below the horizon gives 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..conventions import direction_to_spherical
+from ..errors import InputError
+from ..evaluate import check_directions
+from ..io.dataset import Dataset
+from ..reference.table_param import directions_to_half_diff
+
+__all__ = ["sample_table", "table_parameterization", "table_folds", "table_coordinates"]
+
+_RUSINKIEWICZ = {"theta_h", "theta_d", "phi_d"}
+_SPHERICAL = {"theta_i", "theta_o", "phi_o"}
+#: Direction pairs interpolated per block (bounds the temporaries).
+_BLOCK = 1 << 17
+
+
+def table_parameterization(ds: Dataset) -> str:
+    """"rusinkiewicz" or "spherical", from the axis names."""
+    names = {a.name for a in ds.axes}
+    if _RUSINKIEWICZ <= names and names <= _RUSINKIEWICZ | {"phi_h"}:
+        return "rusinkiewicz"
+    if _SPHERICAL <= names and names <= _SPHERICAL | {"phi_i"}:
+        return "spherical"
+    raise InputError("dataset", f"not a BRDF table: axes {[a.name for a in ds.axes]}")
+
+
+def table_folds(ds: Dataset) -> tuple:
+    """The folds of a table: from its metadata, else read off its azimuth axes (a file
+    declares every axis's range and periodicity, so this is not a guess)."""
+    recorded = ds.meta.get("table", {}).get("folds") if isinstance(ds.meta, dict) else None
+    if recorded is not None:
+        return tuple(recorded)
+    names = {a.name: a for a in ds.axes}
+    folds = []
+    azimuth = "phi_h" if "theta_h" in names else "phi_i"
+    if azimuth not in names:
+        folds.append("isotropy")
+    elif names[azimuth].range[1] <= math.pi + 1e-9:
+        folds.append("half_turn")
+    last = names["phi_d"] if "phi_d" in names else names["phi_o"]
+    if last.range[1] <= math.pi + 1e-9:
+        folds.append("reciprocity" if last.periodic and "phi_d" in names else "mirror")
+    return tuple(folds)
+
+
+def _mirror(phi):
+    """Fold an azimuth in [0, 2π) onto [0, π] by φ → 2π − φ (the y → −y mirror)."""
+    return np.where(phi > math.pi, 2.0 * math.pi - phi, phi)
+
+
+def table_coordinates(ds: Dataset, wi, wo) -> dict:
+    """Axis name -> coordinate (radians) of each pair, folded into the table's ranges."""
+    param = table_parameterization(ds)
+    folds = table_folds(ds)
+    names = {a.name for a in ds.axes}
+    if param == "rusinkiewicz":
+        th, ph, td, pd = directions_to_half_diff(wi, wo)
+        if "reciprocity" in folds:
+            pd = np.mod(pd, math.pi)
+        elif "mirror" in folds:
+            pd = _mirror(pd)
+        coords = {"theta_h": th, "theta_d": td, "phi_d": pd}
+        if "phi_h" in names:
+            coords["phi_h"] = np.mod(ph, math.pi) if "half_turn" in folds else ph
+        return coords
+    ti, pi = direction_to_spherical(wi)
+    to, po = direction_to_spherical(wo)
+    if "phi_i" not in names:
+        rel = np.mod(po - pi, 2.0 * math.pi)
+        return {"theta_i": ti, "theta_o": to,
+                "phi_o": _mirror(rel) if "mirror" in folds else rel}
+    if "half_turn" in folds:
+        turn = pi >= math.pi
+        pi = np.where(turn, pi - math.pi, pi)
+        po = np.where(turn, np.mod(po - math.pi, 2.0 * math.pi), po)
+    return {"theta_i": ti, "phi_i": pi, "theta_o": to, "phi_o": po}
+
+
+def _interpolate(ds: Dataset, coords: dict, method: str) -> np.ndarray:
+    """Multilinear (or nearest) lookup leaving out cells without a value."""
+    data = ds.data
+    idx = [a.continuous_index(coords[a.name]) for a in ds.axes]
+    m = idx[0].shape[0]
+    if method == "nearest":
+        sel = []
+        for a, t in zip(ds.axes, idx):
+            n = a.values.size
+            k = np.rint(t).astype(np.int64)
+            sel.append(np.mod(k, n) if a.periodic else np.clip(k, 0, n - 1))
+        v = np.asarray(data[tuple(sel)], np.float64)
+        return np.where(v[:, :1] >= 0.0, v, 0.0)
+    lo, frac = [], []
+    for t in idx:
+        f = np.floor(t)
+        lo.append(f.astype(np.int64))
+        frac.append(t - f)
+    acc = np.zeros((m, data.shape[-1]))
+    wsum = np.zeros(m)
+    for corner in range(1 << len(ds.axes)):
+        w = np.ones(m)
+        sel = []
+        for d, a in enumerate(ds.axes):
+            n = a.values.size
+            bit = (corner >> d) & 1
+            k = lo[d] + bit
+            sel.append(np.mod(k, n) if a.periodic else np.clip(k, 0, n - 1))
+            w = w * (frac[d] if bit else 1.0 - frac[d])
+        v = np.asarray(data[tuple(sel)], np.float64)
+        w = np.where(v[:, 0] >= 0.0, w, 0.0)
+        acc += w[:, None] * v
+        wsum += w
+    out = np.zeros_like(acc)
+    ok = wsum > 0.0
+    out[ok] = acc[ok] / wsum[ok, None]
+    return out
+
+
+def sample_table(dataset: Dataset, wi, wo, method: str = "linear") -> np.ndarray:
+    """f (..., n_channels) of a baked table at direction pairs wi, wo (unit vectors
+    (..., 3) in the surface frame, broadcast together), in the table's units (1/sr).
+
+    method: "linear" (multilinear in the warped coordinates, cells without a value left
+    out) or "nearest" (the nearest cell; MERL's reference lookup).  Pairs with a
+    direction at or below the horizon give 0.
+    """
+    if not isinstance(dataset, Dataset):
+        raise InputError("dataset", f"expected a brdfgen.io.Dataset, got "
+                         f"{type(dataset).__name__}")
+    if method not in ("linear", "nearest"):
+        raise InputError("method", f"{method!r} is not one of linear, nearest")
+    wi = check_directions(wi, "wi")
+    wo = check_directions(wo, "wo")
+    try:
+        shape = np.broadcast_shapes(wi.shape[:-1], wo.shape[:-1])
+    except ValueError:
+        raise InputError("wo", f"shape {wo.shape} does not broadcast with wi {wi.shape}") from None
+    wi = np.broadcast_to(wi, shape + (3,)).reshape(-1, 3)
+    wo = np.broadcast_to(wo, shape + (3,)).reshape(-1, 3)
+    out = np.zeros((wi.shape[0], dataset.data.shape[-1]))
+    for s in range(0, wi.shape[0], _BLOCK):
+        a, b = wi[s:s + _BLOCK], wo[s:s + _BLOCK]
+        above = (a[:, 2] > 0.0) & (b[:, 2] > 0.0)
+        if not above.any():
+            continue
+        coords = table_coordinates(dataset, a[above], b[above])
+        out[s:s + _BLOCK][above] = _interpolate(dataset, coords, method)
+    return out.reshape(shape + (dataset.data.shape[-1],))
