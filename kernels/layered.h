@@ -230,7 +230,8 @@ inline real3 layered_brdf(real3 wi, real3 wo, __global const real *layers, int n
  * the lobes once on LOBE_CACHE nodes μ0_j = j/(n − 1) (kernel layered_lobe_table in
  * eval_brdf.cl) and interpolate linearly in μ0, leaving per pair only n_lobes × (D, G2).
  * The interpolation error is measured by the accuracy benchmark (tests bound it).
- * Record of one lobe at one node: e.r, e.g, e.b, α_u, α_v, cos ψ, sin ψ, (pad). */
+ * Record of one lobe at one node: e.r, e.g, e.b, α_u, α_v, cos ψ, sin ψ, and in slot 0
+ * the number of lobes (else 0). */
 #define LOBE_RECORD 8
 
 /* Write the records of all MAX_INTERFACES lobe slots for one μ0 (unused slots: e = 0). */
@@ -245,7 +246,9 @@ inline void layered_lobe_records(__global const real *layers, int n_layers, real
         real4 g = k < n ? lobe_to_ggx(lobes[k].cov) : (real4)(R(1.0), R(1.0), R(1.0), R(0.0));
         real3 e = k < n ? lobes[k].energy : (real3)(R(0.0), R(0.0), R(0.0));
         r[0] = e.x; r[1] = e.y; r[2] = e.z;
-        r[3] = g.x; r[4] = g.y; r[5] = g.z; r[6] = g.w; r[7] = R(0.0);
+        r[3] = g.x; r[4] = g.y; r[5] = g.z; r[6] = g.w;
+        /* the pad of slot 0 carries the lobe count, so readers loop over real lobes only */
+        r[7] = k == 0 ? (real)n : R(0.0);
     }
 }
 
@@ -271,7 +274,8 @@ inline real3 layered_brdf_cached(real3 wi, real3 wo, __global const real *layers
                                              layers[LAYER_K + 2]));
         first = 1;
     }
-    for (int k = first; k < MAX_INTERFACES; ++k) {
+    int n_lobes = (int)a[7];
+    for (int k = first; k < n_lobes; ++k) {
         __global const real *ra = a + k * LOBE_RECORD, *rb = b + k * LOBE_RECORD;
         real3 e = mix((real3)(ra[0], ra[1], ra[2]), (real3)(rb[0], rb[1], rb[2]), w);
         if (!(e.x + e.y + e.z > R(0.0))) continue;

@@ -78,7 +78,11 @@ inline real3 interface_reflection_rgb(real3 wi, real3 wo, real alpha_x, real alp
     if (!(dg > R(0.0))) return (real3)(R(0.0), R(0.0), R(0.0));
     real c = dot(wi_l, wm);
     real3 f;
-    if (k.x > R(0.0) || k.y > R(0.0) || k.z > R(0.0)) {
+    if (k.x == R(0.0) && k.y == R(0.0) && k.z == R(0.0) && eta.x == eta.y && eta.y == eta.z) {
+        /* a dielectric (one IOR on every channel): one Fresnel evaluation, not three */
+        real fd = fresnel_dielectric(c, eta.x);
+        f = (real3)(fd, fd, fd);
+    } else if (k.x > R(0.0) || k.y > R(0.0) || k.z > R(0.0)) {
         f = (real3)(fresnel_conductor(c, eta.x, k.x), fresnel_conductor(c, eta.y, k.y),
                     fresnel_conductor(c, eta.z, k.z));
     } else {

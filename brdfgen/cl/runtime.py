@@ -150,25 +150,31 @@ class Runtime:
         return dtype
 
     # -- builds -------------------------------------------------------------------------
-    def build_options(self, precision: str, defines: dict | None = None) -> list[str]:
+    def build_options(self, precision: str, defines: dict | None = None,
+                      fast_math: bool = False) -> list[str]:
         # pyopencl's own headers (Random123's philox.cl, pyopencl-complex.h) are on the path
         # too: `#include <pyopencl-random123/philox.cl>`.
         opts = ["-I", str(kernels_dir()), "-I", str(_pyopencl_include_dir()),
                 f"-DBRDFGEN_DOUBLE={int(precision == 'float64')}"]
         for k, v in sorted((defines or {}).items()):
             opts.append(f"-D{k}={v}")
+        if fast_math:
+            # only where a benchmark showed no accuracy loss (brdfgen bench perf reports it)
+            opts.append("-cl-fast-relaxed-math")
         return opts
 
-    def program(self, source_name: str, precision: str, defines: dict | None = None):
+    def program(self, source_name: str, precision: str, defines: dict | None = None,
+                fast_math: bool = False):
         """Build (once per process; PoCL's disk cache makes later processes warm) the
         program of ``kernels/<source_name>`` at the given precision."""
         self.check_precision(precision)
-        key = (source_name, precision, tuple(sorted((defines or {}).items())))
+        key = (source_name, precision, tuple(sorted((defines or {}).items())), fast_math)
         with self._lock:
             prg = self._programs.get(key)
             if prg is None:
                 text = (kernels_dir() / source_name).read_text()
-                prg = self._build(text, self.build_options(precision, defines), source_name)
+                prg = self._build(text, self.build_options(precision, defines, fast_math),
+                                  source_name)
                 self._programs[key] = prg
             return prg
 
@@ -193,12 +199,13 @@ class Runtime:
                              f"options: {' '.join(options)}\n{exc}") from None
 
     def kernel(self, source_name: str, kernel_name: str, precision: str,
-               defines: dict | None = None):
+               defines: dict | None = None, fast_math: bool = False):
         """The kernel object, retrieved once and reused (pyopencl warns on repeats)."""
-        key = (source_name, kernel_name, precision, tuple(sorted((defines or {}).items())))
+        key = (source_name, kernel_name, precision, tuple(sorted((defines or {}).items())),
+               fast_math)
         k = self._kernels.get(key)
         if k is None:
-            prg = self.program(source_name, precision, defines)
+            prg = self.program(source_name, precision, defines, fast_math)
             k = _cl().Kernel(prg, kernel_name)
             self._kernels[key] = k
         return k

@@ -1,0 +1,338 @@
+"""``brdfgen bench perf``: the baker against the machine's own limits (issue 9).
+
+For each workload: time, throughput, peak memory, and ratios measured side by side in this
+run against (a) the float64 NumPy twin on a subset of the same cells, extrapolated, (b) the
+previous implementation (the layered recursion re-run for every cell, i.e. no lobe cache),
+(c) the device's limits measured here: an FMA-bound kernel (GFLOP/s) and a planar
+write-bandwidth kernel (GB/s), plus the disk's sequential write speed.
+
+Workloads: the 90×180×90×180 anisotropic 3-interface table (``--quick``: 45×90×45×90),
+the isotropic MERL table, each default LUT (when brdfgen.lut is installed), the Monte
+Carlo reference at a fixed sample count.  ``-o DIR`` also writes scaling plots (time
+against table size over 4 sizes spanning > 100×, and against the number of interfaces 1–4)
+and ``perf.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import best_of
+
+WORKLOAD = "perf"
+FULL = (90, 180, 90, 180)
+QUICK = (45, 90, 45, 90)
+
+#: Arithmetic per cell of the cached layered path, counted from the kernels (flop; sqrt,
+#: rsqrt and divisions count 1): cell → directions 30, exact top lobe (half vector 9,
+#: 2 frame rotations 12, D 12, G2 with 2 sqrt 24, 3 dielectric Fresnel 3×22) ≈ 123, and
+#: per statistical lobe (record interpolation 14, ψ renormalisation 5, rotations 12, half
+#: vector 9, D 12, G2 24, RGB accumulate 6) ≈ 82, plus table_value 4.
+FLOP_PER_CELL_BASE = 30 + 123 + 4
+FLOP_PER_LOBE = 82
+
+
+def flop_per_cell(n_interfaces: int) -> int:
+    return FLOP_PER_CELL_BASE + FLOP_PER_LOBE * max(n_interfaces - 1, 0)
+
+
+def _rss_peak_reset():
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+    except OSError:
+        pass
+
+
+def _rss_peak_mib() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def device_limits(rt, precision="float32"):
+    """(GFLOP/s of fma_throughput, GB/s of write_bandwidth) on this device."""
+    import pyopencl as cl
+    dtype = np.dtype(precision)
+    n, iters = 1 << 20, 512
+    out = cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, n * dtype.itemsize)
+    k = rt.kernel("bench_limits.cl", "fma_throughput", precision)
+
+    def fma():
+        k(rt.queue, (n,), None, np.int32(iters), dtype.type(0.999), dtype.type(1e-3), out)
+        rt.queue.finish()
+    fma()
+    t = best_of(fma, 3)
+    gflops = 16.0 * iters * n / t / 1e9
+    m = 1 << 24
+    bufs = [cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, m * dtype.itemsize) for _ in range(3)]
+    kw = rt.kernel("bench_limits.cl", "write_bandwidth", precision)
+
+    def write():
+        kw(rt.queue, (m,), None, dtype.type(1.0), *bufs)
+        rt.queue.finish()
+    write()
+    t = best_of(write, 3)
+    return gflops, 3 * m * dtype.itemsize / t / 1e9
+
+
+def disk_write_speed(folder: Path, nbytes=1 << 29) -> float:
+    """GB/s of one sequential write + fsync of nbytes into folder."""
+    block = np.zeros(1 << 24, np.uint8).tobytes()
+    p = folder / ".brdfgen-disk-probe"
+    t0 = time.perf_counter()
+    with open(p, "wb") as f:
+        for _ in range(nbytes // len(block)):
+            f.write(block)
+        f.flush()
+        os.fsync(f.fileno())
+    dt = time.perf_counter() - t0
+    p.unlink()
+    return nbytes / dt / 1e9
+
+
+def kernel_only_rate(material, spec, rt, lobe_cache_nodes, cells=1 << 23, fast_math=False,
+                     local_size=None, precision="float32"):
+    """Cells/s of bake_table on the device alone (no host copies, no disk)."""
+    import pyopencl as cl
+    from ..model import material_kernel_args
+    dtype = np.dtype(precision)
+    n = min(cells, spec.n_cells)
+    if local_size:
+        n -= n % local_size
+    k = rt.kernel("bake_table.cl", "bake_table", precision, fast_math=fast_math)
+    trig = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                     hostbuf=np.ascontiguousarray(spec.trig(), dtype))
+    outs = [cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, n * dtype.itemsize) for _ in range(3)]
+    args = [np.uint32(0), np.int32(n), np.int32(spec.param_code)] + \
+        [np.uint32(x) for x in spec.logical_sizes()] + [trig] + \
+        material_kernel_args(material, None, rt, precision, lobe_cache_nodes=lobe_cache_nodes) + outs
+
+    def run():
+        k(rt.queue, (n,), (local_size,) if local_size else None, *args)
+        rt.queue.finish()
+    run()
+    t = best_of(run, 3)
+    host = [np.empty(n, dtype) for _ in range(3)]
+    for h, b in zip(host, outs):
+        cl.enqueue_copy(rt.queue, h, b)
+    return n / t, np.stack(host, -1)
+
+
+def numpy_rate(material, spec, cells=1 << 14):
+    """Cells/s of the float64 NumPy twin on random cells of the spec, and those values."""
+    from ..evaluate import evaluate
+    from ..reference.table_param import table_cell_directions, table_value
+    rng = np.random.default_rng(9)
+    idx = np.sort(rng.choice(spec.n_cells, min(cells, spec.n_cells), replace=False))
+    wi, wo = table_cell_directions(idx, spec.param_code, *spec.logical_sizes(), spec.trig())
+    t0 = time.perf_counter()
+    f = evaluate(material, wi, wo, backend="numpy")
+    dt = time.perf_counter() - t0
+    return len(idx) / dt, idx, table_value(f, wi, wo)
+
+
+def _rel_err(got, ref):
+    ok = ref[:, 0] >= 0
+    return float(np.max(np.abs(got[ok] - ref[ok]) / np.maximum(np.abs(ref[ok]), 1e-2)))
+
+
+def table_workload(material, resolution, rt, tmp: Path, limits, disk_gbs, lines, fmt="merl4d"):
+    """Bake one table end to end and put it against the twin, the previous path and the
+    limits; appends report lines, returns a dict of the numbers."""
+    from ..model import TABLE_LOBE_CACHE_NODES
+    from ..tables import bake_table, table_spec
+    spec = table_spec(material, resolution, format=fmt)
+    gflops, gbs = limits
+    n_if = len(material.interfaces)
+    _rss_peak_reset()
+    t0 = time.perf_counter()
+    r = bake_table(material, spec, tmp / f"t.{fmt}", fmt, precision="float32", progress=False,
+                   resume=False)
+    t_bake = time.perf_counter() - t0
+    peak = _rss_peak_mib()
+    os.unlink(tmp / f"t.{fmt}")
+    np_rate, idx, ref = numpy_rate(material, spec)
+    rate_k, vals = kernel_only_rate(material, spec, rt, TABLE_LOBE_CACHE_NODES, cells=1 << 22)
+    rate_prev, _ = kernel_only_rate(material, spec, rt, 0, cells=1 << 20)
+    # accuracy of the fast path against the twin on the sampled cells
+    from ..reference.table_param import table_value  # noqa: F401  (documented above)
+    sub = idx[idx < len(vals)]
+    err = _rel_err(vals[sub].astype(np.float64), ref[: len(sub)]) if len(sub) else float("nan")
+    cells = spec.n_cells
+    bytes_out = cells * 3 * 4
+    flop = flop_per_cell(n_if)
+    d = dict(name=f"{material.name} {spec.describe()}", cells=cells, seconds=t_bake,
+             rate=cells / t_bake, kernel_rate=rate_k, prev_rate=rate_prev, numpy_rate=np_rate,
+             peak_mib=peak, gb=bytes_out / 1e9, err=err,
+             compute_frac=rate_k * flop / (gflops * 1e9), bw_frac=rate_k * 12 / (gbs * 1e9),
+             disk_frac=(bytes_out / t_bake) / (disk_gbs * 1e9), flop=flop)
+    lines.append(f"### {d['name']} ({n_if} interfaces, {cells} cells, {d['gb']:.2f} GB float32)")
+    lines.append(f"- end-to-end bake to {fmt}: {t_bake:.1f} s = {d['rate']:.3g} cells/s, peak RSS "
+                 f"{peak:.0f} MiB")
+    lines.append(f"- kernel alone: {rate_k:.3g} cells/s; previous implementation (recursion per "
+                 f"cell): {rate_prev:.3g} cells/s → {rate_k / rate_prev:.1f}× ")
+    lines.append(f"- NumPy twin: {np_rate:.3g} cells/s → end-to-end {d['rate'] / np_rate:.0f}×, "
+                 f"kernel {rate_k / np_rate:.0f}× (max rel. err of the fast path vs the twin "
+                 f"{err:.1e}, floored at 1e-2 1/sr)")
+    lines.append(f"- limits: ~{flop} flop/cell → kernel at {100 * d['compute_frac']:.0f} % of "
+                 f"the FMA peak ({gflops:.1f} GFLOP/s); output at {100 * d['bw_frac']:.1f} % of "
+                 f"the write bandwidth ({gbs:.1f} GB/s); end-to-end output rate "
+                 f"{bytes_out / t_bake / 1e9:.2f} GB/s = {100 * d['disk_frac']:.0f} % of the disk "
+                 f"({disk_gbs:.2f} GB/s)")
+    return d
+
+
+def _stack(n_interfaces):
+    from ..material import Material
+    layers = []
+    for i in range(n_interfaces - 1):
+        layers.append({"type": "dielectric", "ior": 1.5 + 0.2 * i, "alpha": [0.05 + 0.05 * i, 0.02],
+                       "rotation_deg": 20.0 * i})
+        layers.append({"type": "medium", "thickness": 0.2, "sigma_a": [0.1, 0.2, 0.3]})
+    layers.append({"type": "conductor", "ior": "Au", "alpha": [0.35, 0.1], "rotation_deg": 60})
+    return Material.from_dict({"layers": layers}, name=f"stack{n_interfaces}")
+
+
+def scaling(rt, out_dir: Path | None, lines):
+    """Kernel-only time against table size (4 sizes, > 100× apart) and interfaces 1–4."""
+    from ..model import TABLE_LOBE_CACHE_NODES
+    from ..tables import table_spec
+    m3 = _stack(3)
+    sizes, times = [], []
+    for res in ((12, 24, 12, 24), (22, 45, 22, 45), (32, 64, 32, 64), (45, 90, 45, 90)):
+        spec = table_spec(m3, res)
+        rate, _ = kernel_only_rate(m3, spec, rt, TABLE_LOBE_CACHE_NODES, cells=spec.n_cells)
+        sizes.append(spec.n_cells)
+        times.append(spec.n_cells / rate)
+    ifs, itimes = [1, 2, 3, 4], []
+    for n in ifs:
+        m = _stack(n)
+        spec = table_spec(m, (32, 64, 32, 64))
+        rate, _ = kernel_only_rate(m, spec, rt, TABLE_LOBE_CACHE_NODES, cells=spec.n_cells)
+        itimes.append(spec.n_cells / rate)
+    lines.append("### Scaling (kernel alone, float32)")
+    lines.append("| table cells | seconds | ns/cell |")
+    lines.append("|---|---|---|")
+    for c, t in zip(sizes, times):
+        lines.append(f"| {c} | {t:.3f} | {1e9 * t / c:.1f} |")
+    lines.append("")
+    lines.append("| interfaces | seconds (32×64×32×64) | vs 1 interface |")
+    lines.append("|---|---|---|")
+    for n, t in zip(ifs, itimes):
+        lines.append(f"| {n} | {t:.3f} | {t / itimes[0]:.2f}× |")
+    if out_dir is not None:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+        ax[0].loglog(sizes, times, "o-", label="measured")
+        ax[0].loglog(sizes, [times[-1] * s / sizes[-1] for s in sizes], "--", label="linear")
+        ax[0].set_xlabel("table cells")
+        ax[0].set_ylabel("kernel time [s]")
+        ax[0].legend()
+        ax[0].set_title("3 interfaces")
+        ax[1].plot(ifs, itimes, "o-")
+        ax[1].set_xlabel("interfaces")
+        ax[1].set_ylabel("kernel time [s], 32x64x32x64")
+        ax[1].set_xticks(ifs)
+        fig.tight_layout()
+        fig.savefig(out_dir / "scaling.png", dpi=110)
+        plt.close(fig)
+    return sizes, times, ifs, itimes
+
+
+def fast_math_check(material, spec, rt, lines):
+    """-cl-fast-relaxed-math: speed and error against the default build on the same cells."""
+    from ..model import TABLE_LOBE_CACHE_NODES
+    r0, v0 = kernel_only_rate(material, spec, rt, TABLE_LOBE_CACHE_NODES, cells=1 << 21)
+    r1, v1 = kernel_only_rate(material, spec, rt, TABLE_LOBE_CACHE_NODES, cells=1 << 21,
+                              fast_math=True)
+    ok = v0[:, 0] >= 0
+    err = float(np.max(np.abs(v1[ok] - v0[ok]) / np.maximum(np.abs(v0[ok]), 1e-2)))
+    lines.append(f"- `-cl-fast-relaxed-math`: {r1 / r0:.2f}× the default build's speed, max "
+                 f"rel. deviation {err:.1e} → {'adopted' if err < 1e-4 and r1 > 1.1 * r0 else 'not adopted'}")
+    for ls in (64, 256):
+        r, _ = kernel_only_rate(material, spec, rt, TABLE_LOBE_CACHE_NODES, cells=1 << 21,
+                                local_size=ls)
+        lines.append(f"- local size {ls}: {r / r0:.2f}× the driver's choice")
+
+
+def run(args) -> int:
+    from ..cl.runtime import get_runtime
+    from ..material import Material
+    rt = get_runtime(args.device)
+    quick = getattr(args, "n", 0) < FULL[0] * FULL[1] * FULL[2] * FULL[3]
+    out_dir = Path(args.output) if args.output else None
+    if out_dir:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    lines = [f"# brdfgen bench perf — device {rt.name}", ""]
+    limits = device_limits(rt)
+    lines.append(f"Measured limits: FMA {limits[0]:.1f} GFLOP/s (float32), planar writes "
+                 f"{limits[1]:.1f} GB/s.")
+    scene = Path(__file__).resolve().parents[2] / "examples" / "scene.toml"
+    with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
+        tmp = Path(tmp)
+        disk = disk_write_speed(tmp)
+        lines.append(f"Disk sequential write (+fsync): {disk:.2f} GB/s.")
+        lines.append("")
+        m3 = Material.from_toml(scene, "double_coated_brushed_gold")
+        res = QUICK if quick else FULL
+        table_workload(m3, res, rt, tmp, limits, disk, lines)
+        fast_math_check(m3, __import__("brdfgen.tables", fromlist=["table_spec"]).table_spec(
+            m3, QUICK), rt, lines)
+        iso = Material.from_toml(scene, "rough_gold")
+        table_workload(iso, None, rt, tmp, limits, disk, lines, fmt="merl")
+    lines.append("")
+    lut_lines(lines)
+    mc_lines(rt, lines)
+    lines.append("")
+    scaling(rt, out_dir, lines)
+    text = "\n".join(lines)
+    print(text)
+    if out_dir:
+        (out_dir / "perf.md").write_text(text + "\n")
+    return 0
+
+
+def lut_lines(lines):
+    try:
+        from .. import lut
+    except ImportError:
+        lines.append("LUTs: brdfgen.lut not installed")
+        return
+    lines.append("### Default LUTs (bake time)")
+    for name in sorted(lut.LUTS):
+        t0 = time.perf_counter()
+        ds = lut.bake_lut(name)
+        t = time.perf_counter() - t0
+        lines.append(f"- {name}: {ds.data.shape[:-1]} × {ds.data.shape[-1]} channels in {t:.2f} s")
+
+
+def mc_lines(rt, lines):
+    from ..montecarlo import mc_evaluate
+    from .layered import STACK
+    from ..material import Material
+    m = Material.from_dict(STACK)
+    rng = np.random.default_rng(1)
+    from . import random_hemisphere
+    wi, wo = random_hemisphere(rng, 1024), random_hemisphere(rng, 1024)
+    samples = 1024
+    mc_evaluate(m, wi[:8], wo[:8], samples=16)
+    t0 = time.perf_counter()
+    mc_evaluate(m, wi, wo, samples=samples)
+    t = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    mc_evaluate(m, wi[:4], wo[:4], samples=256, backend="numpy")
+    t_np = (time.perf_counter() - t0) * (1024 * samples) / (4 * 256)
+    lines.append(f"### Monte Carlo reference: 1024 pairs × {samples} samples (3 interfaces)")
+    lines.append(f"- OpenCL float32 {t:.2f} s = {1024 * samples / t:.3g} samples/s; NumPy twin "
+                 f"(4 pairs × 256, extrapolated) {t_np:.0f} s → {t_np / t:.0f}×")

@@ -1,0 +1,29 @@
+/* bench_limits.cl -- the machine's limits on the same OpenCL device, for brdfgen bench perf:
+ * a compute-bound FMA kernel and a write-bandwidth kernel.  No physics. */
+#include "brdfgen_real.h"
+
+/* 8 independent multiply-add chains of `iters` steps per work item: 2 flop each, so
+ * 16 · iters flop per item.  Written as x * a + b, which clang contracts to the hardware
+ * FMA; PoCL's fma() builtin is a slow library call (toolchain.md §1).  The result is
+ * written so nothing is optimised away. */
+__kernel void fma_throughput(const int iters, const real a, const real b, __global real *out)
+{
+    int g = get_global_id(0);
+    real x0 = (real)g * R(1e-7), x1 = x0 + R(0.1), x2 = x0 + R(0.2), x3 = x0 + R(0.3);
+    real x4 = x0 + R(0.4), x5 = x0 + R(0.5), x6 = x0 + R(0.6), x7 = x0 + R(0.7);
+    for (int i = 0; i < iters; ++i) {
+        x0 = x0 * a + b; x1 = x1 * a + b; x2 = x2 * a + b; x3 = x3 * a + b;
+        x4 = x4 * a + b; x5 = x5 * a + b; x6 = x6 * a + b; x7 = x7 * a + b;
+    }
+    out[g] = x0 + x1 + x2 + x3 + x4 + x5 + x6 + x7;
+}
+
+/* Three planar output streams, like bake_table writes: 3 · sizeof(real) bytes per item. */
+__kernel void write_bandwidth(const real v, __global real *a, __global real *b, __global real *c)
+{
+    int g = get_global_id(0);
+    real x = v + (real)g;
+    a[g] = x;
+    b[g] = x + R(1.0);
+    c[g] = x + R(2.0);
+}
