@@ -189,10 +189,11 @@ m = Material.from_dict({"layers": [{"type": "conductor", "ior": "Au", "alpha": [
                                     "rotation_deg": 20}]}, name="m")
 out, budget, fmt = Path(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
 ext = {"merl4d": ".brdf4d", "npy": ".npy"}[fmt]
-# warm up (kernel build, buffers of the runtime) so only the bake itself is measured
-bake_table(m, table_spec(m, (4, 8, 4, 8)), out / ("warm" + ext), fmt, chunk_bytes=budget,
-           progress=False)
+# warm up with the same spec and chunking: PoCL compiles a kernel per launch geometry at
+# its first launch (tens of MB of LLVM memory on a cold cache), which is not the bake's
 spec = table_spec(m, (36, 72, 36, 72))
+bake_table(m, spec, out / ("warm" + ext), fmt, chunk_bytes=budget, progress=False)
+os.unlink(out / ("warm" + ext))
 open("/proc/self/clear_refs", "w").write("5")   # reset the peak RSS (Linux >= 4.0)
 before = status("VmRSS")
 r = bake_table(m, spec, out / ("big" + ext), fmt, chunk_bytes=budget, progress=False)
