@@ -4,12 +4,18 @@ Per output the manifest records the spec hash (material + spec + options + code 
 a hash of the decoded data in a canonical form — not the file bytes, which differ between
 OpenEXR library versions — summary statistics, device and precision.  ``compare_datasets``
 produces the readable diff that ``brdfgen verify`` prints.
+
+Every function here walks the data in blocks of at most :data:`BLOCK_BYTES` along the
+leading axes, so a memory-mapped multi-GB table is hashed, summarised and compared in
+bounded memory; the results do not depend on the block size except for the last bits of
+the summary means.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,40 +24,122 @@ import numpy as np
 from .errors import InputError
 from .io.atomic import atomic_write_bytes
 
-__all__ = ["data_digest", "summary", "compare_datasets", "Diff", "load_manifest",
-           "write_manifest", "MANIFEST_VERSION"]
+__all__ = ["data_digest", "summary", "fingerprint", "compare_datasets", "compare_summaries",
+           "Diff", "load_manifest", "write_manifest", "default_tolerance", "MANIFEST_VERSION",
+           "DEFAULT_TOLERANCE", "BLOCK_BYTES"]
 
 MANIFEST_VERSION = 1
+#: Largest block (bytes of the array's own dtype) hashed or compared at once.
+BLOCK_BYTES = 32 << 20
+#: Tolerance (rtol, atol; atol in the data's unit, 1/sr for tables) where bit-identical
+#: output is not promised (another device or precision).  float32 kernels on different
+#: OpenCL devices differ by a few ulps per operation (FMA contraction, builtin accuracy),
+#: which the layered recursion compounds to ~1e-5 relative; 1e-3 leaves margin without
+#: hiding a real change.  float64 results agree to ~1e-12.
+DEFAULT_TOLERANCE = {"float32": {"rtol": 1e-3, "atol": 1e-6},
+                     "float64": {"rtol": 1e-9, "atol": 1e-12}}
+
+
+def default_tolerance(precision: str) -> dict:
+    """{rtol, atol} for a precision name (float32 when unknown)."""
+    return dict(DEFAULT_TOLERANCE.get(precision, DEFAULT_TOLERANCE["float32"]))
+
+
+def _blocks(data: np.ndarray, start: int = 0):
+    """(flat element offset, block) pairs covering ``data`` in C order, each block a view of
+    whole leading-axis slices holding at most BLOCK_BYTES (recursing into one slice when a
+    single slice is larger, but never splitting the last axis, the channels), so
+    concatenating the blocks gives the C-order array."""
+    if data.ndim == 0:
+        yield start, data.reshape(1)
+        return
+    row = int(np.prod(data.shape[1:], dtype=np.int64))
+    row_bytes = max(1, row * data.dtype.itemsize)
+    if row_bytes > BLOCK_BYTES and data.ndim > 2:
+        for i in range(data.shape[0]):
+            yield from _blocks(data[i], start + i * row)
+        return
+    step = max(1, BLOCK_BYTES // row_bytes)
+    for i in range(0, data.shape[0], step):
+        yield start + i * row, data[i:i + step]
+
+
+def _preamble(ds, dtype) -> bytes:
+    pre = {"dtype": dtype.str, "shape": list(ds.data.shape), "channels": list(ds.channels),
+           "axes": [{"name": a.name, "warp": a.warp, "sampling": a.sampling,
+                     "values": [float(v).hex() for v in a.values]} for a in ds.axes]}
+    return json.dumps(pre, sort_keys=True).encode()
+
+
+class _Stats:
+    """Per-channel accumulators of :func:`summary`."""
+
+    def __init__(self, channels):
+        self.channels = list(channels)
+        c = len(self.channels)
+        self.lo = [math.inf] * c
+        self.hi = [-math.inf] * c
+        self.total = [0.0] * c
+        self.finite = [0] * c
+        self.non_finite = [0] * c
+        self.negative = [0] * c
+
+    def add(self, block: np.ndarray) -> None:
+        flat = np.asarray(block, np.float64).reshape(-1, block.shape[-1])
+        for c in range(flat.shape[1]):
+            x = flat[:, c]
+            fin = np.isfinite(x)
+            xf = x[fin]
+            self.non_finite[c] += int(x.size - xf.size)
+            if xf.size:
+                self.lo[c] = min(self.lo[c], float(xf.min()))
+                self.hi[c] = max(self.hi[c], float(xf.max()))
+                self.total[c] += float(xf.sum())
+                self.finite[c] += int(xf.size)
+                self.negative[c] += int((xf < 0).sum())
+
+    def result(self) -> dict:
+        out = {}
+        for c, name in enumerate(self.channels):
+            n = self.finite[c]
+            out[name] = {"min": self.lo[c] if n else None, "max": self.hi[c] if n else None,
+                         "mean": self.total[c] / n if n else None,
+                         "non_finite": self.non_finite[c], "negative": self.negative[c]}
+        return out
+
+
+def fingerprint(ds) -> tuple[str, dict]:
+    """(:func:`data_digest`, :func:`summary`) of a dataset in one pass over its data."""
+    data = ds.data
+    le = data.dtype.newbyteorder("<")
+    h = hashlib.sha256(_preamble(ds, le))
+    stats = _Stats(ds.channels)
+    for _, block in _blocks(data if data.ndim else data.reshape(1)):
+        part = np.ascontiguousarray(block, dtype=le)
+        h.update(memoryview(part).cast("B"))
+        stats.add(block)
+    return h.hexdigest(), stats.result()
 
 
 def data_digest(ds) -> str:
     """SHA-256 of the decoded data in canonical form: a JSON preamble (dtype, shape,
     channel names, axes with their sample coordinates as float64 hex) then the array as
     C-contiguous little-endian bytes of its own dtype."""
-    data = np.ascontiguousarray(ds.data)
-    le = data.astype(data.dtype.newbyteorder("<"), copy=False)
-    pre = {"dtype": le.dtype.str, "shape": list(data.shape), "channels": list(ds.channels),
-           "axes": [{"name": a.name, "warp": a.warp, "sampling": a.sampling,
-                     "values": [float(v).hex() for v in a.values]} for a in ds.axes]}
-    h = hashlib.sha256(json.dumps(pre, sort_keys=True).encode())
-    h.update(le.tobytes())
+    data = ds.data
+    le = data.dtype.newbyteorder("<")
+    h = hashlib.sha256(_preamble(ds, le))
+    for _, block in _blocks(data):
+        h.update(memoryview(np.ascontiguousarray(block, dtype=le)).cast("B"))
     return h.hexdigest()
 
 
 def summary(ds) -> dict:
     """Per-channel min, max, mean (finite values) and counts of non-finite and negative
     values (negative = MERL's 'no value' marker where a format uses it)."""
-    out = {}
-    data = np.asarray(ds.data, np.float64)
-    for c, name in enumerate(ds.channels):
-        x = data[..., c]
-        fin = np.isfinite(x)
-        xf = x[fin]
-        out[name] = {"min": float(xf.min()) if xf.size else None,
-                     "max": float(xf.max()) if xf.size else None,
-                     "mean": float(xf.mean()) if xf.size else None,
-                     "non_finite": int((~fin).sum()), "negative": int((xf < 0).sum())}
-    return out
+    stats = _Stats(ds.channels)
+    for _, block in _blocks(ds.data):
+        stats.add(block)
+    return stats.result()
 
 
 @dataclass
@@ -83,40 +171,92 @@ def compare_datasets(expected, actual, rtol: float = 0.0, atol: float = 0.0) -> 
                     f"{expected.data.shape}")
     if tuple(expected.channels) != tuple(actual.channels):
         return Diff(False, f"channels {actual.channels} differ from {expected.channels}")
-    e = np.asarray(expected.data, np.float64)
-    a = np.asarray(actual.data, np.float64)
-    both_nan = np.isnan(e) & np.isnan(a)
-    dev = np.where(both_nan, 0.0, np.abs(a - e))
-    dev = np.where(np.isnan(dev), np.inf, dev)
-    allowed = atol + rtol * np.abs(np.where(np.isfinite(e), e, 0.0))
-    bad = dev > allowed
-    if rtol == 0 and atol == 0:
-        bad = ~(both_nan | (a == e))
-    n_bad = int(bad.sum())
-    rel = dev / np.maximum(np.abs(e), 1e-30)
-    worst = np.unravel_index(int(np.argmax(np.where(bad, dev, -1.0) if n_bad else dev)), e.shape)
-    max_abs, max_rel = float(dev.max(initial=0.0)), float(rel[np.isfinite(rel)].max(initial=0.0))
+    shape = expected.data.shape
+    exact = rtol == 0 and atol == 0
+    n_bad = 0
+    max_abs = max_rel = 0.0
+    worst = None                      # (deviation, flat index, e, a, rel) of the worst bad cell
+    size = int(np.prod(shape, dtype=np.int64))
+    for (off, eb), (_, ab) in zip(_blocks(expected.data), _blocks(actual.data)):
+        e = np.asarray(eb, np.float64).ravel()
+        a = np.asarray(ab, np.float64).ravel()
+        both_nan = np.isnan(e) & np.isnan(a)
+        dev = np.where(both_nan, 0.0, np.abs(a - e))
+        dev = np.where(np.isnan(dev), np.inf, dev)
+        if exact:
+            bad = ~(both_nan | (a == e))
+        else:
+            bad = dev > atol + rtol * np.abs(np.where(np.isfinite(e), e, 0.0))
+        rel = dev / np.maximum(np.abs(e), 1e-30)
+        max_abs = max(max_abs, float(dev.max(initial=0.0)))
+        max_rel = max(max_rel, float(rel[np.isfinite(rel)].max(initial=0.0)))
+        k = int(bad.sum())
+        if k:
+            n_bad += k
+            j = int(np.argmax(np.where(bad, dev, -1.0)))
+            if worst is None or dev[j] > worst[0]:
+                worst = (float(dev[j]), off + j, e[j], a[j], float(rel[j]))
     if not n_bad:
-        return Diff(True, f"identical within tolerance (max |Δ| = {max_abs:.3g})", max_abs, max_rel)
-    msg = (f"{n_bad} of {e.size} values differ (tolerance rtol={rtol:g}, atol={atol:g}); "
-           f"worst at {_coords(expected, worst)}: expected {e[worst]:.9g}, got {a[worst]:.9g} "
-           f"(|Δ| = {dev[worst]:.3g}, rel {rel[worst]:.3g})")
+        return Diff(True, f"identical within tolerance (max |Δ| = {max_abs:.3g})", max_abs,
+                    max_rel)
+    dev, flat, e, a, rel = worst
+    index = np.unravel_index(flat, shape)
+    msg = (f"{n_bad} of {size} values differ (tolerance rtol={rtol:g}, atol={atol:g}); "
+           f"worst at {_coords(expected, index)}: expected {e:.9g}, got {a:.9g} "
+           f"(|Δ| = {dev:.3g}, rel {rel:.3g})")
     return Diff(False, msg, max_abs, max_rel)
 
 
+def compare_summaries(expected: dict, actual: dict, rtol: float = 0.0,
+                      atol: float = 0.0) -> Diff:
+    """Compare two :func:`summary` dicts (per-channel min, max, mean and counts) within
+    |a − e| ≤ atol + rtol·|e|: the check left when the expected data itself is not at
+    hand.  The message lists every statistic that is off."""
+    if set(expected) != set(actual):
+        return Diff(False, f"channels {sorted(actual)} differ from {sorted(expected)}")
+    off = []
+    worst = 0.0
+    for ch in expected:
+        for key in ("min", "max", "mean", "non_finite", "negative"):
+            e, a = expected[ch].get(key), actual[ch].get(key)
+            if e is None or a is None:
+                if e != a:
+                    off.append(f"{ch} {key} {e} -> {a}")
+                continue
+            d = abs(float(a) - float(e))
+            worst = max(worst, d)
+            allowed = 0.0 if key in ("non_finite", "negative") else atol + rtol * abs(float(e))
+            if d > allowed:
+                off.append(f"{ch} {key} {e:.9g} -> {a:.9g}")
+    if off:
+        return Diff(False, "summary statistics differ: " + "; ".join(off), worst)
+    return Diff(True, f"summary statistics agree (max |Δ| = {worst:.3g})", worst)
+
+
 def load_manifest(path) -> dict:
+    """The parsed manifest at ``path`` (InputError naming the file when it is missing or
+    is not a brdfgen manifest)."""
     path = Path(path)
     try:
         doc = json.loads(path.read_text())
     except FileNotFoundError:
         raise InputError(str(path), "manifest not found") from None
-    except json.JSONDecodeError as exc:
+    except IsADirectoryError:
+        raise InputError(str(path), "is a folder, not a manifest file") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(str(path), f"not a JSON manifest: {exc}") from None
-    if doc.get("brdfgen_manifest") != MANIFEST_VERSION or not isinstance(doc.get("outputs"), dict):
+    if not isinstance(doc, dict) or doc.get("brdfgen_manifest") != MANIFEST_VERSION or \
+            not isinstance(doc.get("outputs"), dict):
         raise InputError(str(path), "not a brdfgen manifest (missing brdfgen_manifest/outputs)")
     return doc
 
 
-def write_manifest(path, doc: dict):
+def manifest_bytes(doc: dict) -> bytes:
+    """The exact bytes :func:`write_manifest` writes for ``doc`` (stable key order)."""
     doc = dict(doc, brdfgen_manifest=MANIFEST_VERSION)
-    atomic_write_bytes(path, (json.dumps(doc, indent=1, sort_keys=True) + "\n").encode())
+    return (json.dumps(doc, indent=1, sort_keys=True) + "\n").encode()
+
+
+def write_manifest(path, doc: dict):
+    """Write ``doc`` as the manifest at ``path``, atomically."""
+    atomic_write_bytes(path, manifest_bytes(doc))

@@ -1,5 +1,6 @@
 """``brdfgen bake`` (table outputs of a scene file, validated before any work) and
-``brdfgen info`` (every format brdfgen writes)."""
+``brdfgen info`` (every format brdfgen writes).  Scene-level planning, skipping, manifests
+and bad input in depth: tests/test_scene_*.py."""
 
 import shutil
 from pathlib import Path
@@ -10,8 +11,8 @@ import pytest
 from brdfgen.cli import main
 from brdfgen.errors import InputError
 from brdfgen.io import read
-from brdfgen.tables import scene as tscene
-from brdfgen.tables.scene import TableOutput, plan_outputs
+from brdfgen import scene as bscene
+from brdfgen.scene import TableOutput, bake_scene, load_scene, plan_bake, plan_outputs
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -178,19 +179,19 @@ def test03_bad_entries_raise_input_error_naming_the_key(tmp_path, capsys, entry,
         plan_outputs(scene)
     assert main(["bake", str(scene), "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("brdfgen: error: outputs[1].") or "materials." in err
+    assert err.startswith(f"brdfgen: error: {scene}: outputs[1].") or "materials." in err
     assert not (tmp_path / "out").exists()          # validated before any work
 
 
 @pytest.mark.parametrize("materials,outputs,needle", [
     (MATERIALS.replace("alpha = 0.3", "alpha = -0.3"),
      '[[outputs]]\nmaterial = "rough"\nkind = "table"\nformat = "npy"\npath = "a.npy"\n',
-     r"^materials\.rough\.layers\[0\]\.alpha: -0\.3 is out of range"),
-    (MATERIALS, "", r"^outputs: scene\.toml lists no \[\[outputs\]\]"),
-    ('outputs = 3\n' + MATERIALS, "", r"^outputs: must be an array of tables"),
+     r"scene\.toml: materials\.rough\.layers\[0\]\.alpha: -0\.3 is out of range"),
+    (MATERIALS, "", r"scene\.toml: outputs: scene\.toml lists no \[\[outputs\]\]"),
+    ('outputs = 3\n' + MATERIALS, "", r"scene\.toml: outputs: must be an array of tables"),
     (MATERIALS, '[[outputs]]\nmaterial = "rough"\nkind = "table"\nformat = "npy"\npath = "a.npy"\n'
      '[[outputs]]\nmaterial = "brushed"\nkind = "table"\nformat = "npy"\npath = "./a.npy"\n',
-     r"^outputs\[1\]\.path: .*a\.npy is also the path of outputs\[0\]"),
+     r"scene\.toml: outputs\[1\]\.path: .*a\.npy is also the path of outputs\[0\]"),
     (MATERIALS + "[broken", "", r"malformed TOML"),
 ])
 def test04_bad_scene_shapes(tmp_path, materials, outputs, needle):
@@ -203,30 +204,38 @@ LUT = ('[[outputs]]\nkind = "lut"\nlut = "dfg"\nformat = "exr"\nresolution = [16
 
 
 def test05_lut_outputs_without_brdfgen_lut_are_refused(tmp_path, monkeypatch):
-    monkeypatch.setattr(tscene, "_bake_lut_function", lambda: None)
-    with pytest.raises(InputError, match=r"^outputs\[0\]\.kind: LUT outputs are not available"):
+    monkeypatch.setattr(bscene, "_bake_lut_function", lambda: None)
+    with pytest.raises(InputError, match=r"scene\.toml: outputs\[0\]\.kind: LUT outputs are "
+                       r"not available"):
         plan_outputs(_scene(tmp_path, LUT))
 
 
 def test06_lut_outputs_go_to_bake_lut(tmp_path, monkeypatch):
     calls = []
 
-    def bake_lut(name, resolution=None, format="exr", path=None, device=None):
-        calls.append(dict(name=name, resolution=resolution, format=format, path=path))
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_bytes(b"lut")
-    monkeypatch.setattr(tscene, "_bake_lut_function", lambda: bake_lut)
+    def bake_lut(name, resolution=None, samples=None, device=None, **switches):
+        from brdfgen.io import Axis, Dataset
+        calls.append(dict(name=name, resolution=resolution, samples=samples, **switches))
+        axes = [Axis.regular("cos_theta", 0, 1, resolution[0]),
+                Axis.regular("alpha", 0, 1, resolution[1])]
+        return Dataset(np.ones(tuple(resolution) + (2,), np.float32), axes, ("scale", "bias"))
+    monkeypatch.setattr(bscene, "_bake_lut_function", lambda: bake_lut)
     table = ('[[outputs]]\nmaterial = "rough"\nkind = "table"\nformat = "npy"\n'
              'resolution = [4, 4, 8]\npath = "out/t.npy"\n')
     plan = plan_outputs(_scene(tmp_path, LUT + table))
     assert isinstance(plan[1], TableOutput)
-    tscene.bake_outputs(plan, progress=False, report=lambda s: None)
-    assert calls == [dict(name="dfg", resolution=[16, 8], format="exr",
-                          path=(tmp_path / "out" / "dfg.exr").resolve())]
+    bake_scene(plan_bake(load_scene(tmp_path / "scene.toml")), progress=False,
+               report=lambda s: None)
+    assert calls == [dict(name="dfg", resolution=[16, 8], samples=None)]
+    assert read(tmp_path / "out" / "dfg.exr").channels == ("scale", "bias")
     assert (tmp_path / "out" / "t.npy").is_file()
-    with pytest.raises(InputError, match=r"^outputs\[0\]\.samples: unknown key for LUT "
-                       r"outputs; brdfgen\.lut\.bake_lut takes: resolution, format, path"):
-        plan_outputs(_scene(tmp_path, LUT.replace('lut = "dfg"', 'lut = "dfg"\nsamples = 9')))
+    with pytest.raises(InputError, match=r"scene\.toml: outputs\[0\]\.sampels: unknown key "
+                       r"\(did you mean 'samples'\?\); valid keys: kind, lut, format, "
+                       r"resolution, samples, path, tolerance"):
+        plan_outputs(_scene(tmp_path, LUT.replace('lut = "dfg"', 'lut = "dfg"\nsampels = 9')))
+    with pytest.raises(InputError, match=r"scene\.toml: outputs\[0\]\.resolution: \[16, 8, 4\] "
+                       r"has 3 entries; LUT 'dfg' has 2 axes"):
+        plan_outputs(_scene(tmp_path, LUT.replace("[16, 8]", "[16, 8, 4]")))
 
 
 def test07_example_scene_bakes(tmp_path):
@@ -238,6 +247,7 @@ def test07_example_scene_bakes(tmp_path):
     assert by_name["brushed_gold"].format == "merl4d"
     assert by_name["brushed_gold"].spec.shape == (32, 64, 32, 64)
     assert by_name["rough_gold"].format == "merl" and by_name["rough_gold"].material.is_isotropic
-    tscene.bake_outputs(tables, progress=False, report=lambda s: None)
+    bake_scene(plan_bake(load_scene(tmp_path / "scene.toml")), progress=False,
+               report=lambda s: None)
     assert (tmp_path / "out" / "rough_gold.binary").stat().st_size == 34992012
     assert read(tmp_path / "out" / "brushed_gold.brdf4d").data.shape == (32, 64, 32, 64, 3)

@@ -61,7 +61,8 @@ def read(path) -> Dataset:
     path = Path(path)
     if not path.is_file():
         raise InputError(str(path), "file not found")
-    head = path.read_bytes()[:64] if path.stat().st_size < 1 << 16 else open(path, "rb").read(64)
+    with open(path, "rb") as f:
+        head = f.read(64)
     for module in formats().values():
         sniff = getattr(module, "sniff", None)
         if sniff is not None and sniff(head):

@@ -1,0 +1,338 @@
+"""Scene bakes that outgrow one machine: outputs and table chunks over a Dask distributed
+cluster (``brdfgen bake SCENE --scheduler ADDRESS``).
+
+Dask (the ``distributed`` package) is imported only here and only when a scheduler is
+given, so brdfgen works without it.
+
+How the work is split:
+
+- The coordinator (the process running ``brdfgen bake``) validates and plans the scene,
+  checks each table's symmetries on its own device (the spec), computes the model LUTs the
+  FGD energy modes need (once), and opens each table's resumable temporary file with its
+  journal (:mod:`brdfgen.tables.journal`): a bake interrupted here resumes locally or on a
+  cluster alike, since the journal key is the same.
+- Each table's missing cell ranges become tasks of at most ``chunk_bytes`` worth of
+  buffers, and at least :data:`TASKS_PER_WORKER` tasks per worker when the table is large
+  enough.  A worker builds its own OpenCL context and kernels (``get_runtime`` in the
+  worker process, cached for the tasks that follow), computes the cells and either writes
+  them at their offsets of the temporary file — when it sees that file, i.e. the file
+  system is shared, as on one machine — or returns the arrays for the coordinator to
+  write.  The coordinator journals each range once it is on disk and renames the file into
+  place when every range is, so a killed coordinator or worker leaves no truncated file.
+- LUT outputs are baked whole by a worker (each LUT is small) and the Dataset returned;
+  the coordinator writes it atomically.  Copies of identical outputs stay on the
+  coordinator (no kernel work).
+
+Every cell is computed from its index alone, so the data (and the manifest's data hashes)
+are those of a local bake on the same kind of device.
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import threading
+import time
+
+import numpy as np
+
+from .errors import DeviceError, InputError
+
+__all__ = ["connect", "bake_steps", "compute_chunk", "worker_identity", "TASKS_PER_WORKER",
+           "MIN_TASK_CELLS"]
+
+#: A table is split into at least this many tasks per worker (load balance), ...
+TASKS_PER_WORKER = 4
+#: ... but no task is smaller than this many cells (per-task overhead ~ milliseconds).
+MIN_TASK_CELLS = 1 << 15
+#: Chunk tasks in flight per worker: bounds the coordinator's memory for returned arrays.
+WINDOW_PER_WORKER = 2
+#: Tables whose kernels and device buffers a worker keeps between tasks.
+_WORKER_TABLES_KEPT = 4
+
+
+def _require():
+    try:
+        import distributed
+    except ImportError:
+        raise InputError("--scheduler", "baking on a cluster needs Dask distributed: "
+                         "pip install 'distributed>=2025.1'") from None
+    return distributed
+
+
+def connect(address: str, timeout: float = 20.0):
+    """A ``distributed.Client`` for the scheduler at ``address`` (e.g. tcp://host:8786);
+    InputError naming --scheduler when it cannot be reached or has no workers."""
+    distributed = _require()
+    try:
+        client = distributed.Client(address, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise InputError("--scheduler", f"cannot reach a Dask scheduler at {address!r}: "
+                         f"{exc}") from None
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+    except (OSError, TimeoutError) as exc:
+        client.close()
+        raise InputError("--scheduler", f"the Dask scheduler at {address!r} has no workers "
+                         f"({exc})") from None
+    return client
+
+
+# -- worker side ------------------------------------------------------------------------------
+
+_TABLES: collections.OrderedDict = collections.OrderedDict()
+_TABLES_LOCK = threading.Lock()
+_SEES: dict = {}
+
+
+def _worker_address() -> str:
+    try:
+        from distributed import get_worker
+        return get_worker().address
+    except (ImportError, ValueError):
+        return f"pid {os.getpid()}"
+
+
+def worker_identity(device=None) -> dict:
+    """{device, device_id, worker} of the calling worker process; building it creates the
+    worker's own OpenCL context (brdfgen.cl.get_runtime)."""
+    from .scene import device_identity
+    return {**device_identity(device), "worker": _worker_address()}
+
+
+def _table_state(payload: dict):
+    """(runtime, kernel, fixed kernel arguments, lock) of a table, built once per worker
+    process and reused by its later tasks (the lobe cache is computed here)."""
+    import pyopencl as cl
+
+    from .cl.runtime import get_runtime
+    from .model import material_kernel_args
+    key = payload["key"]
+    with _TABLES_LOCK:
+        state = _TABLES.get(key)
+        if state is not None:
+            _TABLES.move_to_end(key)
+            return state
+        rt = get_runtime(payload["device"])
+        precision = payload["precision"]
+        dtype = rt.check_precision(precision)
+        spec = payload["spec"]
+        kernel = rt.kernel("bake_table.cl", "bake_table", precision)
+        trig = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                         hostbuf=np.ascontiguousarray(spec.trig(), dtype))
+        fixed = [np.int32(spec.param_code)] + [np.uint32(n) for n in spec.logical_sizes()] + \
+            [trig] + material_kernel_args(payload["material"], payload["options"], rt,
+                                          precision, payload["luts"],
+                                          lobe_cache_nodes=payload["lobe_cache_nodes"])
+        # one kernel object per table: its arguments are set per launch, so launches of
+        # one table from several threads of a worker take turns
+        state = (rt, kernel, fixed, threading.Lock())
+        _TABLES[key] = state
+        while len(_TABLES) > _WORKER_TABLES_KEPT:
+            _TABLES.popitem(last=False)
+        return state
+
+
+def _sees_partial(shared: dict) -> bool:
+    """Whether this worker sees the coordinator's temporary file (shared file system):
+    it exists and starts with the header the coordinator wrote."""
+    tmp = shared["tmp"]
+    if tmp not in _SEES:
+        header = shared["header"]
+        try:
+            with open(tmp, "rb") as f:
+                _SEES[tmp] = f.read(len(header)) == header
+        except OSError:
+            _SEES[tmp] = False
+    return _SEES[tmp]
+
+
+def _write_shared(shared: dict, start: int, planes) -> None:
+    fd = os.open(shared["tmp"], os.O_RDWR)
+    try:
+        for offset, arr in shared["segments"](start, planes):
+            view = memoryview(np.ascontiguousarray(arr)).cast("B")
+            while view.nbytes:
+                n = os.pwrite(fd, view, offset)
+                view = view[n:]
+                offset += n
+        # on disk before the coordinator journals the range
+        os.fdatasync(fd)
+    finally:
+        os.close(fd)
+
+
+def compute_chunk(payload: dict, start: int, n: int):
+    """Worker task: cells [start, start + n) of a table.  Returns (start, n, planes or
+    None when written to the shared temporary file, worker address)."""
+    import pyopencl as cl
+    rt, kernel, fixed, lock = _table_state(payload)
+    dtype = np.dtype(payload["precision"])
+    channels = len(payload["spec"].channels)
+    dev = [cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, n * dtype.itemsize)
+           for _ in range(channels)]
+    host = [np.empty(n, dtype) for _ in range(channels)]
+    with lock:
+        kernel(rt.queue, (n,), None, np.uint32(start), np.int32(n), *fixed, *dev)
+        for h, d in zip(host, dev):
+            cl.enqueue_copy(rt.queue, h, d, is_blocking=False)
+        rt.queue.finish()
+    shared = payload.get("shared")
+    if shared is not None and _sees_partial(shared):
+        _write_shared(shared, start, host)
+        return start, n, None, _worker_address()
+    return start, n, host, _worker_address()
+
+
+def bake_lut_task(out, device=None):
+    """Worker task: the Dataset of a LUT output (:func:`brdfgen.scene.bake_lut_dataset`);
+    the coordinator writes it."""
+    from .scene import bake_lut_dataset
+    return bake_lut_dataset(out, device)
+
+
+# -- coordinator side -------------------------------------------------------------------------
+
+class _TableJob:
+    """One table being baked on the cluster: its resumable sink and the tasks left."""
+
+    def __init__(self, client, step, spec, luts, device, device_name, chunk_bytes,
+                 memory_limit, resume, n_workers):
+        from .model import TABLE_LOBE_CACHE_NODES
+        from .tables import bake as tbake
+        from .tables.journal import missing_ranges
+        out = step.output
+        self.step = step
+        self.t0 = time.perf_counter()
+        plan = tbake.check_bake(out.material, spec, out.format, out.options, out.precision,
+                                chunk_bytes, memory_limit, luts)
+        dtype = np.dtype(out.precision)
+        meta = tbake.table_file_meta(out.material, out.options, spec, out.precision,
+                                     device_name, TABLE_LOBE_CACHE_NODES)
+        # the same journal key as bake_table: a partial file resumes on either path
+        key = tbake._bake_key(out.material, out.options, spec, out.format, out.precision,
+                              device_name, luts, TABLE_LOBE_CACHE_NODES)
+        shared = None
+        if out.format == "exr":
+            self.sink = tbake._MemorySink(out.path, spec, dtype, meta)
+        else:
+            self.sink = tbake._SINKS[out.format](out.path, key, spec, dtype, meta, resume)
+        n_cells = spec.n_cells
+        done = self.sink.open(n_cells)
+        if out.format != "exr":
+            part = self.sink.partial
+            shared = {"tmp": str(part.tmp), "header": part.header,
+                      "segments": self.sink.segments}
+        self.total = n_cells
+        self.resumed = sum(e - s for s, e in done)
+        self.done = self.resumed
+        per_task = min(plan.cells_per_chunk,
+                       max(MIN_TASK_CELLS, -(-n_cells // (TASKS_PER_WORKER * n_workers))))
+        self.chunks = tbake._chunks(missing_ranges(done, n_cells), per_task)
+        payload = {"key": key, "material": out.material, "options": out.options,
+                   "spec": spec, "precision": out.precision, "device": device,
+                   "luts": luts, "lobe_cache_nodes": TABLE_LOBE_CACHE_NODES,
+                   "shared": shared}
+        self.payload = client.scatter([payload], hash=False)[0]
+        self.finished = False
+
+    def put(self, start: int, n: int, planes) -> None:
+        if planes is None:
+            self.sink.partial.record(start, start + n)
+        else:
+            self.sink.write(start, planes)
+        self.done += n
+
+    def finish(self) -> None:
+        self.sink.commit()
+        self.finished = True
+
+
+def bake_steps(client, steps, luts, *, device=None, chunk_bytes: int, memory_limit: int,
+               progress: bool = True, resume: bool = True, on_done) -> dict:
+    """Bake ``steps`` (the "bake" steps of a :class:`brdfgen.scene.Plan`) on the cluster
+    of ``client``; ``luts`` is the plan's shared model-LUT node; ``on_done(step, seconds,
+    device, extra, detail)`` is called as each output completes (the manifest update).
+    Returns {"tasks": {worker address: chunk tasks run}, "shared_writes": chunks the
+    workers wrote straight into the shared temporary files}."""
+    distributed = _require()
+    from .io import write
+    from .scene import LutOutput, verified_spec
+    from .tables.progress import Progress
+    idents = client.run(worker_identity, device)
+    if not idents:
+        raise DeviceError("the Dask cluster has no workers")
+    names = sorted({v["device"] for v in idents.values()})
+    ids = sorted({v["device_id"] for v in idents.values()})
+    dev = {"device": names[0] if len(names) == 1 else "mixed: " + "; ".join(names),
+           "device_id": ids[0] if len(ids) == 1 else "mixed: " + "; ".join(ids)}
+    n_workers = len(idents)
+    counts: collections.Counter = collections.Counter()
+    shared = 0
+    tables, owner = [], {}
+    ac = distributed.as_completed(loop=client.loop)
+    try:
+        for s in steps:
+            out = s.output
+            if isinstance(out, LutOutput):
+                f = client.submit(bake_lut_task, out, device, pure=False)
+                owner[f] = ("lut", s, time.perf_counter())
+                ac.add(f)
+                continue
+            packed = luts.get(out.options.needs_luts)
+            spec = verified_spec(out, device, packed)
+            tables.append(_TableJob(client, s, spec, packed, device, dev["device"],
+                                    chunk_bytes, memory_limit, resume, n_workers))
+        queue = collections.deque((job, start, n) for job in tables for start, n in job.chunks)
+        bar = Progress(sum(job.total - job.done for job in tables),
+                       f"baking {len(tables)} table(s) on {n_workers} worker(s)",
+                       enabled=progress)
+        state = {"cells": 0, "in_flight": 0}
+        window = WINDOW_PER_WORKER * n_workers
+
+        def finish(job):
+            job.finish()
+            detail = f", {job.total} cells on the cluster" + (
+                f", resumed {job.resumed}" if job.resumed else "")
+            on_done(job.step, time.perf_counter() - job.t0, dev,
+                    {"resumed_cells": job.resumed}, detail)
+
+        def refill():
+            while queue and state["in_flight"] < window:
+                job, start, n = queue.popleft()
+                f = client.submit(compute_chunk, job.payload, start, n, pure=False)
+                owner[f] = ("chunk", job, None)
+                state["in_flight"] += 1
+                ac.add(f)
+
+        for job in tables:
+            if not job.chunks:          # everything was in the journal already
+                finish(job)
+        refill()
+        for f in ac:
+            kind, what, t0 = owner.pop(f)
+            res = f.result()
+            f.release()
+            if kind == "lut":
+                write(what.output.path, res, format=what.output.format)
+                on_done(what, time.perf_counter() - t0, dev)
+                continue
+            state["in_flight"] -= 1
+            start, n, planes, worker = res
+            what.put(start, n, planes)
+            counts[worker] += 1
+            shared += planes is None
+            state["cells"] += n
+            bar.update(state["cells"])
+            if what.done == what.total:
+                finish(what)
+            refill()
+        bar.close()
+    except BaseException:
+        for f in list(owner):
+            f.cancel()
+        for job in tables:
+            if not job.finished:
+                job.sink.abandon(resume and job.sink.resumable)
+        raise
+    return {"tasks": dict(counts), "shared_writes": shared}
