@@ -7,6 +7,7 @@ Kernel: ``kernels/layered.h`` (called through ``material_brdf`` in material.h); 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -17,16 +18,18 @@ from .options import ModelOptions
 __all__ = ["evaluate_layered", "lobes", "Lobe", "model_luts"]
 
 
+@lru_cache(maxsize=None)
+def _packed_model_lut(name: str) -> np.ndarray:
+    # once per process: model_lut reads the on-disk cache (baking it the first time ever)
+    from .lut import model_lut, pack_for_device
+    packed = pack_for_device(model_lut(name))
+    packed.setflags(write=False)
+    return packed
+
+
 def model_luts(options: ModelOptions) -> dict:
     """Packed device/twin arrays of the LUTs the options need (name -> float64 array)."""
-    if not options.needs_luts:
-        return {}
-    try:
-        from .lut import model_lut, pack_for_device
-    except ImportError:  # pragma: no cover - the LUT package ships with brdfgen
-        raise InputError("options.energy", f"{options.energy!r} needs the FGD/TIR LUTs, "
-                         "which this installation lacks") from None
-    return {name: pack_for_device(model_lut(name)) for name in options.needs_luts}
+    return {name: _packed_model_lut(name) for name in options.needs_luts}
 
 
 def _dummy():

@@ -10,6 +10,7 @@ from brdfgen.conventions import spherical_to_direction
 from brdfgen.material import Material
 from brdfgen.options import ModelOptions
 from brdfgen.reference import layered as L
+from brdfgen.layered import model_luts
 from brdfgen.reference.covariance import roughness_to_variance
 from conftest import random_directions
 from layered_stacks import random_stack
@@ -23,6 +24,14 @@ COATED_GOLD = {"layers": [
 FRESNEL_OPTIONS = [ModelOptions(energy="fresnel", s_mode=s, cosine=c, exact_top=e)
                    for s, c, e in itertools.product(("normal", "angular"), ("view", "half"),
                                                     (True, False))]
+ALL_OPTIONS = [ModelOptions(energy=en, s_mode=s, cosine=c, exact_top=e)
+               for en, s, c, e in itertools.product(("fresnel", "fgd", "fgd_tir"),
+                                                    ("normal", "angular"), ("view", "half"),
+                                                    (True, False))]
+
+
+def _oid(o):
+    return f"{o.energy}-{o.s_mode}-{o.cosine}-{int(o.exact_top)}"
 
 
 def test01_self_consistency_vector():
@@ -41,14 +50,17 @@ def test01_self_consistency_vector():
     np.testing.assert_allclose(au[:, 0], 0.1, rtol=1e-12)
 
 
-@pytest.mark.parametrize("options", FRESNEL_OPTIONS, ids=lambda o: f"{o.s_mode}-{o.cosine}-{int(o.exact_top)}")
+@pytest.mark.parametrize("options", ALL_OPTIONS, ids=_oid)
 def test02_kernel_matches_twin(options, precision):
-    """≥ 10⁴ random stacks × directions per precision and option set."""
+    """≥ 10⁴ random stacks × directions per precision and option set (every energy
+    back-end, s mode, recursion cosine and top-lobe choice)."""
     rng = np.random.default_rng(2 * options.bits() + (precision == "float64"))
+    n_stacks = 50 if options.energy == "fresnel" else 25   # 25 × 400 pairs = 10⁴
     worst = 0.0
-    for _ in range(50):
+    for _ in range(n_stacks):
         m = random_stack(rng)
-        wi, wo = random_directions(rng, 200), random_directions(rng, 200)
+        n_pairs = 10_000 // n_stacks
+        wi, wo = random_directions(rng, n_pairs), random_directions(rng, n_pairs)
         dt = np.dtype(precision)
         wi, wo = (w.astype(dt).astype(np.float64) for w in (wi, wo))
         wi /= np.linalg.norm(wi, axis=1)[:, None]
@@ -190,6 +202,12 @@ def test09_energy_conservation_of_the_lobes():
         total = e.sum(axis=1)
         assert np.all(total <= 1 + 1e-9), (m.to_dict(), total.max())
         assert np.all(e >= 0)
+        if i % 10 == 0:   # the LUT back-ends (FGD ≤ 1, TIR ∈ [0, 1]) conserve energy too
+            for en in ("fgd", "fgd_tir"):
+                opts = ModelOptions(energy=en)
+                luts = model_luts(opts)
+                e, _ = L.layered_lobes(m.pack(), mu, opts.bits(), luts.get("fgd"), luts.get("tir"))
+                assert np.all(e.sum(axis=1) <= 1 + 1e-6) and np.all(e >= 0), en
 
 
 def _albedo_over_wi(m, wo, options, n=128):
@@ -248,12 +266,12 @@ def test11_half_vector_variant_is_reciprocal(rng):
     assert opts.reciprocal and not ModelOptions().reciprocal
 
 
-@pytest.mark.parametrize("options", FRESNEL_OPTIONS, ids=lambda o: f"{o.s_mode}-{o.cosine}-{int(o.exact_top)}")
+@pytest.mark.parametrize("options", ALL_OPTIONS, ids=_oid)
 def test12_stability_extreme_parameters(options, precision):
     """θ to 90°, α from 1e-4, IOR ratios 1.0001…4 and below 1 (TIR), κ to 10, thick media:
     finite and non-negative."""
     rng = np.random.default_rng(12 + options.bits())
-    for _ in range(40):
+    for _ in range(40 if options.energy == "fresnel" else 15):
         m = random_stack(rng, 4, extreme=True)
         wi = random_directions(rng, 250, grazing_fraction=0.4)
         wo = random_directions(rng, 250, grazing_fraction=0.4)
