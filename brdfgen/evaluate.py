@@ -62,7 +62,7 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
     """
     from .options import ModelOptions
     material = _check_material(material)
-    options = options if isinstance(options, ModelOptions) else ModelOptions.from_dict(options)
+    options = ModelOptions.coerce(options)
     if backend not in BACKENDS:
         raise InputError("backend", f"{backend!r} is not one of {', '.join(BACKENDS)}")
     dtype = precision_dtype(precision)

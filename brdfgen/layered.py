@@ -80,7 +80,7 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     from .evaluate import _check_material, check_directions
     from .reference.layered import layered_lobes, lobe_to_ggx
     material = _check_material(material)
-    options = options if isinstance(options, ModelOptions) else ModelOptions.from_dict(options)
+    options = ModelOptions.coerce(options)
     w = check_directions(w, "w").reshape(-1, 3)
     if w.shape[0] != 1:
         raise InputError("w", "give one direction (3,)")

@@ -47,6 +47,18 @@ class ModelOptions:
             raise InputError("options.exact_top", f"must be true or false, got {self.exact_top!r}")
 
     @classmethod
+    def coerce(cls, options) -> "ModelOptions":
+        """None (the defaults), a dict of fields, or a ModelOptions → ModelOptions."""
+        if options is None:
+            return cls()
+        if isinstance(options, cls):
+            return options
+        if isinstance(options, dict):
+            return cls.from_dict(options)
+        raise InputError("options", f"expected ModelOptions or a dict, got "
+                         f"{type(options).__name__}")
+
+    @classmethod
     def from_dict(cls, d: dict | None) -> "ModelOptions":
         d = dict(d or {})
         valid = ("energy", "s_mode", "cosine", "exact_top")

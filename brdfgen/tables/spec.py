@@ -88,14 +88,7 @@ _DROPPED_AZIMUTH = 1
 
 
 def _options(options) -> ModelOptions:
-    if options is None:
-        return ModelOptions()
-    if isinstance(options, dict):
-        return ModelOptions.from_dict(options)
-    if not isinstance(options, ModelOptions):
-        raise InputError("options", f"expected ModelOptions or a dict, got "
-                         f"{type(options).__name__}")
-    return options
+    return ModelOptions.coerce(options)
 
 
 def is_reciprocal(material: Material, options: ModelOptions | None = None) -> bool:
