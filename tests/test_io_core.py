@@ -90,3 +90,11 @@ def test06_npy_sidecar_mismatch_detected(tmp_path):
 def test07_unknown_extension(tmp_path):
     with pytest.raises(InputError, match="cannot tell the format"):
         write(tmp_path / "a.xyz", _ds())
+
+
+def test08_descending_axis_samples_correctly():
+    """Axes may run downward (a LUT in top-down row order): sampling still hits cells."""
+    ax = Axis("alpha", np.array([1.0, 0.75, 0.5, 0.25]), "linear", "nodes", (1.0, 0.25))
+    ds = Dataset(np.array([[4.0], [3.0], [2.0], [1.0]]), [ax], ("E",))
+    assert ds.sample(alpha=0.75)[0] == pytest.approx(3.0)
+    assert ds.sample(alpha=0.625)[0] == pytest.approx(2.5)

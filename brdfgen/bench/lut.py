@@ -9,7 +9,9 @@ For each LUT of the catalogue at its default settings it measures
 (c) the same error for a range of sample counts (the convergence curve);
 (b) the interpolation error of Dataset.sample at random points (uniform in the warped
     coordinates, inside the sampled range) against direct evaluation of the integral
-    there, for several resolutions (the default scaled by 1/2, 1, 2);
+    there, for several resolutions (the default scaled by 1/2, 1 and 2 (1.5 for 3D)), and
+    at the default on subsets: away from the (μ, α) → 0 corner, and for FGD/TIR the parts
+    the layered model queries;
 and the bake time at the default settings.  ``-n`` sets the number of random points of
 (b) (clamped to [1000, 4000]), ``--repeat`` the bake timing repeats, ``-o DIR`` writes the
 numbers as ``DIR/lut_bench.json`` too.
@@ -39,6 +41,10 @@ SUBSETS = {"fgd": {"dielectric, kappa = 0, eta >= 1": {"kappa": (0.0, 0.0), "eta
                    "conductor, kappa in [1, 10]": {"kappa": (1.0, 10.0)}},
            "tir": {"alpha >= 0.05": {"alpha": (0.05, 1.0)}}}
 CONVERGENCE = (4, 6, 8, 12, 16)
+#: the subset every LUT with both axes gets: away from the (mu -> 0, alpha -> 0) corner,
+#: where the integrals are discontinuous (alpha = 0 gives F(0) = 1, any alpha > 0 the
+#: average over the grazing visible normals) and no table can interpolate
+TYPICAL = "cos_theta >= 0.05, alpha >= 0.01"
 
 
 def _reference(spec, node: dict) -> np.ndarray:
@@ -152,7 +158,11 @@ def _interpolation(name, spec, device, points, rng, log):
         rows.append(row)
         log(f"  {name} {res}: interpolation max {row['max_err']:.2e}")
         if scale == 1.0:
-            for label, limits in SUBSETS.get(name, {}).items():
+            subsets = dict(SUBSETS.get(name, {}))
+            names = {a.name for a in spec.axes}
+            if {"alpha", "cos_theta"} <= names:
+                subsets = {TYPICAL: {"cos_theta": (0.05, 1.0), "alpha": (0.01, 1.0)}, **subsets}
+            for label, limits in subsets.items():
                 sub = dict(row, subset=label)
                 sub.update(_errors(ds, s, _random_coords(ds, points, rng, limits), device))
                 rows.append(sub)

@@ -103,7 +103,10 @@ class Axis:
             period = uhi - ulo
             step = period / n
             return np.mod((u - uv[0]) / step, n)
-        return np.interp(u, uv, np.arange(n, dtype=np.float64))
+        idx = np.arange(n, dtype=np.float64)
+        if uv[0] > uv[-1]:   # descending axis (e.g. a LUT in top-down row order)
+            return np.interp(u, uv[::-1], idx[::-1])
+        return np.interp(u, uv, idx)
 
 
 @dataclass
