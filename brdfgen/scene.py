@@ -553,8 +553,8 @@ def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, m
                          f"{' and '.join(options.needs_luts)} LUT(s), and brdfgen.lut "
                          "(model_lut, pack_for_device) is not part of this installation; "
                          "use energy = 'fresnel'")
-    # The placeholders stand for the LUTs the bake computes; check_bake only asks whether
-    # each needed one will be there.
+    # None marks each LUT the bake will compute; check_bake only asks whether each needed
+    # one will be there.
     luts = {n: None for n in options.needs_luts}
     try:
         with warnings.catch_warnings():

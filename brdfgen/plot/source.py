@@ -9,6 +9,8 @@ name, or any table file :func:`brdfgen.io.read` opens.
 
 from __future__ import annotations
 
+import abc
+
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +26,7 @@ __all__ = ["Source", "AnalyticSource", "ReferenceSource", "TableSource", "load_s
 SCENE_SUFFIXES = (".toml",)
 
 
-class Source:
+class Source(abc.ABC):
     """Base of the plot sources.  ``kind``: "analytic", "reference" or "table";
     ``material``: the stack (None for tables); ``label``: a short caption."""
 
@@ -32,8 +34,9 @@ class Source:
     label = ""
     material: Material | None = None
 
-    def evaluate(self, wi, wo) -> np.ndarray:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def evaluate(self, wi, wo) -> np.ndarray:
+        """f(wi, wo) (..., 3) in 1/sr for unit directions (..., 3) in the surface frame."""
 
 
 @dataclass(eq=False)
