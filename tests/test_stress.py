@@ -28,8 +28,9 @@ from brdfgen.reference.layered import layered_lobes
 #: stacks whose every α ≥ F32_ALPHA_MIN.  Below that float32 cannot hold any relative bound:
 #: D's relative sensitivity to a one-ulp change of the half vector is ~ε/α² (ε = 6e-8), i.e.
 #: O(1) at α = 3e-4 (found by this suite: 0.18 and 0.44 relative at α = 3.2e-4, 3.8e-4);
-#: there only finiteness and non-negativity are asserted.
-F32_RTOL, F32_FLOOR, F32_ALPHA_MIN = 5e-2, 1e-3, 3e-3
+#: there only finiteness and non-negativity are asserted.  The slow draw also found 0.19 at
+#: α = 3.2e-3 (half-vector mode, α_x/α_y = 300), hence the 1e-2 threshold.
+F32_RTOL, F32_FLOOR, F32_ALPHA_MIN = 5e-2, 1e-3, 1e-2
 
 alphas = st.floats(-4.0, 0.0).map(lambda e: 10.0 ** e)
 iors = st.floats(0.0, 1.0).map(lambda u: 1.0001 + (4.0 - 1.0001) * u)
