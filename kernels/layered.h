@@ -180,6 +180,24 @@ inline int layered_lobes(__global const real *layers, int n_layers, real mu0, in
     return n_lobes;
 }
 
+inline real3 layer_eta(__global const real *layer)
+{
+    return (real3)(layer[LAYER_ETA], layer[LAYER_ETA + 1], layer[LAYER_ETA + 2]);
+}
+
+inline real3 layer_k(__global const real *layer)
+{
+    return (real3)(layer[LAYER_K], layer[LAYER_K + 1], layer[LAYER_K + 2]);
+}
+
+/* Exact microfacet reflection of the top interface alone (relative IOR = absolute: the outside is air). */
+inline real3 top_interface_brdf(real3 wi, real3 wo, __global const real *layer)
+{
+    return interface_reflection_rgb(wi, wo, layer[LAYER_ALPHA_X], layer[LAYER_ALPHA_Y],
+                                    layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI],
+                                    layer_eta(layer), layer_k(layer));
+}
+
 /* Covariance → (α_u, α_v) along the principal axes (clamped to [1e-4, 1]) and the u axis
  * direction (cos ψ, sin ψ), as a real4 (α_u, α_v, cos ψ, sin ψ). */
 inline real4 lobe_to_ggx(real3 cov)
@@ -204,12 +222,7 @@ inline real3 layered_brdf(real3 wi, real3 wo, __global const real *layers, int n
     real3 f = zero3;
     int first = 0;
     if (options & OPT_EXACT_TOP) {
-        f = interface_reflection_rgb(wi, wo, layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
-                                     layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI],
-                                     (real3)(layers[LAYER_ETA], layers[LAYER_ETA + 1],
-                                             layers[LAYER_ETA + 2]),
-                                     (real3)(layers[LAYER_K], layers[LAYER_K + 1],
-                                             layers[LAYER_K + 2]));
+        f = top_interface_brdf(wi, wo, layers);
         first = 1;
     }
     for (int k = first; k < n; ++k) {
@@ -266,12 +279,7 @@ inline real3 layered_brdf_cached(real3 wi, real3 wo, __global const real *layers
     real3 f = zero3;
     int first = 0;
     if (options & OPT_EXACT_TOP) {
-        f = interface_reflection_rgb(wi, wo, layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
-                                     layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI],
-                                     (real3)(layers[LAYER_ETA], layers[LAYER_ETA + 1],
-                                             layers[LAYER_ETA + 2]),
-                                     (real3)(layers[LAYER_K], layers[LAYER_K + 1],
-                                             layers[LAYER_K + 2]));
+        f = top_interface_brdf(wi, wo, layers);
         first = 1;
     }
     int n_lobes = (int)a[7];

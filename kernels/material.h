@@ -21,24 +21,6 @@
     __global const real *lobe_cache, const int lobe_cache_nodes
 #define MATERIAL_ARGS layers, n_layers, lut_fgd, lut_tir, options, lobe_cache, lobe_cache_nodes
 
-inline real3 layer_eta(__global const real *layer)
-{
-    return (real3)(layer[LAYER_ETA], layer[LAYER_ETA + 1], layer[LAYER_ETA + 2]);
-}
-
-inline real3 layer_k(__global const real *layer)
-{
-    return (real3)(layer[LAYER_K], layer[LAYER_K + 1], layer[LAYER_K + 2]);
-}
-
-/* Reflection of the top interface alone (relative IOR = absolute: the outside is air). */
-inline real3 top_interface_brdf(real3 wi, real3 wo, __global const real *layer)
-{
-    return interface_reflection_rgb(wi, wo, layer[LAYER_ALPHA_X], layer[LAYER_ALPHA_Y],
-                                    layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI],
-                                    layer_eta(layer), layer_k(layer));
-}
-
 /* One interface with the exact top lobe: the exact microfacet BRDF (the layered model's
  * limit, computed without the recursion); otherwise the layered model (layered.h). */
 inline real3 material_brdf(real3 wi, real3 wo, MATERIAL_PARAMS)

@@ -252,7 +252,8 @@ def test10b_half_vector_variant_energy_is_bounded_not_conserved(runtime):
         for theta in (0.0, 89.0):
             wo = spherical_to_direction(np.radians(theta), 0.3)
             worst = max(worst, float(_albedo_over_wi(m, wo, opts).max()))
-    assert 1.0 < worst < 1.06, worst
+    assert worst > 1.0, worst     # the known excess is still there (not silently fixed)
+    assert worst < 1.06, worst    # and has not grown
 
 
 def test11_half_vector_variant_is_reciprocal(rng):
