@@ -279,7 +279,7 @@ def bake_steps(client, steps, luts, *, device=None, chunk_bytes: int, memory_lim
                 owner[f] = ("lut", s, time.perf_counter())
                 ac.add(f)
                 continue
-            packed = luts.get(out.options.needs_luts)
+            packed = luts.get(out.options.luts_for(out.material))
             spec = verified_spec(out, device, packed)
             tables.append(_TableJob(client, s, spec, packed, device, dev["device"],
                                     chunk_bytes, memory_limit, resume, n_workers))

@@ -27,9 +27,11 @@ def _packed_model_lut(name: str) -> np.ndarray:
     return packed
 
 
-def model_luts(options: ModelOptions) -> dict:
-    """Packed device/twin arrays of the LUTs the options need (name -> float64 array)."""
-    return {name: _packed_model_lut(name) for name in options.needs_luts}
+def model_luts(options: ModelOptions, material: Material | None = None) -> dict:
+    """Packed device/twin arrays of the LUTs the options need (name -> float64 array);
+    with ``material``, only those evaluating it needs (ModelOptions.luts_for)."""
+    names = options.needs_luts if material is None else options.luts_for(material)
+    return {name: _packed_model_lut(name) for name in names}
 
 
 def _dummy():
@@ -71,9 +73,10 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
           lut_names=None) -> list:
     """The lobes of ``material`` for the direction that drives the recursion.
 
-    w: a unit vector (3,) in the surface frame — the viewer direction wo in the default
-    "view" mode (the direction whose cosine μ0 starts the recursion; in "half" mode pass
-    the half-vector-side direction of interest).  Returns one :class:`Lobe` per interface,
+    w: a unit vector (3,) in the surface frame whose cosine μ0 = w·n starts the recursion:
+    in the default "half" mode μ0 = |wi·h| (= cos θd), so pass any w with w·n = cos θd
+    (for the specular configuration h = n, w = wo); in "view" mode pass the viewer
+    direction wo.  Returns one :class:`Lobe` per interface,
     top first.  The numpy twin computes them (the kernel runs the same recursion inside
     every evaluation).
     """

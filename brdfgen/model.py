@@ -28,7 +28,8 @@ def material_kernel_args(material: Material, options: ModelOptions | None, runti
     """[layers, n_layers, lut_fgd, lut_tir, option bits, lobe cache, cache nodes].
 
     luts: name -> packed float64 array (brdfgen.lut device packing) for the LUTs the
-    options need; a 1-element dummy buffer stands in for unused ones.
+    options need; None loads the model's own (brdfgen.layered.model_luts).  A 1-element
+    dummy buffer stands in for unused ones; a needed LUT that is missing is an error.
     lobe_cache_nodes: 0 evaluates the layered recursion per pair (exact); n ≥ 2 tabulates
     the lobes once on n nodes of μ0 and interpolates (layered.h "Lobe cache") — what tables
     use.  Ignored for single interfaces with the exact top lobe.
@@ -44,7 +45,13 @@ def material_kernel_args(material: Material, options: ModelOptions | None, runti
         a = np.ascontiguousarray(a, dtype=dtype).ravel()
         return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
 
-    luts = luts or {}
+    needed = options.luts_for(material)
+    if luts is None:
+        from .layered import model_luts
+        luts = model_luts(options, material)
+    for name in needed:
+        if name not in luts:
+            raise InputError("luts", f"options {options.to_dict()} need the {name!r} LUT")
     dummy = np.zeros(1)
     args = [buf(material.pack()), np.int32(len(material.layers)),
             buf(luts.get("fgd", dummy)), buf(luts.get("tir", dummy)), np.int32(options.bits())]

@@ -32,9 +32,12 @@ class ModelOptions:
     ("half", reciprocal).  exact_top: the top lobe as the exact microfacet BRDF with
     Fresnel at the half vector instead of a statistical lobe."""
 
-    energy: str = "fresnel"
-    s_mode: str = "normal"
-    cosine: str = "view"
+    # Defaults: the accuracy benchmark's overall pick (docs/accuracy.md, issue 6): lobe
+    # rRMSE 10.2 % and albedo error 7.6 % against the Monte Carlo reference, vs 13.6 % /
+    # 11.5 % for fresnel/normal/view, at the same cost per table cell (lobe cache).
+    energy: str = "fgd"
+    s_mode: str = "angular"
+    cosine: str = "half"
     exact_top: bool = True
 
     def __post_init__(self):
@@ -83,6 +86,13 @@ class ModelOptions:
     @property
     def needs_luts(self) -> tuple[str, ...]:
         return {"fresnel": (), "fgd": ("fgd",), "fgd_tir": ("fgd", "tir")}[self.energy]
+
+    def luts_for(self, material) -> tuple[str, ...]:
+        """The LUTs evaluating ``material`` needs: none for a single interface with the
+        exact top lobe (the recursion never runs, material.h), else :attr:`needs_luts`."""
+        if len(material.layers) == 1 and self.exact_top:
+            return ()
+        return self.needs_luts
 
     @property
     def reciprocal(self) -> bool:

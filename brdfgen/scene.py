@@ -294,7 +294,7 @@ def content_parts(out) -> dict:
                 "spec": _sha({"spec": out.spec.to_json(), "format": out.format}),
                 "options": _sha(out.options.to_dict()),
                 "precision": out.precision,
-                "code": _sha(code_identity(bool(out.options.needs_luts)))}
+                "code": _sha(code_identity(bool(out.options.luts_for(out.material))))}
     lut = out.spec.to_json() if out.spec is not None else {"name": out.name,
                                                               "params": out.params}
     return {"lut": _sha({"lut": lut, "format": out.format}),
@@ -548,14 +548,15 @@ def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, m
         options = ModelOptions.from_dict(opts)
     except InputError as exc:
         raise _rekey(file, where, exc) from None
-    if options.needs_luts and _model_lut_functions() is None:
+    needed = options.luts_for(material)
+    if needed and _model_lut_functions() is None:
         raise SceneError(file, f"{where}.options.energy", f"{options.energy!r} needs the "
-                         f"{' and '.join(options.needs_luts)} LUT(s), and brdfgen.lut "
+                         f"{' and '.join(needed)} LUT(s), and brdfgen.lut "
                          "(model_lut, pack_for_device) is not part of this installation; "
                          "use energy = 'fresnel'")
     # None marks each LUT the bake will compute; check_bake only asks whether each needed
     # one will be there.
-    luts = {n: None for n in options.needs_luts}
+    luts = {n: None for n in needed}
     try:
         with warnings.catch_warnings():
             # allow_inexact_fold warns here and again when the table is baked
@@ -687,7 +688,7 @@ class Step:
     @property
     def needs(self) -> tuple:
         out = self.output
-        return out.options.needs_luts if isinstance(out, TableOutput) and \
+        return out.options.luts_for(out.material) if isinstance(out, TableOutput) and \
             self.action == "bake" else ()
 
 
@@ -1190,7 +1191,7 @@ def _bake_scene(plan, device, chunk_bytes, memory_limit, progress, resume, clien
             out = s.output
             if isinstance(out, TableOutput):
                 from .tables.bake import bake_table
-                packed = luts.get(out.options.needs_luts)
+                packed = luts.get(out.options.luts_for(out.material))
                 spec = verified_spec(out, device, packed)
                 r = bake_table(out.material, spec, out.path, out.format, out.options,
                                out.precision, device, chunk_bytes, progress, resume=resume,
@@ -1281,7 +1282,7 @@ def _rebake(out, folder: Path, device, progress: bool) -> Path:
     path = folder / f"{out.index}-{out.path.name}"
     if isinstance(out, TableOutput):
         from .tables.bake import bake_table
-        packed = _ModelLuts().get(out.options.needs_luts)
+        packed = _ModelLuts().get(out.options.luts_for(out.material))
         spec = verified_spec(out, device, packed)
         bake_table(out.material, spec, path, out.format, out.options, out.precision, device,
                    progress=progress, resume=False, luts=packed)

@@ -21,6 +21,8 @@ COATED_GOLD = {"layers": [
     {"type": "conductor", "ior": [0.18, 0.42, 1.37], "k": [3.42, 2.35, 1.77], "alpha": 0.3},
 ]}
 
+#: the view-driven model of Yamaguchi / HDRP with exact Fresnel energies (not the default)
+VIEW = ModelOptions(energy="fresnel", s_mode="normal", cosine="view")
 FRESNEL_OPTIONS = [ModelOptions(energy="fresnel", s_mode=s, cosine=c, exact_top=e)
                    for s, c, e in itertools.product(("normal", "angular"), ("view", "half"),
                                                     (True, False))]
@@ -82,7 +84,7 @@ def test03_single_interface_is_the_microfacet_brdf(rng):
     wi, wo = random_directions(rng, 5000), random_directions(rng, 5000)
     p = m.pack()[0]
     want = interface_reflection_rgb(wi, wo, p[7], p[8], p[9], p[10], p[1:4], p[4:7])
-    got = L.layered_brdf(wi, wo, m.pack(), 1, None, None, ModelOptions().bits())
+    got = L.layered_brdf(wi, wo, m.pack(), 1, None, None, VIEW.bits())
     np.testing.assert_array_equal(got, want)
     np.testing.assert_allclose(brdfgen.evaluate(m, wi, wo), want, rtol=1e-10, atol=1e-12)
 
@@ -94,7 +96,8 @@ def test04_index_matched_coat_vanishes(options, rng):
     coated = Material.from_dict({"layers": [
         {"type": "dielectric", "ior": 1.0, "alpha": [0.2, 0.05], "rotation_deg": -10}, base]})
     alone = Material.from_dict({"layers": [base]})
-    stat = ModelOptions(s_mode=options.s_mode, cosine=options.cosine, exact_top=False)
+    stat = ModelOptions(energy=options.energy, s_mode=options.s_mode, cosine=options.cosine,
+                        exact_top=False)
     wi, wo = random_directions(rng, 3000), random_directions(rng, 3000)
     a = brdfgen.evaluate(coated, wi, wo, backend="numpy", options=options)
     b = brdfgen.evaluate(alone, wi, wo, backend="numpy", options=stat)
@@ -198,7 +201,7 @@ def test09_energy_conservation_of_the_lobes():
     for i in range(2000):
         lossless = i % 2 == 0
         m = random_stack(rng, 4, lossless=lossless, extreme=i % 3 == 0)
-        e, _ = L.layered_lobes(m.pack(), mu, ModelOptions(cosine="view").bits())
+        e, _ = L.layered_lobes(m.pack(), mu, VIEW.bits())
         total = e.sum(axis=1)
         assert np.all(total <= 1 + 1e-9), (m.to_dict(), total.max())
         assert np.all(e >= 0)
@@ -222,13 +225,19 @@ def _albedo_over_wi(m, wo, options, n=128):
     return (f * wi[:, 2:3]).sum(axis=0) * (1 / n) * (2 * np.pi / n)
 
 
-@pytest.mark.parametrize("options", [ModelOptions(), ModelOptions(exact_top=False),
-                                     ModelOptions(s_mode="angular")],
-                         ids=["default", "statistical-top", "angular-s"])
+@pytest.mark.parametrize("options", [VIEW, ModelOptions(energy="fresnel", exact_top=False,
+                                                       cosine="view"),
+                                     ModelOptions(energy="fresnel", s_mode="angular",
+                                                  cosine="view"),
+                                     ModelOptions()],
+                         ids=["view", "statistical-top", "angular-s", "default"])
 def test10_albedo_at_most_one(runtime, options):
-    """View-driven model: ∫ f cos θi dωi ≤ 1 by quadrature for random lossless and lossy
-    stacks and view angles up to 89° (the lobes are fixed by wo; each lobe's D G2 integrates
-    to ≤ 1 and Σ e_k ≤ 1).  α ≥ 0.15 so that the 128² midpoint rule resolves every lobe."""
+    """∫ f cos θi dωi ≤ 1 by quadrature for random lossless and lossy stacks and view
+    angles up to 89°.  View-driven model: the lobes are fixed by wo, each lobe's D G2
+    integrates to ≤ 1 and Σ e_k ≤ 1.  The default (half-vector, FGD, exact top) is not
+    bounded by construction (test10b) but meets the same bound on these draws (measured
+    worst 0.983, as for the view-driven model).  α ≥ 0.15 so that the 128² midpoint rule
+    resolves every lobe."""
     rng = np.random.default_rng(10)
     worst = 0.0
     for i in range(40):
@@ -245,7 +254,7 @@ def test10b_half_vector_variant_energy_is_bounded_not_conserved(runtime):
     (measured 1.049 for lossless stacks, α ≥ 0.2, θo = 89°).  This pins that known
     weakness (README) so a change that worsens it is noticed."""
     rng = np.random.default_rng(1)
-    opts = ModelOptions(cosine="half", exact_top=False)
+    opts = ModelOptions(energy="fresnel", s_mode="normal", cosine="half", exact_top=False)
     worst = 0.0
     for _ in range(30):
         m = random_stack(rng, 3, lossless=True, min_alpha=0.2)
@@ -257,14 +266,14 @@ def test10b_half_vector_variant_energy_is_bounded_not_conserved(runtime):
 
 
 def test11_half_vector_variant_is_reciprocal(rng):
-    opts = ModelOptions(cosine="half", exact_top=False)
+    opts = ModelOptions(energy="fresnel", s_mode="normal", cosine="half", exact_top=False)
     for _ in range(10):
         m = random_stack(rng, 4)
         wi, wo = random_directions(rng, 1000), random_directions(rng, 1000)
         a = brdfgen.evaluate(m, wi, wo, backend="numpy", options=opts)
         b = brdfgen.evaluate(m, wo, wi, backend="numpy", options=opts)
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
-    assert opts.reciprocal and not ModelOptions().reciprocal
+    assert opts.reciprocal and ModelOptions().reciprocal and not VIEW.reciprocal
 
 
 @pytest.mark.parametrize("options", ALL_OPTIONS, ids=_oid)
@@ -282,7 +291,7 @@ def test12_stability_extreme_parameters(options, precision):
 
 def test13_lobes_api():
     m = Material.from_dict(COATED_GOLD)
-    lob = brdfgen.lobes(m, [0.0, 0.0, 1.0])
+    lob = brdfgen.lobes(m, [0.0, 0.0, 1.0], options=VIEW)   # exact Fresnel energies
     assert [x.interface for x in lob] == [0, 1]
     assert lob[0].alpha_u == pytest.approx(0.1) and lob[0].energy == pytest.approx([0.04] * 3)
     assert lob[1].alpha_u == pytest.approx(0.40600, abs=1e-5)

@@ -17,9 +17,15 @@ def _cached(m, opts, rt, wi, wo, nodes, precision="float64"):
     return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision)
 
 
+#: the view-driven model of Yamaguchi / HDRP with exact Fresnel energies
+VIEW = ModelOptions(energy="fresnel", s_mode="normal", cosine="view")
+
+
 @pytest.mark.parametrize("name", ["car_paint", "lacquered_brushed_gold", "red_lacquer_on_ceramic"])
-@pytest.mark.parametrize("opts", [ModelOptions(), ModelOptions(cosine="half", exact_top=False),
-                                  ModelOptions(s_mode="angular")], ids=["view", "half", "angular"])
+@pytest.mark.parametrize("opts", [ModelOptions(), VIEW,
+                                  ModelOptions(energy="fresnel", cosine="half", exact_top=False),
+                                  ModelOptions(energy="fresnel", s_mode="angular", cosine="view")],
+                         ids=["default", "view", "half", "angular"])
 def test01_default_cache_is_accurate(runtime, name, opts, rng):
     m = brdfgen.Material.from_toml("examples/scene.toml", name)
     wi, wo = random_directions(rng, 50000, 0), random_directions(rng, 50000, 0)
@@ -38,14 +44,14 @@ def test02_exact_on_the_nodes(runtime):
     mu = np.arange(1, n) / (n - 1)
     wo = spherical_to_direction(np.arccos(mu), 0.4)
     wi = spherical_to_direction(np.full(n - 1, 0.5), 2.0)
-    exact = brdfgen.evaluate(m, wi, wo)
-    np.testing.assert_allclose(_cached(m, ModelOptions(), runtime, wi, wo, n), exact,
+    exact = brdfgen.evaluate(m, wi, wo, options=VIEW)   # view mode: μ0 = cos θo
+    np.testing.assert_allclose(_cached(m, VIEW, runtime, wi, wo, n), exact,
                                rtol=1e-9, atol=1e-14)
 
 
 def test03_error_falls_with_nodes(runtime, rng):
     m = brdfgen.Material.from_toml("examples/scene.toml", "car_paint")
-    opts = ModelOptions(cosine="half", exact_top=False)
+    opts = ModelOptions(energy="fresnel", cosine="half", exact_top=False)
     wi, wo = random_directions(rng, 20000, 0), random_directions(rng, 20000, 0)
     exact = brdfgen.evaluate(m, wi, wo, options=opts)
     errs = [np.sqrt(np.mean((_cached(m, opts, runtime, wi, wo, n) - exact) ** 2))

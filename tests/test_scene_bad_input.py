@@ -317,10 +317,21 @@ def test08_missing_and_unreadable_scene_files(tmp_path, capsys):
 def test09_no_lut_module_and_no_fgd_luts_are_refused_at_validation(folder, monkeypatch):
     monkeypatch.setattr(bscene, "_bake_lut_function", lambda: None)
     monkeypatch.setattr(bscene, "_model_lut_functions", lambda: None)
+    # the default energy back-end is FGD: without brdfgen.lut a layered output must say
+    # energy = "fresnel", and one that does not is refused the same way
+    msg = run_bad(folder, MATERIALS + GOOD)
+    assert re.search(r"outputs\[1\]\.options\.energy: 'fgd' needs the fgd LUT", msg), msg
+    good = GOOD.replace('path = "out/coated.npy"',
+                        'path = "out/coated.npy"\noptions = { energy = "fresnel" }')
     lut = '\n[[outputs]]\nkind = "lut"\nlut = "dfg"\npath = "out/dfg.exr"\n'
     assert re.search(r"outputs\[2\]\.kind: LUT outputs are not available: brdfgen\.lut .*; "
-                     r"kinds available: table", run_bad(folder, MATERIALS + GOOD + lut))
-    msg = run_bad(folder, MATERIALS + GOOD + _out(options='{ energy = "fgd" }'))
+                     r"kinds available: table", run_bad(folder, MATERIALS + good + lut))
+    msg = run_bad(folder, MATERIALS + good + _out(material='"coated"',
+                                                   options='{ energy = "fgd" }'))
     assert re.search(r"outputs\[2\]\.options\.energy: 'fgd' needs the fgd LUT\(s\), and "
                      r"brdfgen\.lut .* is not part of this installation; use energy = "
                      r"'fresnel'", msg), msg
+    # a single interface with the exact top lobe never runs the recursion: no LUT needed
+    assert main(["bake", str(folder / "scene.toml"), "--no-progress", "--dry-run"]) == 2
+    (folder / "scene.toml").write_text(MATERIALS + good + _out(options='{ energy = "fgd" }'))
+    assert main(["bake", str(folder / "scene.toml"), "--no-progress", "--dry-run"]) == 0

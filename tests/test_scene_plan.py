@@ -293,6 +293,7 @@ material = "coated"
 kind = "table"
 format = "npy"
 resolution = [4, 8, 4, 8]
+options = { energy = "fresnel" }
 path = "out/c.npy"
 """
     scene = _scene(tmp_path, text)

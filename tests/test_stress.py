@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 
 import brdfgen
 from brdfgen.material import Material
+from brdfgen.layered import model_luts
 from brdfgen.options import ModelOptions
 from brdfgen.reference.layered import layered_lobes
 
@@ -96,7 +97,9 @@ def check_case(layers, wi, wo, worst=None):
             assert np.all(np.isfinite(f)) and np.all(f >= 0), (layers, opts)
         floor = F32_FLOOR * max(float(f64.max()), 1e-300)
         rel = np.abs(f32 - f64) / np.maximum(f64, floor)
-        e, _ = layered_lobes(m.pack(), np.maximum(wo[:, 2], 0.0), opts.bits())
+        luts = model_luts(opts)
+        e, _ = layered_lobes(m.pack(), np.maximum(wo[:, 2], 0.0), opts.bits(),
+                             luts.get("fgd"), luts.get("tir"))
         total = e.sum(axis=1).max()
         if worst is not None:
             alpha_min = min(min(x.alpha_x, x.alpha_y) for x in m.interfaces)
@@ -105,7 +108,8 @@ def check_case(layers, wi, wo, worst=None):
                           "layers": layers, "options": opts.to_dict(),
                           "wi": wi[np.argmax(rel.max(axis=1))].tolist(),
                           "wo": wo[np.argmax(rel.max(axis=1))].tolist()})
-        assert total <= 1.0 + 1e-9, (layers, total)
+        # FGD ≤ 1 holds to the LUT's storage precision (tests/test_layered.py test09)
+        assert total <= 1.0 + (1e-9 if opts.energy == "fresnel" else 1e-6), (layers, total)
         alpha_min = min(min(x.alpha_x, x.alpha_y) for x in m.interfaces)
         if alpha_min >= F32_ALPHA_MIN:
             assert rel.max() <= F32_RTOL, (layers, opts, float(rel.max()))

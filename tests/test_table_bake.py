@@ -73,7 +73,7 @@ def test01_cells_equal_direct_evaluation(tmp_path, precision, material, param, r
         assert 0.05 < invalid.mean() < 0.5        # θh + θd > 90° puts a direction below
     meta = ds.meta
     assert meta["material"]["name"] == material.name and meta["precision"] == precision
-    assert meta["table"]["folds"] == list(spec.folds) and meta["options"]["cosine"] == "view"
+    assert meta["table"]["folds"] == list(spec.folds) and meta["options"] == brdfgen.ModelOptions().to_dict()
 
 
 def test01b_default_lobe_cache_stays_close(tmp_path):

@@ -26,6 +26,9 @@ def _m(name, *layers):
 
 
 GOLD = {"type": "conductor", "ior": "Au"}
+#: the view-driven model with exact Fresnel energies (not reciprocal; not the default)
+VIEW = ModelOptions(energy="fresnel", s_mode="normal", cosine="view")
+
 SINGLE = {
     "brushed_rotated": _m("brushed_rotated", {**GOLD, "alpha": [0.4, 0.08], "rotation_deg": 30}),
     "rough_gold": _m("rough_gold", {**GOLD, "alpha": 0.3}),
@@ -69,16 +72,21 @@ def test02_claims_per_material_and_options():
     full = ("isotropy", "half_turn", "mirror", "reciprocity")
     assert table_symmetries(SINGLE["rough_gold"]) == full
     assert table_symmetries(SINGLE["brushed_rotated"]) == ("half_turn", "reciprocity")
-    # the view-driven layered model is not reciprocal; the half-vector-driven one is
-    assert not ModelOptions().reciprocal
-    assert table_symmetries(COATED) == ("half_turn",)
-    assert table_symmetries(COATED, ModelOptions(cosine="half")) == ("half_turn", "reciprocity")
-    assert table_symmetries(COATED_ISO) == ("isotropy", "half_turn", "mirror")
+    # the view-driven layered model is not reciprocal; the half-vector-driven one (the
+    # default) is
+    assert ModelOptions().reciprocal and not VIEW.reciprocal
+    assert table_symmetries(COATED, VIEW) == ("half_turn",)
+    assert table_symmetries(COATED) == ("half_turn", "reciprocity")
+    assert table_symmetries(COATED_ISO, VIEW) == ("isotropy", "half_turn", "mirror")
+    assert table_symmetries(COATED_ISO) == ("isotropy", "half_turn", "mirror", "reciprocity")
     # a single interface as a statistical lobe is not claimed reciprocal either
-    assert "reciprocity" not in table_symmetries(SINGLE["glass"], ModelOptions(exact_top=False))
-    spec = table_spec(COATED, (8, 16, 8, 16), verify=False)
+    # (view-driven), and is in half mode
+    assert "reciprocity" not in table_symmetries(SINGLE["glass"], ModelOptions(
+        energy="fresnel", cosine="view", exact_top=False))
+    assert "reciprocity" in table_symmetries(SINGLE["glass"], ModelOptions(exact_top=False))
+    spec = table_spec(COATED, (8, 16, 8, 16), options=VIEW, verify=False)
     assert spec.axes[3].range == (0.0, 2 * math.pi) and spec.folds == ("half_turn",)
-    iso = table_spec(COATED_ISO, (8, 8, 16), verify=False)
+    iso = table_spec(COATED_ISO, (8, 8, 16), options=VIEW, verify=False)
     assert iso.folds == ("isotropy", "mirror")
     assert iso.axes[2].range == (0.0, math.pi) and not iso.axes[2].periodic
 
@@ -114,10 +122,10 @@ def test04_device_verification_agrees(runtime):
 def test04b_device_sees_the_layered_model_is_not_reciprocal(runtime):
     """The bake-time check runs the device's material_brdf, i.e. what gets baked: for the
     view-driven layered model it confirms every claim and refutes reciprocity."""
-    dev = tspec.verify_symmetries(COATED_ISO, None, tspec.SYMMETRIES)
+    dev = tspec.verify_symmetries(COATED_ISO, VIEW, tspec.SYMMETRIES)
     assert dev["isotropy"] < 1e-7 and dev["half_turn"] < 1e-7 and dev["mirror"] < 1e-7
     assert dev["reciprocity"] > 1e-4
-    half = tspec.verify_symmetries(COATED, ModelOptions(cosine="half"), tspec.SYMMETRIES)
+    half = tspec.verify_symmetries(COATED, None, tspec.SYMMETRIES)    # the default
     assert half["reciprocity"] < 1e-7 and half["half_turn"] < 1e-7
 
 
@@ -163,15 +171,15 @@ def test05_folds_map_pairs_to_equivalent_pairs(name, param, rng):
 
 def test06_merl_fold_refused_without_reciprocity():
     with pytest.raises(InputError, match=r"^format: .*not reciprocal.*allow_inexact_fold"):
-        table_spec(COATED_ISO, format="merl", verify=False)
+        table_spec(COATED_ISO, options=VIEW, format="merl", verify=False)
     with pytest.warns(BrdfgenWarning, match="not reciprocal"):
-        forced = table_spec(COATED_ISO, format="merl", verify=False, allow_inexact_fold=True)
+        forced = table_spec(COATED_ISO, options=VIEW, format="merl", verify=False,
+                            allow_inexact_fold=True)
     assert forced.inexact_folds == ("reciprocity",) and forced.shape == (90, 90, 180)
     assert forced.axes[2].range == (0.0, math.pi) and forced.axes[2].periodic
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        ok = table_spec(COATED_ISO, options=ModelOptions(cosine="half"), format="merl",
-                        verify=False)
+        ok = table_spec(COATED_ISO, format="merl", verify=False)   # default: half vector
     assert ok.folds == ("isotropy", "reciprocity") and not ok.inexact_folds
     with pytest.raises(InputError, match=r"^format: merl holds isotropic tables only"):
         table_spec(SINGLE["brushed_rotated"], format="merl", verify=False)
@@ -191,7 +199,7 @@ def test07_layered_claims_hold_numerically(cosine, rng):
     hold, and the view-driven recursion really is not reciprocal (why MERL is refused)."""
     pytest.importorskip("brdfgen.layered", reason="the analytic layered model is not in "
                         "this checkout")
-    options = ModelOptions(cosine=cosine)
+    options = ModelOptions(energy="fresnel", s_mode="normal", cosine=cosine)
     wi, wo = tspec.symmetry_test_pairs(rng, 400)
     for m in (COATED_ISO, COATED):
         claims = table_symmetries(m, options)

@@ -122,7 +122,7 @@ def check_bake(material: Material, spec: TableSpec, format: str, options: ModelO
         from ..io import merl
         merl.check_layout(spec.axes, spec.channels)
     dtype = precision_dtype(precision)
-    missing = [n for n in options.needs_luts if not (luts and n in luts)]
+    missing = [n for n in options.luts_for(material) if not (luts and n in luts)]
     if missing:
         raise InputError("options.energy", f"energy = {options.energy!r} needs the "
                          f"{' and '.join(missing)} LUT(s): pass luts={{name: packed array}} "
@@ -380,7 +380,7 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     options = _options(options)
     if format not in FORMATS:
         raise InputError("format", f"{format!r} is not one of {', '.join(FORMATS)}")
-    luts = model_luts(options, luts)
+    luts = model_luts(options, luts, material)
     if spec is None:
         spec = table_spec(material, options=options, format=format, device=device,
                           luts=luts, allow_inexact_fold=allow_inexact_fold)

@@ -167,16 +167,18 @@ def symmetry_test_pairs(rng, n: int):
     return np.concatenate(out_i)[:n], np.concatenate(out_o)[:n]
 
 
-def model_luts(options: ModelOptions, luts=None):
-    """The packed LUTs the options need: ``luts`` when given, else the layered model's
-    own (brdfgen.layered.model_luts), else None."""
-    if luts is not None or not options.needs_luts:
+def model_luts(options: ModelOptions, luts=None, material: Material | None = None):
+    """The packed LUTs the options need (for ``material``, ModelOptions.luts_for):
+    ``luts`` when given, else the layered model's own (brdfgen.layered.model_luts), else
+    None."""
+    needed = options.needs_luts if material is None else options.luts_for(material)
+    if luts is not None or not needed:
         return luts
     try:
         from ..layered import model_luts as layered_luts
     except ImportError:
         return None
-    return layered_luts(options)
+    return layered_luts(options, material)
 
 
 def _device_brdf(material, options, wi, wo, device, precision, luts=None):
@@ -198,7 +200,7 @@ def verify_symmetries(material: Material, options=None, symmetries=None, device=
     symmetries = table_symmetries(material, options) if symmetries is None else symmetries
     rt = get_runtime(device)
     precision = "float64" if rt.has_fp64 else "float32"
-    luts = model_luts(options, luts)
+    luts = model_luts(options, luts, material)
     rng = np.random.default_rng(seed)
     wi, wo = symmetry_test_pairs(rng, n)
     base = _device_brdf(material, options, wi, wo, device, precision, luts)
