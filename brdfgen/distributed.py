@@ -101,12 +101,10 @@ def worker_identity(device=None) -> dict:
 
 
 def _table_state(payload: dict):
-    """(runtime, kernel, fixed kernel arguments, lock) of a table, built once per worker
-    process and reused by its later tasks (the lobe cache is computed here)."""
-    import pyopencl as cl
-
+    """(runtime, table kernel, lock) of a table, built once per worker process and reused
+    by its later tasks (the lobes are computed here)."""
     from .cl.runtime import get_runtime
-    from .model import material_kernel_args
+    from .tables.kernel import TableKernel
     key = payload["key"]
     with _TABLES_LOCK:
         state = _TABLES.get(key)
@@ -114,19 +112,11 @@ def _table_state(payload: dict):
             _TABLES.move_to_end(key)
             return state
         rt = get_runtime(payload["device"])
-        precision = payload["precision"]
-        dtype = rt.check_precision(precision)
-        spec = payload["spec"]
-        kernel = rt.kernel("bake_table.cl", "bake_table", precision)
-        trig = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
-                         hostbuf=np.ascontiguousarray(spec.trig(), dtype))
-        fixed = [np.int32(spec.param_code)] + [np.uint32(n) for n in spec.logical_sizes()] + \
-            [trig] + material_kernel_args(payload["material"], payload["options"], rt,
-                                          precision, payload["luts"],
-                                          lobe_cache_nodes=payload["lobe_cache_nodes"])
+        tk = TableKernel(rt, payload["material"], payload["spec"], payload["options"],
+                         payload["precision"], payload["luts"], payload["lobe_cache_nodes"])
         # one kernel object per table: its arguments are set per launch, so launches of
         # one table from several threads of a worker take turns
-        state = (rt, kernel, fixed, threading.Lock())
+        state = (rt, tk, threading.Lock())
         _TABLES[key] = state
         while len(_TABLES) > _WORKER_TABLES_KEPT:
             _TABLES.popitem(last=False)
@@ -166,16 +156,15 @@ def compute_chunk(payload: dict, start: int, n: int):
     """Worker task: cells [start, start + n) of a table.  Returns (start, n, planes or
     None when written to the shared temporary file, worker address)."""
     import pyopencl as cl
-    rt, kernel, fixed, lock = _table_state(payload)
+    from .tables.bake import enqueue_chunk
+    rt, tk, lock = _table_state(payload)
     dtype = np.dtype(payload["precision"])
     channels = len(payload["spec"].channels)
-    dev = [cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, n * dtype.itemsize)
+    dev = [cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, tk.capacity(n) * dtype.itemsize)
            for _ in range(channels)]
     host = [np.empty(n, dtype) for _ in range(channels)]
     with lock:
-        kernel(rt.queue, (n,), None, np.uint32(start), np.int32(n), *fixed, *dev)
-        for h, d in zip(host, dev):
-            cl.enqueue_copy(rt.queue, h, d, is_blocking=False)
+        enqueue_chunk(tk, start, n, dev, host, dtype)
         rt.queue.finish()
     shared = payload.get("shared")
     if shared is not None and _sees_partial(shared):
@@ -201,6 +190,7 @@ class _TableJob:
         from .model import TABLE_LOBE_CACHE_NODES
         from .tables import bake as tbake
         from .tables.journal import missing_ranges
+        from .tables.kernel import row_chunk_cells, table_evaluation
         out = step.output
         self.step = step
         self.t0 = time.perf_counter()
@@ -228,6 +218,8 @@ class _TableJob:
         self.done = self.resumed
         per_task = min(plan.cells_per_chunk,
                        max(MIN_TASK_CELLS, -(-n_cells // (TASKS_PER_WORKER * n_workers))))
+        per_task = row_chunk_cells(per_task, table_evaluation(
+            out.material, spec, out.options, TABLE_LOBE_CACHE_NODES), spec.logical_sizes()[3])
         self.chunks = tbake._chunks(missing_ranges(done, n_cells), per_task)
         payload = {"key": key, "material": out.material, "options": out.options,
                    "spec": spec, "precision": out.precision, "device": device,

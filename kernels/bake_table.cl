@@ -8,6 +8,7 @@
 #include "brdfgen_real.h"
 #include "material.h"
 #include "table_param.h"
+#include "table_rows.h"
 
 /* f of cells [start, start + n) of a table with logical sizes n0..n3 (table_param.h). */
 __kernel void bake_table(const uint start, const int n, const int param,
@@ -23,6 +24,52 @@ __kernel void bake_table(const uint start, const int n, const int param,
     f_r[g] = f.x;
     f_g[g] = f.y;
     f_b[g] = f.z;
+}
+
+/* Rows [row_start, row_start + n_rows) of a Rusinkiewicz table (table_rows.h): work item g
+ * writes the n3 cells of row row_start + g at g·n3 of the output planes.  The lobes are the
+ * exact top interface (options & OPT_EXACT_TOP, Fresnel at cos θd) and, when `lobes` is
+ * non-zero, the statistical lobes of the records row_lobes + i2 · (MAX_INTERFACES ·
+ * LOBE_RECORD), computed at μ0 = cos θd of sample i2 (half-vector recursion; the host
+ * routes other options to bake_table). */
+__kernel void bake_table_rows(const uint row_start, const uint n_rows,
+                              const uint n0, const uint n1, const uint n2, const uint n3,
+                              __global const real *restrict trig,
+                              __global const real *restrict layers, const int options,
+                              __global const real *restrict row_lobes, const int lobes,
+                              __global real *restrict f_r, __global real *restrict f_g,
+                              __global real *restrict f_b)
+{
+    uint g = get_global_id(0);
+    if (g >= n_rows) return;
+    uint row = row_start + g;
+    uint i2 = row % n2, rest = row / n2;
+    uint i1 = rest % n1, i0 = rest / n1;
+    __global const real *t0 = trig, *t1 = t0 + 2 * n0, *t2 = t1 + 2 * n1, *t3 = t2 + 2 * n2;
+    real cth = t0[i0], sth = t0[n0 + i0], cph = t1[i1], sph = t1[n1 + i1];
+    real ctd = t2[i2], std = t2[n2 + i2];
+    __global real *r = f_r + (size_t)g * n3, *gg = f_g + (size_t)g * n3, *b = f_b + (size_t)g * n3;
+    row_clear(n3, r, gg, b);
+    int first = 0;
+    if (options & OPT_EXACT_TOP) {
+        real3 e = interface_fresnel_rgb(ctd, layer_eta(layers), layer_k(layers));
+        row_add_lobe(e, layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y], layers[LAYER_COS_PHI],
+                     layers[LAYER_SIN_PHI], cth, sth, cph, sph, ctd, std, t3, t3 + n3, n3,
+                     r, gg, b);
+        first = 1;
+    }
+    if (lobes) {
+        __global const real *rec = row_lobes + i2 * (MAX_INTERFACES * LOBE_RECORD);
+        int n_lobes = (int)rec[7];
+        for (int k = first; k < n_lobes; ++k) {
+            __global const real *q = rec + k * LOBE_RECORD;
+            real3 e = (real3)(q[0], q[1], q[2]);
+            if (!(e.x + e.y + e.z > R(0.0))) continue;
+            row_add_lobe(e, q[3], q[4], q[5], q[6], cth, sth, cph, sph, ctd, std, t3, t3 + n3,
+                         n3, r, gg, b);
+        }
+    }
+    row_finish(cth, sth, ctd, std, t3, n3, r, gg, b);
 }
 
 /* The direction pairs of cells [start, start + n): what bake_table evaluates, for tests

@@ -18,6 +18,34 @@ __kernel void fma_throughput(const int iters, const real a, const real b, __glob
     out[g] = x0 + x1 + x2 + x3 + x4 + x5 + x6 + x7;
 }
 
+/* The same with explicit 64-byte vectors (16 floats / 8 doubles: one AVX-512 register,
+ * several SIMD words elsewhere): what a kernel the compiler vectorises across cells can
+ * reach.  The scalar kernel above measures what a kernel it does not vectorise can.
+ * 8 chains × VLEN lanes × 2 flop per step. */
+#if BRDFGEN_DOUBLE
+typedef double8 realv;
+#define VLEN 8
+#else
+typedef float16 realv;
+#define VLEN 16
+#endif
+__kernel void fma_throughput_simd(const int iters, const real a, const real b,
+                                  __global real *out)
+{
+    int g = get_global_id(0);
+    realv x0 = (realv)((real)g * R(1e-7)), x1 = x0 + R(0.1), x2 = x0 + R(0.2);
+    realv x3 = x0 + R(0.3), x4 = x0 + R(0.4), x5 = x0 + R(0.5), x6 = x0 + R(0.6);
+    realv x7 = x0 + R(0.7);
+    for (int i = 0; i < iters; ++i) {
+        x0 = x0 * a + b; x1 = x1 * a + b; x2 = x2 * a + b; x3 = x3 * a + b;
+        x4 = x4 * a + b; x5 = x5 * a + b; x6 = x6 * a + b; x7 = x7 * a + b;
+    }
+    realv s = x0 + x1 + x2 + x3 + x4 + x5 + x6 + x7;
+    real t = R(0.0);
+    for (int k = 0; k < VLEN; ++k) t += s[k];
+    out[g] = t;
+}
+
 /* Three planar output streams, like bake_table writes: 3 · sizeof(real) bytes per item. */
 __kernel void write_bandwidth(const real v, __global real *a, __global real *b, __global real *c)
 {

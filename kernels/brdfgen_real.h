@@ -35,6 +35,24 @@ typedef float4 real4;
 
 inline real sqr(real x) { return x * x; }
 
+/* sqrt for loops the compiler should vectorise.  PoCL (pip build, LLVM's loop vectoriser)
+ * cannot widen a call to an OpenCL builtin -- sqrt, fabs, fmin, rsqrt, native_* all block
+ * vectorisation of the loop they are in -- while clang's __builtin_sqrt is the llvm.sqrt
+ * intrinsic, which widens to vsqrtps/pd (measured: 2^24 sqrt 3.9e9/s against 1.3e9/s,
+ * docs/performance.md).  Correctly rounded, so never less accurate than sqrt(). */
+#if defined(__clang__) && defined(__has_builtin)
+#if __has_builtin(__builtin_sqrtf) && __has_builtin(__builtin_sqrt)
+#if BRDFGEN_DOUBLE
+#define vsqrt(x) __builtin_sqrt(x)
+#else
+#define vsqrt(x) __builtin_sqrtf(x)
+#endif
+#endif
+#endif
+#ifndef vsqrt
+#define vsqrt(x) sqrt(x)
+#endif
+
 /* sqrt that returns 0 for the tiny negative arguments rounding produces near 0. */
 inline real safe_sqrt(real x) { return sqrt(fmax(x, R(0.0))); }
 

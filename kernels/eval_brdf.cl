@@ -57,3 +57,17 @@ __kernel void layered_lobe_table(__global const real *layers, const int n_layers
     layered_lobe_records(layers, n_layers, mu0, options, lut_fgd, lut_tir,
                          records + j * (MAX_INTERFACES * LOBE_RECORD));
 }
+
+/* Lobe records of layered.h at given cosines μ0_j (the θd samples of a table whose rows
+ * are baked by bake_table_rows). */
+__kernel void layered_lobe_records_at(__global const real *layers, const int n_layers,
+                                      __global const real *lut_fgd,
+                                      __global const real *lut_tir, const int options,
+                                      __global const real *mu0, const int n,
+                                      __global real *records)
+{
+    int j = get_global_id(0);
+    if (j >= n) return;
+    layered_lobe_records(layers, n_layers, mu0[j], options, lut_fgd, lut_tir,
+                         records + j * (MAX_INTERFACES * LOBE_RECORD));
+}

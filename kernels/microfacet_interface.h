@@ -65,6 +65,22 @@ inline real dielectric_btdf(real3 wi, real3 wo, real alpha_x, real alpha_y, real
            * smith_g2_over_cos(wi, wo, alpha_x, alpha_y) * fabs(wi_m * wo_m / denom);
 }
 
+/* RGB Fresnel reflectance of an interface at cos θd = wi·wm (the cosine to the
+ * microfacet normal); eta, k per channel, relative to the medium above (k = 0: dielectric). */
+inline real3 interface_fresnel_rgb(real c, real3 eta, real3 k)
+{
+    if (k.x == R(0.0) && k.y == R(0.0) && k.z == R(0.0) && eta.x == eta.y && eta.y == eta.z) {
+        /* a dielectric (one IOR on every channel): one Fresnel evaluation, not three */
+        real fd = fresnel_dielectric(c, eta.x);
+        return (real3)(fd, fd, fd);
+    }
+    if (k.x > R(0.0) || k.y > R(0.0) || k.z > R(0.0))
+        return (real3)(fresnel_conductor(c, eta.x, k.x), fresnel_conductor(c, eta.y, k.y),
+                       fresnel_conductor(c, eta.z, k.z));
+    return (real3)(fresnel_dielectric(c, eta.x), fresnel_dielectric(c, eta.y),
+                   fresnel_dielectric(c, eta.z));
+}
+
 /* RGB reflection BRDF of one interface whose frame is turned by φ about z (cos_phi,
  * sin_phi), for surface-frame directions; eta, k per channel, relative to the medium above.
  * The half vector and D G2 are computed once, the Fresnel factor per channel. */
@@ -76,20 +92,7 @@ inline real3 interface_reflection_rgb(real3 wi, real3 wo, real alpha_x, real alp
     real3 wm;
     real dg = microfacet_reflection_dg(wi_l, wo_l, alpha_x, alpha_y, &wm);
     if (!(dg > R(0.0))) return (real3)(R(0.0), R(0.0), R(0.0));
-    real c = dot(wi_l, wm);
-    real3 f;
-    if (k.x == R(0.0) && k.y == R(0.0) && k.z == R(0.0) && eta.x == eta.y && eta.y == eta.z) {
-        /* a dielectric (one IOR on every channel): one Fresnel evaluation, not three */
-        real fd = fresnel_dielectric(c, eta.x);
-        f = (real3)(fd, fd, fd);
-    } else if (k.x > R(0.0) || k.y > R(0.0) || k.z > R(0.0)) {
-        f = (real3)(fresnel_conductor(c, eta.x, k.x), fresnel_conductor(c, eta.y, k.y),
-                    fresnel_conductor(c, eta.z, k.z));
-    } else {
-        f = (real3)(fresnel_dielectric(c, eta.x), fresnel_dielectric(c, eta.y),
-                    fresnel_dielectric(c, eta.z));
-    }
-    return f * dg;
+    return interface_fresnel_rgb(dot(wi_l, wm), eta, k) * dg;
 }
 
 #endif

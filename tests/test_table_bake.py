@@ -77,19 +77,42 @@ def test01_cells_equal_direct_evaluation(tmp_path, precision, material, param, r
 
 
 def test01b_default_lobe_cache_stays_close(tmp_path):
-    """Tables use the lobe cache by default (layered.h): within 1e-4 relative of the exact
+    """View-driven tables use the lobe cache (layered.h): within 1e-4 relative of the exact
     recursion for a layered stack, and the file records the node count."""
     material = COATED
-    spec = table_spec(material, (10, 12, 10, 12))
-    bake_table(material, spec, tmp_path / "c.brdf4d", "merl4d", precision="float64",
+    view = brdfgen.ModelOptions(cosine="view")
+    spec = table_spec(material, (10, 12, 10, 12), options=view)
+    bake_table(material, spec, tmp_path / "c.brdf4d", "merl4d", view, precision="float64",
                progress=False)
-    bake_table(material, spec, tmp_path / "e.brdf4d", "merl4d", precision="float64",
+    bake_table(material, spec, tmp_path / "e.brdf4d", "merl4d", view, precision="float64",
                progress=False, lobe_cache_nodes=0)
     c, e = read(tmp_path / "c.brdf4d"), read(tmp_path / "e.brdf4d")
     ok = e.data >= 0
     rel = np.abs(c.data[ok] - e.data[ok]) / np.maximum(e.data[ok], 1e-2)
     assert 0 < rel.max() < 1e-4
     assert c.meta["lobe_cache_nodes"] == 4096 and e.meta["lobe_cache_nodes"] == 0
+    assert c.meta["evaluation"] == e.meta["evaluation"] == "cells"
+
+
+@pytest.mark.parametrize("material", [COATED, ANISO, ISO, GLASS], ids=lambda m: m.name)
+def test01c_row_evaluation_is_the_exact_recursion(tmp_path, precision, material):
+    """Rusinkiewicz tables with the default (half-vector) options are baked a row at a time
+    (kernels/table_rows.h) with the lobes at the table's own cos θd: the same values as the
+    exact recursion in every cell, to rounding.  Chunks of 7 cells (not whole rows) and
+    isotropic tables included."""
+    res = (5, 7, 11) if material.is_isotropic else (5, 6, 7, 11)
+    spec = table_spec(material, res)
+    r = bake_table(material, spec, tmp_path / "r.brdf4d", "merl4d", precision=precision,
+                   progress=False,
+                   chunk_bytes=7 * tbake._BUFFERS_PER_CELL * 3 * np.dtype(precision).itemsize)
+    bake_table(material, spec, tmp_path / "e.brdf4d", "merl4d", precision=precision,
+               progress=False, lobe_cache_nodes=0)
+    rows, exact = read(tmp_path / "r.brdf4d"), read(tmp_path / "e.brdf4d")
+    assert rows.meta["evaluation"] == "rows" and exact.meta["evaluation"] == "cells"
+    assert r.chunks > spec.n_cells // 11
+    np.testing.assert_array_equal(rows.data < 0, exact.data < 0)
+    rtol = 2e-5 if precision == "float32" else 1e-12
+    np.testing.assert_allclose(rows.data, exact.data, rtol=rtol, atol=1e-12)
 
 
 def test02_every_format_holds_the_same_table(tmp_path):

@@ -100,30 +100,28 @@ def disk_write_speed(folder: Path, nbytes=1 << 29) -> float:
 
 
 def kernel_only_rate(material, spec, rt, lobe_cache_nodes, cells=1 << 23, fast_math=False,
-                     local_size=None, precision="float32"):
-    """Cells/s of bake_table on the device alone (no host copies, no disk)."""
+                     precision="float32", evaluation="auto"):
+    """Cells/s of the table kernel on the device alone (no host copies, no disk), and the
+    values of the first cells.  evaluation: brdfgen.tables.kernel ("auto", "rows",
+    "cells")."""
     import pyopencl as cl
-    from ..model import material_kernel_args
+    from ..options import ModelOptions
+    from ..tables.bake import enqueue_chunk
+    from ..tables.kernel import TableKernel
     dtype = np.dtype(precision)
-    n = min(cells, spec.n_cells)
-    if local_size:
-        n -= n % local_size
-    k = rt.kernel("bake_table.cl", "bake_table", precision, fast_math=fast_math)
-    trig = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
-                     hostbuf=np.ascontiguousarray(spec.trig(), dtype))
-    outs = [cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, n * dtype.itemsize) for _ in range(3)]
-    args = [np.uint32(0), np.int32(n), np.int32(spec.param_code)] + \
-        [np.uint32(x) for x in spec.logical_sizes()] + [trig] + \
-        material_kernel_args(material, None, rt, precision, lobe_cache_nodes=lobe_cache_nodes) + outs
+    tk = TableKernel(rt, material, spec, ModelOptions(), precision, None, lobe_cache_nodes,
+                     evaluation, fast_math=fast_math)
+    n = tk.chunk_cells(min(cells, spec.n_cells))
+    outs = [cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, tk.capacity(n) * dtype.itemsize)
+            for _ in range(3)]
 
     def run():
-        k(rt.queue, (n,), (local_size,) if local_size else None, *args)
+        tk.enqueue(0, n, outs)
         rt.queue.finish()
     run()
     t = best_of(run, 3)
     host = [np.empty(n, dtype) for _ in range(3)]
-    for h, b in zip(host, outs):
-        cl.enqueue_copy(rt.queue, h, b)
+    cl.wait_for_events(enqueue_chunk(tk, 0, n, outs, host, dtype))
     return n / t, np.stack(host, -1)
 
 
@@ -260,10 +258,6 @@ def fast_math_check(material, spec, rt, lines):
     err = float(np.max(np.abs(v1[ok] - v0[ok]) / np.maximum(np.abs(v0[ok]), 1e-2)))
     lines.append(f"- `-cl-fast-relaxed-math`: {r1 / r0:.2f}× the default build's speed, max "
                  f"rel. deviation {err:.1e} → {'adopted' if err < 1e-4 and r1 > 1.1 * r0 else 'not adopted'}")
-    for ls in (64, 256):
-        r, _ = kernel_only_rate(material, spec, rt, TABLE_LOBE_CACHE_NODES, cells=1 << 21,
-                                local_size=ls)
-        lines.append(f"- local size {ls}: {r / r0:.2f}× the driver's choice")
 
 
 def run(args) -> int:

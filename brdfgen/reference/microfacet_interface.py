@@ -13,7 +13,7 @@ from .fresnel import fresnel_conductor, fresnel_dielectric
 from .microfacet_ggx import ggx_d, smith_g2_over_cos
 
 __all__ = ["microfacet_reflection_dg", "microfacet_reflection_brdf", "dielectric_btdf",
-           "interface_reflection_rgb"]
+           "interface_reflection_rgb", "interface_fresnel_rgb"]
 
 
 def microfacet_reflection_dg(wi, wo, alpha_x, alpha_y):
@@ -76,9 +76,15 @@ def interface_reflection_rgb(wi, wo, alpha_x, alpha_y, cos_phi, sin_phi, eta, k)
     wi_l = to_layer_frame(wi, cos_phi, sin_phi)
     wo_l = to_layer_frame(wo, cos_phi, sin_phi)
     dg, wm = microfacet_reflection_dg(wi_l, wo_l, alpha_x, alpha_y)
-    c = dot(wi_l, wm)[..., None]
+    f = interface_fresnel_rgb(dot(wi_l, wm), eta, k)
+    return np.where((dg > 0.0)[..., None], f * dg[..., None], 0.0)
+
+
+def interface_fresnel_rgb(c, eta, k):
+    """RGB Fresnel reflectance (..., 3) at cos θd = c (..., ) to the microfacet normal;
+    eta, k (..., 3) or (3,) relative to the medium above (all k = 0: dielectric)."""
+    c = np.asarray(c, np.float64)[..., None]
     eta = np.asarray(eta, np.float64)
     k = np.asarray(k, np.float64)
     conductor = np.any(k > 0.0, axis=-1, keepdims=True)
-    f = np.where(conductor, fresnel_conductor(c, eta, k), fresnel_dielectric(c, eta))
-    return np.where((dg > 0.0)[..., None], f * dg[..., None], 0.0)
+    return np.where(conductor, fresnel_conductor(c, eta, k), fresnel_dielectric(c, eta))

@@ -35,6 +35,7 @@ from ..io.dataset import Dataset
 from ..material import Material
 from ..options import ModelOptions
 from .journal import PartialFile, missing_ranges
+from .kernel import TableKernel, table_evaluation
 from .progress import Progress, format_count
 from .spec import TableSpec, model_luts, table_spec, table_symmetries
 
@@ -153,11 +154,15 @@ def check_bake(material: Material, spec: TableSpec, format: str, options: ModelO
 
 def table_file_meta(material: Material, options: ModelOptions, spec: TableSpec,
                     precision: str, device: str, lobe_cache_nodes: int = 0) -> dict:
-    """The metadata every baked table file carries."""
+    """The metadata every baked table file carries.  evaluation: "rows" (exact lobes at
+    the table's θd samples) or "cells" (the lobe cache of lobe_cache_nodes nodes, 0 = the
+    exact recursion per cell), brdfgen.tables.kernel."""
+    evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
     return {"material": {"name": material.name, **material.to_dict()},
             "options": options.to_dict(), "brdfgen_version": __version__,
             "precision": precision, "device": device, "table": spec.table_meta(),
-            "lobe_cache_nodes": int(lobe_cache_nodes)}
+            "evaluation": evaluation,
+            "lobe_cache_nodes": int(lobe_cache_nodes) if evaluation == "cells" else 0}
 
 
 def _bake_key(material, options, spec, format, precision, device, luts,
@@ -168,6 +173,8 @@ def _bake_key(material, options, spec, format, precision, device, luts,
                          "spec": spec.to_json(), "format": format, "precision": precision,
                          "device": device, "version": __version__,
                          "lobe_cache_nodes": int(lobe_cache_nodes),
+                         "evaluation": table_evaluation(material, spec, options,
+                                                        lobe_cache_nodes),
                          "kernels": kernels_digest()}, sort_keys=True).encode())
     for name in sorted(luts or {}):
         h.update(name.encode())
@@ -297,9 +304,9 @@ def _write_chunk(sink, start: int, planes) -> None:
 class _Slot:
     """Device output buffers and host arrays of one in-flight chunk."""
 
-    def __init__(self, context, n: int, dtype, channels: int):
+    def __init__(self, context, n: int, capacity: int, dtype, channels: int):
         import pyopencl as cl
-        self.dev = [cl.Buffer(context, cl.mem_flags.WRITE_ONLY, n * dtype.itemsize)
+        self.dev = [cl.Buffer(context, cl.mem_flags.WRITE_ONLY, capacity * dtype.itemsize)
                     for _ in range(channels)]
         self.host = [np.empty(n, dtype) for _ in range(channels)]
 
@@ -312,7 +319,16 @@ def _chunks(pending_ranges, cells_per_chunk: int) -> list:
     return out
 
 
-def _run(rt, kernel, fixed_args, chunks, sink, dtype, channels, on_chunk) -> None:
+def enqueue_chunk(table_kernel, start: int, n: int, dev, host, dtype) -> list:
+    """Launch cells [start, start + n) of a table into the device buffers ``dev`` and
+    queue their copies into ``host`` (arrays of at least n); returns the copy events."""
+    import pyopencl as cl
+    at = table_kernel.enqueue(start, n, dev)
+    return [cl.enqueue_copy(table_kernel.queue, h[:n], d, src_offset=at * dtype.itemsize,
+                            is_blocking=False) for h, d in zip(host, dev)]
+
+
+def _run(rt, table_kernel, chunks, sink, dtype, channels, on_chunk) -> None:
     """Compute and write ``chunks`` with two slots: chunk k + 1 runs on the device while
     chunk k is written."""
     import pyopencl as cl
@@ -320,14 +336,13 @@ def _run(rt, kernel, fixed_args, chunks, sink, dtype, channels, on_chunk) -> Non
         return
     q = rt.queue
     m = max(n for _, n in chunks)
-    slots = [_Slot(rt.context, m, dtype, channels) for _ in range(min(2, len(chunks)))]
+    slots = [_Slot(rt.context, m, table_kernel.capacity(m), dtype, channels)
+             for _ in range(min(2, len(chunks)))]
 
     def submit(k):
         start, n = chunks[k]
         s = slots[k % len(slots)]
-        kernel(q, (n,), None, np.uint32(start), np.int32(n), *fixed_args, *s.dev)
-        events = [cl.enqueue_copy(q, s.host[c][:n], s.dev[c], is_blocking=False)
-                  for c in range(channels)]
+        events = enqueue_chunk(table_kernel, start, n, s.dev, s.host, dtype)
         q.flush()
         return events
 
@@ -368,9 +383,8 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     Values are f in 1/sr without the cosine; cells with a direction at or below the
     horizon hold −1 (no value).
     """
-    import pyopencl as cl
     from ..cl.runtime import get_runtime
-    from ..model import TABLE_LOBE_CACHE_NODES, material_kernel_args
+    from ..model import TABLE_LOBE_CACHE_NODES
 
     if lobe_cache_nodes is None:
         lobe_cache_nodes = TABLE_LOBE_CACHE_NODES
@@ -397,17 +411,13 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
                         lobe_cache_nodes)
         sink = _SINKS[format](path, key, spec, dtype, meta, resume)
 
-    kernel = rt.kernel("bake_table.cl", "bake_table", precision)
-    trig = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
-                     hostbuf=np.ascontiguousarray(spec.trig(), dtype))
-    fixed = [np.int32(spec.param_code)] + [np.uint32(n) for n in spec.logical_sizes()] + \
-        [trig] + material_kernel_args(material, options, rt, precision, luts,
-                                      lobe_cache_nodes=lobe_cache_nodes)
+    table_kernel = TableKernel(rt, material, spec, options, precision, luts, lobe_cache_nodes)
 
     n_cells = spec.n_cells
     done_ranges = sink.open(n_cells)
     resumed = sum(e - s for s, e in done_ranges)
-    chunks = _chunks(missing_ranges(done_ranges, n_cells), plan.cells_per_chunk)
+    per_chunk = table_kernel.chunk_cells(plan.cells_per_chunk)
+    chunks = _chunks(missing_ranges(done_ranges, n_cells), per_chunk)
     bar = Progress(n_cells, f"baking {path.name}", enabled=progress)
     state = {"done": resumed}
     bar.update(resumed)
@@ -417,7 +427,7 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
         bar.update(state["done"])
 
     try:
-        _run(rt, kernel, fixed, chunks, sink, dtype, len(spec.channels), on_chunk)
+        _run(rt, table_kernel, chunks, sink, dtype, len(spec.channels), on_chunk)
         sink.commit()
     except BaseException:
         keep = resume and sink.resumable
@@ -430,4 +440,4 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
         raise
     bar.close()
     return BakeResult(path, format, spec, precision, rt.name, n_cells, n_cells - resumed,
-                      resumed, len(chunks), plan.cells_per_chunk, time.perf_counter() - t0)
+                      resumed, len(chunks), per_chunk, time.perf_counter() - t0)

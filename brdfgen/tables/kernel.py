@@ -1,0 +1,129 @@
+"""The device side of a table bake: which kernel of ``kernels/bake_table.cl`` computes a
+range of cells, with which fixed arguments.
+
+Two evaluations:
+
+- ``"rows"`` (``bake_table_rows``, kernels/table_rows.h): a Rusinkiewicz table one row
+  (θh, φh, θd) at a time.  Along a row the half vector and wi·h = cos θd are fixed, so the
+  lobes of the half-vector-driven recursion (the default options) are computed once per θd
+  sample -- exactly, no interpolation -- and each lobe's D(h) and the top lobe's Fresnel once
+  per row; a cell costs one G2 per lobe.  Used for Rusinkiewicz tables whose recursion
+  cosine is |wi·h| (``cosine = "half"``) or that have no recursion at all (one interface
+  with the exact top lobe).
+- ``"cells"`` (``bake_table``): every cell on its own through ``material_brdf``, the lobes
+  from the lobe cache (layered.h; ``lobe_cache_nodes`` nodes, 0 = the exact recursion per
+  cell).  Everything else: view-driven options, spherical tables.
+
+A row evaluation computes whole rows: a chunk [start, start + n) that does not start or
+end on a row boundary is computed from the rows that cover it, and ``enqueue`` returns
+where cell ``start`` lies in the output buffers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..material import MAX_INTERFACES, Material
+from ..model import LOBE_RECORD
+from ..options import ModelOptions
+from ..reference.table_param import TABLE_PARAM_RUSINKIEWICZ
+from .spec import TableSpec
+
+__all__ = ["TableKernel", "table_evaluation", "row_chunk_cells", "EVALUATIONS"]
+
+EVALUATIONS = ("rows", "cells")
+
+
+def table_evaluation(material: Material, spec: TableSpec, options: ModelOptions,
+                     lobe_cache_nodes: int) -> str:
+    """"rows" where bake_table_rows computes this table exactly, else "cells".
+    lobe_cache_nodes = 0 asks for the exact recursion in every cell ("cells")."""
+    if not lobe_cache_nodes or spec.param_code != TABLE_PARAM_RUSINKIEWICZ:
+        return "cells"
+    no_recursion = len(material.layers) == 1 and options.exact_top
+    return "rows" if options.cosine == "half" or no_recursion else "cells"
+
+
+class TableKernel:
+    """The kernel and fixed arguments that bake ``material``'s table ``spec``.
+
+    evaluation: "auto" (:func:`table_evaluation`), "rows" or "cells" (benchmarks compare
+    them; "rows" must apply).  Buffers of :meth:`capacity` cells per channel hold a chunk.
+    """
+
+    def __init__(self, rt, material: Material, spec: TableSpec, options: ModelOptions,
+                 precision: str, luts=None, lobe_cache_nodes: int = 0,
+                 evaluation: str = "auto", fast_math: bool = False):
+        import pyopencl as cl
+        from ..model import material_kernel_args
+        if evaluation == "auto":
+            evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
+        if evaluation not in EVALUATIONS:
+            raise ValueError(f"evaluation {evaluation!r} is not one of auto, rows, cells")
+        if evaluation == "rows" and table_evaluation(material, spec, options, 1) != "rows":
+            raise ValueError("the row evaluation needs a Rusinkiewicz table with "
+                             "cosine = 'half' or a single exact interface")
+        self.evaluation = evaluation
+        self.queue = rt.queue
+        dtype = rt.check_precision(precision)
+        sizes = [int(n) for n in spec.logical_sizes()]
+        self.row = sizes[3]
+        trig_host = np.ascontiguousarray(spec.trig(), dtype)
+        mf = cl.mem_flags
+        trig = cl.Buffer(rt.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=trig_host)
+        if evaluation == "cells":
+            self.kernel = rt.kernel("bake_table.cl", "bake_table", precision,
+                                    fast_math=fast_math)
+            self.fixed = [np.int32(spec.param_code)] + [np.uint32(n) for n in sizes] + \
+                [trig] + material_kernel_args(material, options, rt, precision, luts,
+                                              lobe_cache_nodes=lobe_cache_nodes)
+            return
+        self.kernel = rt.kernel("bake_table.cl", "bake_table_rows", precision,
+                                fast_math=fast_math)
+        args = material_kernel_args(material, options, rt, precision, luts)
+        layers, bits = args[0], args[4]
+        lobes = not (len(material.layers) == 1 and options.exact_top)
+        if lobes:
+            # the half-vector recursion at μ0 = cos θd of every θd sample (axis 2)
+            n2 = sizes[2]
+            offset = 2 * (sizes[0] + sizes[1])
+            mu0 = np.abs(trig_host[offset:offset + n2])
+            mu0_buf = cl.Buffer(rt.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=mu0)
+            records = cl.Buffer(rt.context, mf.READ_WRITE,
+                                n2 * MAX_INTERFACES * LOBE_RECORD * dtype.itemsize)
+            k = rt.kernel("eval_brdf.cl", "layered_lobe_records_at", precision)
+            k(rt.queue, (n2,), None, *args[:5], mu0_buf, np.int32(n2), records)
+        else:
+            records = cl.Buffer(rt.context, mf.READ_ONLY, dtype.itemsize)
+        self.fixed = [np.uint32(n) for n in sizes] + [trig, layers, bits, records,
+                                                      np.int32(lobes)]
+
+    def capacity(self, n: int) -> int:
+        """Cells per channel the output buffers need for chunks of up to n cells."""
+        if self.evaluation == "cells":
+            return n
+        return (-(-n // self.row) + 1) * self.row
+
+    def enqueue(self, start: int, n: int, out) -> int:
+        """Launch cells [start, start + n) into the channel buffers ``out``; returns the
+        index of cell ``start`` in them."""
+        if self.evaluation == "cells":
+            self.kernel(self.queue, (n,), None, np.uint32(start), np.int32(n), *self.fixed,
+                        *out)
+            return 0
+        r0, r1 = start // self.row, -(-(start + n) // self.row)
+        self.kernel(self.queue, (r1 - r0,), None, np.uint32(r0), np.uint32(r1 - r0),
+                    *self.fixed, *out)
+        return start - r0 * self.row
+
+    def chunk_cells(self, cells_per_chunk: int) -> int:
+        """cells_per_chunk rounded down to whole rows (:func:`row_chunk_cells`)."""
+        return row_chunk_cells(cells_per_chunk, self.evaluation, self.row)
+
+
+def row_chunk_cells(cells_per_chunk: int, evaluation: str, row: int) -> int:
+    """cells_per_chunk rounded down to whole rows of ``row`` cells for the row evaluation,
+    so that chunks start and end on row boundaries (unchanged below one row)."""
+    if evaluation == "cells" or cells_per_chunk < row:
+        return cells_per_chunk
+    return cells_per_chunk - cells_per_chunk % row

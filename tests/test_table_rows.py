@@ -1,0 +1,165 @@
+"""kernels/table_rows.h (the row evaluation of Rusinkiewicz tables) against its twin
+brdfgen/reference/table_rows.py, and the twin against the per-cell model it restructures."""
+
+import math
+
+import numpy as np
+import pytest
+
+import brdfgen
+from brdfgen import Material
+from brdfgen.cl.device_call import call_device
+from brdfgen.layered import model_luts
+from brdfgen.options import ModelOptions
+from brdfgen.reference import table_rows as tr
+from brdfgen.reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
+from brdfgen.reference.microfacet_interface import interface_fresnel_rgb, \
+    interface_reflection_rgb
+from brdfgen.reference.table_param import half_diff_cs_to_directions, table_value
+from brdfgen.tables import table_spec
+from brdfgen.tables.kernel import TableKernel, table_evaluation
+
+SINGLE = Material.from_dict({"layers": [
+    {"type": "conductor", "ior": "Au", "alpha": [0.3, 0.07], "rotation_deg": 35}]}, "gold")
+COATED = Material.from_dict({"layers": [
+    {"type": "dielectric", "ior": 1.5, "alpha": [0.08, 0.03], "rotation_deg": -20},
+    {"type": "medium", "thickness": 0.4, "sigma_a": [0.3, 0.6, 1.2]},
+    {"type": "dielectric", "ior": 1.8, "alpha": 0.15},
+    {"type": "conductor", "ior": "Cu", "alpha": [0.4, 0.1], "rotation_deg": 50}]}, "coated")
+ISO_COATED = Material.from_dict({"layers": [
+    {"type": "dielectric", "ior": 1.45, "alpha": 0.05},
+    {"type": "conductor", "ior": "Au", "alpha": 0.3}]}, "iso_coated")
+
+
+def _row_angles(rng, n):
+    th = rng.uniform(0, math.pi / 2, n)
+    td = rng.uniform(0, math.pi / 2, n)
+    ph = rng.uniform(0, 2 * math.pi, n)
+    return np.cos(th), np.sin(th), np.cos(ph), np.sin(ph), np.cos(td), np.sin(td)
+
+
+def _records(material, options, cos_td):
+    """(e, α_u, α_v, cos ψ, sin ψ) per lobe at μ0 = cos θd: what layered_lobe_records
+    writes for the row kernel."""
+    luts = model_luts(options, material)
+    e, cov = layered_lobes(material.pack(), cos_td, options.bits(), luts.get("fgd"),
+                           luts.get("tir"))
+    return e, lobe_to_ggx(cov)
+
+
+def twin_row(material, options, ct, st, cp, sp, cd, sd, cos_pd, sin_pd):
+    """One row through the twin, as the kernel bake_table_rows assembles it."""
+    p = material.pack()
+    f = tr.row_clear(len(cos_pd))
+    first = 0
+    if options.exact_top:
+        e = interface_fresnel_rgb(cd, p[0, 1:4], p[0, 4:7])
+        f = tr.row_add_lobe(e, p[0, 7], p[0, 8], p[0, 9], p[0, 10], ct, st, cp, sp, cd, sd,
+                            cos_pd, sin_pd, f)
+        first = 1
+    if not (len(material.layers) == 1 and options.exact_top):
+        e, (au, av, c, s) = _records(material, options, np.array([cd]))
+        for k in range(first, e.shape[1]):
+            if e[0, k].sum() > 0:
+                f = tr.row_add_lobe(e[0, k], au[0, k], av[0, k], c[0, k], s[0, k], ct, st,
+                                    cp, sp, cd, sd, cos_pd, sin_pd, f)
+    return tr.row_finish(ct, st, cd, sd, cos_pd, f)
+
+
+def test01_row_half_vector_kernel_matches_twin(runtime, precision, rng):
+    ct, st, cp, sp, _, _ = _row_angles(rng, 5000)
+    out = call_device(runtime, ["table_rows.h"], "h = row_half_vector(ct, st, cp, sp);",
+                      dict(ct=ct, st=st, cp=cp, sp=sp), {"h": "real3"}, precision)
+    np.testing.assert_allclose(out["h"], tr.row_half_vector(ct, st, cp, sp),
+                               atol=1e-6 if precision == "float32" else 1e-15)
+
+
+@pytest.mark.parametrize("material", [SINGLE, COATED, ISO_COATED], ids=lambda m: m.name)
+def test02_twin_row_is_the_per_cell_model(material, rng):
+    """The row decomposition (D and Fresnel per row, lobes at μ0 = cos θd, G2 per cell)
+    gives what the per-cell twin gives at the row's direction pairs, half-vector options."""
+    options = ModelOptions()
+    n = 64
+    pd = (np.arange(n) + 0.5) / n * 2 * math.pi
+    cos_pd, sin_pd = np.cos(pd), np.sin(pd)
+    luts = model_luts(options, material)
+    for ct, st, cp, sp, cd, sd in zip(*_row_angles(rng, 12)):
+        wi, wo = half_diff_cs_to_directions(ct, st, cp, sp, cd, sd, cos_pd, sin_pd)
+        if len(material.layers) == 1:
+            p = material.pack()[0]
+            want = interface_reflection_rgb(wi, wo, p[7], p[8], p[9], p[10], p[1:4], p[4:7])
+        else:
+            want = layered_brdf(wi, wo, material.pack(), len(material.layers),
+                                luts.get("fgd"), luts.get("tir"), options.bits())
+        want = table_value(want, wi, wo).T
+        got = twin_row(material, options, ct, st, cp, sp, cd, sd, cos_pd, sin_pd)
+        np.testing.assert_array_equal(got < 0, want < 0)
+        np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-13)
+
+
+@pytest.mark.parametrize("material", [SINGLE, COATED, ISO_COATED], ids=lambda m: m.name)
+def test03_kernel_rows_match_the_twin(runtime, precision, material):
+    """bake_table_rows over a whole table (every row, chunks not on row boundaries)
+    against the twin's rows."""
+    import pyopencl as cl
+    from brdfgen.tables.bake import enqueue_chunk
+    options = ModelOptions()
+    res = (6, 5, 7) if material.is_isotropic else (6, 5, 4, 9)
+    spec = table_spec(material, res, verify=False)
+    assert table_evaluation(material, spec, options, 4096) == "rows"
+    tk = TableKernel(runtime, material, spec, options, precision, lobe_cache_nodes=4096)
+    n0, n1, n2, n3 = (int(x) for x in spec.logical_sizes())
+    dtype = np.dtype(precision)
+    got = np.empty((spec.n_cells, 3))
+    step = 2 * n3 + 5                      # chunks that start and end mid-row
+    for start in range(0, spec.n_cells, step):
+        n = min(step, spec.n_cells - start)
+        dev = [cl.Buffer(runtime.context, cl.mem_flags.WRITE_ONLY,
+                         tk.capacity(n) * dtype.itemsize) for _ in range(3)]
+        host = [np.empty(n, dtype) for _ in range(3)]
+        cl.wait_for_events(enqueue_chunk(tk, start, n, dev, host, dtype))
+        got[start:start + n] = np.stack(host, -1)
+    got = got.reshape(n0, n1, n2, n3, 3)
+    t = spec.trig()
+    o1, o2, o3 = 2 * n0, 2 * (n0 + n1), 2 * (n0 + n1 + n2)
+    cos_pd, sin_pd = t[o3:o3 + n3], t[o3 + n3:o3 + 2 * n3]
+    rtol = 2e-5 if precision == "float32" else 1e-12
+    for i0 in range(n0):
+        for i1 in range(n1):
+            for i2 in range(n2):
+                want = twin_row(material, options, t[i0], t[n0 + i0], t[o1 + i1],
+                                t[o1 + n1 + i1], t[o2 + i2], t[o2 + n2 + i2], cos_pd, sin_pd)
+                np.testing.assert_allclose(got[i0, i1, i2].T, want, rtol=rtol, atol=1e-10)
+
+
+def test04_row_finish_marks_and_cleans(rng):
+    """The twin's row_finish is table_value: −1 below the horizon, non-finite → 0."""
+    n = 50
+    pd = rng.uniform(0, 2 * math.pi, n)
+    ct, st, cd, sd = math.cos(1.2), math.sin(1.2), math.cos(1.0), math.sin(1.0)
+    cp, sp = math.cos(0.4), math.sin(0.4)
+    f = rng.uniform(0, 2, (3, n))
+    f[0, 3], f[1, 5], f[2, 7] = np.inf, np.nan, -np.inf
+    wi, wo = half_diff_cs_to_directions(ct, st, cp, sp, cd, sd, np.cos(pd), np.sin(pd))
+    got = tr.row_finish(ct, st, cd, sd, np.cos(pd), f)
+    np.testing.assert_array_equal(got, table_value(f.T, wi, wo).T)
+    assert 0 < (got[0] < 0).mean() < 1          # θh + θd > 90°: some cells below
+
+
+def test05_row_tables_equal_direct_evaluation(tmp_path):
+    """End to end: a baked row-evaluated table holds brdfgen.evaluate's values."""
+    from brdfgen.io import read
+    from brdfgen.reference.table_param import table_cell_directions
+    from brdfgen.tables import bake_table
+    spec = table_spec(COATED, (5, 6, 5, 8))
+    bake_table(COATED, spec, tmp_path / "t.brdf4d", "merl4d", precision="float64",
+               progress=False)
+    ds = read(tmp_path / "t.brdf4d")
+    assert ds.meta["evaluation"] == "rows"
+    cells = np.arange(spec.n_cells)
+    wi, wo = table_cell_directions(cells, spec.param_code, *spec.logical_sizes(), spec.trig())
+    above = (wi[:, 2] > 0) & (wo[:, 2] > 0)
+    f = np.zeros((spec.n_cells, 3))
+    f[above] = brdfgen.evaluate(COATED, wi[above], wo[above], backend="numpy")
+    want = table_value(f, wi, wo).reshape(ds.data.shape)
+    np.testing.assert_allclose(ds.data, want, rtol=1e-11, atol=1e-13)
