@@ -28,14 +28,17 @@ __kernel void bake_table(const uint start, const int n, const int param,
 
 /* Rows [row_start, row_start + n_rows) of a Rusinkiewicz table (table_rows.h): work item g
  * writes the n3 cells of row row_start + g at g·n3 of the output planes.  The lobes are the
- * exact top interface (options & OPT_EXACT_TOP, Fresnel at cos θd) and, when `lobes` is
- * non-zero, the statistical lobes of the records row_lobes + i2 · (MAX_INTERFACES ·
- * LOBE_RECORD), computed at μ0 = cos θd of sample i2 (half-vector recursion; the host
- * routes other options to bake_table). */
+ * exact top interface (options & OPT_EXACT_TOP) with its Fresnel RGB at cos θd of sample
+ * i2 from top_fresnel + 3 i2 (interface_fresnel_at), and, when `lobes` is non-zero, the
+ * statistical lobes of the records row_lobes + i2 · (MAX_INTERFACES · LOBE_RECORD),
+ * computed at μ0 = cos θd of sample i2 (half-vector recursion; the host routes other
+ * options to bake_table).  Both per θd sample, not per row: a conductor's Fresnel costs
+ * more than a row of G2s. */
 __kernel void bake_table_rows(const uint row_start, const uint n_rows,
                               const uint n0, const uint n1, const uint n2, const uint n3,
                               __global const real *restrict trig,
                               __global const real *restrict layers, const int options,
+                              __global const real *restrict top_fresnel,
                               __global const real *restrict row_lobes, const int lobes,
                               __global real *restrict f_r, __global real *restrict f_g,
                               __global real *restrict f_b)
@@ -52,7 +55,8 @@ __kernel void bake_table_rows(const uint row_start, const uint n_rows,
     row_clear(n3, r, gg, b);
     int first = 0;
     if (options & OPT_EXACT_TOP) {
-        real3 e = interface_fresnel_rgb(ctd, layer_eta(layers), layer_k(layers));
+        __global const real *fr = top_fresnel + 3 * i2;
+        real3 e = (real3)(fr[0], fr[1], fr[2]);
         row_add_lobe(e, layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y], layers[LAYER_COS_PHI],
                      layers[LAYER_SIN_PHI], cth, sth, cph, sph, ctd, std, t3, t3 + n3, n3,
                      r, gg, b);

@@ -46,6 +46,25 @@ __kernel void fma_throughput_simd(const int iters, const real a, const real b,
     out[g] = t;
 }
 
+/* Square roots and divisions, the long-latency operations of the row kernel's G2
+ * (table_rows.h: 2 vsqrt and 1 division per lobe and cell), written like it -- no loop,
+ * no builtin call -- so that PoCL vectorises it across work items: 16 independent square
+ * roots and 8 divisions per work item (24 operations). */
+__kernel void sqrt_div_throughput(const real a, __global real *out)
+{
+    int g = get_global_id(0);
+    real x = (real)g * R(1e-7) + a;
+    real s0 = vsqrt(x + R(1.0)) + vsqrt(x + R(2.0)), s1 = vsqrt(x + R(3.0)) + vsqrt(x + R(4.0));
+    real s2 = vsqrt(x + R(5.0)) + vsqrt(x + R(6.0)), s3 = vsqrt(x + R(7.0)) + vsqrt(x + R(8.0));
+    real s4 = vsqrt(x + R(9.0)) + vsqrt(x + R(10.0)), s5 = vsqrt(x + R(11.0)) + vsqrt(x + R(12.0));
+    real s6 = vsqrt(x + R(13.0)) + vsqrt(x + R(14.0)), s7 = vsqrt(x + R(15.0)) + vsqrt(x + R(16.0));
+    real d0 = R(1.0) / (x + R(1.5)) + R(1.0) / (x + R(2.5));
+    real d1 = R(1.0) / (x + R(3.5)) + R(1.0) / (x + R(4.5));
+    real d2 = R(1.0) / (x + R(5.5)) + R(1.0) / (x + R(6.5));
+    real d3 = R(1.0) / (x + R(7.5)) + R(1.0) / (x + R(8.5));
+    out[g] = ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7)) + ((d0 + d1) + (d2 + d3));
+}
+
 /* Three planar output streams, like bake_table writes: 3 · sizeof(real) bytes per item. */
 __kernel void write_bandwidth(const real v, __global real *a, __global real *b, __global real *c)
 {

@@ -71,3 +71,16 @@ __kernel void layered_lobe_records_at(__global const real *layers, const int n_l
     layered_lobe_records(layers, n_layers, mu0[j], options, lut_fgd, lut_tir,
                          records + j * (MAX_INTERFACES * LOBE_RECORD));
 }
+
+/* Fresnel RGB of the top interface at cosines c_j to the microfacet normal (the θd
+ * samples of a table baked by bake_table_rows): out[3 j .. 3 j + 2]. */
+__kernel void interface_fresnel_at(__global const real *layers, __global const real *c,
+                                   const int n, __global real *out)
+{
+    int j = get_global_id(0);
+    if (j >= n) return;
+    real3 f = interface_fresnel_rgb(c[j], layer_eta(layers), layer_k(layers));
+    out[3 * j] = f.x;
+    out[3 * j + 1] = f.y;
+    out[3 * j + 2] = f.z;
+}

@@ -29,16 +29,25 @@ WORKLOAD = "perf"
 FULL = (90, 180, 90, 180)
 QUICK = (45, 90, 45, 90)
 
-#: Arithmetic per cell of the cached layered path, counted from the kernels (flop; sqrt,
-#: rsqrt and divisions count 1): cell → directions 30, exact top lobe (half vector 9,
-#: 2 frame rotations 12, D 12, G2 with 2 sqrt 24, 3 dielectric Fresnel 3×22) ≈ 123, and
-#: per statistical lobe (record interpolation 14, ψ renormalisation 5, rotations 12, half
-#: vector 9, D 12, G2 24, RGB accumulate 6) ≈ 82, plus table_value 4.
+#: Arithmetic per cell, counted from the kernels (flop; sqrt and divisions count 1).
+#: Row evaluation (table_rows.h): per lobe, exact top included, the φd loop of
+#: row_add_lobe -- d (2), wi/wo in the lobe frame (20), s_i, s_o with their sqrt (12),
+#: G2 (5), RGB accumulate (6) -- ≈ 45, plus row_finish ≈ 11; per-row work (D(h), Fresnel)
+#: is shared by the row's n3 cells and left out.
+ROW_FLOP_PER_LOBE = 45
+ROW_FLOP_PER_CELL_BASE = 11
+#: Per-cell evaluation (bake_table with the lobe cache): cell → directions 30, exact top
+#: lobe (half vector 9, 2 frame rotations 12, D 12, G2 with 2 sqrt 24, 3 dielectric
+#: Fresnel 3×22) ≈ 123, and per statistical lobe (record interpolation 14, ψ
+#: renormalisation 5, rotations 12, half vector 9, D 12, G2 24, RGB accumulate 6) ≈ 82,
+#: plus table_value 4.
 FLOP_PER_CELL_BASE = 30 + 123 + 4
 FLOP_PER_LOBE = 82
 
 
-def flop_per_cell(n_interfaces: int) -> int:
+def flop_per_cell(n_interfaces: int, evaluation: str = "rows") -> int:
+    if evaluation == "rows":
+        return ROW_FLOP_PER_CELL_BASE + ROW_FLOP_PER_LOBE * n_interfaces
     return FLOP_PER_CELL_BASE + FLOP_PER_LOBE * max(n_interfaces - 1, 0)
 
 
@@ -58,21 +67,35 @@ def _rss_peak_mib() -> float:
     return float("nan")
 
 
-def device_limits(rt, precision="float32"):
-    """(GFLOP/s of fma_throughput, GB/s of write_bandwidth) on this device."""
+def device_limits(rt, precision="float32") -> dict:
+    """The device's limits measured now: GFLOP/s of the scalar FMA-chain kernel (what code
+    the compiler does not vectorise reaches) and of its 64-byte-vector twin (the SIMD
+    peak), G square roots + divisions per second (vectorised like the row kernel), and GB/s
+    of three planar write streams (bench_limits.cl)."""
     import pyopencl as cl
     dtype = np.dtype(precision)
-    n, iters = 1 << 20, 512
+    n, iters = 1 << 16, 2048
     out = cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, n * dtype.itemsize)
-    k = rt.kernel("bench_limits.cl", "fma_throughput", precision)
+    res = {}
+    for name, lanes in (("fma_throughput", 1),
+                        ("fma_throughput_simd", 64 // dtype.itemsize)):
+        k = rt.kernel("bench_limits.cl", name, precision)
 
-    def fma():
-        k(rt.queue, (n,), None, np.int32(iters), dtype.type(0.999), dtype.type(1e-3), out)
-        rt.queue.finish()
-    fma()
-    t = best_of(fma, 3)
-    gflops = 16.0 * iters * n / t / 1e9
+        def fma():
+            k(rt.queue, (n,), None, np.int32(iters), dtype.type(0.999), dtype.type(1e-3), out)
+            rt.queue.finish()
+        fma()
+        res["scalar_gflops" if lanes == 1 else "simd_gflops"] = \
+            16.0 * lanes * iters * n / best_of(fma, 3) / 1e9
     m = 1 << 24
+    big = cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, m * dtype.itemsize)
+    ks = rt.kernel("bench_limits.cl", "sqrt_div_throughput", precision)
+
+    def sqrt_div():
+        ks(rt.queue, (m,), None, dtype.type(1.0), big)
+        rt.queue.finish()
+    sqrt_div()
+    res["sqrt_div_gops"] = 24.0 * m / best_of(sqrt_div, 3) / 1e9
     bufs = [cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, m * dtype.itemsize) for _ in range(3)]
     kw = rt.kernel("bench_limits.cl", "write_bandwidth", precision)
 
@@ -80,8 +103,8 @@ def device_limits(rt, precision="float32"):
         kw(rt.queue, (m,), None, dtype.type(1.0), *bufs)
         rt.queue.finish()
     write()
-    t = best_of(write, 3)
-    return gflops, 3 * m * dtype.itemsize / t / 1e9
+    res["write_gbs"] = 3 * m * dtype.itemsize / best_of(write, 3) / 1e9
+    return res
 
 
 def disk_write_speed(folder: Path, nbytes=1 << 29) -> float:
@@ -144,13 +167,15 @@ def _rel_err(got, ref):
 
 
 def table_workload(material, resolution, rt, tmp: Path, limits, disk_gbs, lines, fmt="merl4d"):
-    """Bake one table end to end and put it against the twin, the previous path and the
-    limits; appends report lines, returns a dict of the numbers."""
+    """Bake one table end to end and put it against the twin, the previous evaluations
+    and the limits; appends report lines, returns a dict of the numbers."""
     from ..model import TABLE_LOBE_CACHE_NODES
+    from ..options import ModelOptions
     from ..tables import bake_table, table_spec
+    from ..tables.kernel import table_evaluation
     spec = table_spec(material, resolution, format=fmt)
-    gflops, gbs = limits
     n_if = len(material.interfaces)
+    evaluation = table_evaluation(material, spec, ModelOptions(), TABLE_LOBE_CACHE_NODES)
     _rss_peak_reset()
     t0 = time.perf_counter()
     r = bake_table(material, spec, tmp / f"t.{fmt}", fmt, precision="float32", progress=False,
@@ -158,34 +183,72 @@ def table_workload(material, resolution, rt, tmp: Path, limits, disk_gbs, lines,
     t_bake = time.perf_counter() - t0
     peak = _rss_peak_mib()
     os.unlink(tmp / f"t.{fmt}")
+    t_cells = None
+    if evaluation == "rows":
+        # the previous implementation end to end: every cell through material_brdf
+        t0 = time.perf_counter()
+        bake_table(material, spec, tmp / f"c.{fmt}", fmt, precision="float32", progress=False,
+                   resume=False, evaluation="cells")
+        t_cells = time.perf_counter() - t0
+        os.unlink(tmp / f"c.{fmt}")
     np_rate, idx, ref = numpy_rate(material, spec)
-    rate_k, vals = kernel_only_rate(material, spec, rt, TABLE_LOBE_CACHE_NODES, cells=1 << 22)
-    rate_prev, _ = kernel_only_rate(material, spec, rt, 0, cells=1 << 20)
-    # accuracy of the fast path against the twin on the sampled cells
-    from ..reference.table_param import table_value  # noqa: F401  (documented above)
+    rates, vals = {}, None
+    for name, ev, nodes, cells in (("rows", "rows", TABLE_LOBE_CACHE_NODES, 1 << 24),
+                                   ("cells, lobe cache", "cells", TABLE_LOBE_CACHE_NODES,
+                                    1 << 22),
+                                   ("cells, recursion per cell", "cells", 0, 1 << 20)):
+        if ev == "rows" and evaluation != "rows":
+            continue
+        rates[name], v = kernel_only_rate(material, spec, rt, nodes, cells=cells,
+                                          evaluation=ev)
+        vals = v if vals is None else vals
+    rate_k = next(iter(rates.values()))
     sub = idx[idx < len(vals)]
     err = _rel_err(vals[sub].astype(np.float64), ref[: len(sub)]) if len(sub) else float("nan")
     cells = spec.n_cells
     bytes_out = cells * 3 * 4
-    flop = flop_per_cell(n_if)
+    flop = flop_per_cell(n_if, evaluation)
+    limit = limits["simd_gflops"] if evaluation == "rows" else limits["scalar_gflops"]
     d = dict(name=f"{material.name} {spec.describe()}", cells=cells, seconds=t_bake,
-             rate=cells / t_bake, kernel_rate=rate_k, prev_rate=rate_prev, numpy_rate=np_rate,
-             peak_mib=peak, gb=bytes_out / 1e9, err=err,
-             compute_frac=rate_k * flop / (gflops * 1e9), bw_frac=rate_k * 12 / (gbs * 1e9),
-             disk_frac=(bytes_out / t_bake) / (disk_gbs * 1e9), flop=flop)
+             rate=cells / t_bake, kernel_rate=rate_k, rates=rates, numpy_rate=np_rate,
+             peak_mib=peak, gb=bytes_out / 1e9, err=err, evaluation=evaluation,
+             compute_frac=rate_k * flop / (limit * 1e9),
+             sqrt_div_frac=rate_k * 3 * n_if / (limits["sqrt_div_gops"] * 1e9),
+             bw_frac=rate_k * 12 / (limits["write_gbs"] * 1e9),
+             disk_frac=(bytes_out / t_bake) / (disk_gbs * 1e9), flop=flop,
+             kernel_seconds=cells / rate_k)
     lines.append(f"### {d['name']} ({n_if} interfaces, {cells} cells, {d['gb']:.2f} GB float32)")
-    lines.append(f"- end-to-end bake to {fmt}: {t_bake:.1f} s = {d['rate']:.3g} cells/s, peak RSS "
-                 f"{peak:.0f} MiB")
-    lines.append(f"- kernel alone: {rate_k:.3g} cells/s; previous implementation (recursion per "
-                 f"cell): {rate_prev:.3g} cells/s → {rate_k / rate_prev:.1f}× ")
-    lines.append(f"- NumPy twin: {np_rate:.3g} cells/s → end-to-end {d['rate'] / np_rate:.0f}×, "
-                 f"kernel {rate_k / np_rate:.0f}× (max rel. err of the fast path vs the twin "
-                 f"{err:.1e}, floored at 1e-2 1/sr)")
+    lines.append(f"- end-to-end bake to {fmt} ({evaluation} evaluation, {r.chunks} chunks): "
+                 f"{t_bake:.1f} s = {d['rate']:.3g} cells/s, peak RSS {peak:.0f} MiB; the "
+                 f"kernel alone would take {d['kernel_seconds']:.2f} s of it")
+    if t_cells is not None:
+        d["seconds_cells"] = t_cells
+        lines.append(f"- the same bake with the per-cell evaluation (previous implementation): "
+                     f"{t_cells:.1f} s → the row evaluation is {t_cells / t_bake:.1f}× faster "
+                     f"end to end")
+    lines.append("")
+    lines.append("| kernel alone | cells/s | vs NumPy twin | vs the row kernel |")
+    lines.append("|---|---|---|---|")
+    for name, rate in rates.items():
+        lines.append(f"| {name} | {rate:.3g} | {rate / np_rate:.0f}× | "
+                     f"{rate / rate_k:.3f}× |")
+    lines.append(f"| NumPy twin (float64, {len(idx)} random cells, extrapolated) | "
+                 f"{np_rate:.3g} | 1× | |")
+    lines.append("")
+    lines.append(f"- end to end: {d['rate'] / np_rate:.0f}× the NumPy twin"
+                 + (f" (per-cell evaluation: {cells / t_cells / np_rate:.0f}×)" if t_cells
+                    else "") + "; max rel. err of "
+                 f"the float32 kernel vs the twin {err:.1e} (floored at 1e-2 1/sr)")
     lines.append(f"- limits: ~{flop} flop/cell → kernel at {100 * d['compute_frac']:.0f} % of "
-                 f"the FMA peak ({gflops:.1f} GFLOP/s); output at {100 * d['bw_frac']:.1f} % of "
-                 f"the write bandwidth ({gbs:.1f} GB/s); end-to-end output rate "
-                 f"{bytes_out / t_bake / 1e9:.2f} GB/s = {100 * d['disk_frac']:.0f} % of the disk "
-                 f"({disk_gbs:.2f} GB/s)")
+                 f"the {'SIMD' if evaluation == 'rows' else 'scalar'} FMA peak "
+                 f"({limit:.0f} GFLOP/s)"
+                 + (f", and its {3 * n_if} square roots + divisions per cell (3 per lobe) at "
+                    f"{100 * d['sqrt_div_frac']:.0f} % of the measured "
+                    f"{limits['sqrt_div_gops']:.1f} G/s" if evaluation == "rows" else "")
+                 + f"; output at {100 * d['bw_frac']:.0f} % of the write "
+                 f"bandwidth ({limits['write_gbs']:.1f} GB/s); end-to-end output rate "
+                 f"{bytes_out / t_bake / 1e9:.2f} GB/s = {100 * d['disk_frac']:.0f} % of the "
+                 f"disk ({disk_gbs:.2f} GB/s)")
     return d
 
 
@@ -206,7 +269,7 @@ def scaling(rt, out_dir: Path | None, lines):
     from ..tables import table_spec
     m3 = _stack(3)
     sizes, times = [], []
-    for res in ((12, 24, 12, 24), (22, 45, 22, 45), (32, 64, 32, 64), (45, 90, 45, 90)):
+    for res in ((16, 32, 16, 32), (32, 64, 32, 64), (45, 90, 45, 90), (64, 128, 64, 128)):
         spec = table_spec(m3, res)
         rate, _ = kernel_only_rate(m3, spec, rt, TABLE_LOBE_CACHE_NODES, cells=spec.n_cells)
         sizes.append(spec.n_cells)
@@ -214,7 +277,7 @@ def scaling(rt, out_dir: Path | None, lines):
     ifs, itimes = [1, 2, 3, 4], []
     for n in ifs:
         m = _stack(n)
-        spec = table_spec(m, (32, 64, 32, 64))
+        spec = table_spec(m, (45, 90, 45, 90))
         rate, _ = kernel_only_rate(m, spec, rt, TABLE_LOBE_CACHE_NODES, cells=spec.n_cells)
         itimes.append(spec.n_cells / rate)
     lines.append("### Scaling (kernel alone, float32)")
@@ -223,7 +286,7 @@ def scaling(rt, out_dir: Path | None, lines):
     for c, t in zip(sizes, times):
         lines.append(f"| {c} | {t:.3f} | {1e9 * t / c:.1f} |")
     lines.append("")
-    lines.append("| interfaces | seconds (32×64×32×64) | vs 1 interface |")
+    lines.append("| interfaces | seconds (45×90×45×90) | vs 1 interface |")
     lines.append("|---|---|---|")
     for n, t in zip(ifs, itimes):
         lines.append(f"| {n} | {t:.3f} | {t / itimes[0]:.2f}× |")
@@ -240,7 +303,7 @@ def scaling(rt, out_dir: Path | None, lines):
         ax[0].set_title("3 interfaces")
         ax[1].plot(ifs, itimes, "o-")
         ax[1].set_xlabel("interfaces")
-        ax[1].set_ylabel("kernel time [s], 32x64x32x64")
+        ax[1].set_ylabel("kernel time [s], 45x90x45x90")
         ax[1].set_xticks(ifs)
         fig.tight_layout()
         fig.savefig(out_dir / "scaling.png", dpi=110)
@@ -256,8 +319,11 @@ def fast_math_check(material, spec, rt, lines):
                               fast_math=True)
     ok = v0[:, 0] >= 0
     err = float(np.max(np.abs(v1[ok] - v0[ok]) / np.maximum(np.abs(v0[ok]), 1e-2)))
+    # Not adopted whatever it measures: -cl-finite-math-only (part of it) lets the compiler
+    # drop the non-finite guards of row_finish / table_value, which DESIGN.md §7 requires
+    # (no table holds NaN or Inf).
     lines.append(f"- `-cl-fast-relaxed-math`: {r1 / r0:.2f}× the default build's speed, max "
-                 f"rel. deviation {err:.1e} → {'adopted' if err < 1e-4 and r1 > 1.1 * r0 else 'not adopted'}")
+                 f"rel. deviation {err:.1e}; not used (it drops the non-finite guards)")
 
 
 def run(args) -> int:
@@ -270,8 +336,10 @@ def run(args) -> int:
         out_dir.mkdir(parents=True, exist_ok=True)
     lines = [f"# brdfgen bench perf — device {rt.name}", ""]
     limits = device_limits(rt)
-    lines.append(f"Measured limits: FMA {limits[0]:.1f} GFLOP/s (float32), planar writes "
-                 f"{limits[1]:.1f} GB/s.")
+    lines.append(f"Measured limits (float32): FMA {limits['simd_gflops']:.0f} GFLOP/s with "
+                 f"64-byte vectors, {limits['scalar_gflops']:.1f} GFLOP/s scalar; square roots "
+                 f"+ divisions {limits['sqrt_div_gops']:.1f} G/s vectorised; planar "
+                 f"writes {limits['write_gbs']:.1f} GB/s.")
     scene = Path(__file__).resolve().parents[2] / "examples" / "scene.toml"
     with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
         tmp = Path(tmp)
@@ -298,17 +366,50 @@ def run(args) -> int:
 
 
 def lut_lines(lines):
+    """Each default LUT: bake time, cells/s, peak memory; and, for the LUTs whose cells are
+    one quadrature each, the device's per-cell rate against the float64 twin
+    (lut_cell_integral) on the same random cells."""
     try:
         from .. import lut
+        from ..lut.bake import KIND_CODES, resolve, run_cells
     except ImportError:
         lines.append("LUTs: brdfgen.lut not installed")
         return
-    lines.append("### Default LUTs (bake time)")
+    from ..reference.lut_integrands import lut_cell_integral
+    from ..reference.lut_quadrature import lut_rule
+    lines.append("### Default LUTs")
+    lines.append("| LUT | cells | samples | bake | cells/s | peak RSS | per cell vs NumPy twin |")
+    lines.append("|---|---|---|---|---|---|---|")
+    rng = np.random.default_rng(3)
     for name in sorted(lut.LUTS):
+        spec = resolve(name)
+        _rss_peak_reset()
         t0 = time.perf_counter()
         ds = lut.bake_lut(name)
         t = time.perf_counter() - t0
-        lines.append(f"- {name}: {ds.data.shape[:-1]} × {ds.data.shape[-1]} channels in {t:.2f} s")
+        peak = _rss_peak_mib()
+        cells = int(np.prod(ds.data.shape[:-1]))
+        ratio = "—"
+        if spec.kind in KIND_CODES and spec.kind != "fgd" and not spec.kind.endswith("_avg"):
+            code = KIND_CODES[spec.kind]
+            m = 2048
+            mu, alpha = rng.uniform(0.02, 1.0, m), rng.uniform(0.02, 1.0, m)
+            # TIR: η = η_below/η_above < 1 (an exit), else there is nothing to integrate
+            eta = rng.uniform(0.4, 0.95, m) if spec.kind == "tir" else rng.uniform(1.1, 2.5, m)
+            kappa = np.zeros(m)
+            run_cells(code, mu[:64], alpha[:64], eta[:64], kappa[:64], spec.samples)
+            t0 = time.perf_counter()
+            run_cells(code, mu, alpha, eta, kappa, spec.samples)
+            dev = m / (time.perf_counter() - t0)
+            k = 16
+            rule = lut_rule(spec.samples)
+            twin = k / best_of(lambda: lut_cell_integral(code, mu[:k], alpha[:k], eta[:k],
+                                                         kappa[:k], *rule), 2)
+            ratio = f"{dev / twin:.0f}× ({dev:.3g} vs {twin:.3g} cells/s)"
+        lines.append(f"| {name} | {'×'.join(str(x) for x in ds.data.shape[:-1])} "
+                     f"({cells}) | {spec.samples} | {t:.2f} s | {cells / t:.3g} | "
+                     f"{peak:.0f} MiB | {ratio} |")
+    lines.append("")
 
 
 def mc_lines(rt, lines):

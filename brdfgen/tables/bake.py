@@ -153,11 +153,13 @@ def check_bake(material: Material, spec: TableSpec, format: str, options: ModelO
 
 
 def table_file_meta(material: Material, options: ModelOptions, spec: TableSpec,
-                    precision: str, device: str, lobe_cache_nodes: int = 0) -> dict:
+                    precision: str, device: str, lobe_cache_nodes: int = 0,
+                    evaluation: str = "auto") -> dict:
     """The metadata every baked table file carries.  evaluation: "rows" (exact lobes at
     the table's θd samples) or "cells" (the lobe cache of lobe_cache_nodes nodes, 0 = the
     exact recursion per cell), brdfgen.tables.kernel."""
-    evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
+    if evaluation == "auto":
+        evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
     return {"material": {"name": material.name, **material.to_dict()},
             "options": options.to_dict(), "brdfgen_version": __version__,
             "precision": precision, "device": device, "table": spec.table_meta(),
@@ -166,15 +168,16 @@ def table_file_meta(material: Material, options: ModelOptions, spec: TableSpec,
 
 
 def _bake_key(material, options, spec, format, precision, device, luts,
-              lobe_cache_nodes=0) -> str:
+              lobe_cache_nodes=0, evaluation="auto") -> str:
     from ..cl.runtime import kernels_digest
+    if evaluation == "auto":
+        evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
     h = hashlib.sha256()
     h.update(json.dumps({"material": material.canonical_json(), "options": options.to_dict(),
                          "spec": spec.to_json(), "format": format, "precision": precision,
                          "device": device, "version": __version__,
                          "lobe_cache_nodes": int(lobe_cache_nodes),
-                         "evaluation": table_evaluation(material, spec, options,
-                                                        lobe_cache_nodes),
+                         "evaluation": evaluation,
                          "kernels": kernels_digest()}, sort_keys=True).encode())
     for name in sorted(luts or {}):
         h.update(name.encode())
@@ -364,7 +367,7 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
                device=None, chunk_bytes: int = DEFAULT_CHUNK_BYTES, progress: bool = True,
                *, resume: bool = True, luts=None, memory_limit: int = IN_MEMORY_LIMIT,
                allow_inexact_fold: bool = False,
-               lobe_cache_nodes: int | None = None) -> BakeResult:
+               lobe_cache_nodes: int | None = None, evaluation: str = "auto") -> BakeResult:
     """Bake ``material``'s dense table into ``path``.
 
     spec: a :class:`TableSpec` (:func:`brdfgen.tables.table_spec`; None: the default spec
@@ -380,6 +383,8 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     lobe_cache_nodes: lobes tabulated on this many μ0 nodes and interpolated (layered.h
     "Lobe cache"; default brdfgen.model.TABLE_LOBE_CACHE_NODES; 0 = the exact recursion per
     cell); recorded in the file's metadata.
+    evaluation: "auto" (brdfgen.tables.kernel.table_evaluation), or "rows" / "cells" to
+    force one (benchmarks); recorded in the file's metadata.
     Values are f in 1/sr without the cosine; cells with a direction at or below the
     horizon hold −1 (no value).
     """
@@ -403,15 +408,17 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
                       luts)
     rt = get_runtime(device)
     dtype = rt.check_precision(precision)
-    meta = table_file_meta(material, options, spec, precision, rt.name, lobe_cache_nodes)
+    table_kernel = TableKernel(rt, material, spec, options, precision, luts, lobe_cache_nodes,
+                               evaluation)
+    evaluation = table_kernel.evaluation
+    meta = table_file_meta(material, options, spec, precision, rt.name, lobe_cache_nodes,
+                           evaluation)
     if format == "exr":
         sink = _MemorySink(path, spec, dtype, meta)
     else:
         key = _bake_key(material, options, spec, format, precision, rt.name, luts,
-                        lobe_cache_nodes)
+                        lobe_cache_nodes, evaluation)
         sink = _SINKS[format](path, key, spec, dtype, meta, resume)
-
-    table_kernel = TableKernel(rt, material, spec, options, precision, luts, lobe_cache_nodes)
 
     n_cells = spec.n_cells
     done_ranges = sink.open(n_cells)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from ..material import MAX_INTERFACES, Material
 from ..model import LOBE_RECORD
 from ..options import ModelOptions
@@ -59,10 +60,10 @@ class TableKernel:
         if evaluation == "auto":
             evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
         if evaluation not in EVALUATIONS:
-            raise ValueError(f"evaluation {evaluation!r} is not one of auto, rows, cells")
+            raise InputError("evaluation", f"{evaluation!r} is not one of auto, rows, cells")
         if evaluation == "rows" and table_evaluation(material, spec, options, 1) != "rows":
-            raise ValueError("the row evaluation needs a Rusinkiewicz table with "
-                             "cosine = 'half' or a single exact interface")
+            raise InputError("evaluation", "rows needs a Rusinkiewicz table with cosine = "
+                             "'half' or a single interface with the exact top lobe")
         self.evaluation = evaluation
         self.queue = rt.queue
         dtype = rt.check_precision(precision)
@@ -82,20 +83,24 @@ class TableKernel:
                                 fast_math=fast_math)
         args = material_kernel_args(material, options, rt, precision, luts)
         layers, bits = args[0], args[4]
+        # per θd sample (axis 2): wi·h = cos θd drives the top lobe's Fresnel and the
+        # half-vector recursion
+        n2 = sizes[2]
+        offset = 2 * (sizes[0] + sizes[1])
+        cos_td = np.abs(trig_host[offset:offset + n2])
+        cos_buf = cl.Buffer(rt.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=cos_td)
+        fresnel = cl.Buffer(rt.context, mf.READ_WRITE, 3 * n2 * dtype.itemsize)
+        rt.kernel("eval_brdf.cl", "interface_fresnel_at", precision)(
+            rt.queue, (n2,), None, layers, cos_buf, np.int32(n2), fresnel)
         lobes = not (len(material.layers) == 1 and options.exact_top)
         if lobes:
-            # the half-vector recursion at μ0 = cos θd of every θd sample (axis 2)
-            n2 = sizes[2]
-            offset = 2 * (sizes[0] + sizes[1])
-            mu0 = np.abs(trig_host[offset:offset + n2])
-            mu0_buf = cl.Buffer(rt.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=mu0)
             records = cl.Buffer(rt.context, mf.READ_WRITE,
                                 n2 * MAX_INTERFACES * LOBE_RECORD * dtype.itemsize)
-            k = rt.kernel("eval_brdf.cl", "layered_lobe_records_at", precision)
-            k(rt.queue, (n2,), None, *args[:5], mu0_buf, np.int32(n2), records)
+            rt.kernel("eval_brdf.cl", "layered_lobe_records_at", precision)(
+                rt.queue, (n2,), None, *args[:5], cos_buf, np.int32(n2), records)
         else:
             records = cl.Buffer(rt.context, mf.READ_ONLY, dtype.itemsize)
-        self.fixed = [np.uint32(n) for n in sizes] + [trig, layers, bits, records,
+        self.fixed = [np.uint32(n) for n in sizes] + [trig, layers, bits, fresnel, records,
                                                       np.int32(lobes)]
 
     def capacity(self, n: int) -> int:
