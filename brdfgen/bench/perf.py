@@ -155,10 +155,13 @@ def numpy_rate(material, spec, cells=1 << 14):
     rng = np.random.default_rng(9)
     idx = np.sort(rng.choice(spec.n_cells, min(cells, spec.n_cells), replace=False))
     wi, wo = table_cell_directions(idx, spec.param_code, *spec.logical_sizes(), spec.trig())
-    t0 = time.perf_counter()
-    f = evaluate(material, wi, wo, backend="numpy")
-    dt = time.perf_counter() - t0
-    return len(idx) / dt, idx, table_value(f, wi, wo)
+    evaluate(material, wi[:64], wo[:64], backend="numpy")      # LUTs loaded, warm
+    out = {}
+
+    def twin():
+        out["f"] = evaluate(material, wi, wo, backend="numpy")
+    dt = best_of(twin, 2)
+    return len(idx) / dt, idx, table_value(out["f"], wi, wo)
 
 
 def _rel_err(got, ref):
@@ -277,7 +280,7 @@ def scaling(rt, out_dir: Path | None, lines):
     ifs, itimes = [1, 2, 3, 4], []
     for n in ifs:
         m = _stack(n)
-        spec = table_spec(m, (45, 90, 45, 90))
+        spec = table_spec(m, (64, 128, 64, 128))
         rate, _ = kernel_only_rate(m, spec, rt, TABLE_LOBE_CACHE_NODES, cells=spec.n_cells)
         itimes.append(spec.n_cells / rate)
     lines.append("### Scaling (kernel alone, float32)")
@@ -286,7 +289,7 @@ def scaling(rt, out_dir: Path | None, lines):
     for c, t in zip(sizes, times):
         lines.append(f"| {c} | {t:.3f} | {1e9 * t / c:.1f} |")
     lines.append("")
-    lines.append("| interfaces | seconds (45×90×45×90) | vs 1 interface |")
+    lines.append("| interfaces | seconds (64×128×64×128) | vs 1 interface |")
     lines.append("|---|---|---|")
     for n, t in zip(ifs, itimes):
         lines.append(f"| {n} | {t:.3f} | {t / itimes[0]:.2f}× |")
@@ -301,9 +304,14 @@ def scaling(rt, out_dir: Path | None, lines):
         ax[0].set_ylabel("kernel time [s]")
         ax[0].legend()
         ax[0].set_title("3 interfaces")
-        ax[1].plot(ifs, itimes, "o-")
+        ax[1].plot(ifs, itimes, "o-", label="measured")
+        b, a = np.polyfit(ifs, itimes, 1)
+        ax[1].plot(ifs, [a + b * n for n in ifs], "--",
+                   label=f"{1e3 * a:.0f} ms + {1e3 * b:.0f} ms × interfaces")
+        ax[1].set_ylim(bottom=0)
+        ax[1].legend()
         ax[1].set_xlabel("interfaces")
-        ax[1].set_ylabel("kernel time [s], 45x90x45x90")
+        ax[1].set_ylabel("kernel time [s], 64x128x64x128")
         ax[1].set_xticks(ifs)
         fig.tight_layout()
         fig.savefig(out_dir / "scaling.png", dpi=110)
