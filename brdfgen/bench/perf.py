@@ -421,21 +421,25 @@ def lut_lines(lines):
 
 
 def mc_lines(rt, lines):
-    from ..montecarlo import mc_evaluate
-    from .layered import STACK
+    """The Monte Carlo reference at a fixed sample count against its NumPy twin."""
     from ..material import Material
+    from ..montecarlo import mc_evaluate
+    from . import random_hemisphere
+    from .layered import STACK
     m = Material.from_dict(STACK)
     rng = np.random.default_rng(1)
-    from . import random_hemisphere
     wi, wo = random_hemisphere(rng, 1024), random_hemisphere(rng, 1024)
     samples = 1024
     mc_evaluate(m, wi[:8], wo[:8], samples=16)
+    _rss_peak_reset()
     t0 = time.perf_counter()
     mc_evaluate(m, wi, wo, samples=samples)
     t = time.perf_counter() - t0
+    peak = _rss_peak_mib()
     t0 = time.perf_counter()
     mc_evaluate(m, wi[:4], wo[:4], samples=256, backend="numpy")
     t_np = (time.perf_counter() - t0) * (1024 * samples) / (4 * 256)
     lines.append(f"### Monte Carlo reference: 1024 pairs × {samples} samples (3 interfaces)")
     lines.append(f"- OpenCL float32 {t:.2f} s = {1024 * samples / t:.3g} samples/s; NumPy twin "
-                 f"(4 pairs × 256, extrapolated) {t_np:.0f} s → {t_np / t:.0f}×")
+                 f"(4 pairs × 256, extrapolated) {t_np:.0f} s → {t_np / t:.0f}×; peak RSS "
+                 f"{peak:.0f} MiB")
