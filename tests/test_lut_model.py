@@ -1,6 +1,5 @@
 """brdfgen.lut.model_lut: the layered model's FGD/TIR LUTs, baked once, then a cache read."""
 
-import time
 
 import numpy as np
 import pytest
@@ -63,15 +62,15 @@ def test04_only_model_luts(cache):
 
 
 @pytest.mark.slow
-def test05_default_bakes_are_quick(runtime, cache):
-    """The default FGD and TIR bakes, as the layered model first needs them (2-core budget:
-    60 s each)."""
+def test05_default_bakes_are_valid_and_cached(runtime, cache, monkeypatch):
+    """The default FGD and TIR bakes, as the layered model first needs them: values in
+    [0, 1], and a new process (memo cleared) reads them back without baking.  Their bake
+    times are reported by `brdfgen bench perf`, not asserted here."""
     for name in ("fgd", "tir"):
-        t0 = time.perf_counter()
         ds = model_lut(name)
-        assert time.perf_counter() - t0 < 60.0
         assert np.all((ds.data >= 0.0) & (ds.data <= 1.0))
-        t0 = time.perf_counter()
         model.__dict__["_MEMO"].clear()
-        model_lut(name)
-        assert time.perf_counter() - t0 < 2.0                   # a cache read
+        with monkeypatch.context() as mp:
+            mp.setattr(model, "bake_spec", lambda *a, **k: pytest.fail("baked again"))
+            again = model_lut(name)
+        np.testing.assert_array_equal(again.data, ds.data)

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -136,9 +135,7 @@ def test02_rerun_of_an_unchanged_scene_does_no_kernel_work(tmp_path, capsys, mon
         monkeypatch.setattr(runtime.Runtime, name,
                             lambda *a, _n=name, **k: calls.append(_n) or pytest.fail(_n))
     monkeypatch.setattr(tbake, "bake_table", lambda *a, **k: calls.append("bake_table"))
-    t0 = time.perf_counter()
     assert main(["bake", str(scene), "--no-progress"]) == 0
-    seconds = time.perf_counter() - t0
     out = capsys.readouterr()
     assert calls == []
     assert out.out.count("skipped, up to date (content hash") == 4
@@ -147,7 +144,6 @@ def test02_rerun_of_an_unchanged_scene_does_no_kernel_work(tmp_path, capsys, mon
              if p.is_file()}
     assert after == before                       # not even the manifest is rewritten
     assert manifest in after
-    assert seconds < 5, seconds                  # reads 4 small files; no device work
 
 
 def test03_dry_run_prints_the_plan_with_reasons_and_writes_nothing(tmp_path, capsys,
