@@ -55,8 +55,6 @@ class TableKernel:
     def __init__(self, rt, material: Material, spec: TableSpec, options: ModelOptions,
                  precision: str, luts=None, lobe_cache_nodes: int = 0,
                  evaluation: str = "auto", fast_math: bool = False):
-        import pyopencl as cl
-        from ..model import material_kernel_args
         if evaluation == "auto":
             evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
         if evaluation not in EVALUATIONS:
@@ -66,42 +64,55 @@ class TableKernel:
                              "'half' or a single interface with the exact top lobe")
         self.evaluation = evaluation
         self.queue = rt.queue
-        dtype = rt.check_precision(precision)
-        sizes = [int(n) for n in spec.logical_sizes()]
-        self.row = sizes[3]
-        trig_host = np.ascontiguousarray(spec.trig(), dtype)
-        mf = cl.mem_flags
-        trig = cl.Buffer(rt.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=trig_host)
+        self.dtype = rt.check_precision(precision)
+        self.sizes = [int(n) for n in spec.logical_sizes()]
+        self.row = self.sizes[3]
+        trig = np.ascontiguousarray(spec.trig(), self.dtype)
         if evaluation == "cells":
             self.kernel = rt.kernel("bake_table.cl", "bake_table", precision,
                                     fast_math=fast_math)
-            self.fixed = [np.int32(spec.param_code)] + [np.uint32(n) for n in sizes] + \
-                [trig] + material_kernel_args(material, options, rt, precision, luts,
-                                              lobe_cache_nodes=lobe_cache_nodes)
-            return
-        self.kernel = rt.kernel("bake_table.cl", "bake_table_rows", precision,
-                                fast_math=fast_math)
+            self.fixed = self._cell_args(rt, material, spec, options, precision, luts, trig,
+                                         lobe_cache_nodes)
+        else:
+            self.kernel = rt.kernel("bake_table.cl", "bake_table_rows", precision,
+                                    fast_math=fast_math)
+            self.fixed = self._row_args(rt, material, options, precision, luts, trig)
+
+    def _buffer(self, rt, host):
+        import pyopencl as cl
+        return cl.Buffer(rt.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                         hostbuf=host)
+
+    def _cell_args(self, rt, material, spec, options, precision, luts, trig, nodes) -> list:
+        from ..model import material_kernel_args
+        return [np.int32(spec.param_code)] + [np.uint32(n) for n in self.sizes] + \
+            [self._buffer(rt, trig)] + material_kernel_args(material, options, rt, precision,
+                                                            luts, lobe_cache_nodes=nodes)
+
+    def _row_args(self, rt, material, options, precision, luts, trig) -> list:
+        """bake_table_rows' fixed arguments, with the per-θd side tables computed here:
+        the top interface's Fresnel and the lobe records at μ0 = cos θd of every θd
+        sample (axis 2), which is wi·h along the row."""
+        import pyopencl as cl
+        from ..model import material_kernel_args
         args = material_kernel_args(material, options, rt, precision, luts)
         layers, bits = args[0], args[4]
-        # per θd sample (axis 2): wi·h = cos θd drives the top lobe's Fresnel and the
-        # half-vector recursion
-        n2 = sizes[2]
-        offset = 2 * (sizes[0] + sizes[1])
-        cos_td = np.abs(trig_host[offset:offset + n2])
-        cos_buf = cl.Buffer(rt.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=cos_td)
-        fresnel = cl.Buffer(rt.context, mf.READ_WRITE, 3 * n2 * dtype.itemsize)
+        n0, n1, n2, _ = self.sizes
+        cos_td = self._buffer(rt, np.abs(trig[2 * (n0 + n1):2 * (n0 + n1) + n2]))
+        item = self.dtype.itemsize
+        fresnel = cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, 3 * n2 * item)
         rt.kernel("eval_brdf.cl", "interface_fresnel_at", precision)(
-            rt.queue, (n2,), None, layers, cos_buf, np.int32(n2), fresnel)
+            rt.queue, (n2,), None, layers, cos_td, np.int32(n2), fresnel)
         lobes = not (len(material.layers) == 1 and options.exact_top)
         if lobes:
-            records = cl.Buffer(rt.context, mf.READ_WRITE,
-                                n2 * MAX_INTERFACES * LOBE_RECORD * dtype.itemsize)
+            records = cl.Buffer(rt.context, cl.mem_flags.READ_WRITE,
+                                n2 * MAX_INTERFACES * LOBE_RECORD * item)
             rt.kernel("eval_brdf.cl", "layered_lobe_records_at", precision)(
-                rt.queue, (n2,), None, *args[:5], cos_buf, np.int32(n2), records)
+                rt.queue, (n2,), None, *args[:5], cos_td, np.int32(n2), records)
         else:
-            records = cl.Buffer(rt.context, mf.READ_ONLY, dtype.itemsize)
-        self.fixed = [np.uint32(n) for n in sizes] + [trig, layers, bits, fresnel, records,
-                                                      np.int32(lobes)]
+            records = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY, item)
+        return [np.uint32(n) for n in self.sizes] + [self._buffer(rt, trig), layers, bits,
+                                                     fresnel, records, np.int32(lobes)]
 
     def capacity(self, n: int) -> int:
         """Cells per channel the output buffers need for chunks of up to n cells."""
