@@ -1,9 +1,13 @@
-/* bake_table.cl -- entry points of the dense-table baker (brdfgen/tables/bake.py).
+/* bake_table.cl -- entry points of the dense-table baker (brdfgen/tables/bake.py; which
+ * one bakes a table: brdfgen/tables/kernel.py).
  *
- * Work item g handles table cell start + g: it rebuilds the cell's direction pair from
- * the per-axis cos/sin table (table_param.h, no trig per cell), calls the material's one
- * device function material_brdf (material.h) and writes the three channels to planar
- * output arrays -- the planes of the chunk, ready to be written at their file offsets.
+ * bake_table, the per-cell evaluation: work item g handles table cell start + g: it
+ * rebuilds the cell's direction pair from the per-axis cos/sin table (table_param.h, no
+ * trig per cell), calls the material's one device function material_brdf (material.h) and
+ * writes the three channels to planar output arrays -- the planes of the chunk, ready to
+ * be written at their file offsets.
+ * bake_table_rows, the row evaluation: work item g handles one Rusinkiewicz row
+ * (table_rows.h), the same planes.
  */
 #include "brdfgen_real.h"
 #include "material.h"
