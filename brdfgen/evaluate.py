@@ -15,11 +15,25 @@ from .errors import InputError
 from .material import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_K, \
     LAYER_SIN_PHI, Material
 
-__all__ = ["evaluate", "check_directions"]
+__all__ = ["evaluate", "check_directions", "check_direction_pairs"]
 
 BACKENDS = ("opencl", "numpy")
 #: Direction pairs per kernel launch: bounds device and host memory for huge inputs.
 CHUNK = 1 << 21
+
+
+def check_direction_pairs(wi, wo) -> tuple[np.ndarray, np.ndarray, tuple]:
+    """Validated unit vectors wi, wo broadcast together and flattened to (N, 3) each, and
+    the broadcast shape (without the trailing 3) to reshape results to."""
+    wi = check_directions(wi, "wi")
+    wo = check_directions(wo, "wo")
+    try:
+        shape = np.broadcast_shapes(wi.shape[:-1], wo.shape[:-1])
+    except ValueError:
+        raise InputError("wo", f"shape {wo.shape} does not broadcast with wi {wi.shape}") \
+            from None
+    return (np.broadcast_to(wi, shape + (3,)).reshape(-1, 3),
+            np.broadcast_to(wo, shape + (3,)).reshape(-1, 3), shape)
 
 
 def check_directions(w, name: str) -> np.ndarray:
@@ -40,15 +54,6 @@ def check_directions(w, name: str) -> np.ndarray:
     return a
 
 
-def _check_material(material) -> Material:
-    if isinstance(material, dict):
-        return Material.from_dict(material)
-    if not isinstance(material, Material):
-        raise InputError("material", f"expected a brdfgen.Material or a dict, got "
-                         f"{type(material).__name__}")
-    return material
-
-
 def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float64",
              device: str | None = None, options=None) -> np.ndarray:
     """f(wi, wo) of ``material`` in 1/sr, shape (..., 3) (RGB), without the cosine.
@@ -61,20 +66,13 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
     horizon give 0.
     """
     from .options import ModelOptions
-    material = _check_material(material)
+    material = Material.coerce(material)
     options = ModelOptions.coerce(options)
     if backend not in BACKENDS:
         raise InputError("backend", f"{backend!r} is not one of {', '.join(BACKENDS)}")
     dtype = precision_dtype(precision)
-    wi = check_directions(wi, "wi")
-    wo = check_directions(wo, "wo")
-    try:
-        shape = np.broadcast_shapes(wi.shape[:-1], wo.shape[:-1])
-    except ValueError:
-        raise InputError("wo", f"shape {wo.shape} does not broadcast with wi {wi.shape}") from None
-    wi = np.broadcast_to(wi, shape + (3,)).reshape(-1, 3)
-    wo = np.broadcast_to(wo, shape + (3,)).reshape(-1, 3)
-    if not (material.is_single_interface and options.exact_top):
+    wi, wo, shape = check_direction_pairs(wi, wo)
+    if options.runs_recursion(material):
         from .layered import evaluate_layered
         out = evaluate_layered(material, wi, wo, backend=backend, precision=precision,
                                device=device, options=options)

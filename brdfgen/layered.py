@@ -80,9 +80,9 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     top first.  The numpy twin computes them (the kernel runs the same recursion inside
     every evaluation).
     """
-    from .evaluate import _check_material, check_directions
+    from .evaluate import check_directions
     from .reference.layered import layered_lobes, lobe_to_ggx
-    material = _check_material(material)
+    material = Material.coerce(material)
     options = ModelOptions.coerce(options)
     w = check_directions(w, "w").reshape(-1, 3)
     if w.shape[0] != 1:

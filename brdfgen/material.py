@@ -223,6 +223,17 @@ class Material:
         return cls(parsed, name=name, description=desc)
 
     @classmethod
+    def coerce(cls, material) -> "Material":
+        """A Material as it is, or a dict of its fields (``from_dict``); else InputError
+        naming ``material``."""
+        if isinstance(material, dict):
+            return cls.from_dict(material)
+        if not isinstance(material, cls):
+            raise InputError("material", f"expected a brdfgen.Material or a dict, got "
+                             f"{type(material).__name__}")
+        return material
+
+    @classmethod
     def from_toml(cls, path, name: str) -> "Material":
         """Read material ``name`` from the ``[materials.NAME]`` tables of a TOML file."""
         path = Path(path)

@@ -12,9 +12,8 @@ import numpy as np
 from .errors import InputError
 from .material import MAX_INTERFACES, Material
 from .options import ModelOptions
+from .reference.layered import LOBE_RECORD
 
-#: Reals per lobe per node of the lobe cache (kernels/layered.h LOBE_RECORD).
-LOBE_RECORD = 8
 #: Default lobe-cache size for tables (uniform in μ0; the interpolation error this gives is
 #: reported by the accuracy benchmark and bounded in tests/test_lobe_cache.py).
 TABLE_LOBE_CACHE_NODES = 4096
@@ -55,8 +54,7 @@ def material_kernel_args(material: Material, options: ModelOptions | None, runti
     dummy = np.zeros(1)
     args = [buf(material.pack()), np.int32(len(material.layers)),
             buf(luts.get("fgd", dummy)), buf(luts.get("tir", dummy)), np.int32(options.bits())]
-    exact_single = len(material.layers) == 1 and options.exact_top
-    if lobe_cache_nodes and not exact_single:
+    if lobe_cache_nodes and options.runs_recursion(material):
         if lobe_cache_nodes < 2:
             raise InputError("lobe_cache_nodes", f"must be 0 or >= 2, got {lobe_cache_nodes}")
         cache = cl.Buffer(ctx, mf.READ_WRITE,

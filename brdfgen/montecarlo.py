@@ -26,7 +26,7 @@ import numpy as np
 
 from .cl.runtime import precision_dtype
 from .errors import InputError
-from .evaluate import check_directions
+from .evaluate import check_direction_pairs, check_directions
 from .material import (LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_K,
                        LAYER_SIN_PHI, Material)
 from .reference import mc_layered as twin
@@ -48,15 +48,6 @@ _NUMPY_LANES = 1 << 14            # twin lanes per vectorised batch
 
 
 # -- input validation -------------------------------------------------------------------
-def _check_material(material) -> Material:
-    if isinstance(material, dict):
-        return Material.from_dict(material)
-    if not isinstance(material, Material):
-        raise InputError("material", f"expected a brdfgen.Material or a dict, got "
-                         f"{type(material).__name__}")
-    return material
-
-
 def _check_int(value, name, lo, hi):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise InputError(name, f"expected an integer, got {type(value).__name__} {value!r}")
@@ -68,7 +59,7 @@ def _check_int(value, name, lo, hi):
 
 def _check_common(material, samples, seed, backend, precision, chunk, max_depth,
                   min_samples=2):
-    material = _check_material(material)
+    material = Material.coerce(material)
     _check_int(max_depth, "max_depth", 1, 1 << 20)
     samples = _check_int(samples, "samples", min_samples, MAX_SAMPLES)
     seed = _check_int(seed, "seed", 0, (1 << 64) - 1)
@@ -302,15 +293,7 @@ def mc_evaluate(material, wi, wo, samples: int = 1024, seed: int = 0, backend: s
     standard error is that of the mean over the samples."""
     material, samples, seed, chunk = _check_common(material, samples, seed, backend,
                                                    precision, chunk, max_depth)
-    wi = check_directions(wi, "wi")
-    wo = check_directions(wo, "wo")
-    try:
-        shape = np.broadcast_shapes(wi.shape[:-1], wo.shape[:-1])
-    except ValueError:
-        raise InputError("wo", f"shape {wo.shape} does not broadcast with wi {wi.shape}") \
-            from None
-    wi = np.broadcast_to(wi, shape + (3,)).reshape(-1, 3)
-    wo = np.broadcast_to(wo, shape + (3,)).reshape(-1, 3)
+    wi, wo, shape = check_direction_pairs(wi, wo)
     if wi.shape[0] >= 1 << 32:
         raise InputError("wi", f"{wi.shape[0]} direction pairs; at most 2^32 - 1")
     stack = _stack(material)

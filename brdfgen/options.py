@@ -87,12 +87,16 @@ class ModelOptions:
     def needs_luts(self) -> tuple[str, ...]:
         return {"fresnel": (), "fgd": ("fgd",), "fgd_tir": ("fgd", "tir")}[self.energy]
 
+    def runs_recursion(self, material) -> bool:
+        """Whether evaluating ``material`` runs the layered recursion: not for a single
+        interface with the exact top lobe, which is the exact microfacet BRDF (material.h
+        material_brdf); then the other options do not matter."""
+        return not (len(material.layers) == 1 and self.exact_top)
+
     def luts_for(self, material) -> tuple[str, ...]:
-        """The LUTs evaluating ``material`` needs: none for a single interface with the
-        exact top lobe (the recursion never runs, material.h), else :attr:`needs_luts`."""
-        if len(material.layers) == 1 and self.exact_top:
-            return ()
-        return self.needs_luts
+        """The LUTs evaluating ``material`` needs: :attr:`needs_luts` where the recursion
+        runs (:meth:`runs_recursion`), else none."""
+        return self.needs_luts if self.runs_recursion(material) else ()
 
     @property
     def reciprocal(self) -> bool:

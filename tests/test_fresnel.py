@@ -6,7 +6,6 @@ import pytest
 
 from brdfgen.cl.device_call import call_device
 from brdfgen.reference.fresnel import fresnel_conductor, fresnel_dielectric
-from conftest import random_directions
 
 
 def _inputs(rng, n=20000):

@@ -7,8 +7,11 @@ import brdfgen
 from brdfgen.cl.launch import run_pairs_kernel
 from brdfgen.conventions import spherical_to_direction
 from brdfgen.errors import InputError
+from brdfgen.layered import model_luts
+from brdfgen.material import MAX_INTERFACES
 from brdfgen.model import TABLE_LOBE_CACHE_NODES, material_kernel_args
 from brdfgen.options import ModelOptions
+from brdfgen.reference import layered as L
 from conftest import random_directions
 
 
@@ -63,3 +66,38 @@ def test04_bad_node_count(runtime):
     m = brdfgen.Material.from_toml("examples/scene.toml", "car_paint")
     with pytest.raises(InputError, match="lobe_cache_nodes"):
         material_kernel_args(m, None, runtime, "float32", lobe_cache_nodes=1)
+
+
+def _device_records(runtime, m, opts, nodes):
+    """The lobe cache layered_lobe_table writes, read back (float64)."""
+    import pyopencl as cl
+    args = material_kernel_args(m, opts, runtime, "float64", lobe_cache_nodes=nodes)
+    rec = np.empty((nodes, MAX_INTERFACES, L.LOBE_RECORD))
+    cl.enqueue_copy(runtime.queue, rec, args[-2])
+    return rec
+
+
+@pytest.mark.parametrize("opts", [ModelOptions(), VIEW], ids=["default", "view"])
+def test05_records_kernel_matches_twin(runtime, opts):
+    """layered_lobe_records on the device (the cache's nodes) against its twin."""
+    m = brdfgen.Material.from_toml("examples/scene.toml", "car_paint")
+    nodes = 33
+    luts = model_luts(opts, m)
+    want = L.layered_lobe_records(m.pack(), np.arange(nodes) / (nodes - 1), opts.bits(),
+                                  luts.get("fgd"), luts.get("tir"))
+    np.testing.assert_allclose(_device_records(runtime, m, opts, nodes), want, rtol=1e-10,
+                               atol=1e-13)
+
+
+@pytest.mark.parametrize("opts", [ModelOptions(), VIEW,
+                                  ModelOptions(energy="fresnel", exact_top=False)],
+                         ids=["default", "view", "statistical-top"])
+def test06_cached_brdf_kernel_matches_twin(runtime, opts, rng):
+    """layered_brdf_cached on the device against its twin on the same records."""
+    m = brdfgen.Material.from_toml("examples/scene.toml", "lacquered_brushed_gold")
+    nodes = 64
+    wi, wo = random_directions(rng, 5000, 0), random_directions(rng, 5000, 0)
+    rec = _device_records(runtime, m, opts, nodes)
+    want = L.layered_brdf_cached(wi, wo, m.pack(), opts.bits(), rec)
+    np.testing.assert_allclose(_cached(m, opts, runtime, wi, wo, nodes), want, rtol=1e-9,
+                               atol=1e-12)

@@ -16,7 +16,7 @@ from brdfgen.cl.runtime import kernels_dir
 from brdfgen.material import Material
 from brdfgen.montecarlo import _eval_blocks, _forward_records
 from brdfgen.reference import mc_layered as t
-from brdfgen.reference.mc_rng import mc_rng_init, seed_key
+from brdfgen.reference.mc_rng import mc_rng_init
 from conftest import random_directions
 
 COATED_GOLD = {"layers": [

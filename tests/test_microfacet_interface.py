@@ -174,3 +174,20 @@ def test07_dielectric_energy(eta, alpha, rng):
     if alpha < 0.1:
         assert r == pytest.approx(((eta - 1) / (eta + 1)) ** 2, rel=0.02)
         assert r + t == pytest.approx(1.0, abs=5e-3)
+
+
+def test_interface_fresnel_rgb_kernel_matches_twin(runtime, precision, rng):
+    """The RGB Fresnel of an interface (per-channel dielectric, grey dielectric with one
+    evaluation, conductor), the factor interface_reflection_rgb and the row kernel use."""
+    n = 3000
+    c = rng.uniform(0.0, 1.0, n)
+    eta = 10.0 ** rng.uniform(-0.4, 0.6, (n, 3))
+    grey = rng.random(n) < 0.3
+    eta[grey] = eta[grey, :1]
+    k = np.where(rng.random((n, 1)) < 0.5, 0.0, 10.0 ** rng.uniform(-2, 1, (n, 3)))
+    out = call_device(runtime, ["microfacet_interface.h"],
+                      "f = interface_fresnel_rgb(c, eta, k);", dict(c=c, eta=eta, k=k),
+                      {"f": "real3"}, precision)
+    want = mi.interface_fresnel_rgb(c, eta, k)
+    np.testing.assert_allclose(out["f"], want, rtol=2e-4 if precision == "float32" else 1e-12,
+                               atol=1e-6 if precision == "float32" else 1e-14)

@@ -12,7 +12,7 @@ from brdfgen.cl.device_call import call_device
 from brdfgen.layered import model_luts
 from brdfgen.options import ModelOptions
 from brdfgen.reference import table_rows as tr
-from brdfgen.reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
+from brdfgen.reference.layered import layered_brdf, layered_lobe_records
 from brdfgen.reference.microfacet_interface import interface_fresnel_rgb, \
     interface_reflection_rgb
 from brdfgen.reference.table_param import half_diff_cs_to_directions, table_value
@@ -38,15 +38,6 @@ def _row_angles(rng, n):
     return np.cos(th), np.sin(th), np.cos(ph), np.sin(ph), np.cos(td), np.sin(td)
 
 
-def _records(material, options, cos_td):
-    """(e, α_u, α_v, cos ψ, sin ψ) per lobe at μ0 = cos θd: what layered_lobe_records
-    writes for the row kernel."""
-    luts = model_luts(options, material)
-    e, cov = layered_lobes(material.pack(), cos_td, options.bits(), luts.get("fgd"),
-                           luts.get("tir"))
-    return e, lobe_to_ggx(cov)
-
-
 def twin_row(material, options, ct, st, cp, sp, cd, sd, cos_pd, sin_pd):
     """One row through the twin, as the kernel bake_table_rows assembles it."""
     p = material.pack()
@@ -57,12 +48,14 @@ def twin_row(material, options, ct, st, cp, sp, cd, sd, cos_pd, sin_pd):
         f = tr.row_add_lobe(e, p[0, 7], p[0, 8], p[0, 9], p[0, 10], ct, st, cp, sp, cd, sd,
                             cos_pd, sin_pd, f)
         first = 1
-    if not (len(material.layers) == 1 and options.exact_top):
-        e, (au, av, c, s) = _records(material, options, np.array([cd]))
-        for k in range(first, e.shape[1]):
-            if e[0, k].sum() > 0:
-                f = tr.row_add_lobe(e[0, k], au[0, k], av[0, k], c[0, k], s[0, k], ct, st,
-                                    cp, sp, cd, sd, cos_pd, sin_pd, f)
+    if options.runs_recursion(material):
+        luts = model_luts(options, material)
+        rec = layered_lobe_records(p, np.array([cd]), options.bits(), luts.get("fgd"),
+                                   luts.get("tir"))[0]
+        for q in rec[first:int(rec[0, 7])]:
+            if q[:3].sum() > 0:
+                f = tr.row_add_lobe(q[:3], q[3], q[4], q[5], q[6], ct, st, cp, sp, cd, sd,
+                                    cos_pd, sin_pd, f)
     return tr.row_finish(ct, st, cd, sd, cos_pd, f)
 
 
@@ -97,13 +90,14 @@ def test02_twin_row_is_the_per_cell_model(material, rng):
         np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-13)
 
 
+@pytest.mark.parametrize("options", [ModelOptions(), ModelOptions(exact_top=False)],
+                         ids=["exact-top", "statistical-top"])
 @pytest.mark.parametrize("material", [SINGLE, COATED, ISO_COATED], ids=lambda m: m.name)
-def test03_kernel_rows_match_the_twin(runtime, precision, material):
+def test03_kernel_rows_match_the_twin(runtime, precision, material, options):
     """bake_table_rows over a whole table (every row, chunks not on row boundaries)
     against the twin's rows."""
     import pyopencl as cl
     from brdfgen.tables.bake import enqueue_chunk
-    options = ModelOptions()
     res = (6, 5, 7) if material.is_isotropic else (6, 5, 4, 9)
     spec = table_spec(material, res, verify=False)
     assert table_evaluation(material, spec, options, 4096) == "rows"
@@ -163,3 +157,27 @@ def test05_row_tables_equal_direct_evaluation(tmp_path):
     f[above] = brdfgen.evaluate(COATED, wi[above], wo[above], backend="numpy")
     want = table_value(f, wi, wo).reshape(ds.data.shape)
     np.testing.assert_allclose(ds.data, want, rtol=1e-11, atol=1e-13)
+
+
+def test06_per_theta_d_side_tables_match_the_twins(runtime):
+    """The records (layered_lobe_records_at) and top Fresnel (interface_fresnel_at) the
+    row kernel reads, at the table's cos θd samples, against their twins."""
+    import pyopencl as cl
+    from brdfgen.material import MAX_INTERFACES
+    from brdfgen.reference.layered import LOBE_RECORD
+    options = ModelOptions()
+    spec = table_spec(COATED, (4, 5, 9, 6), verify=False)
+    tk = TableKernel(runtime, COATED, spec, options, "float64", lobe_cache_nodes=4096)
+    n0, n1, n2, _ = (int(x) for x in spec.logical_sizes())
+    cos_td = np.abs(spec.trig()[2 * (n0 + n1):2 * (n0 + n1) + n2])
+    fresnel, records = tk.fixed[-3], tk.fixed[-2]
+    got_f = np.empty((n2, 3))
+    got_r = np.empty((n2, MAX_INTERFACES, LOBE_RECORD))
+    cl.enqueue_copy(runtime.queue, got_f, fresnel)
+    cl.enqueue_copy(runtime.queue, got_r, records)
+    p = COATED.pack()
+    np.testing.assert_allclose(got_f, interface_fresnel_rgb(cos_td, p[0, 1:4], p[0, 4:7]),
+                               rtol=1e-12)
+    luts = model_luts(options, COATED)
+    want = layered_lobe_records(p, cos_td, options.bits(), luts.get("fgd"), luts.get("tir"))
+    np.testing.assert_allclose(got_r, want, rtol=1e-10, atol=1e-13)

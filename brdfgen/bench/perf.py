@@ -15,7 +15,6 @@ and ``perf.md``.
 
 from __future__ import annotations
 
-import math
 import os
 import tempfile
 import time

@@ -15,7 +15,8 @@ import numpy as np
 from ..conventions import ALPHA_MAX, ALPHA_MIN
 from ..material import (LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_HG_G,
                         LAYER_K, LAYER_KIND, LAYER_KIND_CONDUCTOR, LAYER_KIND_MEDIUM,
-                        LAYER_SIGMA_A, LAYER_SIGMA_S, LAYER_SIN_PHI, LAYER_THICKNESS)
+                        LAYER_SIGMA_A, LAYER_SIGMA_S, LAYER_SIN_PHI, LAYER_THICKNESS,
+                        MAX_INTERFACES)
 from ..options import OPT_ENERGY_MASK, OPT_EXACT_TOP, OPT_HALF_VECTOR, OPT_S_ANGULAR
 from .covariance import (cov_principal, cov_rotated_diag, hg_variance, roughness_to_variance,
                          variance_to_roughness)
@@ -24,7 +25,13 @@ from .fresnel import fresnel_conductor, fresnel_dielectric
 from .microfacet_interface import interface_reflection_rgb, microfacet_reflection_dg
 
 __all__ = ["MU_MIN", "recursion_cosine", "transmitted_roughness_scale", "medium_transmittance",
-           "interface_energy", "layered_lobes", "lobe_to_ggx", "layered_brdf"]
+           "interface_energy", "layered_lobes", "lobe_to_ggx", "layered_brdf",
+           "top_interface_brdf", "layered_lobe_records", "layered_brdf_cached",
+           "LOBE_RECORD"]
+
+#: Reals per lobe record of the lobe cache (layered.h LOBE_RECORD); a μ0 holds
+#: MAX_INTERFACES records.
+LOBE_RECORD = 8
 
 #: Lower bound of the propagated cosine between layers (HDRP's ComputeAdding): keeps d/μ
 #: and the Jacobians finite for grazing central paths.
@@ -209,14 +216,65 @@ def layered_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options):
     f = np.zeros(wi.shape[:-1] + (3,))
     first = 0
     if options & OPT_EXACT_TOP:
-        top = layers[0]
-        f += interface_reflection_rgb(wi, wo, top[LAYER_ALPHA_X], top[LAYER_ALPHA_Y],
-                                      top[LAYER_COS_PHI], top[LAYER_SIN_PHI],
-                                      top[LAYER_ETA:LAYER_ETA + 3], top[LAYER_K:LAYER_K + 3])
+        f += top_interface_brdf(wi, wo, layers)
         first = 1
     for k in range(first, energy.shape[1]):
         wi_l = to_layer_frame(wi, c[:, k], s[:, k])
         wo_l = to_layer_frame(wo, c[:, k], s[:, k])
         dg, _ = microfacet_reflection_dg(wi_l, wo_l, au[:, k], av[:, k])
         f += energy[:, k] * dg[:, None]
+    return np.where(above[:, None], f, 0.0)
+
+
+def top_interface_brdf(wi, wo, layers):
+    """Exact microfacet reflection (N, 3) of the top interface alone (layers[0])."""
+    top = np.asarray(layers, np.float64)[0]
+    return interface_reflection_rgb(wi, wo, top[LAYER_ALPHA_X], top[LAYER_ALPHA_Y],
+                                    top[LAYER_COS_PHI], top[LAYER_SIN_PHI],
+                                    top[LAYER_ETA:LAYER_ETA + 3], top[LAYER_K:LAYER_K + 3])
+
+
+def layered_lobe_records(layers, mu0, options, lut_fgd=None, lut_tir=None):
+    """The lobe-cache records (N, MAX_INTERFACES, LOBE_RECORD) at cosines μ0 (N,): per lobe
+    slot e (3), α_u, α_v, cos ψ, sin ψ and, in slot 0's last entry, the number of lobes;
+    unused slots e = 0, α = 1, ψ = 0."""
+    energy, cov = layered_lobes(layers, mu0, options, lut_fgd, lut_tir)
+    n, k = energy.shape[:2]
+    rec = np.zeros((n, MAX_INTERFACES, LOBE_RECORD))
+    rec[:, :, 3:6] = 1.0
+    au, av, c, s = lobe_to_ggx(cov)
+    rec[:, :k, 0:3] = energy
+    rec[:, :k, 3], rec[:, :k, 4], rec[:, :k, 5], rec[:, :k, 6] = au, av, c, s
+    rec[:, 0, 7] = k
+    return rec
+
+
+def layered_brdf_cached(wi, wo, layers, options, cache):
+    """f(wi, wo) (N, 3) from lobe records ``cache`` (n_nodes, MAX_INTERFACES, LOBE_RECORD)
+    at μ0_j = j/(n_nodes − 1), linearly interpolated in μ0 (the unit orientation vector
+    interpolated and renormalised); the exact top lobe with OPT_EXACT_TOP."""
+    wi = np.asarray(wi, np.float64)
+    wo = np.asarray(wo, np.float64)
+    cache = np.asarray(cache, np.float64)
+    n_nodes = cache.shape[0]
+    above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
+    t = np.clip(recursion_cosine(wi, wo, options), 0.0, 1.0) * (n_nodes - 1)
+    j = np.minimum(t.astype(np.int64), n_nodes - 2)
+    w = (t - j)[:, None]
+    a, b = cache[j], cache[j + 1]
+    f = np.zeros(wi.shape[:-1] + (3,))
+    first = 0
+    if options & OPT_EXACT_TOP:
+        f += top_interface_brdf(wi, wo, layers)
+        first = 1
+    for k in range(first, int(cache[0, 0, 7])):
+        r = a[:, k] + (b[:, k] - a[:, k]) * w
+        e = r[:, 0:3]
+        norm = np.hypot(r[:, 5], r[:, 6])
+        ok = norm > 0
+        c = np.where(ok, r[:, 5] / np.where(ok, norm, 1.0), 1.0)
+        s = np.where(ok, r[:, 6] / np.where(ok, norm, 1.0), 0.0)
+        dg, _ = microfacet_reflection_dg(to_layer_frame(wi, c, s), to_layer_frame(wo, c, s),
+                                         r[:, 3], r[:, 4])
+        f += np.where((e.sum(axis=1) > 0)[:, None], e * dg[:, None], 0.0)
     return np.where(above[:, None], f, 0.0)

@@ -108,7 +108,6 @@ def reference_cell(kind, mu, alpha, eta=1.5, kappa=0.0, rtol=1e-9, atol=1e-10):
     widths = [k * alpha for k in _SCALES]
     v_near = [0.0, 1.0] + [min(k * alpha, 0.5) for k in _SCALES]
     v_lo = np.unique(v_near)                       # peak at v = 0 (β = 0)
-    v_hi = np.unique([1.0 - v for v in v_near])    # peak at v = 1 (β = π)
     cc = float(lut_critical_cos(eta))
     kinks = [np.pi / 2 - theta_i, np.pi / 2 + theta_i]
 

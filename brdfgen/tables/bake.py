@@ -86,15 +86,6 @@ class BakePlan:
     in_memory_bytes: int
 
 
-def _material(material) -> Material:
-    if isinstance(material, dict):
-        return Material.from_dict(material)
-    if not isinstance(material, Material):
-        raise InputError("material", f"expected a brdfgen.Material or a dict, got "
-                         f"{type(material).__name__}")
-    return material
-
-
 def _options(options) -> ModelOptions:
     return ModelOptions.coerce(options)
 
@@ -395,7 +386,7 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
         lobe_cache_nodes = TABLE_LOBE_CACHE_NODES
 
     t0 = time.perf_counter()
-    material = _material(material)
+    material = Material.coerce(material)
     options = _options(options)
     if format not in FORMATS:
         raise InputError("format", f"{format!r} is not one of {', '.join(FORMATS)}")

@@ -41,8 +41,8 @@ def table_evaluation(material: Material, spec: TableSpec, options: ModelOptions,
     lobe_cache_nodes = 0 asks for the exact recursion in every cell ("cells")."""
     if not lobe_cache_nodes or spec.param_code != TABLE_PARAM_RUSINKIEWICZ:
         return "cells"
-    no_recursion = len(material.layers) == 1 and options.exact_top
-    return "rows" if options.cosine == "half" or no_recursion else "cells"
+    return "rows" if options.cosine == "half" or not options.runs_recursion(material) \
+        else "cells"
 
 
 class TableKernel:
@@ -100,10 +100,13 @@ class TableKernel:
         n0, n1, n2, _ = self.sizes
         cos_td = self._buffer(rt, np.abs(trig[2 * (n0 + n1):2 * (n0 + n1) + n2]))
         item = self.dtype.itemsize
-        fresnel = cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, 3 * n2 * item)
-        rt.kernel("eval_brdf.cl", "interface_fresnel_at", precision)(
-            rt.queue, (n2,), None, layers, cos_td, np.int32(n2), fresnel)
-        lobes = not (len(material.layers) == 1 and options.exact_top)
+        if options.exact_top:
+            fresnel = cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, 3 * n2 * item)
+            rt.kernel("eval_brdf.cl", "interface_fresnel_at", precision)(
+                rt.queue, (n2,), None, layers, cos_td, np.int32(n2), fresnel)
+        else:
+            fresnel = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY, item)
+        lobes = options.runs_recursion(material)
         if lobes:
             records = cl.Buffer(rt.context, cl.mem_flags.READ_WRITE,
                                 n2 * MAX_INTERFACES * LOBE_RECORD * item)

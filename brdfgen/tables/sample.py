@@ -19,7 +19,7 @@ import numpy as np
 
 from ..conventions import direction_to_spherical
 from ..errors import InputError
-from ..evaluate import check_directions
+from ..evaluate import check_direction_pairs
 from ..io.dataset import Dataset
 from ..reference.table_param import directions_to_half_diff
 
@@ -145,14 +145,7 @@ def sample_table(dataset: Dataset, wi, wo, method: str = "linear") -> np.ndarray
                          f"{type(dataset).__name__}")
     if method not in ("linear", "nearest"):
         raise InputError("method", f"{method!r} is not one of linear, nearest")
-    wi = check_directions(wi, "wi")
-    wo = check_directions(wo, "wo")
-    try:
-        shape = np.broadcast_shapes(wi.shape[:-1], wo.shape[:-1])
-    except ValueError:
-        raise InputError("wo", f"shape {wo.shape} does not broadcast with wi {wi.shape}") from None
-    wi = np.broadcast_to(wi, shape + (3,)).reshape(-1, 3)
-    wo = np.broadcast_to(wo, shape + (3,)).reshape(-1, 3)
+    wi, wo, shape = check_direction_pairs(wi, wo)
     out = np.zeros((wi.shape[0], dataset.data.shape[-1]))
     for s in range(0, wi.shape[0], _BLOCK):
         a, b = wi[s:s + _BLOCK], wo[s:s + _BLOCK]

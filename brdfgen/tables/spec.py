@@ -97,7 +97,7 @@ def is_reciprocal(material: Material, options: ModelOptions | None = None) -> bo
     interface evaluated as the exact microfacet lobe (D G2 F(wi·h) / 4 cos θi cos θo is
     symmetric in wi, wo)."""
     options = _options(options)
-    return options.reciprocal or (material.is_single_interface and options.exact_top)
+    return options.reciprocal or not options.runs_recursion(material)
 
 
 def table_symmetries(material: Material, options: ModelOptions | None = None) -> tuple:
