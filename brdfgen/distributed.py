@@ -138,7 +138,7 @@ def _sees_partial(shared: dict) -> bool:
 
 
 def _write_shared(shared: dict, start: int, planes) -> None:
-    fd = os.open(shared["tmp"], os.O_RDWR)
+    fd = os.open(shared["tmp"], os.O_RDWR | os.O_NOFOLLOW)   # never through a planted link
     try:
         for offset, arr in shared["segments"](start, planes):
             view = memoryview(np.ascontiguousarray(arr)).cast("B")

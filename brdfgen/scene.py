@@ -430,6 +430,11 @@ def _is_within(path: Path, root: Path) -> bool:
 
 
 def _output_path(file, rel: str, root: Path, allow_outside: bool, key: str) -> Path:
+    from .io.atomic import check_path
+    try:
+        check_path(rel, key)
+    except InputError as exc:
+        raise _rekey(file, None, exc) from None
     p = Path(rel)
     if rel.endswith(("/", os.sep)) or p.name in ("", ".", ".."):
         raise SceneError(file, key, f"{rel!r} names a folder; give a file name")

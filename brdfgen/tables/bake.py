@@ -253,7 +253,7 @@ def _merl_sink(path, key, spec, dtype, meta, resume):
             yield merl.plane_offset(c, start), merl.encode_plane(plane, c).astype("<f8")
 
     def sidecar(partial):
-        merl.write_sidecar(path, meta, dtype, merl.file_digest(partial.tmp))
+        merl.write_sidecar(path, meta, dtype, partial.sha256())
     return _FileSink(path, key, merl.HEADER, merl.FILE_SIZE, segments, sidecar, resume)
 
 

@@ -13,19 +13,31 @@ the same bake.  A range is journalled only after its bytes are written and fdata
 so after a crash (exception, Ctrl-C, SIGKILL) the journal never claims more than the file
 holds; a torn last line is ignored.  The prefix is :data:`brdfgen.io.atomic.TEMP_PREFIX`:
 such files are safe to delete.  Two processes baking the same key are refused (flock).
+
+The names are predictable (a resume must find them), so they are never trusted
+(docs/scenes.md, "Safety guarantees"): both files are opened with ``O_NOFOLLOW``, a new
+partial file is created with ``O_EXCL`` after whatever sat at its name (a stale file, a
+planted symbolic link) is unlinked -- unlinking a link never touches its target -- and a
+partial file is resumed only when it and its journal are regular files owned by this
+user with no other name (:func:`brdfgen.io.atomic.is_private_file`), of the expected
+size, with the expected header and a journal head naming this bake.  The rename checks
+that the name still holds the file written (:func:`brdfgen.io.atomic.publish`).  Names
+longer than the file system allows are shortened (:func:`brdfgen.io.atomic.temp_stem`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
+import hashlib
 import json
 import os
 import time
 from pathlib import Path
 
-from ..errors import InputError
-from ..io.atomic import TEMP_PREFIX
+from ..errors import InputError, display_path
+from ..io.atomic import check_path, is_private_file, name_limit, publish, temp_stem
 
 __all__ = ["PartialFile", "merge_ranges", "missing_ranges"]
 
@@ -53,13 +65,69 @@ def missing_ranges(done, total: int) -> list:
     return out
 
 
-def _fsync_dir(path: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
+#: The journal's name is the partial file's plus this.
+JOURNAL_SUFFIX = ".journal"
+_NOFOLLOW = os.O_NOFOLLOW | os.O_CLOEXEC
+#: Attempts at creating a file whose name keeps being taken by something else.
+_CREATE_TRIES = 3
+#: A journal larger than this is not read (not one brdfgen wrote: a line per synced
+#: range, about one a second); the bake starts afresh.
+MAX_JOURNAL_BYTES = 64 << 20
+
+
+def partial_names(path, key: str) -> tuple:
+    """(partial file, journal) paths of the bake of ``path`` keyed by ``key``:
+    ``.brdfgen-tmp-NAME.<key[:16]>.part`` and ``….part.journal``, NAME shortened when the
+    two would not fit the file system's name limit."""
+    path = Path(path)
+    tail = f".{key[:16]}.part"
+    stem = temp_stem(path.name, len(os.fsencode(tail + JOURNAL_SUFFIX)),
+                     name_limit(path.parent))
+    tmp = path.parent / (stem + tail)
+    return tmp, Path(str(tmp) + JOURNAL_SUFFIX)
+
+
+def _unlink_in_the_way(path: Path, what: str) -> None:
+    """Remove whatever sits at ``path`` (a stale temporary file, a planted link: the link
+    itself goes, never what it points to); a folder there is an error."""
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+    except (IsADirectoryError, PermissionError) as exc:
+        raise InputError(display_path(path), f"cannot replace what is at the {what}'s name "
+                         f"({exc.strerror}); remove it") from None
+
+
+def _create_private(path: Path, what: str, flags: int = 0) -> int:
+    """A new file at ``path`` (O_CREAT | O_EXCL | O_NOFOLLOW), after removing what was
+    there; InputError when the name keeps being taken."""
+    for _ in range(_CREATE_TRIES):
+        _unlink_in_the_way(path, what)
         try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+            return os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL | _NOFOLLOW | flags, 0o644)
+        except FileExistsError:
+            continue
+    raise InputError(display_path(path), f"cannot create the {what}: its name keeps being "
+                     "taken by another file")
+
+
+def _open_journal(path: Path):
+    """The journal at ``path`` opened for reading and appending: the existing one when it
+    is a private regular file (:func:`is_private_file`), else a new one in its place."""
+    flags = os.O_RDWR | os.O_CREAT | os.O_APPEND | _NOFOLLOW
+    try:
+        fd = os.open(path, flags, 0o644)
+    except OSError as exc:
+        if exc.errno not in (errno.ELOOP, errno.EISDIR):
+            raise
+        fd = None
+    if fd is not None and not is_private_file(os.fstat(fd)):
+        os.close(fd)
+        fd = None
+    if fd is None:
+        fd = _create_private(path, "journal", os.O_APPEND)
+    return os.fdopen(fd, "a+")
 
 
 class PartialFile:
@@ -69,15 +137,14 @@ class PartialFile:
 
     def __init__(self, path, key: str, header: bytes, size: int, cells: int,
                  resume: bool = True, sync_interval: float = 1.0):
-        self.path = Path(path)
+        self.path = Path(check_path(path, "path"))
         self.key = key
         self.header = header
         self.size = size
         self.cells = cells
         self.resume = resume
         self.sync_interval = sync_interval
-        self.tmp = self.path.parent / f"{TEMP_PREFIX}{self.path.name}.{key[:16]}.part"
-        self.journal = Path(str(self.tmp) + ".journal")
+        self.tmp, self.journal = partial_names(self.path, key)
         self.fd = None
         self.jf = None
         self.done: list = []
@@ -87,7 +154,7 @@ class PartialFile:
     # -- opening ----------------------------------------------------------------------
     def open(self) -> "PartialFile":
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.jf = open(self.journal, "a+")
+        self.jf = _open_journal(self.journal)
         try:
             fcntl.flock(self.jf.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -99,25 +166,41 @@ class PartialFile:
         if done is None:
             self._create()
         else:
-            self.fd = os.open(self.tmp, os.O_RDWR)
             self.done = done
         return self
 
     def _load_journal(self):
-        """Ranges recorded by a matching journal whose file is intact, else None."""
-        if not self.tmp.is_file() or self.tmp.stat().st_size != self.size:
+        """Ranges recorded by a matching journal whose file is intact, else None; on
+        success the partial file is open in ``self.fd``.  Resumed only when the partial
+        file is a private regular file (opened without following a link) of the
+        expected size starting with the expected header, and the journal's head names
+        this bake."""
+        try:
+            fd = os.open(self.tmp, os.O_RDWR | _NOFOLLOW)
+        except OSError:
+            return None
+        st = os.fstat(fd)
+        ok = is_private_file(st) and st.st_size == self.size and \
+            os.pread(fd, len(self.header), 0) == self.header
+        ranges = self._journal_ranges() if ok else None
+        if ranges is None:
+            os.close(fd)
+            return None
+        self.fd = fd
+        return ranges
+
+    def _journal_ranges(self):
+        """The ranges the journal records when its head names this bake, else None."""
+        if os.fstat(self.jf.fileno()).st_size > MAX_JOURNAL_BYTES:
             return None
         self.jf.seek(0)
-        lines = self.jf.read().splitlines()
         try:
+            lines = self.jf.read().splitlines()
             head = json.loads(lines[0])
         except (IndexError, ValueError):
             return None
         if head != self._head():
             return None
-        with open(self.tmp, "rb") as f:
-            if f.read(len(self.header)) != self.header:
-                return None
         ranges = []
         for line in lines[1:]:
             parts = line.split()
@@ -131,7 +214,9 @@ class PartialFile:
         return {"key": self.key, "size": self.size, "cells": self.cells}
 
     def _create(self) -> None:
-        self.fd = os.open(self.tmp, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o644)
+        # never opened where it stands: a stale partial file or a link planted at the
+        # predictable name is removed, and the new file created exclusively
+        self.fd = _create_private(self.tmp, "partial file")
         self.pwrite(0, self.header)
         os.ftruncate(self.fd, self.size)
         self.jf.seek(0)
@@ -171,15 +256,24 @@ class PartialFile:
     def read_range(self, offset: int, n: int) -> bytes:
         return os.pread(self.fd, n, offset)
 
+    def sha256(self, offset: int = 0) -> str:
+        """SHA-256 (hex) of the partial file's bytes from ``offset`` to its end, read
+        through the open file (never by name), in blocks of 4 MiB."""
+        h = hashlib.sha256()
+        for off in range(offset, self.size, 1 << 22):
+            h.update(self.read_range(off, min(1 << 22, self.size - off)))
+        return h.hexdigest()
+
     # -- finishing --------------------------------------------------------------------
     def commit(self) -> None:
-        """fsync, rename over the final name, remove the journal."""
+        """fsync, rename over the final name (only if the temporary name still holds
+        the file written: :func:`brdfgen.io.atomic.publish`), remove the journal."""
         self.sync()
         os.fsync(self.fd)
+        st = os.fstat(self.fd)
         os.close(self.fd)
         self.fd = None
-        os.replace(self.tmp, self.path)
-        _fsync_dir(self.path.parent)
+        publish(self.tmp, self.path, (st.st_dev, st.st_ino))
         self._close_journal(remove=True)
 
     def abandon(self, keep: bool) -> None:
