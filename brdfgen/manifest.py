@@ -21,14 +21,29 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, display_path
 from .io.atomic import atomic_write_bytes
 
 __all__ = ["data_digest", "summary", "fingerprint", "compare_datasets", "compare_summaries",
-           "Diff", "load_manifest", "write_manifest", "default_tolerance", "MANIFEST_VERSION",
+           "Diff", "load_manifest", "check_manifest_key", "check_manifest_entry",
+           "write_manifest", "default_tolerance", "MANIFEST_VERSION",
            "DEFAULT_TOLERANCE", "BLOCK_BYTES"]
 
 MANIFEST_VERSION = 1
+#: Largest manifest :func:`load_manifest` reads (an entry is ~3 KiB: ~20000 outputs).
+MAX_MANIFEST_BYTES = 64 << 20
+#: Entry fields with the JSON types they must have when present (None is allowed where
+#: listed); the rest of an entry is carried along unread.
+_ENTRY_TYPES = {"output": (str,), "kind": (str,), "name": (str,), "format": (str,),
+                "describe": (str,), "spec_hash": (str,), "spec_parts": (dict,),
+                "data_hash": (str, type(None)), "hash_of": (str,),
+                "summary": (dict, type(None)), "shape": (list, type(None)),
+                "channels": (list, type(None)), "dtype": (str, type(None)),
+                "device": (str, type(None)), "device_id": (str, type(None)),
+                "precision": (str,), "tolerance": (dict, type(None)), "recipe": (dict,),
+                "source": (str,), "brdfgen_version": (str,), "local": (dict,)}
+#: Longest manifest key (a path relative to the manifest).
+MAX_KEY_CHARS = 4096
 #: Largest block (bytes of the array's own dtype) hashed or compared at once.
 BLOCK_BYTES = 32 << 20
 #: Tolerance (rtol, atol; atol in the data's unit, 1/sr for tables) where bit-identical
@@ -234,21 +249,95 @@ def compare_summaries(expected: dict, actual: dict, rtol: float = 0.0,
 
 
 def load_manifest(path) -> dict:
-    """The parsed manifest at ``path`` (InputError naming the file when it is missing or
-    is not a brdfgen manifest)."""
-    path = Path(path)
+    """The parsed manifest at ``path``, every entry checked (InputError naming the file
+    and the entry when it is missing, not a brdfgen manifest, or malformed).
+
+    A manifest is untrusted input (docs/scenes.md, "Safety guarantees"): each key must be
+    a relative path that names a file of its entry's format (:func:`check_manifest_key`),
+    so a manifest cannot make ``verify`` or ``bake`` read or hash an arbitrary file such
+    as ``../../../../etc/hostname``; each entry must be an object whose known fields have
+    their types (:data:`_ENTRY_TYPES`) and whose recipe has a kind."""
+    from .io.checks import open_regular, parse_json, read_exact
+    where = display_path(path)
     try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(str(path), "manifest not found") from None
-    except IsADirectoryError:
-        raise InputError(str(path), "is a folder, not a manifest file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(str(path), f"not a JSON manifest: {exc}") from None
-    if not isinstance(doc, dict) or doc.get("brdfgen_manifest") != MANIFEST_VERSION or \
+        f, size = open_regular(path, "manifest")
+    except InputError as exc:
+        msg = str(exc).split(": ", 1)[-1]
+        raise InputError(where, "manifest not found" if msg == "file not found" else msg) \
+            from None
+    with f:
+        if size > MAX_MANIFEST_BYTES:
+            raise InputError(where, f"is {size} bytes, more than the {MAX_MANIFEST_BYTES} "
+                             "a manifest may be")
+        raw = read_exact(f, size, path, "manifest", "manifest")
+    try:
+        doc = parse_json(raw, path, "manifest", "the manifest")
+    except InputError as exc:
+        raise InputError(where, f"not a JSON manifest: {exc.reason}") from None
+    if doc.get("brdfgen_manifest") != MANIFEST_VERSION or \
             not isinstance(doc.get("outputs"), dict):
-        raise InputError(str(path), "not a brdfgen manifest (missing brdfgen_manifest/outputs)")
+        raise InputError(where, "not a brdfgen manifest (missing brdfgen_manifest/outputs)")
+    for key, entry in doc["outputs"].items():
+        check_manifest_entry(key, entry, where)
     return doc
+
+
+def check_manifest_key(key, fmt) -> str | None:
+    """What is wrong with ``key`` as the manifest key of an output of format ``fmt``
+    (None when nothing is): it must be a relative POSIX path without NUL, control
+    characters, backslashes, empty or ``.`` components, with ``..`` only leading (as
+    os.path.relpath writes it), whose file name ends in an extension of ``fmt``."""
+    from .io import formats
+    if not isinstance(key, str) or not 1 <= len(key) <= MAX_KEY_CHARS:
+        return f"a key must be a path of 1 to {MAX_KEY_CHARS} characters"
+    if not key.isprintable() or "\\" in key:
+        return "holds a control character, NUL or backslash"
+    if key.startswith("/"):
+        return "is an absolute path; keys are relative to the manifest"
+    parts = key.split("/")
+    lead = 0
+    while lead < len(parts) and parts[lead] == "..":
+        lead += 1
+    rest = parts[lead:]
+    if not rest or any(p in ("", ".", "..") for p in rest):
+        return "is not a normalised relative path to a file"
+    module = formats().get(fmt) if isinstance(fmt, str) else None
+    if module is None:
+        return f"its format {fmt!r} is not one of {', '.join(formats())}"
+    if not rest[-1].lower().endswith(tuple(module.EXTENSIONS)):
+        return f"does not end in a {fmt} extension ({', '.join(module.EXTENSIONS)})"
+    return None
+
+
+def check_manifest_entry(key, entry, where: str = "manifest") -> None:
+    """InputError naming the manifest ``where`` and the entry unless ``entry`` is a
+    well-formed manifest entry for ``key``."""
+    shown = display_path(key)[:200] if isinstance(key, str) else repr(key)
+    if not isinstance(entry, dict):
+        raise InputError(where, f"outputs[{shown!r}]: an entry must be a JSON object, got "
+                         f"{type(entry).__name__}")
+    for field_name, types in _ENTRY_TYPES.items():
+        if field_name in entry and not isinstance(entry[field_name], types):
+            want = " or ".join("null" if t is type(None) else t.__name__ for t in types)
+            raise InputError(where, f"outputs[{shown!r}].{field_name}: expected {want}, got "
+                             f"{type(entry[field_name]).__name__}")
+    if "output" not in entry or "format" not in entry:
+        raise InputError(where, f"outputs[{shown!r}]: an entry needs 'output' and 'format'")
+    problem = check_manifest_key(key, entry["format"])
+    if problem is not None:
+        raise InputError(where, f"outputs[{shown!r}]: the key {problem}; it is not read")
+    recipe = entry.get("recipe")
+    lut_name = recipe.get("lut") if recipe is not None else None
+    if recipe is not None and (recipe.get("kind") not in ("table", "lut") or
+                               (recipe["kind"] == "lut" and not isinstance(lut_name, str))):
+        raise InputError(where, f"outputs[{shown!r}].recipe: not a table or LUT recipe")
+    tol = entry.get("tolerance") or {}
+    for name in ("rtol", "atol"):
+        v = tol.get(name, 0.0)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not \
+                math.isfinite(v) or v < 0:
+            raise InputError(where, f"outputs[{shown!r}].tolerance.{name}: expected a "
+                             f"finite number >= 0, got {v!r}")
 
 
 def manifest_bytes(doc: dict) -> bytes:

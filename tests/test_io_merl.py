@@ -201,7 +201,7 @@ def test06_foreign_and_damaged_files(tmp_path, baked):
         read(tmp_path / "short.binary")
     (tmp_path / "dims.binary").write_bytes(struct.pack("<3i", 180, 90, 90) +
                                            baked.read_bytes()[12:])
-    with pytest.raises(InputError, match="not a MERL"):
+    with pytest.raises(InputError, match="not a valid merl file: header"):
         merl.read(tmp_path / "dims.binary")
     assert merl.sniff(baked.read_bytes()[:64]) and not merl.sniff(b"\x93NUMPY")
 

@@ -1,7 +1,9 @@
 """``brdfgen info FILE``: what a file brdfgen wrote holds — format, table spec, axes,
 per-channel statistics (over cells with a value; counts of negative = no-value and of
 non-finite cells) and metadata.  Works for every format brdfgen.io reads; large files are
-memory-mapped and scanned in blocks."""
+memory-mapped and scanned in blocks.  A damaged file is one error naming it and what is
+wrong (exit status 2), never a traceback; file names print escaped where they are not
+text (brdfgen.errors.display_path)."""
 
 from __future__ import annotations
 
@@ -15,20 +17,9 @@ BLOCK = 1 << 22
 
 def detect_format(path) -> str:
     """The brdfgen.io format name of a file (content sniffing first, as io.read does)."""
-    from pathlib import Path
-
-    from ..io import formats
-    path = Path(path)
-    with open(path, "rb") as f:
-        head = f.read(64)
-    for name, module in formats().items():
-        sniff = getattr(module, "sniff", None)
-        if sniff is not None and sniff(head):
-            return name
-    for name, module in formats().items():
-        if any(path.name.lower().endswith(ext) for ext in module.EXTENSIONS):
-            return name
-    return "unknown"
+    from ..io import detect
+    module = detect(path)
+    return module.FORMAT if module is not None else "unknown"
 
 
 def _blocks(data):
@@ -82,11 +73,12 @@ def _axis_line(a) -> str:
 
 def describe(path) -> str:
     """The text ``brdfgen info`` prints."""
+    from ..errors import display_path
     from ..io import read
     ds = read(path)
     fmt = detect_format(path)
     meta = ds.meta if isinstance(ds.meta, dict) else {}
-    lines = [f"file: {path}", f"format: {fmt}",
+    lines = [f"file: {display_path(path)}", f"format: {fmt}",
              f"shape: {'x'.join(str(n) for n in ds.data.shape[:-1])} x {len(ds.channels)} "
              f"channels, {ds.data.dtype}, {ds.data.size * ds.data.dtype.itemsize} bytes"]
     table = meta.get("table")

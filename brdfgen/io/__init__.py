@@ -5,21 +5,31 @@
 picks the format from the extension unless told.  Each format is a module of this package
 defining ``FORMAT``, ``EXTENSIONS``, ``write(path, ds, **options)`` and ``read(path)``
 (optionally ``sniff(first_bytes) -> bool``); they are discovered automatically.
-All writes are atomic (:mod:`brdfgen.io.atomic`).
+All writes are atomic (:mod:`brdfgen.io.atomic`).  Every reader treats its file as
+untrusted (:mod:`brdfgen.io.checks`): a damaged file raises one
+:class:`~brdfgen.errors.DamagedFileError` naming it, and sizes are checked before memory
+is committed.
 """
 
 from __future__ import annotations
 
 import importlib
 import pkgutil
+import struct
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import DamagedFileError, InputError, display_path
+from .atomic import check_path
+from .checks import open_regular
 from .dataset import Axis, Dataset, axis_values
 
-__all__ = ["read", "write", "formats", "Axis", "Dataset", "axis_values"]
+__all__ = ["read", "write", "detect", "formats", "Axis", "Dataset", "axis_values"]
 
-_SKIP = {"atomic", "dataset"}
+_SKIP = {"atomic", "checks", "dataset"}
+#: What a reader's own checks should have turned into DamagedFileError; caught here too,
+#: so no malformed file ends in a traceback (MemoryError is not: sizes are checked first).
+_PARSE_ERRORS = (ValueError, TypeError, KeyError, IndexError, EOFError, struct.error,
+                 OverflowError, RecursionError)
 _FORMATS: dict = {}
 
 
@@ -44,12 +54,12 @@ def _by_extension(path: Path):
 
 
 def write(path, dataset: Dataset, format: str | None = None, **options):
-    path = Path(path)
+    path = Path(check_path(path, "path"))
     if format is None:
         module = _by_extension(path)
         if module is None:
-            raise InputError("path", f"cannot tell the format of {path.name!r} from its "
-                             f"extension; give format= one of {', '.join(formats())}")
+            raise InputError("path", f"cannot tell the format of '{display_path(path.name)}' "
+                             f"from its extension; give format= one of {', '.join(formats())}")
     else:
         if format not in formats():
             raise InputError("format", f"{format!r} is not one of {', '.join(formats())}")
@@ -57,17 +67,33 @@ def write(path, dataset: Dataset, format: str | None = None, **options):
     module.write(path, dataset, **options)
 
 
-def read(path) -> Dataset:
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(str(path), "file not found")
-    with open(path, "rb") as f:
+def detect(path):
+    """The format module that reads ``path``: by its first bytes (each format's
+    ``sniff``), else by its extension; None when neither tells."""
+    path = Path(check_path(path, "path"))
+    f, _ = open_regular(path, "brdfgen", empty_ok=True)
+    with f:
         head = f.read(64)
     for module in formats().values():
         sniff = getattr(module, "sniff", None)
         if sniff is not None and sniff(head):
-            return module.read(path)
-    module = _by_extension(path)
+            return module
+    return _by_extension(path)
+
+
+def read(path) -> Dataset:
+    """The :class:`Dataset` in the file ``path``, whatever its format.  A file that is
+    missing, not a regular file or not readable raises InputError; one that is damaged
+    or not what its name says raises :class:`~brdfgen.errors.DamagedFileError`."""
+    path = Path(check_path(path, "path"))
+    module = detect(path)
     if module is None:
-        raise InputError(str(path), f"unknown file type; brdfgen reads {', '.join(formats())}")
-    return module.read(path)
+        raise InputError(display_path(path), f"unknown file type; brdfgen reads "
+                         f"{', '.join(formats())}")
+    try:
+        return module.read(path)
+    except InputError:
+        raise
+    except _PARSE_ERRORS as exc:
+        raise DamagedFileError(path, module.FORMAT,
+                               f"unreadable ({type(exc).__name__}: {exc})") from None

@@ -16,7 +16,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Axis", "Dataset", "WARPS", "warp_forward", "warp_inverse", "axis_values"]
+__all__ = ["Axis", "Dataset", "WARPS", "warp_forward", "warp_inverse", "axis_values",
+           "layout_from_json", "check_name", "MAX_NAME_CHARS"]
 
 #: Axis names fixed by DESIGN.md §4.
 AXIS_NAMES = ("cos_theta", "alpha", "eta", "kappa", "theta_h", "phi_h", "theta_d", "phi_d",
@@ -31,6 +32,29 @@ WARPS = {
     "log": (lambda x: np.log(x), lambda u: np.exp(u)),
 }
 SAMPLINGS = ("centers", "nodes")
+#: Longest axis or channel name (merl4d's fixed records hold 16 and 8 bytes).
+MAX_NAME_CHARS = 256
+
+
+def check_name(name, what: str) -> str:
+    """``name`` when it is a usable axis or channel name: a non-empty printable string of
+    at most :data:`MAX_NAME_CHARS` characters (no control characters, no lone surrogates
+    from bytes that are not UTF-8), else InputError naming ``what``."""
+    if not isinstance(name, str) or not 1 <= len(name) <= MAX_NAME_CHARS or \
+            not name.isprintable():
+        shown = name if not isinstance(name, str) else name[:40]
+        raise InputError(what, f"{shown!r} is not a name: a non-empty printable string of at "
+                         f"most {MAX_NAME_CHARS} characters")
+    return name
+
+
+def _domain_ok(warp: str, values: np.ndarray) -> bool:
+    """Whether ``values`` lie where ``warp`` is defined (sqrt: x >= 0, log: x > 0)."""
+    if warp == "sqrt":
+        return bool(np.all(values >= 0.0))
+    if warp == "log":
+        return bool(np.all(values > 0.0))
+    return True
 
 
 def warp_forward(warp: str, x):
@@ -70,7 +94,11 @@ class Axis:
     periodic: bool = False
 
     def __post_init__(self):
+        check_name(self.name, "axes.name")
         self.values = np.asarray(self.values, np.float64)
+        if self.values.ndim != 1 or self.values.size < 1:
+            raise InputError("axes", f"axis {self.name!r}: values must be a 1-D list of at "
+                             f"least one sample, got shape {self.values.shape}")
         if self.range is None:
             self.range = (float(self.values[0]), float(self.values[-1]))
         self.range = (float(self.range[0]), float(self.range[1]))
@@ -86,9 +114,42 @@ class Axis:
                 "periodic": self.periodic, "values": [float(v) for v in self.values]}
 
     @classmethod
-    def from_json(cls, d: dict) -> "Axis":
-        return cls(d["name"], np.asarray(d["values"], np.float64), d["warp"], d["sampling"],
-                   tuple(d["range"]), bool(d.get("periodic", False)))
+    def from_json(cls, d) -> "Axis":
+        """The axis of a :meth:`to_json` document, every field checked (InputError naming
+        what is wrong: a file's layout is untrusted input)."""
+        if not isinstance(d, dict):
+            raise InputError("axes", f"an axis must be a JSON object, got {type(d).__name__}")
+        name = check_name(d.get("name"), "axes.name")
+        where = f"axis {name!r}"
+        values = d.get("values")
+        if not isinstance(values, list) or not values:
+            raise InputError("axes", f"{where}: 'values' must be a non-empty list")
+        if not all(_finite_number(v) for v in values):
+            raise InputError("axes", f"{where}: 'values' must all be finite numbers")
+        if "size" in d and (not _integer(d["size"]) or d["size"] != len(values)):
+            raise InputError("axes", f"{where}: 'size' {d['size']!r} is not the number of "
+                             f"values ({len(values)})")
+        warp, sampling = d.get("warp"), d.get("sampling")
+        if warp not in WARPS or sampling not in SAMPLINGS:
+            raise InputError("axes", f"{where}: warp {warp!r} / sampling {sampling!r} is not "
+                             f"one of {', '.join(WARPS)} / {', '.join(SAMPLINGS)}")
+        rng = d.get("range")
+        if not isinstance(rng, list) or len(rng) != 2 or not all(map(_finite_number, rng)):
+            raise InputError("axes", f"{where}: 'range' must be two finite numbers")
+        periodic = d.get("periodic", False)
+        if not isinstance(periodic, bool):
+            raise InputError("axes", f"{where}: 'periodic' must be true or false")
+        vals = np.asarray(values, np.float64)
+        step = np.diff(vals)
+        if vals.size > 1 and not (np.all(step > 0) or np.all(step < 0)):
+            raise InputError("axes", f"{where}: values are not strictly monotonic")
+        if not _domain_ok(warp, vals) or not _domain_ok(warp, np.asarray(rng, np.float64)):
+            raise InputError("axes", f"{where}: values or range outside the domain of the "
+                             f"{warp} warp")
+        if periodic and rng[0] == rng[1]:
+            raise InputError("axes", f"{where}: a periodic axis needs a range of non-zero "
+                             "length")
+        return cls(name, vals, warp, sampling, (float(rng[0]), float(rng[1])), periodic)
 
     def continuous_index(self, x) -> np.ndarray:
         """Fractional sample index of coordinates x (clamped to the end samples, wrapped
@@ -177,6 +238,41 @@ class Dataset:
                 sel.append(k)
             out += w[:, None] * data[tuple(sel)]
         return out.reshape(shape + (data.shape[-1],))
+
+
+def _integer(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _finite_number(x) -> bool:
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:
+        return False
+
+
+def layout_from_json(lay, max_axes: int = 16) -> tuple:
+    """``(axes, channels, shape)`` of a file's layout document (:meth:`Dataset.layout_json`:
+    axes, channels, shape), every field checked against the others; InputError naming
+    what is wrong.  ``shape`` is the data shape, axes' sizes then the channel count."""
+    if not isinstance(lay, dict):
+        raise InputError("layout", f"must be a JSON object, got {type(lay).__name__}")
+    axes_doc, channels, shape = lay.get("axes"), lay.get("channels"), lay.get("shape")
+    if not isinstance(axes_doc, list) or not 1 <= len(axes_doc) <= max_axes:
+        raise InputError("layout.axes", f"must be a list of 1 to {max_axes} axes")
+    axes = [Axis.from_json(a) for a in axes_doc]
+    if not isinstance(channels, list) or not channels:
+        raise InputError("layout.channels", "must be a non-empty list of names")
+    channels = tuple(check_name(c, "layout.channels") for c in channels)
+    if len(set(channels)) != len(channels):
+        raise InputError("layout.channels", f"{list(channels)} repeats a name")
+    want = [a.values.size for a in axes] + [len(channels)]
+    if not isinstance(shape, list) or not all(_integer(n) for n in shape) or shape != want:
+        raise InputError("layout.shape", f"{shape!r} does not match the axes' sizes and the "
+                         f"channel count {want}")
+    return axes, channels, tuple(want)
 
 
 def finite_float(x) -> float:

@@ -13,17 +13,35 @@ header says so.  Compression ZIP (default) or PIZ, both lossless.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import os
+import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from .atomic import atomic_path
-from .dataset import Axis, Dataset
+from .checks import MAX_EXPANSION, MAX_JSON_BYTES, damaged, exact_product, open_regular, \
+    parse_json
+from .dataset import Dataset, layout_from_json
 
 FORMAT = "exr"
 EXTENSIONS = (".exr",)
 ATTRIBUTE = "brdfgen"
+#: The first four bytes of every OpenEXR file (the format's magic number 20000630).
+MAGIC = b"\x76\x2f\x31\x01"
+#: Compressions a reader accepts: the lossless ones whose ratio deflate's bound
+#: (brdfgen.io.checks.MAX_EXPANSION) covers; brdfgen writes ZIP, PIZ or none.
+READ_COMPRESSIONS = ("NO_COMPRESSION", "RLE_COMPRESSION", "ZIPS_COMPRESSION",
+                     "ZIP_COMPRESSION", "PIZ_COMPRESSION")
+#: stored dtype -> bytes per value in the file
+STORED = {"float32": 4, "float16": 2}
+#: What the binding raises for a file it cannot read.
+_BINDING_ERRORS = (RuntimeError, ValueError, TypeError, IndexError, KeyError, OSError)
 
 
 def _compression(name: str):
@@ -58,18 +76,140 @@ def write(path, ds: Dataset, pixel_type: str = "float", compression: str = "zip"
             f.write(str(tmp))
 
 
-def read(path) -> Dataset:
+def sniff(head: bytes) -> bool:
+    return head[:4] == MAGIC
+
+
+@contextlib.contextmanager
+def _library_messages():
+    """Collect what the OpenEXR library prints while the block runs -- its C error
+    handler writes to the process's stderr, the binding prints its warnings to
+    sys.stdout -- into the list it yields, so a damaged file gives one error that carries
+    the library's reason, not stray lines on the terminal."""
+    got: list = []
+    printed = io.StringIO()
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:
+        saved = None
+    with tempfile.TemporaryFile() as sink, contextlib.redirect_stdout(printed):
+        if saved is not None:
+            os.dup2(sink.fileno(), 2)
+        try:
+            yield got
+        finally:
+            if saved is not None:
+                os.dup2(saved, 2)
+                os.close(saved)
+            sink.seek(0)
+            for text in (sink.read(4096).decode("utf-8", "replace"), printed.getvalue()):
+                if text.strip():
+                    got.append(" ".join(text.split()))
+
+
+def _open(path, header_only: bool):
+    """(header dict, {channel: pixels}) of ``path`` as the binding reads it; its errors
+    become DamagedFileError."""
     import OpenEXR
-    # the binding empties both dicts when the file closes: copy inside the block
-    with OpenEXR.File(str(path), separate_channels=True) as f:
-        header = dict(f.header())
-        pixels = {name: ch.pixels.copy() for name, ch in f.channels().items()}
-    if ATTRIBUTE not in header:
-        raise InputError(str(path), "not written by brdfgen (no 'brdfgen' attribute)")
-    doc = json.loads(header[ATTRIBUTE])
-    lay = doc["layout"]
-    axes = [Axis.from_json(a) for a in lay["axes"]]
-    shape = tuple(a.values.size for a in axes)
-    data = np.stack([pixels[c] for c in lay["channels"]], axis=-1).reshape(
-        shape + (len(lay["channels"]),))
-    return Dataset(data, axes, lay["channels"], doc["meta"])
+    error = None
+    with _library_messages() as said:
+        try:
+            with OpenEXR.File(str(path), separate_channels=True, header_only=header_only) as f:
+                # the binding empties both dicts when the file closes: take them inside
+                header = dict(f.header())
+                pixels = {} if header_only else {name: ch.pixels for name, ch in
+                                                 f.channels().items()}
+        except _BINDING_ERRORS as exc:
+            error = exc
+    # the binding reports a chunk it could not decode as a printed warning and goes on
+    # with what it has: that is a damaged file too
+    if error is None and not said:
+        return header, pixels
+    why = "; ".join(said) if said else f"{type(error).__name__}: {error}"
+    raise damaged(path, FORMAT, f"the OpenEXR library cannot read it ({why})")
+
+
+def _image_size(shape) -> tuple:
+    """(width, height) of the image a dataset of this data shape is written as."""
+    width = shape[-2] if len(shape) >= 2 else 1
+    height = exact_product(shape[:-2]) if len(shape) > 2 else 1
+    return width, height
+
+
+def _layout(path, header: dict, size: int) -> tuple:
+    """(axes, channels, shape, stored dtype, doc) from a header, checked against the
+    image the header describes and the file's size before any pixel is decoded."""
+    import OpenEXR
+    if header.get("type") != OpenEXR.scanlineimage:
+        raise damaged(path, FORMAT, f"image type {header.get('type')}; brdfgen writes "
+                      "single-part scanline images")
+    compression = getattr(header.get("compression"), "name", str(header.get("compression")))
+    if compression not in READ_COMPRESSIONS:
+        raise damaged(path, FORMAT, f"compression {compression} is not one of the lossless "
+                      f"ones brdfgen reads ({', '.join(READ_COMPRESSIONS)})")
+    attr = header.get(ATTRIBUTE)
+    if attr is None:
+        raise damaged(path, FORMAT, f"no {ATTRIBUTE!r} attribute (not written by brdfgen)")
+    if isinstance(attr, bytes) or not isinstance(attr, str):
+        raise damaged(path, FORMAT, f"the {ATTRIBUTE!r} attribute is not a string")
+    doc = parse_json(attr.encode("utf-8", "surrogateescape"), path, FORMAT,
+                     f"the {ATTRIBUTE!r} attribute", MAX_JSON_BYTES)
+    lay = doc.get("layout")
+    try:
+        axes, channels, shape = layout_from_json(lay)
+    except InputError as exc:
+        raise damaged(path, FORMAT, str(exc)) from None
+    stored = lay.get("stored_dtype")
+    if stored not in STORED:
+        raise damaged(path, FORMAT, f"stored_dtype {stored!r} is not one of "
+                      f"{', '.join(STORED)}")
+    if not isinstance(doc.get("meta", {}), dict):
+        raise damaged(path, FORMAT, "'meta' is not an object")
+    try:
+        (x0, y0), (x1, y1) = (tuple(int(v) for v in corner) for corner in header["dataWindow"])
+        names = [ch.name for ch in header["channels"]]
+        sampling = {(ch.xSampling, ch.ySampling) for ch in header["channels"]}
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise damaged(path, FORMAT, f"unreadable dataWindow or channel list ({exc})") from None
+    width, height = x1 - x0 + 1, y1 - y0 + 1
+    if (width, height) != _image_size(shape):
+        raise damaged(path, FORMAT, f"the image is {width}x{height}, the layout {list(shape)} "
+                      f"needs {'x'.join(map(str, _image_size(shape)))}")
+    if sorted(names) != sorted(channels):
+        raise damaged(path, FORMAT, f"the image has channels {sorted(names)}, the layout "
+                      f"{sorted(channels)}")
+    if sampling != {(1, 1)}:
+        raise damaged(path, FORMAT, f"channel subsampling {sorted(sampling)}; brdfgen writes "
+                      "every channel at full resolution")
+    decoded = width * height * len(channels) * STORED[stored]
+    if decoded > MAX_EXPANSION * size:
+        raise damaged(path, FORMAT, f"{decoded} bytes of pixels in a {size}-byte file: more "
+                      f"than the {MAX_EXPANSION}:1 any lossless compression reaches")
+    return axes, channels, shape, np.dtype(stored), doc
+
+
+def read(path) -> Dataset:
+    """Read a brdfgen OpenEXR file.  The header is read and checked first -- image size
+    against the layout and the file's size, the channel set, pixel types -- and only then
+    the pixels; a file that is not valid raises
+    :class:`~brdfgen.errors.DamagedFileError`."""
+    path = Path(path)
+    f, size = open_regular(path, FORMAT)
+    with f:
+        if f.read(len(MAGIC)) != MAGIC:
+            raise damaged(path, FORMAT, "bad magic (not an OpenEXR file)")
+    header, _ = _open(path, header_only=True)
+    axes, channels, shape, dtype, doc = _layout(path, header, size)
+    width, height = _image_size(shape)
+    _, pixels = _open(path, header_only=False)
+    flat = np.empty((height, width, len(channels)), dtype)
+    for c, name in enumerate(channels):
+        p = pixels.get(name)
+        if not isinstance(p, np.ndarray) or p.shape != (height, width) or p.dtype != dtype:
+            got = (p.shape, p.dtype) if isinstance(p, np.ndarray) else type(p).__name__
+            raise damaged(path, FORMAT, f"channel {name!r} decodes to {got}, the header "
+                          f"says ({height}, {width}) {dtype}")
+        flat[:, :, c] = p
+    del pixels
+    return Dataset(flat.reshape(shape), axes, channels, doc.get("meta", {}))

@@ -31,14 +31,32 @@ import numpy as np
 
 from ..errors import InputError
 from .atomic import atomic_write_bytes
-from .dataset import Axis, Dataset
+from .checks import MAX_JSON_BYTES, damaged, exact_product, open_regular, parse_json, \
+    read_exact
+from .dataset import Dataset, layout_from_json
 
 FORMAT = "header"
 EXTENSIONS = (".h", ".inc", ".hlsl", ".glsl")
 MAGIC = "/* brdfgen LUT header"
 _BEGIN, _END = "brdfgen-json-begin", "brdfgen-json-end"
 _FLAVORS = {".h": "c", ".inc": "inc", ".hlsl": "hlsl", ".glsl": "glsl"}
+#: One data word: 0x and four hex digits, an optional u (GLSL), not inside an identifier.
+#: :func:`_scan_words` finds exactly the matches of this pattern, vectorised.
 _WORD = re.compile(r"(?<![A-Za-z0-9_])0x([0-9a-fA-F]{4})u?(?![A-Za-z0-9_])")
+#: Bytes of the file scanned for words at once (bounds the scan's temporaries).
+_SCAN_BLOCK = 1 << 18
+#: Fewest bytes a word takes in the file ("0x" and four digits), so a file of S bytes
+#: holds at most S / 6 words: the stated count is checked against that before the array
+#: of words is allocated.
+_WORD_BYTES = 6
+_IDENT = np.zeros(256, bool)
+for _c in b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_":
+    _IDENT[_c] = True
+_HEX = np.full(256, -1, np.int32)
+for _i, _c in enumerate(b"0123456789abcdef"):
+    _HEX[_c] = _i
+for _i, _c in enumerate(b"ABCDEF"):
+    _HEX[_c] = 10 + _i
 _SYMBOL = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
@@ -128,24 +146,84 @@ def write(path, ds: Dataset, flavor: str | None = None, symbol: str | None = Non
     atomic_write_bytes(path, ("\n".join(out) + "\n").encode("ascii"))
 
 
+def _scan_words(f, start: int, size: int, out: np.ndarray, path) -> int:
+    """Fill ``out`` with the data words of the file ``f`` from byte ``start`` to ``size``
+    (what follows the comment block): the matches of :data:`_WORD` in order, found
+    :data:`_SCAN_BLOCK` bytes at a time with array operations (each block is read with
+    the byte before it and 8 after it, what the pattern's look-around needs).  Returns
+    how many there are; more than ``out`` holds is an error."""
+    k = 0
+    pad = np.full(8, ord(" "), np.uint8)
+    for s in range(start, size, _SCAN_BLOCK):
+        e = min(size, s + _SCAN_BLOCK)
+        lo = max(start, s - 1)
+        f.seek(lo)
+        raw = np.frombuffer(f.read(min(size, e + 8) - lo), np.uint8)
+        blk = np.concatenate([pad[:1 - (s - lo)], raw, pad])
+        m = e - s
+        i = 1 + np.flatnonzero((blk[1:1 + m] == ord("0")) & (blk[2:2 + m] == ord("x")))
+        digits = _HEX[np.stack([blk[i + j] for j in range(2, 6)])]
+        after = blk[i + 6]
+        end = np.where(after == ord("u"), blk[i + 7], after)
+        ok = ~_IDENT[blk[i - 1]] & np.all(digits >= 0, axis=0) & ~_IDENT[end]
+        words = (digits[:, ok] << np.array([[12], [8], [4], [0]])).sum(axis=0)
+        if k + words.size > out.size:
+            raise damaged(path, FORMAT, f"more data words than the {out.size} the header "
+                          "states")
+        out[k:k + words.size] = words
+        k += words.size
+    return k
+
+
 def read(path) -> Dataset:
-    text = open(path, "rb").read().decode("ascii", errors="replace")
-    if not text.startswith(MAGIC):
-        raise InputError(str(path), "not a brdfgen LUT header (no leading comment block)")
-    end_comment = text.find("*/", len(MAGIC))
-    b, e = text.find(_BEGIN), text.find(_END)
-    if end_comment < 0 or not 0 <= b < e < end_comment:
-        raise InputError(str(path), "damaged brdfgen header: JSON block not found")
-    raw = "".join(line.strip()[1:].strip() if line.strip().startswith("*") else line.strip()
-                  for line in text[b + len(_BEGIN):e].splitlines())
-    try:
-        doc = json.loads(raw)
-    except json.JSONDecodeError as exc:
-        raise InputError(str(path), f"damaged brdfgen header: bad JSON ({exc})") from None
-    words = np.array([int(m, 16) for m in _WORD.findall(text, end_comment)], np.uint16)
-    lay = doc["layout"]
-    if words.size != doc["words"] or words.size != int(np.prod(lay["shape"])):
-        raise InputError(str(path), f"damaged brdfgen header: {words.size} words, expected "
-                         f"{doc['words']}")
-    data = words.view(np.float16).reshape(lay["shape"])
-    return Dataset(data, [Axis.from_json(a) for a in lay["axes"]], lay["channels"], doc["meta"])
+    """Read a brdfgen LUT header.  The JSON block is parsed first and the word count it
+    states checked against the file's size before the words are read, block by block,
+    into the returned array; a file that is not valid raises
+    :class:`~brdfgen.errors.DamagedFileError`."""
+    f, size = open_regular(path, FORMAT)
+    with f:
+        magic = MAGIC.encode()
+        limit = len(magic) + MAX_JSON_BYTES + 4096
+        head = read_exact(f, min(size, limit + 2), path, FORMAT, "comment block")
+        if not head.startswith(magic):
+            raise damaged(path, FORMAT, "no leading brdfgen comment block (not a brdfgen LUT "
+                          "header)")
+        end_comment = head.find(b"*/", len(magic))
+        if end_comment < 0:
+            raise damaged(path, FORMAT, "the leading comment block does not end (no '*/' in "
+                          f"its first {limit} bytes)")
+        comment = head[:end_comment]
+        del head
+        if not comment.isascii():
+            raise damaged(path, FORMAT, "the comment block holds non-ASCII bytes")
+        text = comment.decode("ascii")
+        b, e = text.find(_BEGIN), text.find(_END)
+        if not 0 <= b < e:
+            raise damaged(path, FORMAT, "JSON block not found in the comment")
+        lines = (line.strip() for line in text[b + len(_BEGIN):e].splitlines())
+        block = "".join(line[1:].strip() if line.startswith("*") else line for line in lines)
+        doc = parse_json(block.encode("ascii"), path, FORMAT, "the JSON block")
+        lay = doc.get("layout")
+        try:
+            axes, channels, shape = layout_from_json(lay)
+        except InputError as exc:
+            raise damaged(path, FORMAT, str(exc)) from None
+        if lay.get("stored_dtype", "float16") != "float16":
+            raise damaged(path, FORMAT, f"stored_dtype {lay.get('stored_dtype')!r}; a header "
+                          "holds float16 words")
+        n = exact_product(shape)
+        if doc.get("words") != n or isinstance(doc.get("words"), bool):
+            raise damaged(path, FORMAT, f"the JSON block states {doc.get('words')!r} words, "
+                          f"the layout {list(shape)} needs {n}")
+        body = size - end_comment
+        if n > body // _WORD_BYTES:
+            raise damaged(path, FORMAT, f"{n} words cannot fit in the {body} bytes after the "
+                          "comment (truncated)")
+        meta = doc.get("meta", {})
+        if not isinstance(meta, dict):
+            raise damaged(path, FORMAT, "'meta' is not an object")
+        words = np.empty(n, np.uint16)
+        got = _scan_words(f, end_comment, size, words, path)
+    if got != n:
+        raise damaged(path, FORMAT, f"{got} words, expected {n} (truncated or edited)")
+    return Dataset(words.view(np.float16).reshape(shape), axes, channels, meta)

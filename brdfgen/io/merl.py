@@ -33,8 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, external_stacklevel
 from .atomic import atomic_path, atomic_write_bytes
+from .checks import damaged, open_regular, read_into, read_json_file
 from .dataset import Axis, Dataset
 
 FORMAT = "merl"
@@ -53,6 +54,8 @@ SAMPLING = ("bin centres: theta_h = ((j + 0.5)/90)^2 * pi/2, theta_d = (k + 0.5)
             "phi_d = (i + 0.5) * pi/180 (j, k, i = theta_h, theta_d, phi_d bin indices)")
 #: Folds every MERL reader applies (isotropy drops φh; φd < 0 is folded by +π).
 MERL_FOLDS = ("isotropy", "reciprocity")
+#: The dtypes a sidecar may say the values were baked in.
+DTYPES = ("float32", "float64")
 
 
 def merl_axes() -> list:
@@ -156,18 +159,26 @@ def write(path, ds: Dataset, **_):
 
 
 def _read_sidecar(path):
+    """The sidecar document when it belongs to ``path`` (its SHA-256 matches), else None
+    with a warning; a sidecar that belongs but is damaged raises DamagedFileError."""
     sc = sidecar(path)
     if not sc.is_file():
         return None
     try:
-        doc = json.loads(sc.read_text())
-    except (OSError, ValueError):
-        warnings.warn(f"{sc.name}: unreadable sidecar ignored", stacklevel=3)
+        doc = read_json_file(sc, FORMAT, f"sidecar {sc.name}", owner=path)
+    except InputError:
+        # MERL files come from elsewhere too: an unreadable sidecar may not be ours
+        warnings.warn(f"{sc.name}: unreadable sidecar ignored", stacklevel=external_stacklevel())
         return None
     if doc.get("sha256") != file_digest(path):
         warnings.warn(f"{sc.name} does not match {Path(path).name} (edited or replaced "
-                      "file); its metadata is ignored", stacklevel=3)
+                      "file); its metadata is ignored", stacklevel=external_stacklevel())
         return None
+    if doc.get("dtype", "float64") not in DTYPES:
+        raise damaged(path, FORMAT, f"sidecar {sc.name}: dtype {doc.get('dtype')!r} is not "
+                      f"one of {', '.join(DTYPES)}")
+    if not isinstance(doc.get("meta", {}), dict):
+        raise damaged(path, FORMAT, f"sidecar {sc.name}: 'meta' is not an object")
     return doc
 
 
@@ -180,27 +191,26 @@ def foreign_meta() -> dict:
 
 
 def read(path) -> Dataset:
+    """Read a MERL ``.binary`` (and its sidecar, when one belongs to it).  A file that is
+    not MERL's exact layout raises :class:`~brdfgen.errors.DamagedFileError`."""
     path = Path(path)
-    size = path.stat().st_size
-    with open(path, "rb") as f:
+    f, size = open_regular(path, FORMAT)
+    with f:
         head = f.read(HEADER_BYTES)
-        if len(head) < HEADER_BYTES or struct.unpack("<3i", head) != SHAPE:
+        if head != HEADER:
             dims = struct.unpack("<3i", head) if len(head) == HEADER_BYTES else head
-            raise InputError(str(path), f"not a MERL .binary: header {dims}, expected "
-                             f"{SHAPE}")
+            raise damaged(path, FORMAT, f"header {dims}, expected {SHAPE}")
         if size != FILE_SIZE:
-            raise InputError(str(path), f"MERL files are {FILE_SIZE} bytes, this one is "
-                             f"{size} (truncated or not MERL)")
-        raw = np.fromfile(f, dtype="<f8", count=3 * N_BINS).reshape(3, N_BINS)
-    doc = _read_sidecar(path)
-    planes = [decode_plane(raw[c], c) for c in range(3)]
-    data = np.stack(planes, -1).reshape(SHAPE + (3,))
-    if doc is not None:
-        dtype = np.dtype(doc.get("dtype", "float64"))
-        meta = doc.get("meta", {})
-    else:
-        dtype, meta = np.dtype(np.float64), foreign_meta()
-    return Dataset(data.astype(dtype, copy=False), merl_axes(), CHANNELS, meta)
+            raise damaged(path, FORMAT, f"MERL files are {FILE_SIZE} bytes, this one is "
+                          f"{size} (truncated or not MERL)")
+        doc = _read_sidecar(path)
+        dtype = np.dtype(doc.get("dtype", "float64")) if doc is not None else np.dtype(np.float64)
+        data = np.empty((N_BINS, 3), dtype)
+        for c in range(3):
+            read_into(f, data[:, c], "<f8", path, FORMAT,
+                      lambda block, _start, c=c: decode_plane(block, c))
+    meta = doc.get("meta", {}) if doc is not None else foreign_meta()
+    return Dataset(data.reshape(SHAPE + (3,)), merl_axes(), CHANNELS, meta)
 
 
 def sniff(head: bytes) -> bool:

@@ -34,6 +34,7 @@ x = W⁻¹(u), W(x) = x, √x, x², ln x.  The file is exactly H + C·N·itemsiz
 from __future__ import annotations
 
 import json
+import os
 import struct
 from pathlib import Path
 
@@ -41,7 +42,9 @@ import numpy as np
 
 from ..errors import InputError
 from .atomic import atomic_path
-from .dataset import SAMPLINGS, WARPS, Axis, Dataset, axis_values
+from .checks import MAX_JSON_BYTES, damaged, exact_product, open_regular, parse_json, \
+    read_exact, read_into
+from .dataset import SAMPLINGS, WARPS, Axis, Dataset, axis_values, check_name
 
 FORMAT = "merl4d"
 EXTENSIONS = (".brdf4d", ".merl4d")
@@ -57,6 +60,12 @@ CODE_OF = {np.dtype("float32"): 10, np.dtype("float64"): 11}
 MAX_AXES, MAX_CHANNELS = 8, 64
 #: Files with more data than this are memory-mapped by :func:`read` instead of loaded.
 MMAP_THRESHOLD = 256 << 20
+#: Largest header a reader accepts: the fixed part, 8 axis records, 64 channel names and
+#: MAX_JSON_BYTES of metadata, rounded up to ALIGN.
+MAX_HEADER_BYTES = -(-(32 + MAX_AXES * 64 + MAX_CHANNELS * 8 + MAX_JSON_BYTES) // ALIGN) * ALIGN
+#: Largest sum of axis sizes :func:`decode_header` accepts when it is not told the file's
+#: size (the values of every axis are built from the header): 2^24 samples, 128 MiB.
+MAX_AXIS_SAMPLES = 1 << 24
 
 
 def _ascii(text: str, size: int, what: str) -> bytes:
@@ -64,10 +73,6 @@ def _ascii(text: str, size: int, what: str) -> bytes:
     if b is None or len(b) > size or b"\x00" in b:
         raise InputError(what, f"{text!r} must be ASCII of at most {size} characters")
     return b
-
-
-def _text(raw: bytes) -> str:
-    return raw.rstrip(b"\x00").decode("ascii")
 
 
 def encode_header(axes, channels, dtype, meta: dict) -> bytes:
@@ -106,33 +111,112 @@ def check_regular(a: Axis) -> None:
                          f"its range, warp and sampling, which is all merl4d records")
 
 
-def decode_header(buf: bytes) -> dict:
-    """Parse a header: {"header_bytes", "axes", "channels", "dtype", "meta", "n_cells"}."""
+def decode_header(buf: bytes, file_size: int | None = None, path="file") -> dict:
+    """Parse a header: {"header_bytes", "axes", "channels", "dtype", "meta", "n_cells"}.
+
+    Every field is checked before it is used (a file is untrusted input): the sizes in
+    exact integers against ``file_size`` (when given; the file must be exactly
+    header + data) before any axis is built, else the axes' total length against
+    :data:`MAX_AXIS_SAMPLES`.  Raises :class:`~brdfgen.errors.DamagedFileError` naming
+    ``path``."""
+    def bad(reason):
+        return damaged(path, FORMAT, reason)
     if len(buf) < FIXED.size or buf[:8] != MAGIC:
-        raise InputError("file", "not a merl4d file (bad magic)")
+        raise bad("bad magic (not a merl4d file)")
     magic, version, h, k, c, code, j = FIXED.unpack_from(buf, 0)
     if version != VERSION:
-        raise InputError("file", f"merl4d version {version} is not supported (this reader: "
-                         f"{VERSION})")
-    if code not in DTYPE_CODES or not 1 <= k <= MAX_AXES or not 1 <= c <= MAX_CHANNELS:
-        raise InputError("file", "corrupt merl4d header")
+        raise bad(f"merl4d version {version} is not supported (this reader: {VERSION})")
+    if code not in DTYPE_CODES:
+        raise bad(f"dtype code {code} is not one of {sorted(DTYPE_CODES)}")
+    if not 1 <= k <= MAX_AXES or not 1 <= c <= MAX_CHANNELS:
+        raise bad(f"{k} axes and {c} channels; merl4d holds 1 to {MAX_AXES} axes and 1 to "
+                  f"{MAX_CHANNELS} channels")
+    if j > MAX_JSON_BYTES:
+        raise bad(f"metadata of {j} bytes, more than the {MAX_JSON_BYTES} a reader accepts")
     need = FIXED.size + k * AXIS.size + c * CHANNEL.size + j
-    if len(buf) < need or h < need:
-        raise InputError("file", "truncated merl4d header")
-    axes, off = [], FIXED.size
-    for _ in range(k):
-        name, n, lo, hi, warp, sampling, flags, _r = AXIS.unpack_from(buf, off)
+    if h < need or h % ALIGN or h > MAX_HEADER_BYTES:
+        raise bad(f"header size {h} is not a multiple of {ALIGN} between the {need} bytes "
+                  f"its records take and {MAX_HEADER_BYTES}")
+    if len(buf) < need:
+        raise bad(f"truncated header: {len(buf)} of {need} bytes")
+    records, off = [], FIXED.size
+    for i in range(k):
+        name, n, lo, hi, warp, sampling, flags, reserved = AXIS.unpack_from(buf, off)
         off += AXIS.size
-        axes.append(Axis.regular(_text(name), lo, hi, int(n), warp=_text(warp),
-                                 sampling=_text(sampling), periodic=bool(flags & 1)))
+        records.append((_field(name, f"axis {i} name", bad), n, lo, hi,
+                        _field(warp, f"axis {i} warp", bad),
+                        _field(sampling, f"axis {i} sampling", bad), flags, reserved))
     channels = []
-    for _ in range(c):
-        channels.append(_text(CHANNEL.unpack_from(buf, off)[0]))
+    for i in range(c):
+        channels.append(_field(CHANNEL.unpack_from(buf, off)[0], f"channel {i} name", bad))
         off += CHANNEL.size
-    meta = json.loads(buf[off:off + j].decode("utf-8"))
-    n_cells = int(np.prod([a.values.size for a in axes], dtype=np.int64))
+    if len(set(channels)) != len(channels):
+        raise bad(f"channel names {channels} repeat a name")
+    sizes = [r[1] for r in records]
+    if min(sizes) < 1:
+        raise bad(f"axis sizes {sizes}: every axis needs at least one sample")
+    n_cells = exact_product(sizes)
+    itemsize = DTYPE_CODES[code].itemsize
+    if file_size is not None:
+        want = h + c * n_cells * itemsize
+        if file_size != want:
+            raise bad(f"the header says {h} + {c} channels x {n_cells} cells x {itemsize} "
+                      f"bytes = {want} bytes, the file is {file_size} (truncated or corrupt)")
+    elif sum(sizes) > MAX_AXIS_SAMPLES:
+        raise bad(f"axis sizes {sizes} exceed {MAX_AXIS_SAMPLES} samples in all")
+    axes = [_axis(r, bad) for r in records]
+    meta = parse_json(buf[off:off + j], path, FORMAT, "metadata")
     return {"header_bytes": h, "axes": axes, "channels": tuple(channels),
             "dtype": DTYPE_CODES[code], "meta": meta, "n_cells": n_cells}
+
+
+def _field(raw: bytes, what: str, bad) -> str:
+    """A NUL-padded ASCII name of a fixed-size record."""
+    text = raw.rstrip(b"\x00")
+    if b"\x00" in text or not text.isascii():
+        raise bad(f"{what} {raw!r} is not NUL-padded ASCII")
+    try:
+        return check_name(text.decode("ascii"), what)
+    except InputError:
+        raise bad(f"{what} {raw!r} is not a printable name") from None
+
+
+def _axis(record, bad) -> Axis:
+    """The axis of one checked record (range finite, inside the warp's domain)."""
+    name, n, lo, hi, warp, sampling, flags, reserved = record
+    where = f"axis {name!r}"
+    if warp not in WARPS or sampling not in SAMPLINGS:
+        raise bad(f"{where}: warp {warp!r} / sampling {sampling!r} is not one of "
+                  f"{', '.join(WARPS)} / {', '.join(SAMPLINGS)}")
+    if flags & ~1 or reserved:
+        raise bad(f"{where}: unknown flags {flags:#x} / reserved {reserved:#x}")
+    if not (np.isfinite(lo) and np.isfinite(hi)) or (lo == hi and (n > 1 or flags & 1)):
+        raise bad(f"{where}: range [{lo!r}, {hi!r}] is not finite or has zero length")
+    if (warp == "sqrt" and min(lo, hi) < 0) or (warp == "log" and min(lo, hi) <= 0):
+        raise bad(f"{where}: range [{lo!r}, {hi!r}] is outside the domain of the {warp} warp")
+    with np.errstate(all="ignore"):
+        axis = Axis.regular(name, lo, hi, int(n), warp=warp, sampling=sampling,
+                            periodic=bool(flags & 1))
+    if not np.all(np.isfinite(axis.values)):
+        raise bad(f"{where}: range [{lo!r}, {hi!r}] gives non-finite samples")
+    return axis
+
+
+def read_header(f, path="file") -> dict:
+    """The checked header (:func:`decode_header`) of the open merl4d file ``f``, read with
+    every stated size compared to the file's size first."""
+    size = os.fstat(f.fileno()).st_size
+    f.seek(0)
+    first = read_exact(f, min(size, FIXED.size), path, FORMAT, "fixed header")
+    if len(first) < FIXED.size or first[:8] != MAGIC:
+        raise damaged(path, FORMAT, f"bad magic or shorter than the {FIXED.size}-byte fixed "
+                      f"header ({size} bytes)")
+    h = header_length(first)
+    if not FIXED.size <= h <= min(size, MAX_HEADER_BYTES):
+        raise damaged(path, FORMAT, f"header size {h} is outside [{FIXED.size}, "
+                      f"{min(size, MAX_HEADER_BYTES)}] (the file is {size} bytes)")
+    rest = read_exact(f, h - FIXED.size, path, FORMAT, "header")
+    return decode_header(first + rest, file_size=size, path=path)
 
 
 def header_length(first_bytes: bytes) -> int:
@@ -171,31 +255,28 @@ def write(path, ds: Dataset, **_):
 
 def read(path, mmap: bool | None = None) -> Dataset:
     """Read a merl4d file.  mmap: memory-map the data (copy-on-write) instead of loading
-    it; default: when it is larger than :data:`MMAP_THRESHOLD` bytes."""
+    it; default: when it is larger than :data:`MMAP_THRESHOLD` bytes.  A file that is not
+    a valid merl4d file raises :class:`~brdfgen.errors.DamagedFileError`."""
     path = Path(path)
-    with open(path, "rb") as f:
-        first = f.read(FIXED.size)
-        if first[:8] != MAGIC:
-            raise InputError(str(path), "not a merl4d file (bad magic)")
-        h = header_length(first)
-        hdr = decode_header(first + f.read(h - FIXED.size))
-    axes, channels, dtype = hdr["axes"], hdr["channels"], hdr["dtype"]
-    n, c = hdr["n_cells"], len(channels)
-    want = file_size(h, n, c, dtype)
-    size = path.stat().st_size
-    if size != want:
-        raise InputError(str(path), f"merl4d data is {size - h} bytes, the header says "
-                         f"{want - h} (truncated or corrupt file)")
-    shape = tuple(a.values.size for a in axes)
-    nbytes = want - h
-    if mmap is None:
-        mmap = nbytes > MMAP_THRESHOLD
-    if mmap:
-        planes = np.memmap(path, dtype=dtype, mode="c", offset=h, shape=(c,) + shape)
-        data = np.moveaxis(planes, 0, -1)
-    else:
-        planes = np.fromfile(path, dtype=dtype, count=c * n, offset=h).reshape((c,) + shape)
-        data = np.ascontiguousarray(np.moveaxis(planes, 0, -1))
+    f, size = open_regular(path, FORMAT)
+    with f:
+        hdr = read_header(f, path)
+        axes, channels, dtype = hdr["axes"], hdr["channels"], hdr["dtype"]
+        h, n, c = hdr["header_bytes"], hdr["n_cells"], len(channels)
+        shape = tuple(a.values.size for a in axes)
+        nbytes = size - h
+        if mmap is None:
+            mmap = nbytes > MMAP_THRESHOLD
+        if mmap:
+            planes = np.memmap(f, dtype=dtype, mode="c", offset=h, shape=(c,) + shape)
+            data = np.moveaxis(planes, 0, -1)
+        else:
+            # each plane read block by block into its channel: no second copy of the data
+            f.seek(h)
+            data = np.empty(shape + (c,), dtype.newbyteorder("="))
+            rows = data.reshape(n, c)
+            for k in range(c):
+                read_into(f, rows[:, k], dtype, path, FORMAT)
     return Dataset(data.astype(dtype.newbyteorder("="), copy=False), axes, channels,
                    hdr["meta"])
 
