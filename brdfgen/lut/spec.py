@@ -13,12 +13,17 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 from dataclasses import dataclass, field
 
 from ..errors import InputError
-from ..io.dataset import SAMPLINGS, WARPS
+from ..estimate import BakeEstimate, format_seconds
+from ..io.dataset import SAMPLINGS, WARPS, axis_values
+from ..reference.lut_integrands import LUT_FGD_MOMENTS
+from ..reference.lut_quadrature import LUT_PHI_BREAKS, LUT_PSI_BREAKS
 
-__all__ = ["AxisSpec", "Switch", "LUTSpec", "ESTIMATOR", "MAX_CELLS", "MAX_SAMPLES"]
+__all__ = ["AxisSpec", "Switch", "LUTSpec", "ESTIMATOR", "MAX_CELLS", "MAX_SAMPLES",
+           "MAX_NODES", "RULE_PIECES", "LUT_RATES"]
 
 #: The quadrature every LUT uses (docs/luts.md §2, kernels/lut_quadrature.h).
 ESTIMATOR = ("deterministic product Gauss-Legendre rule over microfacet normals h: "
@@ -32,6 +37,27 @@ ESTIMATOR = ("deterministic product Gauss-Legendre rule over microfacet normals 
 MAX_CELLS = 1 << 25
 MAX_SAMPLES = 64
 MAX_AXIS = 8192
+#: Pieces of the rule per cell integral (kernels/lut_quadrature.h): two quarter turns of
+#: LUT_PHI_BREAKS + 1 azimuth pieces, each ray LUT_PSI_BREAKS + 1 radial pieces; each
+#: piece is a samples × samples Gauss product.
+RULE_PIECES = 2 * (LUT_PHI_BREAKS + 1) * (LUT_PSI_BREAKS + 1)
+#: Most quadrature nodes one LUT may take (:meth:`LUTSpec.quadrature_nodes`): 2^40, about
+#: 1024 × 1024 cells at 64 samples, some 9 minutes for dfg at :data:`LUT_RATES` (FGD's
+#: integrand, 4x slower per node, some 40 minutes); the catalogue's defaults take 4e7 to
+#: 4e9 nodes.
+MAX_NODES = 1 << 40
+#: Rate constants of :meth:`LUTSpec.estimate`: seconds per quadrature node for each
+#: integrand kind (an ``_avg`` LUT runs its base kind's integrals) and a bake's fixed cost.
+#: From docs/performance.md's LUT table (`brdfgen bench perf` on the idle reference
+#: machine, PoCL 3.0 CPU device, 2 cores, the catalogue's default specs at 12 samples:
+#: dfg 0.30 s, dfg_multiscatter 0.26 s, fgd 2.05 s, kulla_conty 0.04 s,
+#: kulla_conty_dielectric 3.34 s, tir 2.41 s) divided by their node counts;
+#: scripts/calibrate_estimates.py re-measures them (on the shared machine under load it
+#: measures 3-6x slower).
+LUT_RATES = {"seconds_per_node": {"albedo": 5.4e-10, "dfg": 5.0e-10, "dfg_multiscatter": 4.4e-10,
+                                  "dielectric": 1.4e-9, "tir": 6.8e-10, "fgd": 2.1e-9},
+             "fixed_seconds": 0.01}
+_DTYPE_BYTES = {"float16": 2, "float32": 4, "float64": 8}
 
 
 @dataclass(frozen=True)
@@ -89,6 +115,48 @@ class LUTSpec:
     def resolution(self) -> tuple:
         return tuple(a.size for a in self.axes)
 
+    @property
+    def cells(self) -> int:
+        """Cells of the LUT (exact)."""
+        return math.prod(self.resolution)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the LUT's values in its stored dtype (exact; a file adds a header)."""
+        return self.cells * len(self.channels) * _DTYPE_BYTES.get(self.dtype, 8)
+
+    def quadrature_nodes(self) -> int:
+        """Integrand evaluations of the bake (exact count of the rule's nodes): per cell
+        RULE_PIECES × samples² -- times the μ nodes of an ``_avg`` LUT.  FGD on its
+        (μ, α, η, κ) grid (brdfgen.lut.bake.run_fgd): the rule once per (μ, α) pair for
+        the moment weights, LUT_FGD_MOMENTS per cell to apply them, and the whole rule
+        again in the cells that integrate directly (α > 0 with a TIR kink: η < 1, κ = 0)."""
+        from .catalog import AVG_MU_NODES
+        rule = RULE_PIECES * self.samples ** 2
+        names = tuple(a.name for a in self.axes)
+        if self.kind == "fgd" and names == ("cos_theta", "alpha", "eta", "kappa"):
+            mu, alpha, eta, kappa = (self._values(a) for a in self.axes)
+            direct = (mu.size * int((alpha > 0).sum()) * int((eta < 1).sum()) *
+                      int((kappa <= 0).sum()))
+            return (mu.size * alpha.size + direct) * rule + self.cells * LUT_FGD_MOMENTS
+        inner = AVG_MU_NODES if self.kind.endswith("_avg") else 1
+        return self.cells * inner * rule
+
+    @staticmethod
+    def _values(a: AxisSpec):
+        return axis_values(a.lo, a.hi, a.size, a.warp, a.sampling)
+
+    def estimate(self) -> BakeEstimate:
+        """Exact cells, bytes and quadrature nodes of the bake and its estimated time
+        (:data:`LUT_RATES`)."""
+        nodes = self.quadrature_nodes()
+        kind = self.kind.removesuffix("_avg")
+        rate = LUT_RATES["seconds_per_node"].get(kind, max(LUT_RATES["seconds_per_node"].values()))
+        return BakeEstimate(self.cells, self.nbytes, nodes,
+                            LUT_RATES["fixed_seconds"] + nodes * rate,
+                            f"{nodes} quadrature nodes at LUT_RATES['seconds_per_node']"
+                            f"[{kind!r}] (scripts/calibrate_estimates.py)")
+
     def switch(self, name: str) -> str:
         if name in self.chosen:
             return self.chosen[name]
@@ -126,7 +194,16 @@ class LUTSpec:
         if isinstance(n, bool) or not isinstance(n, int) or not 2 <= n <= MAX_SAMPLES:
             raise InputError("samples", f"{samples!r} is not an integer in [2, {MAX_SAMPLES}] "
                              "(Gauss-Legendre order per piece and dimension)")
-        return dataclasses.replace(spec, axes=tuple(axes), samples=n)
+        out = dataclasses.replace(spec, axes=tuple(axes), samples=n)
+        nodes = out.quadrature_nodes()
+        if nodes > MAX_NODES:
+            est = out.estimate()
+            raise InputError("samples", f"LUT {self.name!r} at resolution "
+                             f"{list(out.resolution)} with {n} samples needs {nodes} "
+                             f"quadrature nodes (about {format_seconds(est.seconds)}), more "
+                             f"than the {MAX_NODES} (2^40) a LUT may take; lower the samples "
+                             "or the resolution")
+        return out
 
     def _apply_switches(self, a: AxisSpec) -> AxisSpec:
         sw = self.switches

@@ -104,6 +104,7 @@ def check_bake(material: Material, spec: TableSpec, format: str, options: ModelO
     if not isinstance(spec, TableSpec):
         raise InputError("spec", f"expected a TableSpec (brdfgen.tables.table_spec), got "
                          f"{type(spec).__name__}")
+    spec.check_limits()
     have = set(table_symmetries(material, options)) | set(spec.inexact_folds)
     lacking = [f for f in spec.folds if f not in have]
     if lacking:

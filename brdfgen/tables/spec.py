@@ -55,22 +55,41 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, external_stacklevel
+from ..estimate import BakeEstimate
 from ..io.dataset import Axis
 from ..material import BrdfgenWarning, Material
 from ..options import ModelOptions
 from ..reference.table_param import TABLE_INVALID, TABLE_PARAM_RUSINKIEWICZ, \
     TABLE_PARAM_SPHERICAL, table_trig
 
-__all__ = ["PARAMETERIZATIONS", "SYMMETRIES", "CHANNELS", "MAX_CELLS", "TableSpec",
-           "table_spec", "table_symmetries", "is_reciprocal", "symmetry_transform",
-           "symmetry_test_pairs", "verify_symmetries", "default_resolution", "model_luts"]
+__all__ = ["PARAMETERIZATIONS", "SYMMETRIES", "CHANNELS", "MAX_CELLS", "MAX_AXIS_SAMPLES",
+           "TableSpec", "table_spec", "table_symmetries", "is_reciprocal",
+           "symmetry_transform", "symmetry_test_pairs", "verify_symmetries",
+           "default_resolution", "model_luts", "estimate_table_bake", "TABLE_RATES"]
 
 PARAMETERIZATIONS = ("rusinkiewicz", "spherical")
 SYMMETRIES = ("isotropy", "half_turn", "mirror", "reciprocity")
 CHANNELS = ("R", "G", "B")
 #: The kernel indexes cells with 32-bit unsigned integers.
 MAX_CELLS = (1 << 32) - 1
+#: Samples per axis: 2^16 resolves 0.0014° over π/2, finer than any measured BRDF, and
+#: keeps the per-axis arrays built before the bake (sample angles, the kernel's cos/sin
+#: table) under 2 MiB; the check comes before they are built.
+MAX_AXIS_SAMPLES = 1 << 16
+#: Rate constants of :meth:`TableSpec.estimate` (float32): seconds per cell and interface
+#: of each evaluation path of brdfgen.tables.kernel -- "rows" the row kernel, "cells" the
+#: per-cell kernel (lobe cache), "recursion" the exact recursion in every cell -- bytes
+#: written per second, and a bake's fixed cost.  From docs/performance.md (`brdfgen bench
+#: perf` on the idle reference machine, PoCL 3.0 CPU device, 2 cores: row kernel 0.43 s
+#: for 2.6e8 cells x 3 interfaces, per-cell kernel 2.23e7 cells/s and recursion 1.2e6
+#: cells/s for 3 interfaces, 0.35 GB/s written with fsync); fixed cost and the float64
+#: factor of the per-cell kernel (1.12 measured) from scripts/calibrate_estimates.py,
+#: which re-measures all of them (on the shared machine under load it measures 2-8x
+#: slower: the load, not the model).
+TABLE_RATES = {"seconds_per_cell_interface": {"rows": 5.5e-10, "cells": 1.5e-8,
+                                              "recursion": 2.8e-7},
+               "write_bytes_per_second": 3.5e8, "fixed_seconds": 0.05, "float64_factor": 1.2}
 #: MERL's fixed layout (θh, θd, φd) (formats-and-luts.md §1.1).
 MERL_RESOLUTION = (90, 90, 180)
 #: Largest deviation |f(T x) − f(x)| / max(|f|) a verified symmetry may show
@@ -227,7 +246,8 @@ def _verified(material, options, claims, device, luts) -> tuple:
         else:
             warnings.warn(f"material {material.name!r}: the {name} symmetry claimed for it "
                           f"fails numerically (deviation {dev[name]:.3g} > {tol:g}); the "
-                          "table is baked without that fold", BrdfgenWarning, stacklevel=3)
+                          "table is baked without that fold", BrdfgenWarning,
+                          stacklevel=external_stacklevel())
     return tuple(kept)
 
 
@@ -280,7 +300,8 @@ class TableSpec:
 
     @property
     def n_cells(self) -> int:
-        return int(np.prod(self.shape, dtype=np.int64))
+        """Cells per channel, exact (Python integers: numpy's int64 product wraps)."""
+        return math.prod(self.shape)
 
     @property
     def is_isotropic(self) -> bool:
@@ -307,7 +328,35 @@ class TableSpec:
         return table_trig(self.logical_values())
 
     def nbytes(self, dtype) -> int:
+        """Bytes of the table's values in ``dtype`` (exact; a file adds its header)."""
         return self.n_cells * len(self.channels) * np.dtype(dtype).itemsize
+
+    def check_limits(self) -> None:
+        """InputError naming ``resolution`` unless every axis has at most
+        :data:`MAX_AXIS_SAMPLES` samples and the table at most :data:`MAX_CELLS` cells."""
+        _check_sizes(self.shape, self.describe())
+
+    def estimate(self, precision: str = "float32", evaluation: str = "rows",
+                 interfaces: int = 1) -> BakeEstimate:
+        """Exact cells and bytes of the table's values and the estimated bake time
+        (:data:`TABLE_RATES`) with the given evaluation path ("rows", "cells",
+        "recursion") for a stack of ``interfaces`` interfaces; the output's file format
+        adds at most its header.  :func:`estimate_table_bake` picks the evaluation."""
+        if evaluation not in TABLE_RATES["seconds_per_cell_interface"]:
+            raise InputError("evaluation", f"{evaluation!r} is not one of "
+                             f"{', '.join(TABLE_RATES['seconds_per_cell_interface'])}")
+        if precision not in ("float32", "float64"):
+            raise InputError("precision", f"{precision!r} is not one of float32, float64")
+        cells = self.n_cells
+        nbytes = self.nbytes(precision)
+        per_cell = TABLE_RATES["seconds_per_cell_interface"][evaluation] * max(1, interfaces)
+        if precision == "float64":
+            per_cell *= TABLE_RATES["float64_factor"]
+        seconds = TABLE_RATES["fixed_seconds"] + cells * per_cell + \
+            nbytes / TABLE_RATES["write_bytes_per_second"]
+        return BakeEstimate(cells, nbytes, cells, seconds,
+                            f"{evaluation} evaluation, {max(1, interfaces)} interface(s), "
+                            f"{precision}: TABLE_RATES (scripts/calibrate_estimates.py)")
 
     def describe(self) -> str:
         dims = "×".join(str(n) for n in self.shape)
@@ -332,6 +381,34 @@ class TableSpec:
         return isinstance(other, TableSpec) and self.to_json() == other.to_json()
 
     __hash__ = None
+
+
+def _check_sizes(res, what: str) -> None:
+    """Each sample count at most MAX_AXIS_SAMPLES, their exact product at most MAX_CELLS."""
+    for i, n in enumerate(res):
+        if n > MAX_AXIS_SAMPLES:
+            raise InputError(f"resolution[{i}]", f"{n} samples; at most {MAX_AXIS_SAMPLES} "
+                             "(2^16) per axis are supported")
+    cells = math.prod(res)
+    if cells > MAX_CELLS:
+        raise InputError("resolution", f"{what} has {cells} cells; at most {MAX_CELLS} "
+                         "(2^32 − 1, the kernel's cell index) are supported")
+
+
+def estimate_table_bake(material: Material, spec: TableSpec, options=None,
+                        precision: str = "float32", lobe_cache_nodes: int | None = None
+                        ) -> BakeEstimate:
+    """:meth:`TableSpec.estimate` with the evaluation path ``bake_table`` takes for this
+    material and these options (brdfgen.tables.kernel.table_evaluation; the lobe cache
+    of brdfgen.model.TABLE_LOBE_CACHE_NODES unless told, 0 = exact recursion)."""
+    from ..model import TABLE_LOBE_CACHE_NODES
+    from .kernel import table_evaluation
+    options = _options(options)
+    nodes = TABLE_LOBE_CACHE_NODES if lobe_cache_nodes is None else lobe_cache_nodes
+    evaluation = table_evaluation(material, spec, options, nodes)
+    if evaluation == "cells" and not nodes and options.runs_recursion(material):
+        evaluation = "recursion"
+    return spec.estimate(precision, evaluation, len(material.interfaces))
 
 
 def default_resolution(parameterization: str, isotropic: bool) -> tuple:
@@ -362,7 +439,11 @@ def _resolution(resolution, isotropic: bool, parameterization: str, name: str) -
     elif len(res) != 4:
         raise InputError("resolution", f"{name} is anisotropic: give 4 sample counts "
                          f"({', '.join(axes)}), got {len(res)}")
-    return tuple(int(n) for n in res)
+    res = tuple(int(n) for n in res)
+    # before any axis is built: [4e8, 1, 1, 1] would otherwise take 13.6 GB of sample
+    # arrays, and 65536^4 cells wrap numpy's int64 product to 0
+    _check_sizes(res, f"{parameterization} {'×'.join(map(str, res))}")
+    return res
 
 
 def table_spec(material: Material, resolution=None, parameterization: str = "rusinkiewicz",
@@ -384,6 +465,9 @@ def table_spec(material: Material, resolution=None, parameterization: str = "rus
                          f"{', '.join(PARAMETERIZATIONS)}")
     options = _options(options)
     claims = table_symmetries(material, options)
+    if format != "merl":
+        # counts and sizes checked before the device checks any symmetry
+        _resolution(resolution, "isotropy" in claims, parameterization, material.name)
     syms = _verified(material, options, claims, device, luts) if verify else claims
     iso = "isotropy" in syms
     inexact = ()
@@ -398,9 +482,7 @@ def table_spec(material: Material, resolution=None, parameterization: str = "rus
         axes, folds = _spherical_axes(res, syms)
     spec = TableSpec(parameterization, tuple(axes), folds, claims if not verify else syms,
                      inexact)
-    if spec.n_cells > MAX_CELLS:
-        raise InputError("resolution", f"{spec.describe()} has {spec.n_cells} cells; at most "
-                         f"{MAX_CELLS} (2^32 − 1) are supported")
+    spec.check_limits()
     return spec
 
 
@@ -425,7 +507,8 @@ def _merl_checks(material, syms, parameterization, resolution, allow_inexact_fol
                          "mirror symmetry), options.cosine = 'half' (reciprocal), or "
                          "allow_inexact_fold = true to write it anyway")
     warnings.warn(msg + "; writing it anyway (allow_inexact_fold): lookups with φd < 0 will "
-                  "be off by the model's non-reciprocity", BrdfgenWarning, stacklevel=3)
+                  "be off by the model's non-reciprocity", BrdfgenWarning,
+                  stacklevel=external_stacklevel())
     return syms, ("reciprocity",)
 
 
