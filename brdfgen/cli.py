@@ -3,15 +3,18 @@
 Each subcommand lives in its own module of :mod:`brdfgen.commands` exposing
 ``register(subparsers)``; modules are discovered automatically, in name order.
 Errors raised as :class:`brdfgen.errors.BrdfgenError` are printed on stderr and exit with
-status 2 (argparse's own usage errors exit 2 too).
+status 2 (argparse's own usage errors exit 2 too).  Warnings print as one line,
+``brdfgen: warning: …``, without the source line a Python warning shows.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import pkgutil
 import sys
+import warnings
 
 from . import commands
 from ._version import __version__
@@ -33,8 +36,17 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """A warning as the command line prints it: one line, no source file or line."""
+    stream = sys.stderr if file is None else file
+    with contextlib.suppress(OSError, ValueError):
+        stream.write(f"brdfgen: warning: {message}\n")
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    saved = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
         return args.func(args)
     except BrdfgenError as exc:
@@ -43,6 +55,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("brdfgen: interrupted", file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = saved
 
 
 if __name__ == "__main__":

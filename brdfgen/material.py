@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .conventions import ALPHA_MAX, ALPHA_MIN
-from .errors import InputError
+from .errors import InputError, external_stacklevel
 
 __all__ = ["Interface", "Medium", "Material", "BrdfgenWarning", "LAYER_STRIDE"]
 
@@ -94,7 +94,7 @@ def _alpha(value, name: str) -> tuple[float, float]:
     for a in pair:
         if a < ALPHA_MIN:
             warnings.warn(f"{name}: alpha {a} clamped to {ALPHA_MIN} (the model's floor)",
-                          BrdfgenWarning, stacklevel=4)
+                          BrdfgenWarning, stacklevel=external_stacklevel())
             a = ALPHA_MIN
         out.append(a)
     return tuple(out)
@@ -236,14 +236,26 @@ class Material:
     @classmethod
     def from_toml(cls, path, name: str) -> "Material":
         """Read material ``name`` from the ``[materials.NAME]`` tables of a TOML file."""
+        from .errors import display_path
         path = Path(path)
+        where = display_path(path)
         try:
-            doc = tomllib.loads(path.read_text())
+            doc = tomllib.loads(path.read_bytes().decode("utf-8"))
         except FileNotFoundError:
-            raise InputError(str(path), "file not found") from None
+            raise InputError(where, "file not found") from None
+        except IsADirectoryError:
+            raise InputError(where, "is a folder, not a scene file") from None
+        except OSError as exc:
+            raise InputError(where, f"cannot be read ({exc.strerror})") from None
+        except UnicodeDecodeError as exc:
+            raise InputError(where, f"not UTF-8 text ({exc.reason} at byte {exc.start})") \
+                from None
         except tomllib.TOMLDecodeError as exc:
-            raise InputError(str(path), f"malformed TOML: {exc}") from None
+            raise InputError(where, f"malformed TOML: {exc}") from None
         mats = doc.get("materials", {})
+        if not isinstance(mats, dict):
+            raise InputError(f"{where}: materials", "must be tables [materials.NAME], got "
+                             f"{type(mats).__name__} {mats!r}")
         if name not in mats:
             raise InputError(f"{path}: materials.{name}", "no such material; the file has: "
                              + (", ".join(mats) or "none"))

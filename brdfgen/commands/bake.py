@@ -13,10 +13,18 @@ from __future__ import annotations
 import sys
 
 
+#: Largest --chunk-mb / --memory-limit-mb: 2^30 MiB (1 PiB) keeps every size derived
+#: from them exact in the int64 arithmetic of numpy and OpenCL buffer sizes.
+MAX_BUDGET_MB = 1 << 30
+
+
 def _budget(value: float, flag: str) -> int:
+    import math
+
     from ..errors import InputError
-    if not value > 0:
-        raise InputError(flag, f"must be > 0 (MiB), got {value}")
+    if not math.isfinite(value) or not 0 < value <= MAX_BUDGET_MB:
+        raise InputError(flag, f"must be a finite number of MiB in (0, {MAX_BUDGET_MB}], got "
+                         f"{value:g}")
     return int(value * 2**20)
 
 

@@ -5,16 +5,20 @@
 SHA-256 of the data), written atomically; the hash covers the resolved spec and the LUT
 code (kernels and rule), so a change of either bakes anew instead of reading stale data.
 ``<cache>`` is ``$BRDFGEN_CACHE_DIR/luts``, else ``$XDG_CACHE_HOME/brdfgen/luts``, else
-``~/.cache/brdfgen/luts``.  Within a process the Dataset is also kept in memory.
+``~/.cache/brdfgen/luts``.  Within a process the Dataset is also kept in memory.  A
+cache folder that cannot be written (read-only, a file in its place, no space) is not an
+error: the LUT is baked, kept in memory for this process and a BrdfgenWarning says so
+once per folder; a damaged cache file is baked again.
 """
 
 from __future__ import annotations
 
 import os
 import threading
+import warnings
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, display_path, external_stacklevel
 from ..io import Dataset
 from .bake import bake_spec, code_digest, resolve
 from .catalog import MODEL_LUTS
@@ -23,6 +27,10 @@ __all__ = ["model_lut", "cache_dir", "cache_path"]
 
 _MEMO: dict = {}
 _LOCK = threading.Lock()
+#: Cache paths that could not be written: their LUTs live in _MEMO only.
+_UNCACHED: set = set()
+#: Cache folders already warned about.
+_WARNED: set = set()
 
 
 def cache_dir() -> Path:
@@ -67,11 +75,29 @@ def model_lut(name: str, resolution=None, samples=None, device=None,
     path = cache_dir() / f"{name}-{spec_hash}.npy"
     with _LOCK:
         ds = _MEMO.get(path)
-        if ds is not None and path.is_file():
+        if ds is not None and (path in _UNCACHED or path.is_file()):
             return ds
         ds = _read(path, spec_hash) if path.is_file() else None
         if ds is None:
             ds = bake_spec(spec, device, progress)
-            write(path, ds, format="npy")
+            _store(path, ds, write)
         _MEMO[path] = ds
         return ds
+
+
+def _store(path: Path, ds: Dataset, write) -> None:
+    """Write ``ds`` to the cache; when the folder cannot be written, keep it in memory
+    only and warn (once per folder) instead of failing the bake that needed it."""
+    try:
+        write(path, ds, format="npy")
+    except OSError as exc:
+        _UNCACHED.add(path)
+        if path.parent not in _WARNED:
+            _WARNED.add(path.parent)
+            from ..material import BrdfgenWarning
+            warnings.warn(f"the LUT cache {display_path(path.parent)} cannot be written "
+                          f"({exc.strerror or exc}); model LUTs are baked and kept in memory "
+                          "for this process only (set BRDFGEN_CACHE_DIR to a writable "
+                          "folder)", BrdfgenWarning, stacklevel=external_stacklevel())
+    else:
+        _UNCACHED.discard(path)
