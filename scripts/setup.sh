@@ -8,8 +8,10 @@ cd "$root"
 venv="$root/.venv"
 py=${PYTHON:-python3}
 
-# 1. Debian packages for off-screen rendering through EGL (toolchain.md §3). Only when missing.
-debs="libegl1 libegl-mesa0 libgl1-mesa-dri"
+# 1. Debian packages for off-screen rendering through EGL, and glslang-tools, whose
+# glslangValidator compiles the GLSL/HLSL LUT headers in tests/test_io_header.py (the test
+# skips without it). Only when missing.
+debs="libegl1 libegl-mesa0 libgl1-mesa-dri glslang-tools"
 missing=""
 for d in $debs; do
   dpkg-query -W -f='${Status}' "$d" 2>/dev/null | grep -q "install ok installed" || missing="$missing $d"

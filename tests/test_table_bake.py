@@ -346,27 +346,37 @@ def test07_sigkill_midway_leaves_no_file_and_resumes(tmp_path):
     assert not list(tmp_path.glob(TEMP_PREFIX + "*"))
 
 
-def test08_progress_bar_with_eta():
-    t = {"now": 0.0}
-    out = io.StringIO()
-    bar = Progress(1000, "baking x", stream=out, delay=2.0, clock=lambda: t["now"])
+class _Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test08_progress_bar_on_a_terminal_only():
+    """brdfgen.tables.progress.Progress (now on tqdm): a bar with counts and rate on a
+    terminal; silent in a pipe or log, when disabled, and during its delay."""
+    out = _Terminal()
+    bar = Progress(1000, "baking x", stream=out, delay=0.0)
     bar.update(0)
-    t["now"] = 1.0
-    bar.update(100)
-    assert out.getvalue() == ""                       # quiet for short work
-    t["now"] = 4.0
     bar.update(400)
-    first = out.getvalue()
-    assert "40.0%" in first and "ETA 6.0 s" in first and "400/1.0k cells" in first
-    t["now"] = 10.0
     bar.update(1000)
     bar.close()
-    lines = out.getvalue().splitlines()
-    assert lines[-1].startswith("baking x [########################] 100.0%")
-    assert sum("100.0%" in ln for ln in lines) == 1   # the final line once, not twice
-    quiet = io.StringIO()
-    Progress(10, "x", stream=quiet, enabled=False).update(10)
-    assert quiet.getvalue() == ""
+    text = out.getvalue()
+    assert "baking x" in text and "100%" in text and "1.00k/1.00k" in text
+    assert "cells/s" in text
+    resumed = _Terminal()
+    bar = Progress(1000, "baking y", stream=resumed, delay=0.0)
+    bar.update(600)                         # the first report: work already done
+    assert bar.done == 600
+    bar.update(1000)
+    bar.close()
+    assert "1.00k/1.00k" in resumed.getvalue()
+    for stream, kwargs in ((io.StringIO(), {}), (_Terminal(), {"enabled": False}),
+                           (_Terminal(), {"delay": 3600.0})):
+        bar = Progress(10, "x", stream=stream, **kwargs)
+        bar.update(5)
+        bar.update(10)
+        bar.close()
+        assert stream.getvalue() == "", kwargs
 
 
 def test09_short_bake_prints_no_progress(tmp_path, capsys):

@@ -9,6 +9,15 @@ sampling, channel names, dtype, metadata — is one JSON string attribute ``brdf
 the binding narrows float attributes to 32 bits and drops int lists.
 Pixel types: float32 (FLOAT) or float16 (HALF); float64 data is stored as float32 and the
 header says so.  Compression ZIP (default) or PIZ, both lossless.
+
+Channel names: OpenEXR stores channels sorted by name, and generic readers (OpenImageIO,
+engine texture importers) take ``R``, ``G``, ``B``, ``A`` as texture channels 0-3.  Up to
+four dataset channels are therefore written as R, G, B, A in the dataset's order (a DFG LUT:
+R = scale, G = bias, as UE4's and Filament's shaders read it; docs/luts.md §5 lists every
+LUT); the semantic names stay in the layout JSON (``channels``, with ``exr_channels`` the
+names in the file) and in the readable attribute ``brdfgen_channels``.  :func:`read`
+returns the semantic names, also for files written before this naming (which used the
+semantic names as EXR channel names).
 """
 
 from __future__ import annotations
@@ -24,6 +33,15 @@ from .dataset import Axis, Dataset
 FORMAT = "exr"
 EXTENSIONS = (".exr",)
 ATTRIBUTE = "brdfgen"
+#: Texture channel names, in the order engines and image tools read them.
+IMAGE_CHANNELS = ("R", "G", "B", "A")
+
+
+def image_channels(channels) -> tuple:
+    """The EXR channel names of a dataset's channels: R, G, B, A in order for up to four
+    channels; more than four have no texture meaning and keep their own names."""
+    channels = tuple(channels)
+    return IMAGE_CHANNELS[:len(channels)] if len(channels) <= len(IMAGE_CHANNELS) else channels
 
 
 def _compression(name: str):
@@ -45,14 +63,17 @@ def write(path, ds: Dataset, pixel_type: str = "float", compression: str = "zip"
     width = data.shape[-2] if data.ndim >= 2 else 1
     height = int(np.prod(data.shape[:-2])) if data.ndim > 2 else 1
     flat = np.asarray(data, dtype).reshape(height, width, data.shape[-1])
-    channels = {name: np.ascontiguousarray(flat[:, :, c]) for c, name in enumerate(ds.channels)}
+    names = image_channels(ds.channels)
+    channels = {name: np.ascontiguousarray(flat[:, :, c]) for c, name in enumerate(names)}
     layout = ds.layout_json()
+    layout["exr_channels"] = list(names)
     layout["stored_dtype"] = np.dtype(dtype).name
     layout["image"] = {"width": width, "height": height,
                        "rows": "C-order flat index of the leading axes (slices stacked vertically)"}
     header = {"compression": _compression(compression), "type": OpenEXR.scanlineimage,
               ATTRIBUTE: json.dumps({"format_version": 1, "layout": layout, "meta": ds.meta},
-                                    sort_keys=True)}
+                                    sort_keys=True),
+              "brdfgen_channels": ", ".join(f"{e} = {c}" for e, c in zip(names, ds.channels))}
     with atomic_path(path, suffix=".exr") as tmp:
         with OpenEXR.File(header, dict(channels)) as f:
             f.write(str(tmp))
@@ -70,6 +91,8 @@ def read(path) -> Dataset:
     lay = doc["layout"]
     axes = [Axis.from_json(a) for a in lay["axes"]]
     shape = tuple(a.values.size for a in axes)
-    data = np.stack([pixels[c] for c in lay["channels"]], axis=-1).reshape(
+    # files written before the R, G, B, A naming carry the semantic names as EXR channels
+    stored = lay.get("exr_channels", lay["channels"])
+    data = np.stack([pixels[c] for c in stored], axis=-1).reshape(
         shape + (len(lay["channels"]),))
     return Dataset(data, axes, lay["channels"], doc["meta"])
