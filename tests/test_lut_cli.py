@@ -16,9 +16,12 @@ from brdfgen.cli import main
     (["dfg", "--resolution", "5", "--dtype", "float16"], ".exr", np.float16, (5, 5, 2)),
     (["tir", "--resolution", "4", "3", "3", "--samples", "6"], ".npy", np.float64, (4, 3, 3, 1)),
     (["dfg_multiscatter", "--resolution", "4", "5", "--row-order", "top_down", "--nov", "sqrt",
-      "--roughness", "alpha", "--sampling", "nodes"], ".inc", np.float16, (4, 5, 2)),
+      "--roughness", "alpha", "--sampling", "nodes", "--dtype", "float16"], ".inc", np.float16,
+     (4, 5, 2)),
     (["kulla_conty_dielectric", "--resolution", "2", "3", "4", "--side", "exit"], ".h",
-     np.float16, (2, 3, 4, 1)),
+     np.float32, (2, 3, 4, 1)),
+    (["fgd", "--resolution", "3", "3", "3", "3", "--samples", "6"], ".glsl", np.float32,
+     (3, 3, 3, 3, 1)),
 ])
 def test01_bakes_to_a_file(runtime, tmp_path, capsys, args, suffix, dtype, shape):
     path = tmp_path / f"lut{suffix}"
@@ -27,6 +30,8 @@ def test01_bakes_to_a_file(runtime, tmp_path, capsys, args, suffix, dtype, shape
     assert str(path) in out and "spec" in out
     ds = io.read(path)
     assert ds.data.dtype == dtype and ds.data.shape == shape
+    # the printed dtype is the file's, not the bake's (a header of float64 data is float32)
+    assert f") {np.dtype(dtype).name}" in out
     assert ds.meta["lut"]["name"] == args[0]
 
 
@@ -44,6 +49,22 @@ def test03_list(capsys):
     for name in ("fgd", "tir", "dfg", "dfg_multiscatter", "kulla_conty", "kulla_conty_avg",
                  "kulla_conty_dielectric", "kulla_conty_dielectric_avg"):
         assert f"\n{name} " in "\n" + out
+    # the switches docs/luts.md promises, with their values and defaults
+    dfg = out.split("\ndfg ", 1)[1].split("\ndfg_multiscatter ", 1)[0]
+    for line in ("--nov        linear (default), sqrt",
+                 "--roughness  perceptual (default), alpha",
+                 "--sampling   centers (default), nodes",
+                 "--row-order  bottom_up (default), top_down",
+                 "--precision  float64 (default), float32",
+                 "--dtype      float32 (default), float16, float64"):
+        assert line in dfg, (line, dfg)
+    assert "--side" in out.split("\nkulla_conty_dielectric ", 1)[1]
+
+
+def test03b_format_list_matches_help(capsys):
+    with pytest.raises(SystemExit):
+        main(["lut", "--help"])
+    assert "exr | npy | header" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("args,needle", [
@@ -53,7 +74,9 @@ def test03_list(capsys):
     (["dfg", "--nov", "cubic", "-o", "{out}.exr"], "nov: 'cubic'"),
     (["dfg", "--side", "exit", "-o", "{out}.exr"], "side: 'side' is not a switch"),
     (["dfg", "--samples", "99", "-o", "{out}.exr"], "samples:"),
-    (["dfg", "--format", "png", "-o", "{out}.exr"], "format: 'png'"),
+    (["dfg", "--format", "png", "-o", "{out}.exr"], "format: 'png' is not one of exr, npy, header"),
+    (["dfg", "--format", "merl", "-o", "{out}.exr"], "format: 'merl' is not one of exr, npy, header"),
+    (["dfg", "-o", "{out}.binary"], "give --format exr|npy|header"),
     (["dfg", "-o", "{out}.png"], "output: cannot tell the format"),
     (["dfg"], "output: give the output file"),
     (["dfg", "--pixel-type", "double", "-o", "{out}.exr"], "pixel_type:"),

@@ -30,6 +30,10 @@ KIND_CODES = {"albedo": 0, "dfg": 1, "dfg_multiscatter": 1, "fgd": 2, "dielectri
               "tir": 4, "albedo_avg": 0, "dielectric_avg": 3}
 
 _CHUNK = 1 << 16
+#: Cells per launch when a progress callback listens: a LUT of one default chunk
+#: (kulla_conty_dielectric, 65536 cells, ~10 s) still reports as it goes; the values do not
+#: depend on the chunking (tests/test_lut_bake.py)
+_PROGRESS_CHUNK = 1 << 13
 #: work-group size of every launch (global sizes are padded to it): PoCL compiles a kernel
 #: once per work-group size, so a fixed one keeps that to one compile per kernel
 LOCAL_SIZE = 32
@@ -113,8 +117,9 @@ def run_cells(kind: int, mu, alpha, eta, kappa, samples: int, precision: str = "
               for c in (mu, alpha, eta, kappa)]
     n_total = coords[0].size
     v0, v1 = np.empty(n_total), np.empty(n_total)
-    for start in range(0, n_total, _CHUNK):
-        n = min(_CHUNK, n_total - start)
+    step = _CHUNK if progress is None else _PROGRESS_CHUNK
+    for start in range(0, n_total, step):
+        n = min(step, n_total - start)
         g = padded(n)
         bufs = [_to_dev(q, c[start:start + n], dtype) for c in coords]
         o0, o1 = cla.empty(q, n, dtype), cla.empty(q, n, dtype)
@@ -154,8 +159,9 @@ def run_fgd(mu_values, alpha_values, eta, kappa, pair, samples: int, precision="
     eta, kappa = (np.ascontiguousarray(a, np.float64) for a in (eta, kappa))
     n_total = pair.size
     out = np.empty(n_total)
-    for start in range(0, n_total, _CHUNK):
-        n = min(_CHUNK, n_total - start)
+    step = _CHUNK if progress is None else _PROGRESS_CHUNK
+    for start in range(0, n_total, step):
+        n = min(step, n_total - start)
         sl = slice(start, start + n)
         p = pair[sl]
         bufs = [cla.to_device(q, p), _to_dev(q, mu_values[p], dtype),

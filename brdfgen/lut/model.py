@@ -71,7 +71,14 @@ def model_lut(name: str, resolution=None, samples=None, device=None,
             return ds
         ds = _read(path, spec_hash) if path.is_file() else None
         if ds is None:
-            ds = bake_spec(spec, device, progress)
+            if progress is None:
+                # the first use bakes for seconds inside whatever asked for the model
+                from ..progress import Progress
+                with Progress(None, f"baking model LUT {name} (once; cached in "
+                              f"{cache_dir()})") as bar:
+                    ds = bake_spec(spec, device, bar)
+            else:
+                ds = bake_spec(spec, device, progress)
             write(path, ds, format="npy")
         _MEMO[path] = ds
         return ds
