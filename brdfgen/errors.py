@@ -6,7 +6,16 @@ prints the message and exits with status 2.
 
 from __future__ import annotations
 
-__all__ = ["BrdfgenError", "InputError", "DeviceError", "BuildError"]
+import difflib
+
+__all__ = ["BrdfgenError", "InputError", "DeviceError", "BuildError", "did_you_mean"]
+
+
+def did_you_mean(word, choices) -> str:
+    """" (did you mean 'x'?)" naming the choice closest to a mistyped ``word`` (difflib's
+    ratio >= 0.6), or "" when none is close."""
+    near = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1)
+    return f" (did you mean {near[0]!r}?)" if near else ""
 
 
 class BrdfgenError(Exception):

@@ -12,7 +12,6 @@ Every invalid value raises :class:`brdfgen.errors.InputError` naming the paramet
 
 from __future__ import annotations
 
-import difflib
 import json
 import math
 import tomllib
@@ -23,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .conventions import ALPHA_MAX, ALPHA_MIN
-from .errors import InputError
+from .errors import InputError, did_you_mean
 
 __all__ = ["Interface", "Medium", "Material", "BrdfgenWarning", "LAYER_STRIDE"]
 
@@ -52,10 +51,9 @@ _MATERIAL_KEYS = ("layers", "description")
 def _reject_unknown(d: dict, valid, where: str):
     for key in d:
         if key not in valid:
-            near = difflib.get_close_matches(str(key), valid, n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
             raise InputError(f"{where}.{key}" if where else str(key),
-                             f"unknown key{hint}; valid keys: {', '.join(valid)}")
+                             f"unknown key{did_you_mean(key, valid)}; valid keys: "
+                             f"{', '.join(valid)}")
 
 
 def _real(value, name: str, lo=None, hi=None, lo_open=False) -> float:
@@ -163,7 +161,7 @@ def _parse_layer(d, where: str):
     kind = d.get("type")
     if kind not in _INTERFACE_KEYS:
         raise InputError(f"{where}.type", f"{kind!r} is not one of "
-                         f"{', '.join(_INTERFACE_KEYS)}")
+                         f"{', '.join(_INTERFACE_KEYS)}{did_you_mean(kind, _INTERFACE_KEYS)}")
     _reject_unknown(d, _INTERFACE_KEYS[kind], where)
     if kind == "medium":
         if "thickness" not in d:
@@ -245,7 +243,8 @@ class Material:
             raise InputError(str(path), f"malformed TOML: {exc}") from None
         mats = doc.get("materials", {})
         if name not in mats:
-            raise InputError(f"{path}: materials.{name}", "no such material; the file has: "
+            raise InputError(f"{path}: materials.{name}", "no such material"
+                             f"{did_you_mean(name, mats)}; the file has: "
                              + (", ".join(mats) or "none"))
         return cls.from_dict(mats[name], name=name)
 

@@ -90,9 +90,10 @@ def _launch_size(n, local_size):
 
 
 def _eval_blocks(stack, wi, wo, samples, seed, backend, precision, device, block, chunk,
-                 local_size=None, max_depth=twin.MC_MAX_DEPTH):
+                 local_size=None, max_depth=twin.MC_MAX_DEPTH, progress=None):
     """Per-(pair, block) sums and sums of squares, float64 arrays (n_pairs, n_blocks, 3),
-    of the walk's per-sample estimates (the analytic top reflection excluded)."""
+    of the walk's per-sample estimates (the analytic top reflection excluded).
+    progress: called with (work items done, work items) after each launch."""
     n_pairs = wi.shape[0]
     n_if = stack.shape[0]
     n_blocks = -(-samples // block)
@@ -118,6 +119,8 @@ def _eval_blocks(stack, wi, wo, samples, seed, backend, precision, device, block
             for ch in range(3):
                 sums[item, ch] = np.bincount(local, c[:, ch], minlength=item.size)
                 sq[item, ch] = np.bincount(local, c[:, ch] ** 2, minlength=item.size)
+            if progress is not None:
+                progress(i0 + item.size, n_items)
         return sums.reshape(n_pairs, n_blocks, 3), sq.reshape(n_pairs, n_blocks, 3)
 
     import pyopencl as cl
@@ -143,6 +146,8 @@ def _eval_blocks(stack, wi, wo, samples, seed, backend, precision, device, block
         for ch in range(3):
             sums[start:start + n, ch] = host[ch][:n]
             sq[start:start + n, ch] = host[3 + ch][:n]
+        if progress is not None:
+            progress(start + n, n_items)
     return sums.reshape(n_pairs, n_blocks, 3), sq.reshape(n_pairs, n_blocks, 3)
 
 
@@ -278,7 +283,8 @@ def _disc_moments(m):
 # -- public estimators ------------------------------------------------------------------
 def mc_evaluate(material, wi, wo, samples: int = 1024, seed: int = 0, backend: str = "opencl",
                 precision: str = "float32", device: str | None = None,
-                chunk: int | None = None, max_depth: int = twin.MC_MAX_DEPTH):
+                chunk: int | None = None, max_depth: int = twin.MC_MAX_DEPTH,
+                progress=None):
     """Monte Carlo f(wi, wo) of ``material`` and its standard error, each (..., 3) float64
     in 1/sr (RGB, no cosine).
 
@@ -288,6 +294,8 @@ def mc_evaluate(material, wi, wo, samples: int = 1024, seed: int = 0, backend: s
     float64) or "numpy" (the float64 twin; ``precision`` is then ignored).  chunk: work
     items (of BLOCK samples) per launch; it changes memory use and nothing else.
     max_depth: scattering events per walk (light still trapped after that is dropped).
+    progress: None, or a callable(done, total) told the work items (BLOCK walks each) done
+    after each launch (e.g. a :class:`brdfgen.progress.Progress`).
 
     The estimate is f_top,R(wi, wo) (exact, float64) plus the mean of the walk samples; the
     standard error is that of the mean over the samples."""
@@ -298,7 +306,7 @@ def mc_evaluate(material, wi, wo, samples: int = 1024, seed: int = 0, backend: s
         raise InputError("wi", f"{wi.shape[0]} direction pairs; at most 2^32 - 1")
     stack = _stack(material)
     sums, sq = _eval_blocks(stack, wi, wo, samples, seed, backend, precision, device, BLOCK,
-                            chunk, max_depth=max_depth)
+                            chunk, max_depth=max_depth, progress=progress)
     mean, se = _mean_se(sums.sum(axis=1), sq.sum(axis=1), float(samples))
     f = _top_reflection(material, wi, wo) + mean
     return f.reshape(shape + (3,)), se.reshape(shape + (3,))

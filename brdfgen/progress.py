@@ -90,6 +90,15 @@ class Progress:
             self._bar.update(done - self.done)
         self.done = max(self.done, done)
 
+    def add_total(self, n: int) -> None:
+        """More work became known (e.g. a second panel of a preview)."""
+        self.set_total((self.total or 0) + int(n))
+
+    def advance(self, n: int = 1) -> None:
+        """Report n more units done."""
+        self._started = True
+        self.update(self.done + int(n))
+
     def __call__(self, done: int, total: int | None = None) -> None:
         """The ``progress(done, total)`` callback of the bakers."""
         if total is not None and total != self.total:

@@ -68,3 +68,35 @@ def test03_bad_input(tmp_path):
             plot_figures(tmp_path / "f", **kwargs)
         assert exc.value.parameter == param
     assert not (tmp_path / "f").exists()
+
+
+def _overlaps(boxes):
+    out = []
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            if a[0] < b[2] - 0.5 and b[0] < a[2] - 0.5 and a[1] < b[3] - 0.5 and b[1] < a[3] - 0.5:
+                out.append((a, b))
+    return out
+
+
+@pytest.mark.parametrize("size", [16, 32, 48])
+@pytest.mark.parametrize("name", ["coat_roughness", "rotation"])
+def test04_no_text_overlaps_at_any_cell_size(name, size):
+    """`plot figures --size 32` drew the block titles over each other: every label of the
+    grid now has room, and every text stays inside the image."""
+    from brdfgen.plot.figures import _compose
+    mats, rows, cols = figure_materials(name)
+    nr, nc = len(rows), len(cols)
+    rng = np.random.default_rng(0)
+    ana = rng.random((nr, nc, size, size, 3))
+    ref = ana * 1.1
+    err = rng.uniform(-0.3, 0.3, (nr, nc, size, size))
+    inside = np.ones((size, size), bool)
+    stats = [[{"rel_rmse": 0.123}] * nc for _ in range(nr)]
+    image, fig = _compose(name, ana, ref, err, stats, rows, cols, inside, 256, 0.0, 0.5,
+                          return_figure=True)
+    boxes = fig.text_boxes()
+    assert len(boxes) > 3 * nc + nr
+    assert _overlaps(boxes) == []
+    h, w = image.shape[:2]
+    assert all(x0 >= 0 and y0 >= 0 and x1 <= w and y1 <= h for x0, y0, x1, y1 in boxes)

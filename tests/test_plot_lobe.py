@@ -135,3 +135,45 @@ def test08_plot_rejects_before_rendering(tmp_path):
         plot_lobe(GOLD, [10.0, 20.0], [0.0, 1.0, 2.0])
     assert exc.value.parameter == "phi_i"
     assert not list(tmp_path.iterdir())
+
+
+#: A smooth clear coat over a rough base (the README's car_paint kind): a mirror-like spike
+#: hundreds of times brighter than the base lobe.
+SPIKE = brdfgen.Material.from_dict({"layers": [
+    {"type": "dielectric", "ior": 1.5, "alpha": 0.02},
+    {"type": "conductor", "ior": "Al", "alpha": [0.3, 0.15], "rotation_deg": 30}]},
+    name="spike")
+ROUGH = brdfgen.Material.from_dict({"layers": [
+    {"type": "conductor", "ior": "Au", "alpha": 0.6}]}, name="rough")
+
+
+def test09_dynamic_range_is_peak_over_hemisphere_mean():
+    m = lobe_mesh(COATED, 40.0, 10.0, resolution=(61, 121))
+    want, wo = _expected(COATED, 40.0, 10.0, 61, 121)
+    # the mean over the hemisphere by an independent midpoint rule on a finer grid
+    nt, nphi = 400, 400
+    th = (np.arange(nt) + 0.5) / nt * math.pi / 2
+    ph = (np.arange(nphi) + 0.5) / nphi * 2 * math.pi
+    dirs = spherical_to_direction(th[:, None], ph[None, :])
+    wi = spherical_to_direction(math.radians(40.0), math.radians(10.0))
+    f = brdfgen.evaluate(COATED, wi, dirs.reshape(-1, 3)).reshape(nt, nphi, 3)
+    v = (f @ LUMINANCE_WEIGHTS) * dirs[..., 2]
+    mean = np.sum(v * np.sin(th)[:, None]) / np.sum(np.sin(th)[:, None] * np.ones(nphi))
+    assert m.dynamic_range == pytest.approx(want.max() / mean, rel=0.03)
+
+
+def test10_auto_scale_picks_log_for_a_spike_and_says_so(tmp_path):
+    from brdfgen.plot.lobe import AUTO_LOG_RANGE
+    spike = plot_lobe(SPIKE, 45.0, resolution=(46, 91), panel_size=(160, 160))
+    rough = plot_lobe(ROUGH, 45.0, resolution=(46, 91), panel_size=(160, 160))
+    assert spike.meshes[0][0].dynamic_range > AUTO_LOG_RANGE
+    assert rough.meshes[0][0].dynamic_range < AUTO_LOG_RANGE
+    assert spike.scale == "log" and spike.meshes[0][0].scale == "log"
+    assert spike.scale_note.startswith("log scale (auto: peak/mean ")
+    assert rough.scale == "linear" and rough.scale_note.startswith("linear scale (auto:")
+    # with the log radius the base lobe has body: most of the hemisphere is off the origin
+    assert (spike.meshes[0][0].radius > 0.1).mean() > 0.3
+    assert (lobe_mesh(SPIKE, 45.0, resolution=(46, 91), scale="linear").radius > 0.1).mean() \
+        < 0.05
+    forced = plot_lobe(SPIKE, 45.0, scale="linear", resolution=(46, 91), panel_size=(160, 160))
+    assert forced.scale == "linear" and forced.scale_note == "linear scale"

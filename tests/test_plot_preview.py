@@ -173,3 +173,48 @@ def test09_bad_output_touches_nothing(tmp_path):
     with pytest.raises(InputError):
         load_environment(tmp_path / "missing.exr")
     assert not list(tmp_path.iterdir())
+
+
+def test10_exr_metadata_is_plain_json(tmp_path):
+    """The settings in a preview EXR are plain JSON values (no NumPy reprs such as
+    "constant [np.float64(0.5), ...]")."""
+    import json
+
+    import OpenEXR
+    from brdfgen.plot.preview import plain_json
+    res = preview(_lambert_table(), tmp_path / "c.exr", size=16, environment=0.5,
+                  env_samples=4, progress=False)
+    with OpenEXR.File(str(tmp_path / "c.exr"), separate_channels=True) as f:
+        raw = f.header()["brdfgen"]
+    assert "np." not in raw and "float64" not in raw
+    doc = json.loads(raw)["preview"]
+    assert doc["environment"] == {"constant": [0.5, 0.5, 0.5]}
+    assert doc == json.loads(json.dumps(res.settings))
+    env = np.ones((8, 16, 3))
+    res = render_preview(_lambert_table(), size=16, environment=env, env_samples=4,
+                         progress=False)
+    assert res.settings["environment"] == {"map": "array", "height": 8, "width": 16}
+    assert plain_json({"a": np.float32(1.5), "b": (np.int64(2), np.arange(2))}) == \
+        {"a": 1.5, "b": [2, [0, 1]]}
+    with pytest.raises(TypeError):
+        plain_json({"x": object()})
+
+
+def test11_environment_sets_are_stratified_and_seeded():
+    """Each pixel's set is a rotated Hammersley set: in every pixel one point per 1/n
+    stripe of u1 (stratified), different rotations per pixel and seed, the same for the
+    same seed."""
+    from brdfgen.plot.preview import hammersley_sets
+    n = 16
+    draw = hammersley_sets(50, n, seed=3, stream=1)
+    u1 = np.stack([draw(k)[0] for k in range(n)], -1)          # (pixels, n)
+    u2 = np.stack([draw(k)[1] for k in range(n)], -1)
+    assert np.all((u1 >= 0) & (u1 < 1) & (u2 >= 0) & (u2 < 1))
+    for row in (u1, u2):
+        stripes = np.sort(np.floor(row * n), axis=-1)
+        np.testing.assert_array_equal(stripes, np.broadcast_to(np.arange(n), row.shape))
+    again = hammersley_sets(50, n, seed=3, stream=1)
+    np.testing.assert_array_equal(again(5)[0], draw(5)[0])
+    other = hammersley_sets(50, n, seed=4, stream=1)
+    assert not np.allclose(other(5)[0], draw(5)[0])
+    assert len(np.unique(np.round(u1[:, 0], 12))) == 50          # per-pixel rotations

@@ -582,11 +582,14 @@ def run_accuracy(cfg: AccuracyConfig, output, log=print) -> dict:
     table = tabulate_disc_variance(cfg.angles_deg)
     t_table = time.perf_counter() - t0
     results, mc_cache = [], {}
-    for i, case in enumerate(cases):
-        t0 = time.perf_counter()
-        results += evaluate_material(case, cfg, option_sets, table, mc_cache)
-        log(f"  [{i + 1}/{len(cases)}] {case.name} ({case.klass}): "
-            f"{time.perf_counter() - t0:.1f} s")
+    from ..progress import Progress
+    with Progress(len(cases), "accuracy benchmark", unit="materials") as bar:
+        for i, case in enumerate(cases):
+            t0 = time.perf_counter()
+            results += evaluate_material(case, cfg, option_sets, table, mc_cache)
+            bar.log(log, f"  [{i + 1}/{len(cases)}] {case.name} ({case.klass}): "
+                    f"{time.perf_counter() - t0:.1f} s")
+            bar.advance()
     classes = [c for c in CLASSES if any(cs.klass == c for cs in cases)]
     representative = {c: next(cs for cs in cases if cs.klass == c) for c in classes}
     rep_materials = {c: Material.from_dict(cs.material, name=cs.name)

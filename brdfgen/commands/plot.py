@@ -5,7 +5,6 @@ Argument handling only; the work is in :mod:`brdfgen.plot`.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from ..errors import InputError
@@ -61,7 +60,7 @@ def run_lobe(args) -> int:
         for m in row:
             print(f"{m.label}: theta_i {m.theta_i:g}, phi_i {m.phi_i:g}: max "
                   f"{m.channel}*cos(theta_o) = {m.max_value:.6g} 1/sr")
-    print(f"wrote {res.path} ({res.image.shape[1]} x {res.image.shape[0]})")
+    print(f"{res.scale_note}; wrote {res.path} ({res.image.shape[1]} x {res.image.shape[0]})")
     return 0
 
 
@@ -85,16 +84,23 @@ def run_slice(args) -> int:
 
 def run_figures(args) -> int:
     from ..plot import plot_figures
+    from ..plot.figures import FIGURES, figure_materials
+    from ..progress import Progress
+    names = args.only or list(FIGURES)
+    cells = {n: sum(len(row) for row in figure_materials(n)[0]) for n in names}
+    done = {}
+    with Progress(sum(cells.values()), "figure cells", unit="cells",
+                  enabled=args.progress) as bar:
 
-    def progress(name, done, total):
-        if args.progress:
-            print(f"{name}: {done}/{total} cells", file=sys.stderr, flush=True)
+        def progress(name, n_done, total):
+            done[name] = n_done
+            bar.advance(sum(done.values()) - bar.done)
 
-    res = plot_figures(args.output, args.only or None, size=args.size, samples=args.samples,
-                       seed=args.seed, light=args.light, intensity=args.intensity,
-                       exposure=args.exposure, error_range=args.error_range, exr=args.exr,
-                       device=args.device, options=parse_options(args.option),
-                       progress=progress)
+        res = plot_figures(args.output, args.only or None, size=args.size,
+                           samples=args.samples, seed=args.seed, light=args.light,
+                           intensity=args.intensity, exposure=args.exposure,
+                           error_range=args.error_range, exr=args.exr, device=args.device,
+                           options=parse_options(args.option), progress=progress)
     for name, fig in res.items():
         worst = max(c["rel_rmse"] for row in fig.stats for c in row)
         print(f"{name}: {len(fig.row_labels)} x {len(fig.col_labels)} cells, largest relative "
@@ -132,7 +138,9 @@ def register(sub):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--overlay", action="store_true",
                    help="overlay the sources in one panel (else side by side, a row each)")
-    p.add_argument("--scale", choices=("linear", "log"), default="linear")
+    p.add_argument("--scale", choices=("auto", "linear", "log"), default="auto",
+                   help="radius scale; auto (default): log when a lobe's peak exceeds its "
+                        "hemisphere mean more than 100 times, else linear")
     p.add_argument("--decades", type=float, default=3.0, help="log scale: decades shown")
     p.add_argument("--channel", choices=("Y", "R", "G", "B"), default="Y")
     p.add_argument("--frames", action="store_true", help="draw each layer's tangent frame")

@@ -33,7 +33,8 @@ def run(args) -> int:
                   light=None if args.no_light else args.light, intensity=args.intensity,
                   environment=environment_arg(args.environment), env_samples=args.env_samples,
                   plane=args.plane, tilt=args.tilt, tangent=args.tangent,
-                  exposure=args.exposure, tonemap_curve=args.tonemap, seed=args.seed)
+                  exposure=args.exposure, tonemap_curve=args.tonemap, seed=args.seed,
+                  progress=not args.no_progress)
     inside = res.alpha > 0
     mean = res.radiance[inside].mean(axis=0) if inside.any() else [0.0, 0.0, 0.0]
     print(f"{res.settings['source']}: mean radiance on the object "
@@ -78,4 +79,5 @@ def register(sub):
                    help="PNG tone curve: clip at 1, or compress highlights (Reinhard)")
     p.add_argument("--exr", default=None, help="also write the linear radiance here (.exr)")
     p.add_argument("-o", "--output", required=True, help="output .png or .exr (linear)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run, reference=False)

@@ -1,66 +1,54 @@
-"""Colour maps and tone mapping in NumPy (no matplotlib: it is not a brdfgen dependency).
+"""Colour maps, tone mapping and luminance of the plots, from the field's libraries.
 
-- ``viridis``: the perceptually uniform sequential map (van der Walt & Smith), as the
-  degree-6 polynomial fit of Matt Zucker's public-domain shader -- within 0.013 (about
-  3/255) of the published table at its ends and 0.006 in the middle, small, monotonic in
-  lightness, no data file (a plot's numbers are its value arrays, not its colours);
-- ``coolwarm``: Moreland's diverging blue-white-red map, piecewise linear through his
-  control points (for signed errors: white is zero);
-- ``gray``.
+- colour maps: matplotlib's ``viridis`` (van der Walt & Smith), ``coolwarm`` (Moreland's
+  diverging blue-white-red map, for signed errors: white is zero) and ``gray``, through
+  ``matplotlib.colormaps``;
+- the sRGB transfer function (IEC 61966-2-1) and the luminance Y of linear sRGB / Rec. 709
+  RGB (the primaries of docs/design.md §1): colour-science (``cctf_encoding``,
+  ``RGB_luminance``).  colour-science is imported on first use (its import takes a second
+  or more), so ``import brdfgen.plot`` stays cheap.
 
 Values map to colours through :func:`scalar_to_unit` (linear, or log10 over a number of
 decades below the maximum) and :func:`apply_colormap`; NaN pixels get a separate colour.
-Radiance goes to 8-bit sRGB through :func:`tonemap` (exposure, clip, sRGB transfer).
+Radiance goes to 8-bit sRGB through :func:`tonemap` (exposure, clip or Reinhard, sRGB).
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
 from ..errors import InputError
 
 __all__ = ["COLORMAPS", "colormap_table", "apply_colormap", "scalar_to_unit", "tonemap",
-           "srgb_encode", "luminance", "TONEMAPS", "LUMINANCE_WEIGHTS", "channel_values", "CHANNELS"]
-
-_VIRIDIS = np.array([
-    [0.2777273272234177, 0.005407344544966578, 0.3340998053353061],
-    [0.1050930431085774, 1.404613529898575, 1.384590162594685],
-    [-0.3308618287255563, 0.214847559468213, 0.09509516302823659],
-    [-4.634230498983486, -5.799100973351585, -19.33244095627987],
-    [6.228269936347081, 14.17993336680509, 56.69055260068105],
-    [4.776384997670288, -13.74514537774601, -65.35303263337234],
-    [-5.435455855934631, 4.645852612178535, 26.3124352495832],
-])
-_COOLWARM = (np.array([0.0, 0.25, 0.5, 0.75, 1.0]),
-             np.array([[0.230, 0.299, 0.754], [0.552, 0.690, 0.996], [0.865, 0.865, 0.865],
-                       [0.958, 0.604, 0.483], [0.706, 0.016, 0.150]]))
+           "srgb_encode", "luminance", "TONEMAPS", "LUMINANCE_WEIGHTS", "channel_values",
+           "CHANNELS", "matplotlib_colormap"]
 
 COLORMAPS = ("viridis", "coolwarm", "gray")
-#: Rec. 709 / sRGB luminance weights of linear R, G, B (DESIGN.md §1 primaries).
-LUMINANCE_WEIGHTS = np.array([0.2126, 0.7152, 0.0722])
 #: Channel selections of the plots: one of R, G, B, or Y (luminance of the RGB triple).
 CHANNELS = ("Y", "R", "G", "B")
+TONEMAPS = ("clip", "reinhard")
+#: The RGB colour space of brdfgen's linear RGB (docs/design.md §1), by colour-science name.
+COLOURSPACE = "sRGB"
+
+
+def matplotlib_colormap(name: str):
+    """The matplotlib Colormap ``name`` (one of :data:`COLORMAPS`)."""
+    if name not in COLORMAPS:
+        raise InputError("colormap", f"{name!r} is not one of {', '.join(COLORMAPS)}")
+    import matplotlib
+    return matplotlib.colormaps[name]
 
 
 def colormap_table(name: str, n: int = 256) -> np.ndarray:
     """(n, 3) float colours in [0, 1] sampling the map at t = i / (n − 1)."""
-    t = np.linspace(0.0, 1.0, n)
-    return _colors(name, t)
+    return _colors(name, np.linspace(0.0, 1.0, n))
 
 
 def _colors(name: str, t) -> np.ndarray:
     t = np.clip(np.asarray(t, np.float64), 0.0, 1.0)
-    if name == "viridis":
-        c = np.zeros(t.shape + (3,))
-        for coef in _VIRIDIS[::-1]:   # Horner
-            c = c * t[..., None] + coef
-        return np.clip(c, 0.0, 1.0)
-    if name == "coolwarm":
-        x, rgb = _COOLWARM
-        return np.stack([np.interp(t, x, rgb[:, k]) for k in range(3)], -1)
-    if name == "gray":
-        return np.repeat(t[..., None], 3, -1)
-    raise InputError("colormap", f"{name!r} is not one of {', '.join(COLORMAPS)}")
+    return np.asarray(matplotlib_colormap(name)(t), np.float64)[..., :3]
 
 
 def scalar_to_unit(values, vmin: float, vmax: float, scale: str = "linear") -> np.ndarray:
@@ -90,13 +78,16 @@ def apply_colormap(t, name: str = "viridis", nan_color=(0.8, 0.8, 0.8)) -> np.nd
     return np.round(c * 255.0).astype(np.uint8)
 
 
+@functools.lru_cache(maxsize=1)
+def _colour():
+    import colour
+    return colour
+
+
 def srgb_encode(x) -> np.ndarray:
-    """The sRGB transfer function (IEC 61966-2-1) of linear x ∈ [0, 1]."""
+    """The sRGB transfer function (IEC 61966-2-1) of linear x, clipped to [0, 1]."""
     x = np.clip(np.asarray(x, np.float64), 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
-
-
-TONEMAPS = ("clip", "reinhard")
+    return np.asarray(_colour().cctf_encoding(x, function="sRGB"), np.float64)
 
 
 def tonemap(radiance, exposure: float = 0.0, curve: str = "clip") -> np.ndarray:
@@ -112,9 +103,20 @@ def tonemap(radiance, exposure: float = 0.0, curve: str = "clip") -> np.ndarray:
     return np.round(srgb_encode(r) * 255.0).astype(np.uint8)
 
 
+@functools.lru_cache(maxsize=1)
+def _luminance_weights() -> np.ndarray:
+    # the Y row of the colour space's normative RGB -> XYZ matrix (IEC 61966-2-1:
+    # 0.2126, 0.7152, 0.0722), applied as a dot product: RGB_to_XYZ per pixel would only add
+    # colour-science's domain handling to the same matrix row
+    cs = _colour().RGB_COLOURSPACES[COLOURSPACE]
+    w = np.array(cs.matrix_RGB_to_XYZ[1], np.float64)
+    w.flags.writeable = False
+    return w
+
+
 def luminance(rgb) -> np.ndarray:
-    """Y of linear Rec. 709 RGB (..., 3)."""
-    return np.asarray(rgb, np.float64) @ LUMINANCE_WEIGHTS
+    """Y of linear sRGB / Rec. 709 RGB (..., 3), relative (Y = 1 for RGB = (1, 1, 1))."""
+    return np.asarray(rgb, np.float64) @ _luminance_weights()
 
 
 def channel_values(rgb, channel: str) -> np.ndarray:
@@ -125,3 +127,11 @@ def channel_values(rgb, channel: str) -> np.ndarray:
     if channel == "Y":
         return luminance(rgb)
     return rgb[..., "RGB".index(channel)]
+
+
+def __getattr__(name):
+    # LUMINANCE_WEIGHTS: the Y row of colour-science's sRGB RGB -> XYZ matrix, computed on
+    # first access so that importing this module does not import colour-science
+    if name == "LUMINANCE_WEIGHTS":
+        return _luminance_weights()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -30,7 +30,7 @@ from ..errors import InputError
 from ..material import Material
 from .colormap import apply_colormap, luminance, scalar_to_unit, tonemap
 from .preview import DEFAULT_INTENSITY, DEFAULT_LIGHT, _check_vector, render_preview, write_exr
-from .raster import Canvas
+from .figure import PixelFigure, text_size
 from .source import AnalyticSource, ReferenceSource
 
 __all__ = ["FigureResult", "plot_figures", "figure_materials", "FIGURES", "COAT_ALPHAS",
@@ -192,13 +192,14 @@ def _render_figure(name, mats, rows, cols, out, size, samples, seed, light, inte
     stats = [[None] * nc for _ in range(nr)]
     inside = None
     common = dict(size=size, light=light, intensity=intensity, environment=None,
-                  exposure=exposure)
+                  exposure=exposure, progress=False)
     for r in range(nr):
         for c in range(nc):
             m = mats[r][c]
             a = render_preview(AnalyticSource(m, options=options, device=device), **common)
-            b = render_preview(ReferenceSource(m, samples=samples, seed=seed, device=device),
-                               **common)
+            # the grid's own bar counts cells (brdfgen plot figures): no bar per cell
+            b = render_preview(ReferenceSource(m, samples=samples, seed=seed, device=device,
+                                               progress=False), **common)
             inside = a.alpha > 0
             ana[r, c], ref[r, c], ref_se[r, c] = a.radiance, b.radiance, b.stderr
             ya, yr, sy = luminance(a.radiance), luminance(b.radiance), luminance(b.stderr)
@@ -250,46 +251,80 @@ def _axis(label: str) -> str:
     return ""
 
 
-def _compose(name, ana, ref, err, stats, rows, cols, inside, samples, exposure,
-             error_range) -> np.ndarray:
-    nr, nc, size = ana.shape[0], ana.shape[1], ana.shape[2]
-    gap, block_gap = 4, 24
-    label_w = 150
-    bw = nc * (size + gap) - gap
+_TITLES = {"coat_roughness": "dielectric coat (IOR 1.5) over gold: coat α × base α",
+           "rotation": "dielectric coat over gold: coat frame × base frame rotation"}
+_NOTE = ("cell label: RMS of ΔY relative to the reference's energy; see the .json for the "
+         "Monte Carlo noise per cell")
+_NOTE_SMALL = ("per-cell RMS of ΔY relative to the reference's energy and the Monte Carlo "
+               "noise: see the .json (cells too small to label)")
+
+
+def figure_layout(name, nr, nc, size, rows, cols, samples) -> dict:
+    """Pixel layout of a figure grid: every text's size is measured first, so blocks are
+    as wide as their titles and nothing overlaps at any cell size."""
+    gap, block_gap, pad = 4, 24, 8
+    col_size = 10 if size >= 40 else 8
+    blocks = [("analytic model", True), (f"Monte Carlo reference ({samples} walks/pixel)", True),
+              ("relative error of Y (analytic − reference)", False)]
+    title_size = 12
+    grid_w = nc * (size + gap) - gap
+    bw = max(grid_w, max(int(text_size(t, title_size)[0]) + 2 * pad for t, _ in blocks))
+    # the value part of each column label must fit its column
+    col_w = max(text_size(_short(c), col_size)[0] for c in cols)
+    step = max(size + gap, int(col_w) + gap)
+    grid_w = nc * step - gap
+    bw = max(bw, grid_w)
+    label_w = int(max(text_size(r, 11)[0] for r in rows)) + 2 * pad
+    label_w = max(label_w, int(text_size(_axis(cols[0]) + " →", 10)[0]) + 2 * pad)
+    cell_label = max(text_size(f"{100 * 0.999:.1f}%", 9)[0], text_size("100.0%", 9)[0])
+    show_cell_labels = cell_label + 2 <= size
+    note = _NOTE if show_cell_labels else _NOTE_SMALL
     top = 30 + 20 + 34
-    width = label_w + 3 * bw + 2 * block_gap + 110
+    bar = 110
+    width = label_w + 3 * bw + 2 * block_gap + bar
+    width = max(width, int(text_size(_TITLES.get(name, name), 15)[0]) + 2 * pad,
+                int(text_size(note, 10)[0]) + 2 * pad)
     height = top + nr * (size + gap) + 40
-    cv = Canvas(width, height)
-    titles = {"coat_roughness": "dielectric coat (IOR 1.5) over gold: coat α × base α",
-              "rotation": "dielectric coat over gold: coat frame × base frame rotation"}
-    cv.text(titles.get(name, name), width // 2, 6, 15, anchor="ct")
-    blocks = [("analytic model", ana), (f"Monte Carlo reference ({samples} walks/pixel)", ref),
-              ("relative error of Y (analytic − reference)", None)]
-    for k, (title, data) in enumerate(blocks):
-        bx = label_w + k * (bw + block_gap)
-        cv.text(title, bx + bw / 2, 34, 12, anchor="ct")
+    return dict(gap=gap, block_gap=block_gap, bw=bw, step=step, grid_w=grid_w,
+                label_w=label_w, top=top, width=width, height=height, col_size=col_size,
+                show_cell_labels=show_cell_labels, note=note, blocks=blocks,
+                title_size=title_size)
+
+
+def _compose(name, ana, ref, err, stats, rows, cols, inside, samples, exposure,
+             error_range, return_figure=False):
+    nr, nc, size = ana.shape[0], ana.shape[1], ana.shape[2]
+    L = figure_layout(name, nr, nc, size, rows, cols, samples)
+    fig = PixelFigure(L["width"], L["height"])
+    fig.text(_TITLES.get(name, name), L["width"] // 2, 6, 15, anchor="ct")
+    top, step, gap, label_w = L["top"], L["step"], L["gap"], L["label_w"]
+    for k, (title, _) in enumerate(L["blocks"]):
+        bx = label_w + k * (L["bw"] + L["block_gap"])
+        gx = bx + (L["bw"] - L["grid_w"]) // 2          # the cell grid, centred in its block
+        fig.text(title, bx + L["bw"] / 2, 34, L["title_size"], anchor="ct")
+        data = (ana, ref, None)[k]
         for c in range(nc):
-            cv.text(_short(cols[c]), bx + c * (size + gap) + size / 2, top - 6,
-                    10 if size >= 40 else 8, anchor="cb")
+            fig.text(_short(cols[c]), gx + c * step + size / 2, top - 6, L["col_size"],
+                     anchor="cb")
         for r in range(nr):
             for c in range(nc):
-                x, y = bx + c * (size + gap), top + r * (size + gap)
+                x, y = gx + c * step, top + r * (size + gap)
                 if data is not None:
                     cell = tonemap(data[r, c], exposure)
                     cell[~inside] = (40, 40, 40)
                 else:
                     t = scalar_to_unit(err[r, c], -error_range, error_range)
                     cell = apply_colormap(t, "coolwarm", (1.0, 1.0, 1.0))
-                cv.paste(cell, x, y)
-                if data is None:
-                    cv.text(f"{100 * stats[r][c]['rel_rmse']:.1f}%", x + size, y + size,
-                            9, anchor="rb", box=(255, 255, 255))
+                fig.image(cell, x, y)
+                if data is None and L["show_cell_labels"]:
+                    fig.text(f"{100 * stats[r][c]['rel_rmse']:.1f}%", x + size - 1,
+                             y + size - 1, 9, anchor="rb", box=(255, 255, 255))
     for r in range(nr):
-        cv.text(rows[r], label_w - 8, top + r * (size + gap) + size / 2, 11, anchor="rm")
-    cv.text(_axis(cols[0]) + " →", label_w - 8, top - 6, 10, anchor="rb")
-    bx = label_w + 3 * bw + 2 * block_gap + 20
-    cv.colorbar(bx, top + 10, 16, max(60, nr * (size + gap) - 30), "coolwarm", -error_range,
-                error_range, "linear", title="ΔY / Y", size=10)
-    cv.text("cell label: RMS of ΔY relative to the reference's energy; see the .json for "
-            "the Monte Carlo noise per cell", label_w, height - 20, 10, (90, 90, 90))
-    return cv.pixels
+        fig.text(rows[r], label_w - 8, top + r * (size + gap) + size / 2, 11, anchor="rm")
+    fig.text(_axis(cols[0]) + " →", label_w - 8, top - 6, 10, anchor="rb")
+    bx = label_w + 3 * L["bw"] + 2 * L["block_gap"] + 20
+    fig.colorbar(bx, top + 10, 16, max(60, nr * (size + gap) - 30), "coolwarm", -error_range,
+                 error_range, "linear", title="ΔY / Y", size=10)
+    fig.text(L["note"], 8, L["height"] - 20, 10, (90, 90, 90))
+    image = fig.render()
+    return (image, fig) if return_figure else image

@@ -14,10 +14,15 @@ Radius (dimensionless, the lobe's maximum is 1 unless a common normalisation is 
 
 - ``linear``: r = v / v_max, v = f·cos θo of the chosen channel (1/sr);
 - ``log``: r = max(0, 1 + log10(v / v_max) / decades) (v = 0 → 0), so ``decades`` orders
-  of magnitude below the maximum fill the radius.
+  of magnitude below the maximum fill the radius;
+- ``auto`` (the default of :func:`plot_lobe`): log when the lobe's dynamic range -- its
+  peak over its solid-angle mean over the hemisphere, :attr:`LobeMesh.dynamic_range` --
+  exceeds :data:`AUTO_LOG_RANGE` (a coat's mirror-like spike over a rough base: the base
+  is invisible next to a linear needle), else linear; the legend says which and why.
 
 The colour is the radius (so the colour bar reads "fraction of the maximum", linearly or
-in decades); each panel prints its v_max in 1/sr.
+in decades); each panel prints its v_max in 1/sr.  The 2D part of the figure (legends,
+colour bar) is drawn with matplotlib around pyvista's screenshot.
 """
 
 from __future__ import annotations
@@ -31,11 +36,11 @@ import numpy as np
 from ..conventions import spherical_to_direction
 from ..errors import InputError
 from .colormap import channel_values, colormap_table
-from .raster import Canvas, format_value
+from .figure import PixelFigure
 from .source import ReferenceSource, Source, TableSource, check_angle, load_source
 
 __all__ = ["LobeMesh", "LobePlot", "lobe_mesh", "plot_lobe", "DEFAULT_RESOLUTION",
-           "CAMERA"]
+           "CAMERA", "AUTO_LOG_RANGE", "SCALES"]
 
 #: (n_θ, n_φ) hemisphere nodes of an analytic or table lobe: θo 0..90°, φo 0..360°, both
 #: ends included (the mesh closes at the pole, the seam and the horizon).
@@ -45,7 +50,10 @@ DEFAULT_RESOLUTION = (91, 181)
 _VIEW = np.array([0.3, -1.0, 0.55])
 CAMERA = (tuple(np.array([0.0, 0.0, 0.25]) + 6.5 * _VIEW / np.linalg.norm(_VIEW)),
           (0.0, 0.0, 0.25), (0.0, 0.0, 1.0))
-SCALES = ("linear", "log")
+SCALES = ("auto", "linear", "log")
+#: ``scale="auto"`` draws a log radius when a lobe's peak exceeds its hemisphere mean by more
+#: than this: a linear radius then shows the peak as a needle and nothing of the rest.
+AUTO_LOG_RANGE = 100.0
 LAYOUTS = ("side", "overlay")
 SHARED = ("column", "all", "panel")
 #: Colours of the 2nd, 3rd … source in an overlay (wireframes) and of the layer frames.
@@ -103,6 +111,22 @@ class LobeMesh:
     def max_value(self) -> float:
         return float(np.max(self.value))
 
+    @property
+    def dynamic_range(self) -> float:
+        """Peak over solid-angle mean of the plotted value over the hemisphere (inf when
+        the mean is 0 but the peak is not, 1 for a lobe that is 0 everywhere)."""
+        # trapezoid weights of the node grid in θo (∝ sin θo dθo) and φo (the 360° column
+        # repeats 0° and is left out)
+        w = np.sin(self.theta_o)
+        w[[0, -1]] *= 0.5
+        w = w[:, None] * np.ones(self.phi_o.size - 1)
+        v = self.value[:, :-1]
+        mean = float(np.sum(v * w) / np.sum(w))
+        top = self.max_value
+        if top <= 0.0:
+            return 1.0
+        return top / mean if mean > 0.0 else math.inf
+
     def with_norm(self, norm: float) -> "LobeMesh":
         """The same lobe normalised by ``norm`` (1/sr) instead."""
         if not (norm > 0 and math.isfinite(norm)):
@@ -126,12 +150,15 @@ class LobePlot:
     """A rendered lobe figure: ``image`` (H, W, 3) uint8; ``meshes[k][col]`` the
     :class:`LobeMesh` of source k at incidence col (side layout: the panel in row k;
     overlay: all k in panel col), each with the norm it was drawn with; ``layout``;
-    ``path`` of the written PNG (or None)."""
+    ``path`` of the written PNG (or None); ``scale`` the radius scale drawn ("linear" or
+    "log") and ``scale_note`` the legend's line about it (with the auto rule's reason)."""
 
     image: np.ndarray
     meshes: list
     layout: str
     path: str | None = None
+    scale: str = "linear"
+    scale_note: str = ""
 
 
 def _check_resolution(resolution, name="resolution"):
@@ -146,8 +173,8 @@ def _check_resolution(resolution, name="resolution"):
     return nt, nphi
 
 
-def _check_scale(scale, decades):
-    if scale not in SCALES:
+def _check_scale(scale, decades, allowed=SCALES):
+    if scale not in allowed:
         raise InputError("scale", f"{scale!r} is not one of {', '.join(SCALES)}")
     if isinstance(decades, bool) or not isinstance(decades, (int, float)) or \
             not (0 < decades <= 30) or not math.isfinite(decades):
@@ -164,7 +191,8 @@ def lobe_mesh(source, theta_i: float, phi_i: float = 0.0, *, resolution=None,
     resolution: (n_θ, n_φ) nodes over θo ∈ [0°, 90°] × φo ∈ [0°, 360°] (default
     :data:`DEFAULT_RESOLUTION`; a Monte Carlo source costs samples × pairs walks).
     channel: "Y" (luminance), "R", "G" or "B".  scale, decades: the radius mapping of the
-    module docstring.  norm: v_max in 1/sr (default: this lobe's maximum).
+    module docstring ("auto": decided for this lobe alone).  norm: v_max in 1/sr (default:
+    this lobe's maximum).
     """
     src = load_source(source)
     theta_i = check_angle(theta_i, "theta_i", 0.0, 90.0, hi_open=True)
@@ -203,8 +231,20 @@ def lobe_mesh(source, theta_i: float, phi_i: float = 0.0, *, resolution=None,
         norm = vmax if vmax > 0 else 1.0
     elif not (isinstance(norm, (int, float)) and norm > 0 and math.isfinite(norm)):
         raise InputError("norm", f"must be a positive finite number, got {norm!r}")
-    return LobeMesh(src.label, src.kind, theta_i, phi_i, wi, theta, phi, dirs, f, se,
-                    channel, value, scale, decades, float(norm))
+    mesh = LobeMesh(src.label, src.kind, theta_i, phi_i, wi, theta, phi, dirs, f, se,
+                    channel, value, "linear" if scale == "auto" else scale, decades,
+                    float(norm))
+    if scale == "auto":
+        mesh = dataclasses.replace(mesh, scale=auto_scale([mesh])[0])
+    return mesh
+
+
+def auto_scale(meshes) -> tuple:
+    """(scale, dynamic range): "log" when the largest :attr:`LobeMesh.dynamic_range` of
+    ``meshes`` exceeds :data:`AUTO_LOG_RANGE`, else "linear" (one scale for a figure, so
+    its panels compare)."""
+    rng = max(m.dynamic_range for m in meshes)
+    return ("log" if rng > AUTO_LOG_RANGE else "linear"), rng
 
 
 def _frames_material(src: Source):
@@ -285,7 +325,7 @@ def _check_png(path):
         raise InputError("output", f"{path}: lobe and slice plots are written as .png")
 
 
-def plot_lobe(sources, theta_i, phi_i=0.0, *, layout: str = "side", scale: str = "linear",
+def plot_lobe(sources, theta_i, phi_i=0.0, *, layout: str = "side", scale: str = "auto",
               decades: float = 3.0, channel: str = "Y", resolution=None,
               reference_resolution=None, frames: bool = False, shared_scale: str = "column",
               panel_size=(420, 420), title: str | None = None, path=None) -> LobePlot:
@@ -294,6 +334,8 @@ def plot_lobe(sources, theta_i, phi_i=0.0, *, layout: str = "side", scale: str =
     sources: a source or a list (Source, Material, Dataset or path; see
     :func:`~brdfgen.plot.source.load_source`).  theta_i: degrees, one or a list (a grid
     over incident angles: one column each); phi_i: degrees, one or one per θi.
+    scale: "auto" (log when a lobe's peak exceeds its mean by > AUTO_LOG_RANGE), "linear"
+    or "log"; decades: of the log scale.
     layout: "side" (a row per source) or "overlay" (all sources in one panel: the first
     as a coloured surface, the others as wireframes).  shared_scale: normalise the
     lobes of a column together ("column", so analytic and reference compare), all panels
@@ -334,8 +376,15 @@ def plot_lobe(sources, theta_i, phi_i=0.0, *, layout: str = "side", scale: str =
     for s in srcs:
         res = reference_resolution if isinstance(s, ReferenceSource) and \
             reference_resolution is not None else resolution
-        grid.append([lobe_mesh(s, t, p_, resolution=res, scale=scale, decades=decades,
+        grid.append([lobe_mesh(s, t, p_, resolution=res, scale="linear", decades=decades,
                                channel=channel) for t, p_ in inc])
+    chosen, dyn = auto_scale([m for row in grid for m in row])
+    scale_note = f"{scale} scale"
+    if scale == "auto":
+        scale = chosen
+        scale_note = f"{scale} scale (auto: peak/mean {dyn:.3g} " + \
+            (">" if scale == "log" else "≤") + f" {AUTO_LOG_RANGE:g})"
+    grid = [[dataclasses.replace(m, scale=scale) for m in row] for row in grid]
     if shared_scale == "all":
         top = max(m.max_value for row in grid for m in row)
         grid = [[m.with_norm(top if top > 0 else 1.0) for m in row] for row in grid]
@@ -349,11 +398,12 @@ def plot_lobe(sources, theta_i, phi_i=0.0, *, layout: str = "side", scale: str =
     cols = len(inc)
     shot = _render(grid, srcs, rows, cols, pw, ph, layout, frames)
     image = _compose(shot, grid, srcs, rows, cols, pw, ph, layout, scale, decades, channel,
-                     frames, title)
+                     frames, title, scale_note)
     if path is not None:
         from .png import write_png
         write_png(path, image)
-    return LobePlot(image, grid, layout, str(path) if path is not None else None)
+    return LobePlot(image, grid, layout, str(path) if path is not None else None, scale,
+                    scale_note)
 
 
 def _render(grid, srcs, rows, cols, pw, ph, layout, frames) -> np.ndarray:
@@ -377,54 +427,65 @@ def _render(grid, srcs, rows, cols, pw, ph, layout, frames) -> np.ndarray:
     return np.ascontiguousarray(img[..., :3])
 
 
+def _short_value(v: float) -> str:
+    return f"{v:.3g}"
+
+
 def _compose(shot, grid, srcs, rows, cols, pw, ph, layout, scale, decades, channel, frames,
-             title) -> np.ndarray:
+             title, scale_note) -> np.ndarray:
     top = 26 if title else 0
     bar_w = 110
-    canvas = Canvas(cols * pw + bar_w, rows * ph + top)
-    canvas.paste(shot, 0, top)
+    fig = PixelFigure(cols * pw + bar_w, rows * ph + top)
+    fig.image(shot, 0, top)
     if title:
-        canvas.text(title, canvas.width // 2, 5, 15, anchor="ct")
+        fig.text(title, fig.width // 2, 5, 15, anchor="ct")
     fsize = max(10, min(13, pw // 32))
     for r in range(rows):
         for c in range(cols):
             x0, y0 = c * pw, top + r * ph
-            canvas.frame(x0 + 1, y0 + 1, x0 + pw - 1, y0 + ph - 1, (200, 200, 200))
+            fig.frame(x0 + 1, y0 + 1, x0 + pw - 1, y0 + ph - 1, (200, 200, 200))
             meshes = [grid[k][c] for k in range(len(srcs))] if layout == "overlay" \
                 else [grid[r][c]]
             m0 = meshes[0]
             y = y0 + 6
-            canvas.text(f"θi = {m0.theta_i:g}°, φi = {m0.phi_i:g}°", x0 + 8, y, fsize)
+            fig.text(f"θi = {m0.theta_i:g}°, φi = {m0.phi_i:g}°", x0 + 8, y, fsize)
             y += fsize + 5
             for k, m in enumerate(meshes):
                 color = (0, 0, 0) if k == 0 else tuple(int(255 * x) for x in
                                                        _OVERLAY_COLORS[(k - 1) % 3])
                 mark = "" if len(meshes) == 1 else ("surface: " if k == 0 else "wireframe: ")
-                canvas.text(f"{mark}{m.label}", x0 + 8, y, fsize, color)
+                fig.text(f"{mark}{m.label}", x0 + 8, y, fsize, color)
                 y += fsize + 4
-                canvas.text(f"  max {channel}·cos θo = {format_value(m.max_value)} 1/sr", x0 + 8,
-                            y, fsize - 1, color)
+                fig.text(f"  max {channel}·cos θo = {_short_value(m.max_value)} 1/sr", x0 + 8,
+                         y, fsize - 1, color)
                 y += fsize + 4
-            canvas.text(f"radius 1 = {format_value(m0.norm)} 1/sr", x0 + 8, y0 + ph - 8,
-                        fsize - 1, (90, 90, 90), anchor="lb")
+            fig.text(f"radius 1 = {_short_value(m0.norm)} 1/sr", x0 + 8, y0 + ph - 8,
+                     fsize - 1, (90, 90, 90), anchor="lb")
             src = srcs[0] if layout == "overlay" else srcs[r]
             material = _frames_material(src) if frames else None
             if material is not None:
                 yy = y0 + ph - 8 - (fsize + 3) * len(material.interfaces) - fsize
                 for k, layer in enumerate(material.interfaces):
                     color = tuple(int(255 * x) for x in _FRAME_COLORS[k % len(_FRAME_COLORS)])
-                    canvas.text(f"layer {k} {layer.type}: α = ({layer.alpha_x:g}, "
-                                f"{layer.alpha_y:g}), {layer.rotation_deg:g}°",
-                                x0 + pw - 8, yy, fsize - 1, color, anchor="rt")
+                    fig.text(f"layer {k} {layer.type}: α = ({layer.alpha_x:g}, "
+                             f"{layer.alpha_y:g}), {layer.rotation_deg:g}°",
+                             x0 + pw - 8, yy, fsize - 1, color, anchor="rt")
                     yy += fsize + 3
     bx, by = cols * pw + 24, top + 40
-    bh = max(60, min(rows * ph - 80, 320))
+    bh = max(60, min(rows * ph - 110, 320))
     if scale == "linear":
-        canvas.colorbar(bx, by, 18, bh, "viridis", 0.0, 1.0, "linear",
-                        title="value / max", size=11)
+        fig.colorbar(bx, by, 18, bh, "viridis", 0.0, 1.0, "linear", title="value / max",
+                     size=11)
     else:
         ticks = [10.0 ** -k for k in range(int(math.floor(decades)) + 1)]
-        canvas.colorbar(bx, by, 18, bh, "viridis", 10.0 ** -decades, 1.0, "log",
-                        title="value / max", size=11, ticks=ticks)
-    canvas.text(f"{scale} scale", bx + 9, by + bh + 8, 11, anchor="ct")
-    return canvas.pixels
+        fig.colorbar(bx, by, 18, bh, "viridis", 10.0 ** -decades, 1.0, "log",
+                     title="value / max", size=11, ticks=ticks)
+    # the scale and, for "auto", why, in the colour bar's column
+    head, _, why = scale_note.partition(" (auto: ")
+    fig.text(head, bx + 9, by + bh + 8, 11, anchor="ct")
+    if why:
+        rule, _, value = why.rstrip(")").partition(" ")
+        lines = ["auto: " + rule, value]
+        for k, line in enumerate(lines):
+            fig.text(line, bx + 9, by + bh + 24 + 12 * k, 9, (90, 90, 90), anchor="ct")
+    return fig.render()

@@ -25,8 +25,10 @@ Scene (the camera frame: x right, y up, z toward the viewer; all directions in i
   sampling at α = 0.02, 0.1 and 0.3 (so sharp and rough lobes both find their
   highlight whatever the BRDF), and, for a map, the map's luminance; combined by the
   balance heuristic (Veach's multi-sample estimator Σ f cos L / Σ_k n_k p_k).  Each
-  strategy's points are a Hammersley set, rotated per pixel by a hash of the pixel and
-  ``seed`` (Cranley-Patterson), so errors show as fine noise instead of banding.
+  strategy's points are a Hammersley set (its radical inverse from scipy.stats.qmc),
+  rotated per pixel by offsets from numpy's generator seeded by ``seed``
+  (Cranley-Patterson), so errors show as fine noise instead of banding; why not a
+  scrambled Sobol set: see the comment above :func:`_hammersley`.
 
 Radiance is linear RGB (DESIGN.md §1 primaries), in the units of E and of the environment.
 Output: PNG (exposure, clip, sRGB) or, for ``.exr``, the linear radiance with an alpha
@@ -48,7 +50,7 @@ from .source import ReferenceSource, load_source
 
 __all__ = ["PreviewResult", "preview", "render_preview", "sphere_geometry", "plane_geometry",
            "Environment", "load_environment", "TANGENTS", "GGX_ALPHAS", "write_exr",
-           "clipped_fraction"]
+           "clipped_fraction", "plain_json", "hammersley_sets"]
 
 TANGENTS = ("longitude", "latitude")
 #: Roughnesses of the GGX reflection strategies of the environment integral.
@@ -145,6 +147,14 @@ class Environment:
     def is_constant(self) -> bool:
         return self.image is None
 
+    def describe(self) -> dict:
+        """What the settings record (plain JSON values): the constant radiance, or the
+        map's name and size."""
+        if self.is_constant:
+            return {"constant": [float(x) for x in self.constant]}
+        h, w = self.image.shape[:2]
+        return {"map": self.name, "height": int(h), "width": int(w)}
+
     def radiance(self, w) -> np.ndarray:
         """L (..., 3) arriving from camera-frame directions w (..., 3) (nearest pixel)."""
         if self.is_constant:
@@ -224,7 +234,7 @@ def load_environment(env) -> Environment | None:
         if not np.all(np.isfinite(c)) or np.any(c < 0):
             raise InputError("environment", f"constant radiance must be finite and >= 0, got "
                              f"{list(env)}")
-        return Environment(constant=c, name=f"constant {list(c)}")
+        return Environment(constant=c, name=f"constant {[float(x) for x in c]}")
     if isinstance(env, np.ndarray):
         return _image_environment(env, "array")
     if isinstance(env, (str, Path)):
@@ -263,28 +273,45 @@ def _image_environment(img, name) -> Environment:
 
 
 # -- deterministic sample sets ----------------------------------------------------------
+# Why Hammersley with a per-pixel Cranley-Patterson rotation and not scipy's scrambled
+# Sobol: each strategy gets env_samples / strategies points per pixel, 2 to 26 at the usual
+# 8-128 samples, rarely a power of two.  Measured by `brdfgen bench preview` (RMS error
+# over a 40 px sphere against an independent answer, mean of 4 seeds) at 8 / 16 / 32 /
+# 64 / 128 samples: a Lambertian table under a sky/ground map 0.464 / 0.258 / 0.176 /
+# 0.100 / 0.048 with these sets, 0.593 / 0.310 / 0.224 / 0.129 / 0.077 with scrambled
+# Sobol sets (scipy.stats.qmc, one per strategy, a random digital shift per pixel); a
+# rough dielectric in a constant environment 0.0239 / 0.0125 / 0.0065 / 0.0033 / 0.0016
+# against 0.0267 / 0.0154 / 0.0083 / 0.0043 / 0.0020 (unscrambled Halton sets are no
+# better).  A Sobol prefix of n points is balanced only for n = 2^m, and scrambling
+# breaks the exact (i + 1/2)/n spacing that a rotated Hammersley set keeps for any n.
+# The radical inverse comes from scipy.stats.qmc (the unscrambled base-2 Halton
+# sequence), the rotations from numpy's seeded generator.
 def _hammersley(n: int) -> np.ndarray:
     """(n, 2) Hammersley points: ((i + ½)/n, radical inverse of i in base 2)."""
-    i = np.arange(n, dtype=np.uint64)
-    r = np.zeros(n, np.float64)
-    f, k = 0.5, i.copy()
-    while np.any(k):
-        r += f * (k & np.uint64(1)).astype(np.float64)
-        k >>= np.uint64(1)
-        f *= 0.5
-    return np.stack([(np.arange(n) + 0.5) / n, r], -1)
+    from scipy.stats import qmc
+    radical_inverse = qmc.Halton(d=1, scramble=False).random(n)[:, 0]
+    return np.stack([(np.arange(n) + 0.5) / n, radical_inverse], -1)
 
 
-def _hash_uniform(index, seed: int, stream: int) -> np.ndarray:
-    """A uniform in [0, 1) per index: SplitMix64 of (seed, stream, index)."""
-    with np.errstate(over="ignore"):
-        z = (np.asarray(index, np.uint64) + np.uint64((seed * 0x9E3779B1 + stream * 0x85EBCA77)
-                                                      & 0xFFFFFFFFFFFFFFFF)) \
-            * np.uint64(0x9E3779B97F4A7C15)
-        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        z = z ^ (z >> np.uint64(31))
-    return (z >> np.uint64(11)).astype(np.float64) / float(1 << 53)
+def _pixel_rotations(n_pixels: int, seed: int, stream: int) -> np.ndarray:
+    """(n_pixels, 2) uniform offsets in [0, 1)², one per pixel, from numpy's generator
+    seeded by (seed, stream): the Cranley-Patterson rotation of each pixel's copy of the
+    set (the estimate stays unbiased, the points stay stratified per pixel, and the errors
+    of neighbouring pixels are independent: fine noise instead of banding)."""
+    return np.random.default_rng([int(seed), int(stream)]).random((n_pixels, 2))
+
+
+def hammersley_sets(n_pixels: int, per: int, seed: int, stream: int):
+    """The default sample sets of one environment strategy: ``per`` Hammersley points,
+    rotated per pixel.  Returns draw(k) -> (u1, u2), the k-th point of every pixel's set
+    ((n_pixels,) arrays in [0, 1))."""
+    points = _hammersley(per)
+    offset = _pixel_rotations(n_pixels, seed, stream)
+
+    def draw(k):
+        return (np.mod(points[k, 0] + offset[:, 0], 1.0),
+                np.mod(points[k, 1] + offset[:, 1], 1.0))
+    return draw
 
 
 def _cosine_sample(u1, u2):
@@ -377,7 +404,8 @@ def _strategy_names(src, env):
     return names
 
 
-def _environment_term(src, g, mask, wo_l, env, env_samples, seed):
+def _environment_term(src, g, mask, wo_l, env, env_samples, seed, progress=None,
+                      sample_sets=hammersley_sets):
     strategies = ["cosine"]
     lobe = _lobe_strategies(src, wo_l)
     # without a material to take lobes from, GGX at a few roughnesses covers sharp to
@@ -386,16 +414,15 @@ def _environment_term(src, g, mask, wo_l, env, env_samples, seed):
     if not env.is_constant:
         strategies.append("env")
     per = max(1, -(-env_samples // len(strategies)))   # samples per strategy
-    points = _hammersley(per)
-    pix = np.flatnonzero(mask.ravel()).astype(np.uint64)
-    acc = np.zeros((pix.size, 3))
+    n_pix = int(np.count_nonzero(mask))
+    if progress is not None:
+        progress.add_total(len(strategies) * per)
+    acc = np.zeros((n_pix, 3))
     for s_idx, strat in enumerate(strategies):
-        # one rotation per pixel and strategy: the points stay stratified per pixel
-        off1 = _hash_uniform(pix, seed, 2 * s_idx)
-        off2 = _hash_uniform(pix, seed, 2 * s_idx + 1)
+        # one set per strategy, each pixel its own rotation of it
+        draw = sample_sets(n_pix, per, seed, s_idx)
         for k in range(per):
-            u1 = np.mod(points[k, 0] + off1, 1.0)
-            u2 = np.mod(points[k, 1] + off2, 1.0)
+            u1, u2 = draw(k)
             if strat == "cosine":
                 wl = _cosine_sample(u1, u2)
                 wc = _to_camera(wl, g, mask)
@@ -411,11 +438,12 @@ def _environment_term(src, g, mask, wo_l, env, env_samples, seed):
             for other in strategies[1:]:
                 denom = denom + per * (env.pdf(wc) if other == "env" else other.pdf(wo_l, wl))
             good = above & (denom > 0.0)
-            if not good.any():
-                continue
-            f, _ = _evaluate(src, wl[good], wo_l[good], False)
-            contrib = f * wl[good, 2:3] * env.radiance(wc[good])
-            acc[good] += contrib / denom[good, None]
+            if good.any():
+                f, _ = _evaluate(src, wl[good], wo_l[good], False)
+                contrib = f * wl[good, 2:3] * env.radiance(wc[good])
+                acc[good] += contrib / denom[good, None]
+            if progress is not None:
+                progress.advance()
     return acc
 
 
@@ -434,7 +462,8 @@ def _evaluate(src, wi_l, wo_l, want_error):
     return f, se
 
 
-def _shade(src, g, light, intensity, env, env_samples, seed):
+def _shade(src, g, light, intensity, env, env_samples, seed, progress=None,
+           sample_sets=hammersley_sets):
     """Radiance (direct, environment, direct stderr) per pixel of one panel."""
     mask = g["inside"]
     shape = mask.shape + (3,)
@@ -452,7 +481,8 @@ def _shade(src, g, light, intensity, env, env_samples, seed):
         if err is not None:
             err[mask] = se * cos_i * intensity
     if env is not None and env_samples > 0:
-        envl[mask] = _environment_term(src, g, mask, wo_l, env, env_samples, seed)
+        envl[mask] = _environment_term(src, g, mask, wo_l, env, env_samples, seed, progress,
+                                       sample_sets)
     return direct, envl, err
 
 
@@ -506,7 +536,8 @@ def render_preview(source, *, size: int = 256, light=DEFAULT_LIGHT,
                    env_samples: int = 64, plane: bool = False, tilt: float = 60.0,
                    plane_light="mirror", tangent: str = "longitude", exposure: float = 0.0,
                    tonemap_curve: str = "clip", background=(0.18, 0.18, 0.18),
-                   seed: int = 0) -> PreviewResult:
+                   seed: int = 0, progress: bool = True,
+                   sample_sets=hammersley_sets) -> PreviewResult:
     """Render the preview of ``source`` (module docstring) without writing it.
 
     size: pixels per panel side (16 … 4096).  light: direction toward the light in the
@@ -521,7 +552,11 @@ def render_preview(source, *, size: int = 256, light=DEFAULT_LIGHT,
     EXR stays linear); tonemap_curve: "clip" or "reinhard" (highlights compressed, see
     :func:`brdfgen.plot.colormap.tonemap`).  background: linear RGB behind the objects in
     the PNG.
-    seed: the per-pixel rotations of the sample set.
+    seed: the per-pixel rotations of the environment sample sets.
+    progress: a progress bar of the environment integral on stderr (shown on a terminal,
+    after 2 s).  sample_sets: the environment integral's point sets, a callable
+    (n_pixels, per, seed, stream) -> draw(k) -> (u1, u2) (default :func:`hammersley_sets`;
+    ``brdfgen bench preview`` passes alternatives to compare their noise).
     """
     src = load_source(source)
     size = _check_int(size, "size", 16, 4096)
@@ -551,8 +586,11 @@ def render_preview(source, *, size: int = 256, light=DEFAULT_LIGHT,
     geoms = [("sphere", sphere_geometry(size, tangent), light)]
     if plane:
         geoms.append(("plane", plane_geometry(size, tilt), p_light))
-    parts = [_shade(src, g, lt, intensity, env, env_samples, seed + 7919 * k)
-             for k, (_, g, lt) in enumerate(geoms)]
+    from ..progress import Progress
+    with Progress(None, "preview: environment", unit="passes",
+                  enabled=bool(progress) and env is not None and env_samples > 0) as bar:
+        parts = [_shade(src, g, lt, intensity, env, env_samples, seed + 7919 * k, bar,
+                        sample_sets) for k, (_, g, lt) in enumerate(geoms)]
     direct = np.concatenate([p[0] for p in parts], axis=1)
     envl = np.concatenate([p[1] for p in parts], axis=1)
     err = None if parts[0][2] is None else np.concatenate([p[2] for p in parts], axis=1)
@@ -564,7 +602,7 @@ def render_preview(source, *, size: int = 256, light=DEFAULT_LIGHT,
     settings = {"source": src.label, "kind": src.kind, "size": size,
                 "light": None if light is None else [float(x) for x in light],
                 "intensity": intensity,
-                "environment": None if env is None else env.name,
+                "environment": None if env is None else env.describe(),
                 "env_samples": env_samples if env is not None else 0,
                 "env_strategies": _strategy_names(src, env) if env is not None else [],
                 "plane": bool(plane), "tilt_deg": tilt, "tangent": tangent,
@@ -590,9 +628,27 @@ def clipped_fraction(result: PreviewResult) -> tuple:
     return share, (-math.log2(p99) if p99 > 0 else result.settings["exposure"])
 
 
+def plain_json(value):
+    """``value`` with NumPy scalars and arrays turned into Python numbers and lists, tuples
+    into lists (what the metadata of a file holds: plain JSON values, no reprs); anything
+    else that JSON cannot hold raises TypeError."""
+    if isinstance(value, dict):
+        return {str(k): plain_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return plain_json(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    raise TypeError(f"{type(value).__name__} is not a JSON value: {value!r}")
+
+
 def write_exr(path, radiance, alpha=None, meta: dict | None = None) -> None:
     """Write linear RGB (H, W, 3) (and alpha) as a float32 OpenEXR file, atomically, with
-    ``meta`` as the JSON string attribute ``brdfgen``."""
+    ``meta`` (plain JSON values, see :func:`plain_json`) as the JSON string attribute
+    ``brdfgen``."""
     import OpenEXR
     from ..io.atomic import atomic_path
     rgb = np.asarray(radiance, np.float32)
@@ -600,7 +656,8 @@ def write_exr(path, radiance, alpha=None, meta: dict | None = None) -> None:
     if alpha is not None:
         channels["A"] = np.ascontiguousarray(np.asarray(alpha, np.float32))
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
-              "brdfgen": json.dumps({"preview": meta or {}}, sort_keys=True)}
+              "brdfgen": json.dumps({"preview": plain_json(meta or {})}, sort_keys=True,
+                                    allow_nan=False)}
     with atomic_path(path, suffix=".exr") as tmp:
         with OpenEXR.File(header, channels) as f:
             f.write(str(tmp))

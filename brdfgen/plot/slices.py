@@ -29,7 +29,7 @@ from ..errors import InputError
 from ..io.dataset import warp_forward
 from .colormap import apply_colormap, channel_values, scalar_to_unit
 from .lobe import _check_png, _check_scale
-from .raster import Canvas
+from .figure import PixelFigure, px_to_pt
 from .source import TableSource, check_angle, load_source
 
 __all__ = ["SliceResult", "plot_slice", "slice_values", "SLICE_KINDS", "PROJECTIONS"]
@@ -233,7 +233,7 @@ def plot_slice(source, kind: str = "theta_h_theta_d", *, phi_d: float = 90.0,
     path: write the figure as PNG.
     """
     _check_png(path)
-    decades = _check_scale(scale, decades)
+    decades = _check_scale(scale, decades, ("linear", "log"))
     if isinstance(panel_px, bool) or not isinstance(panel_px, (int, np.integer)) or \
             not 32 <= panel_px <= 4096:
         raise InputError("panel_px", f"must be an integer in [32, 4096], got {panel_px!r}")
@@ -256,26 +256,40 @@ def plot_slice(source, kind: str = "theta_h_theta_d", *, phi_d: float = 90.0,
         res = _draw_hd(sv, lo, hi, scale, int(panel_px), qty, title)
     else:
         res = _draw_hemisphere(sv, lo, hi, scale, qty, title)
-    canvas, pixel_values, origin = res
+    fig, pixel_values, origin = res
+    image = fig.render()
     out = SliceResult(sv["kind"], sv["label"], channel, values, sv["cells"], sv["x"], sv["y"],
                       pixel_values, sv["exact_cells"], sv["fixed"], lo, hi, scale,
-                      canvas.pixels, str(path) if path is not None else None, origin)
+                      image, str(path) if path is not None else None, origin)
     if path is not None:
         from .png import write_png
-        write_png(path, canvas.pixels)
+        write_png(path, image)
     return out
 
 
 _MARGIN_L, _MARGIN_T, _MARGIN_B, _MARGIN_R = 64, 58, 52, 130
+_GREY = (90, 90, 90)
 
 
-def _panel_canvas(w, h):
-    return Canvas(_MARGIN_L + w + _MARGIN_R, _MARGIN_T + h + _MARGIN_B)
+def _panel_figure(w, h):
+    return PixelFigure(_MARGIN_L + w + _MARGIN_R, _MARGIN_T + h + _MARGIN_B)
 
 
-def _colorbar(canvas, x, y, h, lo, hi, scale, qty):
-    canvas.colorbar(x + 24, y + 10, 18, h - 20, "viridis", lo, hi, scale,
-                    title=f"{qty} (1/sr)", size=11)
+def _colorbar(fig, x, y, h, lo, hi, scale, qty):
+    fig.colorbar(x + 24, y + 10, 18, h - 20, "viridis", lo, hi, scale,
+                 title=f"{qty} (1/sr)", size=11)
+
+
+def _data_axes(fig, x0, y0, w, h):
+    """Axes framing the image box [x0, x0 + w) × [y0, y0 + h) with data coordinates
+    u, v ∈ [0, 1] across it; its 1-pixel frame lies just outside the image pixels."""
+    ax = fig.axes(x0 - 1, y0 - 1, w + 2, h + 2)
+    ax.set_xlim(-1.0 / w, 1.0 + 1.0 / w)
+    ax.set_ylim(-1.0 / h, 1.0 + 1.0 / h)
+    for spine in ax.spines.values():
+        spine.set_linewidth(px_to_pt(1))
+    ax.tick_params(labelsize=px_to_pt(11), width=px_to_pt(1), length=5)
+    return ax
 
 
 def _draw_hd(sv, lo, hi, scale, panel_px, qty, title):
@@ -286,47 +300,44 @@ def _draw_hd(sv, lo, hi, scale, panel_px, qty, title):
     # image order: θh along x (left → right), θd along y (bottom → top)
     pixel_values = np.repeat(np.repeat(values.T[::-1], cy, 0), cx, 1)
     h, w = pixel_values.shape
-    canvas = _panel_canvas(w, h)
+    fig = _panel_figure(w, h)
     x0, y0 = _MARGIN_L, _MARGIN_T
-    canvas.paste(apply_colormap(scalar_to_unit(pixel_values, lo, hi, scale), "viridis",
-                                _NAN_COLOR), x0, y0)
-    canvas.frame(x0, y0, x0 + w, y0 + h)
+    fig.image(apply_colormap(scalar_to_unit(pixel_values, lo, hi, scale), "viridis",
+                             _NAN_COLOR), x0, y0)
+    ax = _data_axes(fig, x0, y0, w, h)
     th_axis = sv["theta_h_axis"]
     ulo = float(warp_forward(th_axis.warp, th_axis.range[0]))
     uhi = float(warp_forward(th_axis.warp, th_axis.range[1]))
-    for deg in (0, 2, 5, 10, 20, 30, 45, 60, 90):
-        u = (float(warp_forward(th_axis.warp, math.radians(deg))) - ulo) / (uhi - ulo)
-        if not 0.0 <= u <= 1.0:
-            continue
-        px = x0 + u * w
-        canvas.fill(int(px), y0 + h, int(px) + 1, y0 + h + 5, (0, 0, 0))
-        canvas.text(f"{deg}", px, y0 + h + 7, 11, anchor="ct")
+    xt = [(deg, (float(warp_forward(th_axis.warp, math.radians(deg))) - ulo) / (uhi - ulo))
+          for deg in (0, 2, 5, 10, 20, 30, 45, 60, 90)]
+    xt = [(d, u) for d, u in xt if 0.0 <= u <= 1.0]
+    ax.set_xticks([u for _, u in xt], [f"{d}" for d, _ in xt])
     warp_note = f", {th_axis.warp}-spaced" if th_axis.warp != "linear" else ""
-    canvas.text(f"θh (degrees{warp_note})", x0 + w / 2, y0 + h + 24, 12, anchor="ct")
+    ax.set_xlabel(f"θh (degrees{warp_note})", fontsize=px_to_pt(12))
     td_axis = sv["theta_d_axis"]
-    for deg in range(0, 91, 15):
-        v = (math.radians(deg) - td_axis.range[0]) / (td_axis.range[1] - td_axis.range[0])
-        py = y0 + h - v * h
-        canvas.fill(x0 - 5, int(py), x0, int(py) + 1, (0, 0, 0))
-        canvas.text(f"{deg}", x0 - 7, py, 11, anchor="rm")
-    canvas.text("θd (degrees)", 14, y0 + h / 2, 12, anchor="lm", rotate=True)
+    span = td_axis.range[1] - td_axis.range[0]
+    ax.set_yticks([(math.radians(d) - td_axis.range[0]) / span for d in range(0, 91, 15)],
+                  [f"{d}" for d in range(0, 91, 15)])
+    ax.set_ylabel("θd (degrees)", fontsize=px_to_pt(12))
     fx = sv["fixed"]
     fixed = ", ".join(f"{'φd' if k == 'phi_d' else 'φh'} = {v:.4g}°" for k, v in fx.items())
     note = "table cells" if sv["exact_cells"] else "evaluated at cell centres"
-    canvas.text(title or f"{sv['label']}: θh × θd at {fixed}", x0, 8, 13)
-    canvas.text(f"{note}; grey: no value (below the horizon)", x0, 26, 10, (90, 90, 90))
-    _colorbar(canvas, x0 + w, y0, h, lo, hi, scale, qty)
-    return canvas, pixel_values, (x0, y0)
+    fig.text(title or f"{sv['label']}: θh × θd at {fixed}", x0, 8, 13)
+    fig.text(f"{note}; grey: no value (below the horizon)", x0, 26, 10, _GREY)
+    _colorbar(fig, x0 + w, y0, h, lo, hi, scale, qty)
+    return fig, pixel_values, (x0, y0)
 
 
 def _draw_hemisphere(sv, lo, hi, scale, qty, title):
+    from matplotlib.patches import Circle
     values = sv["values"]
     n = values.shape[0]
-    canvas = _panel_canvas(n, n)
+    fig = _panel_figure(n, n)
     x0, y0 = _MARGIN_L, _MARGIN_T
     rgb = apply_colormap(scalar_to_unit(values, lo, hi, scale), "viridis", _NAN_COLOR)
     rgb[~sv["inside"]] = 255
-    canvas.paste(rgb, x0, y0)
+    fig.image(rgb, x0, y0)
+    ov = fig.overlay()
     cx, cy, r = x0 + n / 2, y0 + n / 2, n / 2
     proj = sv["projection"]
 
@@ -334,28 +345,30 @@ def _draw_hemisphere(sv, lo, hi, scale, qty, title):
         t = math.radians(theta_deg)
         return r * (theta_deg / 90.0 if proj == "equidistant" else math.sin(t))
 
+    white, line = (1.0, 1.0, 1.0), px_to_pt(1)
     for deg in (30, 60):
-        canvas.circle(cx, cy, radius(deg), (255, 255, 255), 1.0)
-        canvas.text(f"{deg}°", cx + radius(deg) + 2, cy + 2, 10, (255, 255, 255))
-    canvas.circle(cx, cy, r, (0, 0, 0), 1.0)
+        ov.add_patch(Circle((cx, cy), radius(deg), fill=False, edgecolor=white, linewidth=line))
+        fig.text(f"{deg}°", cx + radius(deg) + 2, cy + 2, 10, (255, 255, 255))
+    ov.add_patch(Circle((cx, cy), r, fill=False, edgecolor="black", linewidth=line))
     for k in range(4):
         a = k * 0.5 * math.pi
-        canvas.segment(cx, cy, cx + r * math.cos(a), cy - r * math.sin(a), (255, 255, 255),
-                       0.6)
-    canvas.text("φo = 0°", cx + r + 6, cy, 11, anchor="lm")
-    canvas.text("90°", cx, cy - r - 4, 11, anchor="cb")
-    canvas.text("180°", cx - r - 6, cy, 11, anchor="rm")
-    canvas.text("270°", cx, cy + r + 4, 11, anchor="ct")
+        ov.plot([cx, cx + r * math.cos(a)], [cy, cy - r * math.sin(a)], color=white,
+                linewidth=px_to_pt(0.6))
+    fig.text("φo = 0°", cx + r + 6, cy, 11, anchor="lm")
+    fig.text("90°", cx, cy - r - 4, 11, anchor="cb")
+    fig.text("180°", cx - r - 6, cy, 11, anchor="rm")
+    fig.text("270°", cx, cy + r + 4, 11, anchor="ct")
     ti, pi_ = sv["fixed"]["theta_i"], sv["fixed"]["phi_i"]
     for theta_deg, phi_deg, color, tag in ((ti, pi_, (230, 60, 30), "wi"),
                                            (ti, pi_ + 180.0, (255, 255, 255), "mirror")):
         rr = radius(theta_deg)
         px = cx + rr * math.cos(math.radians(phi_deg))
         py = cy - rr * math.sin(math.radians(phi_deg))
-        canvas.circle(px, py, 5, color, 2.0)
-        canvas.text(tag, px + 7, py - 7, 10, color, anchor="lb")
-    canvas.text(title or f"{sv['label']}: f(wi, ωo) at θi = {ti:g}°, φi = {pi_:g}°", x0, 8, 13)
-    canvas.text(f"view from above, {proj} projection (θo circles at 30°, 60°, 90°)", x0, 26,
-                10, (90, 90, 90))
-    _colorbar(canvas, x0 + n + 30, y0, n, lo, hi, scale, qty)
-    return canvas, values, (x0, y0)
+        ov.add_patch(Circle((px, py), 5, fill=False, edgecolor=tuple(c / 255 for c in color),
+                            linewidth=px_to_pt(2)))
+        fig.text(tag, px + 7, py - 7, 10, color, anchor="lb")
+    fig.text(title or f"{sv['label']}: f(wi, ωo) at θi = {ti:g}°, φi = {pi_:g}°", x0, 8, 13)
+    fig.text(f"view from above, {proj} projection (θo circles at 30°, 60°, 90°)", x0, 26,
+             10, _GREY)
+    _colorbar(fig, x0 + n + 30, y0, n, lo, hi, scale, qty)
+    return fig, values, (x0, y0)

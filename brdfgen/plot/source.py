@@ -76,18 +76,24 @@ class ReferenceSource(Source):
     precision: str = "float32"
     device: str | None = None
     label: str = ""
+    progress: bool = True
     kind: str = field(default="reference", init=False)
 
     def __post_init__(self):
         self.label = self.label or f"{self.material.name} (Monte Carlo, {self.samples} spp)"
 
     def evaluate_with_error(self, wi, wo):
-        """(f, standard error), each (..., 3) in 1/sr."""
+        """(f, standard error), each (..., 3) in 1/sr; a progress bar on stderr while the
+        walks run (on a terminal, after 2 s; ``progress=False`` silences it)."""
         # imported here: the Monte Carlo module pulls in its kernels' twins, and most
         # plots never need it
-        from ..montecarlo import mc_evaluate
-        f, se = mc_evaluate(self.material, wi, wo, samples=self.samples, seed=self.seed,
-                            backend=self.backend, precision=self.precision, device=self.device)
+        from ..montecarlo import BLOCK, mc_evaluate
+        from ..progress import Progress
+        with Progress(None, f"{self.material.name}: Monte Carlo reference",
+                      unit=f"x{BLOCK} walks", enabled=self.progress) as bar:
+            f, se = mc_evaluate(self.material, wi, wo, samples=self.samples, seed=self.seed,
+                                backend=self.backend, precision=self.precision,
+                                device=self.device, progress=bar)
         return np.asarray(f, np.float64), np.asarray(se, np.float64)
 
     def evaluate(self, wi, wo) -> np.ndarray:
