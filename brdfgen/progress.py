@@ -62,7 +62,8 @@ class Progress:
         self.total = max(int(total), 1) if total is not None else None
         self.done = 0
         self._started = False
-        self._bar = tqdm(total=self.total, desc=label, unit=unit, unit_scale=True,
+        # SI prefixes (12.3M cells) for the big counts of cells; small counts as they are
+        self._bar = tqdm(total=self.total, desc=label, unit=unit, unit_scale=unit == "cells",
                          file=stream if stream is not None else sys.stderr,
                          disable=None if self.enabled else True, delay=delay,
                          mininterval=interval, leave=True, dynamic_ncols=True)

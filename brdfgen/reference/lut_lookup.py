@@ -6,6 +6,11 @@ file documents the layout).  Coordinates are physical (μ, α, η, κ), clamped 
 range, warped, interpolated multilinearly in the warped coordinates with the end samples
 held beyond the first/last cell centre -- the rule of :meth:`brdfgen.io.Dataset.sample`.
 Coordinates broadcast against each other.
+
+Why not scipy.interpolate.RegularGridInterpolator: it interpolates linearly in the
+physical coordinates, while these LUTs are linear in the warped ones (√μ, √α, log η),
+with clamped ends and descending axes; and as the twin of ``lut_lookup.h`` this function
+must do the kernel's arithmetic on the kernel's packed array, term for term.
 """
 
 from __future__ import annotations

@@ -5,6 +5,12 @@ with NumPy uint64 products, vectorised over any number of counters, bit-identica
 copy PyOpenCL ships (tests/test_mc_rng.py checks it against the device and the
 Random123 known-answer vectors).  Counter = (stream, sample, event, tag), key = the
 64-bit seed split into two words; see the header for why.
+
+Why our own twin and not numpy.random.Philox: numpy's bit generator is Philox4x64-10, not
+the 4x32-10 variant the kernel (and PyOpenCL's copy) uses, and it draws a stream from one
+counter at a time.  The twin must give, vectorised over millions of counters at once, the
+very words and uniforms the OpenCL kernel draws for each (stream, sample, event, tag) --
+the house rule that every kernel function has a float64 NumPy twin of the same name.
 """
 
 from __future__ import annotations
