@@ -1,7 +1,7 @@
 """Lazy, headless access to pyvista/VTK (formats-and-luts.md §4, toolchain.md §3).
 
 Nothing here is imported until a plot is rendered, so ``import brdfgen.plot`` stays cheap
-and works where no OpenGL is needed (the 2D plots only use VTK's FreeType text renderer).
+and works where no OpenGL is needed (the 2D plots are drawn with matplotlib, not VTK).
 """
 
 from __future__ import annotations
