@@ -24,17 +24,16 @@ import numpy as np
 
 from .conventions import ALPHA_MAX, ALPHA_MIN
 from .errors import InputError
+# the packed layout of pack() and the interface limit: kernels/layer_layout.h, read there
+from .reference.layer_layout import (LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI,  # noqa: F401
+                                     LAYER_ETA, LAYER_HG_G, LAYER_K, LAYER_KIND,
+                                     LAYER_KIND_CONDUCTOR, LAYER_KIND_DIELECTRIC,
+                                     LAYER_KIND_MEDIUM, LAYER_SIGMA_A, LAYER_SIGMA_S,
+                                     LAYER_SIN_PHI, LAYER_STRIDE, LAYER_THICKNESS,
+                                     MAX_INTERFACES)
 
 __all__ = ["Interface", "Medium", "Material", "BrdfgenWarning", "LAYER_STRIDE"]
 
-# Packed layout of one layer; must equal kernels/layer_layout.h (tests/test_material.py).
-LAYER_KIND_DIELECTRIC, LAYER_KIND_CONDUCTOR, LAYER_KIND_MEDIUM = 0, 1, 2
-LAYER_KIND, LAYER_ETA, LAYER_K = 0, 1, 4
-LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_SIN_PHI = 7, 8, 9, 10
-LAYER_THICKNESS, LAYER_SIGMA_A, LAYER_SIGMA_S, LAYER_HG_G = 11, 12, 15, 16
-LAYER_STRIDE = 17
-#: Interfaces per stack the kernels accept (kernels/layered.h).
-MAX_INTERFACES = 8
 
 
 class BrdfgenWarning(UserWarning):
@@ -256,7 +255,7 @@ class Material:
         n_interfaces = sum(isinstance(x, Interface) for x in self.layers)
         if n_interfaces > MAX_INTERFACES:
             raise InputError(where, f"{n_interfaces} interfaces; at most {MAX_INTERFACES} "
-                             "are supported (kernels/layered.h MAX_INTERFACES)")
+                             "are supported (kernels/layer_layout.h MAX_INTERFACES)")
         for i, layer in enumerate(self.layers):
             if isinstance(layer, Interface) and layer.is_conductor and i != len(self.layers) - 1:
                 raise InputError(f"{where}[{i}]", "a conductor must be the last layer "

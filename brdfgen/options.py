@@ -1,13 +1,14 @@
 """Named options of the analytic layered model (DESIGN.md §2): every choice the literature
 disagrees on is an option, so the accuracy benchmark can compare them.
 
-The kernel sees them as the bit field of ``kernels/model_options.h``.
+The kernel sees them as the bit field of ``kernels/model_options.h`` (:meth:`ModelOptions.bits`).
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from .cl.headers import header_defines
 from .errors import InputError
 
 __all__ = ["ModelOptions", "ENERGY_MODES", "S_MODES", "COSINE_MODES"]
@@ -16,10 +17,18 @@ ENERGY_MODES = ("fresnel", "fgd", "fgd_tir")
 S_MODES = ("normal", "angular")
 COSINE_MODES = ("view", "half")
 
-OPT_ENERGY_MASK = 3
-OPT_S_ANGULAR = 4
-OPT_HALF_VECTOR = 8
-OPT_EXACT_TOP = 16
+# The bits, read from kernels/model_options.h (their one definition).
+_H = header_defines("model_options.h")
+OPT_ENERGY_MASK = _H["OPT_ENERGY_MASK"]
+OPT_ENERGY_FRESNEL = _H["OPT_ENERGY_FRESNEL"]
+OPT_ENERGY_FGD = _H["OPT_ENERGY_FGD"]
+OPT_ENERGY_FGD_TIR = _H["OPT_ENERGY_FGD_TIR"]
+OPT_S_ANGULAR = _H["OPT_S_ANGULAR"]
+OPT_HALF_VECTOR = _H["OPT_HALF_VECTOR"]
+OPT_EXACT_TOP = _H["OPT_EXACT_TOP"]
+#: energy mode -> its back-end code in the OPT_ENERGY_MASK bits
+_ENERGY_BITS = {"fresnel": OPT_ENERGY_FRESNEL, "fgd": OPT_ENERGY_FGD,
+                "fgd_tir": OPT_ENERGY_FGD_TIR}
 
 
 @dataclass(frozen=True)
@@ -74,7 +83,7 @@ class ModelOptions:
         return asdict(self)
 
     def bits(self) -> int:
-        b = ENERGY_MODES.index(self.energy)
+        b = _ENERGY_BITS[self.energy]
         if self.s_mode == "angular":
             b |= OPT_S_ANGULAR
         if self.cosine == "half":

@@ -31,12 +31,13 @@ __kernel void bake_table(const uint start, const int n, const int param,
 }
 
 /* Rows [row_start, row_start + n_rows) of a Rusinkiewicz table (table_rows.h): work item g
- * writes the n3 cells of row row_start + g at g·n3 of the output planes.  The lobes are the
- * exact top interface (options & OPT_EXACT_TOP) with its Fresnel RGB at cos θd of sample
- * i2 from top_fresnel + 3 i2 (interface_fresnel_at), and, when `lobes` is non-zero, the
- * statistical lobes of the records row_lobes + i2 · (MAX_INTERFACES · LOBE_RECORD),
- * computed at μ0 = cos θd of sample i2 (half-vector recursion; the host routes other
- * options to bake_table).  Both per θd sample, not per row: a conductor's Fresnel costs
+ * writes the n3 cells of row row_start + g at g·n3 of the output planes.  The lobes
+ * (table_rows.h row_sum_lobes) are the exact top interface (options & OPT_EXACT_TOP) with
+ * its Fresnel RGB at cos θd of sample i2 from top_fresnel + 3 i2 (interface_fresnel_at;
+ * not read otherwise), and, when `lobes` is non-zero, the statistical lobes of the node
+ * row_lobes + i2 · (MAX_INTERFACES · LOBE_RECORD) (lobe_cache.h records), computed at
+ * μ0 = cos θd of sample i2 (half-vector recursion; the host routes other options to
+ * bake_table).  Both per θd sample, not per row: a conductor's Fresnel costs
  * more than a row of G2s. */
 __kernel void bake_table_rows(const uint row_start, const uint n_rows,
                               const uint n0, const uint n1, const uint n2, const uint n3,
@@ -57,26 +58,9 @@ __kernel void bake_table_rows(const uint row_start, const uint n_rows,
     real ctd = t2[i2], std = t2[n2 + i2];
     __global real *r = f_r + (size_t)g * n3, *gg = f_g + (size_t)g * n3, *b = f_b + (size_t)g * n3;
     row_clear(n3, r, gg, b);
-    int first = 0;
-    if (options & OPT_EXACT_TOP) {
-        __global const real *fr = top_fresnel + 3 * i2;
-        real3 e = (real3)(fr[0], fr[1], fr[2]);
-        row_add_lobe(e, layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y], layers[LAYER_COS_PHI],
-                     layers[LAYER_SIN_PHI], cth, sth, cph, sph, ctd, std, t3, t3 + n3, n3,
-                     r, gg, b);
-        first = 1;
-    }
-    if (lobes) {
-        __global const real *rec = row_lobes + i2 * (MAX_INTERFACES * LOBE_RECORD);
-        int n_lobes = (int)rec[7];
-        for (int k = first; k < n_lobes; ++k) {
-            __global const real *q = rec + k * LOBE_RECORD;
-            real3 e = (real3)(q[0], q[1], q[2]);
-            if (!(e.x + e.y + e.z > R(0.0))) continue;
-            row_add_lobe(e, q[3], q[4], q[5], q[6], cth, sth, cph, sph, ctd, std, t3, t3 + n3,
-                         n3, r, gg, b);
-        }
-    }
+    row_sum_lobes(options, layers, top_fresnel + 3 * i2,
+                  row_lobes + i2 * (MAX_INTERFACES * LOBE_RECORD), lobes, cth, sth, cph, sph,
+                  ctd, std, t3, t3 + n3, n3, r, gg, b);
     row_finish(cth, sth, ctd, std, t3, n3, r, gg, b);
 }
 

@@ -5,7 +5,8 @@
  * State of "everything above the current layer": reflectances R↓ (seen from the top) and
  * R↑ (seen from below), transmittances T↓, T↑ (RGB); their covariances in h-space; the
  * cumulative Jacobians J0i, Ji0; the propagated cosine μ of the central path.  Lobe k =
- * paths that reach interface k and go no deeper.  Twin: brdfgen/reference/layered.py.
+ * paths that reach interface k and go no deeper; lobe_cache.h sums them into f.
+ * Twin: brdfgen/reference/layered.py.
  */
 #ifndef BRDFGEN_LAYERED_H
 #define BRDFGEN_LAYERED_H
@@ -14,12 +15,11 @@
 #include "frame.h"
 #include "fresnel.h"
 #include "layer_layout.h"
+#include "lobe_cache.h"
 #include "lut_lookup.h"
 #include "microfacet_interface.h"
 #include "model_options.h"
 
-/* Interfaces per stack the kernels accept (brdfgen/material.py enforces it). */
-#define MAX_INTERFACES 8
 /* Lower bound of the propagated cosine (HDRP ComputeAdding): d/μ and J stay finite. */
 #define MU_MIN R(1e-4)
 
@@ -60,13 +60,8 @@ inline real3 medium_transmittance(real thickness, real3 sigma_a, real sigma_s, r
 inline real3 interface_energy(real mu, real3 eta, real3 k, real alpha_eff, int options,
                               __global const real *lut_fgd)
 {
-    if ((options & OPT_ENERGY_MASK) == OPT_ENERGY_FRESNEL) {
-        if (k.x > R(0.0) || k.y > R(0.0) || k.z > R(0.0))
-            return (real3)(fresnel_conductor(mu, eta.x, k.x), fresnel_conductor(mu, eta.y, k.y),
-                           fresnel_conductor(mu, eta.z, k.z));
-        return (real3)(fresnel_dielectric(mu, eta.x), fresnel_dielectric(mu, eta.y),
-                       fresnel_dielectric(mu, eta.z));
-    }
+    if ((options & OPT_ENERGY_MASK) == OPT_ENERGY_FRESNEL)
+        return interface_fresnel_rgb(mu, eta, k);
     return (real3)(lut_lookup4(lut_fgd, mu, alpha_eff, eta.x, k.x),
                    lut_lookup4(lut_fgd, mu, alpha_eff, eta.y, k.y),
                    lut_lookup4(lut_fgd, mu, alpha_eff, eta.z, k.z));
@@ -92,9 +87,7 @@ inline int layered_lobes(__global const real *layers, int n_layers, real mu0, in
         real j_dn = R(1.0), mu_t = mu, eta_s = R(1.0);
         int is_interface = kind != LAYER_KIND_MEDIUM;
         if (!is_interface) {
-            real3 sigma_a = (real3)(layer[LAYER_SIGMA_A], layer[LAYER_SIGMA_A + 1],
-                                    layer[LAYER_SIGMA_A + 2]);
-            real3 tau = medium_transmittance(layer[LAYER_THICKNESS], sigma_a,
+            real3 tau = medium_transmittance(layer[LAYER_THICKNESS], layer_sigma_a(layer),
                                              layer[LAYER_SIGMA_S], mu);
             real var = layer[LAYER_SIGMA_S] > R(0.0) ? hg_variance(layer[LAYER_HG_G]) : R(0.0);
             r = zero3; rr_up = zero3; tt_dn = tau; tt_up = tau;
@@ -102,9 +95,8 @@ inline int layered_lobes(__global const real *layers, int n_layers, real mu0, in
         } else {
             int conductor = kind == LAYER_KIND_CONDUCTOR;
             real inv_above = R(1.0) / eta_above;
-            real3 eta = (real3)(layer[LAYER_ETA], layer[LAYER_ETA + 1], layer[LAYER_ETA + 2])
-                        * inv_above;
-            real3 k = (real3)(layer[LAYER_K], layer[LAYER_K + 1], layer[LAYER_K + 2]) * inv_above;
+            real3 eta = layer_eta(layer) * inv_above;
+            real3 k = layer_k(layer) * inv_above;
             eta_s = avg3(eta);
             /* Snell on the central path: cos²θt = (η² − 1 + μ²)/η², so that an
              * index-matched layer (η = 1) passes μ through exactly even at grazing angles */
@@ -180,24 +172,6 @@ inline int layered_lobes(__global const real *layers, int n_layers, real mu0, in
     return n_lobes;
 }
 
-inline real3 layer_eta(__global const real *layer)
-{
-    return (real3)(layer[LAYER_ETA], layer[LAYER_ETA + 1], layer[LAYER_ETA + 2]);
-}
-
-inline real3 layer_k(__global const real *layer)
-{
-    return (real3)(layer[LAYER_K], layer[LAYER_K + 1], layer[LAYER_K + 2]);
-}
-
-/* Exact microfacet reflection of the top interface alone (relative IOR = absolute: the outside is air). */
-inline real3 top_interface_brdf(real3 wi, real3 wo, __global const real *layer)
-{
-    return interface_reflection_rgb(wi, wo, layer[LAYER_ALPHA_X], layer[LAYER_ALPHA_Y],
-                                    layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI],
-                                    layer_eta(layer), layer_k(layer));
-}
-
 /* Covariance → (α_u, α_v) along the principal axes (clamped to [1e-4, 1]) and the u axis
  * direction (cos ψ, sin ψ), as a real4 (α_u, α_v, cos ψ, sin ψ). */
 inline real4 lobe_to_ggx(real3 cov)
@@ -209,95 +183,72 @@ inline real4 lobe_to_ggx(real3 cov)
     return (real4)(au, av, c, s);
 }
 
-/* f(wi, wo) of the stack: Σ_k e_k D_k G2_k / (4 cos θi cos θo) (DESIGN.md §2). */
+/* Lobe k of the recursion as a GGX lobe (lobe_cache.h): its energy and lobe_to_ggx. */
+inline ggx_lobe statistical_lobe(layer_lobe l)
+{
+    real4 a = lobe_to_ggx(l.cov);
+    ggx_lobe g;
+    g.energy = l.energy;
+    g.alpha_u = a.x;
+    g.alpha_v = a.y;
+    g.cos_psi = a.z;
+    g.sin_psi = a.w;
+    return g;
+}
+
+/* f(wi, wo) of the stack: Σ_k e_k D_k G2_k / (4 cos θi cos θo) (docs/design.md §2), the
+ * lobes from the recursion at this pair's μ0 (lobe_cache.h sum_lobes). */
 inline real3 layered_brdf(real3 wi, real3 wo, __global const real *layers, int n_layers,
                           __global const real *lut_fgd, __global const real *lut_tir,
                           int options)
 {
-    const real3 zero3 = (real3)(R(0.0), R(0.0), R(0.0));
-    if (!(wi.z > R(0.0)) || !(wo.z > R(0.0))) return zero3;
+    if (!(wi.z > R(0.0)) || !(wo.z > R(0.0))) return (real3)(R(0.0), R(0.0), R(0.0));
     layer_lobe lobes[MAX_INTERFACES];
     int n = layered_lobes(layers, n_layers, recursion_cosine(wi, wo, options), options,
                           lut_fgd, lut_tir, lobes);
-    real3 f = zero3;
-    int first = 0;
-    if (options & OPT_EXACT_TOP) {
-        f = top_interface_brdf(wi, wo, layers);
-        first = 1;
-    }
-    for (int k = first; k < n; ++k) {
-        if (!(avg3(lobes[k].energy) > R(0.0))) continue;
-        real4 g = lobe_to_ggx(lobes[k].cov);
-        real3 wm;
-        real dg = microfacet_reflection_dg(to_layer_frame(wi, g.z, g.w),
-                                           to_layer_frame(wo, g.z, g.w), g.x, g.y, &wm);
-        f += lobes[k].energy * dg;
-    }
-    return f;
+    ggx_lobe g[MAX_INTERFACES];
+    for (int k = first_statistical_lobe(options); k < n; ++k) g[k] = statistical_lobe(lobes[k]);
+    return sum_lobes(wi, wo, layers, options, g, n);
 }
 
 /* ---- Lobe cache ------------------------------------------------------------------
  * The recursion depends on the directions only through the scalar μ0 (cos θo in view
  * mode, |wi·h| in half mode; the layer rotations enter the covariances, not μ0), so the
  * lobes are a function of one variable.  Tables evaluate millions of pairs: they tabulate
- * the lobes once on LOBE_CACHE nodes μ0_j = j/(n − 1) (kernel layered_lobe_table in
- * eval_brdf.cl) and interpolate linearly in μ0, leaving per pair only n_lobes × (D, G2).
- * The interpolation error is measured by the accuracy benchmark (tests bound it).
- * Record of one lobe at one node: e.r, e.g, e.b, α_u, α_v, cos ψ, sin ψ, and in slot 0
- * the number of lobes (else 0). */
-#define LOBE_RECORD 8
+ * the lobes once on n nodes μ0_j = j/(n − 1) (kernel layered_lobe_table in eval_brdf.cl;
+ * records of lobe_cache.h) and interpolate linearly in μ0, leaving per pair only
+ * n_lobes × (D, G2).  The interpolation error is measured by the accuracy benchmark
+ * (tests bound it). */
 
-/* Write the records of all MAX_INTERFACES lobe slots for one μ0 (unused slots: e = 0). */
+/* Write the records of all MAX_INTERFACES lobe slots for one μ0 (unused slots: e = 0,
+ * α = 1, ψ = 0); record 0 carries the lobe count. */
 inline void layered_lobe_records(__global const real *layers, int n_layers, real mu0,
                                  int options, __global const real *lut_fgd,
-                                 __global const real *lut_tir, __global real *rec)
+                                 __global const real *lut_tir, __global real *node)
 {
     layer_lobe lobes[MAX_INTERFACES];
     int n = layered_lobes(layers, n_layers, mu0, options, lut_fgd, lut_tir, lobes);
-    for (int k = 0; k < MAX_INTERFACES; ++k) {
-        __global real *r = rec + k * LOBE_RECORD;
-        real4 g = k < n ? lobe_to_ggx(lobes[k].cov) : (real4)(R(1.0), R(1.0), R(1.0), R(0.0));
-        real3 e = k < n ? lobes[k].energy : (real3)(R(0.0), R(0.0), R(0.0));
-        r[0] = e.x; r[1] = e.y; r[2] = e.z;
-        r[3] = g.x; r[4] = g.y; r[5] = g.z; r[6] = g.w;
-        /* the pad of slot 0 carries the lobe count, so readers loop over real lobes only */
-        r[7] = k == 0 ? (real)n : R(0.0);
-    }
+    for (int k = 0; k < MAX_INTERFACES; ++k)
+        lobe_write(k < n ? statistical_lobe(lobes[k]) : unused_lobe(),
+                   k == 0 ? (real)n : R(0.0), node + k * LOBE_RECORD);
 }
 
-/* f(wi, wo) from the lobe cache (n_nodes ≥ 2 records of MAX_INTERFACES lobes each). */
+/* f(wi, wo) from the lobe cache (n_nodes ≥ 2 nodes of MAX_INTERFACES records each): the
+ * lobes of the two nodes around this pair's μ0, interpolated (lobe_mix), summed. */
 inline real3 layered_brdf_cached(real3 wi, real3 wo, __global const real *layers,
                                  int options, __global const real *cache, int n_nodes)
 {
-    const real3 zero3 = (real3)(R(0.0), R(0.0), R(0.0));
-    if (!(wi.z > R(0.0)) || !(wo.z > R(0.0))) return zero3;
+    if (!(wi.z > R(0.0)) || !(wo.z > R(0.0))) return (real3)(R(0.0), R(0.0), R(0.0));
     real t = clamp01(recursion_cosine(wi, wo, options)) * (real)(n_nodes - 1);
     int j = min((int)t, n_nodes - 2);
     real w = t - (real)j;
     __global const real *a = cache + j * (MAX_INTERFACES * LOBE_RECORD);
     __global const real *b = a + MAX_INTERFACES * LOBE_RECORD;
-    real3 f = zero3;
-    int first = 0;
-    if (options & OPT_EXACT_TOP) {
-        f = top_interface_brdf(wi, wo, layers);
-        first = 1;
-    }
-    int n_lobes = (int)a[7];
-    for (int k = first; k < n_lobes; ++k) {
-        __global const real *ra = a + k * LOBE_RECORD, *rb = b + k * LOBE_RECORD;
-        real3 e = mix((real3)(ra[0], ra[1], ra[2]), (real3)(rb[0], rb[1], rb[2]), w);
-        if (!(e.x + e.y + e.z > R(0.0))) continue;
-        real au = mix(ra[3], rb[3], w), av = mix(ra[4], rb[4], w);
-        /* orientation: interpolate the unit vector (both records' ψ are from the same
-         * continuous eigenvector branch except at isotropy, where ψ does not matter) */
-        real c = mix(ra[5], rb[5], w), s = mix(ra[6], rb[6], w);
-        real n2 = c * c + s * s;
-        if (n2 > R(0.0)) { real inv = rsqrt(n2); c *= inv; s *= inv; } else { c = R(1.0); s = R(0.0); }
-        real3 wm;
-        f += e * microfacet_reflection_dg(to_layer_frame(wi, c, s), to_layer_frame(wo, c, s),
-                                          au, av, &wm);
-    }
-    return f;
+    int n = lobe_count(a);
+    ggx_lobe g[MAX_INTERFACES];
+    for (int k = first_statistical_lobe(options); k < n; ++k)
+        g[k] = lobe_mix(lobe_read(a + k * LOBE_RECORD), lobe_read(b + k * LOBE_RECORD), w);
+    return sum_lobes(wi, wo, layers, options, g, n);
 }
 
 #endif

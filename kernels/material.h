@@ -2,16 +2,18 @@
  * kernel (evaluation, table baking, previews) calls.
  *
  * Kernels declare the material with MATERIAL_PARAMS in their parameter list and pass it on
- * with MATERIAL_ARGS; brdfgen/model.py builds the matching argument list
- * (material_kernel_args).  layers: n_layers packed rows (layer_layout.h); lut_fgd, lut_tir:
- * packed LUTs for the FGD energy back-ends (a 1-element dummy when unused); options: the
- * model's option bits (model_options.h); lobe_cache, lobe_cache_nodes: the tabulated lobes
- * of layered.h's lobe cache (nodes = 0: evaluate the recursion per pair, exactly).
+ * with MATERIAL_ARGS; brdfgen/model.py builds the matching arguments (MaterialArgs, in
+ * this order).  layers: n_layers packed rows (layer_layout.h); lut_fgd, lut_tir: packed
+ * LUTs for the FGD energy back-ends (a 1-element dummy when unused); options: the model's
+ * option bits (model_options.h); lobe_cache, lobe_cache_nodes: the tabulated lobes of
+ * layered.h's lobe cache (lobe_cache.h records; nodes = 0: evaluate the recursion per
+ * pair, exactly).  Twin: brdfgen/reference/material.py.
  */
 #ifndef BRDFGEN_MATERIAL_H
 #define BRDFGEN_MATERIAL_H
 #include "brdfgen_real.h"
 #include "layer_layout.h"
+#include "lobe_cache.h"
 #include "model_options.h"
 #include "microfacet_interface.h"
 #include "layered.h"

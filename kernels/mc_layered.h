@@ -243,15 +243,9 @@ inline mc_sample mc_sample_interface(__global const real *iface, real3 v, int fl
     real vm = dot(vl, m);
     real g1 = smith_g1(vl, ax, ay);
     if (!(vm > R(0.0)) || !(g1 > R(0.0))) return s;
-    real3 fr;
-    if (conductor) {
-        real3 e = mc_eta_rgb(iface), k = mc_k_rgb(iface);
-        fr = (real3)(fresnel_conductor(vm, e.x, k.x), fresnel_conductor(vm, e.y, k.y),
-                     fresnel_conductor(vm, e.z, k.z));
-    } else {
-        real F = fresnel_dielectric(vm, eta);
-        fr = (real3)(F, F, F);
-    }
+    /* the Fresnel factor of mc_interface_f's reflection, at the sampled normal */
+    real3 fr = conductor ? interface_fresnel_rgb(vm, mc_eta_rgb(iface), mc_k_rgb(iface))
+                         : interface_fresnel_rgb(vm, (real3)(eta, eta, eta), mc_zero3());
     int do_reflect;
     real3 factor;
     real pchoice = R(1.0);
@@ -330,6 +324,33 @@ inline real3 sample_hg(real3 w, real g, real u1, real u2)
     mc_onb(w, &t1, &t2);
     real3 wn = (sin_t * cphi) * t1 + (sin_t * sphi) * t2 + cos_t * w;
     return wn * rsqrt(dot(wn, wn));
+}
+
+/* The free flight of a walk travelling along w through the medium of `region` (the
+ * mc_stack row whose medium fields describe it) from depth *z: with scattering (σs > 0)
+ * a distance ℓ = −ln(1 − u)/σs sampled on σs alone, absorption staying a weight
+ * exp(−σa ℓ), so one scalar distance serves all three channels.  Returns 1 if the walk
+ * scatters inside the slab (*z the new depth, *beta times exp(−σa ℓ)); else 0, the walk
+ * reaching the slab's boundary along w (*beta times the absorption to it, Beer-Lambert
+ * for a non-scattering slab; *z unchanged). */
+inline int mc_free_flight(__global const real *region, real3 w, real u, real *z, real3 *beta)
+{
+    real d = region[MC_THICKNESS];
+    real3 sa = mc_sigma_a(region);
+    real ss = region[MC_SIGMA_S];
+    if (ss > R(0.0) && d > R(0.0)) {
+        real ell = -log(R(1.0) - u) / ss;
+        real zn = w.z < R(0.0) ? *z + ell * fabs(w.z) : *z - ell * fabs(w.z);
+        if (zn > R(0.0) && zn < d) {
+            *beta *= exp(-sa * ell);
+            *z = zn;
+            return 1;
+        }
+        *beta *= exp(-sa * ((w.z < R(0.0) ? d - *z : *z) / fabs(w.z)));
+    } else {
+        *beta *= mc_transmittance(sa, d, fabs(w.z));
+    }
+    return 0;
 }
 
 /* Russian roulette (pbrt-v4 LayeredBxDF): after MC_RR_DEPTH events a path whose largest
@@ -422,40 +443,27 @@ inline real3 mc_eval_sample(__global const real *stack, int n_if, real3 wi, real
         if (!mc_russian_roulette(&beta, eta_r * eta_r, depth, g)) break;
         mc_rng_next4(g, u);
         real d = above[MC_THICKNESS];
-        real3 sa = mc_sigma_a(above);
-        real ss = above[MC_SIGMA_S];
-        real3 ext = sa + ss;
-        if (ss > R(0.0) && d > R(0.0)) {
-            /* Free flight sampled on σs alone; absorption stays a weight exp(-σa ℓ), so
-             * one scalar distance serves all three channels. */
-            real ell = -log(R(1.0) - u[0]) / ss;
-            real zn = w.z < R(0.0) ? z + ell * fabs(w.z) : z - ell * fabs(w.z);
-            if (zn > R(0.0) && zn < d) {
-                beta *= exp(-sa * ell);
-                if (!mc_nonzero3(beta)) break;
-                z = zn;
-                real hg = above[MC_HG_G];
-                real3 wn = sample_hg(w, hg, u[2], u[3]);
-                if (r <= r_nee && light_ok) {
-                    /* NEE along -wl (no cosine at a medium vertex). */
-                    real p = hg_phase(dot(w, ua), hg);
-                    real wmis = top_delta ? R(1.0) : mc_power_heuristic(light_pdf, p);
-                    f += beta * mc_transmittance(ext, z, fabs(ua.z))
-                         * mc_light_transmittance(stack, r, fabs(ua.z))
-                         * (p * light_fpdf * wmis);
-                }
-                if (r == 1 && !top_delta && wn.z > MC_MIN_COS)  /* ... and straight out */
-                    f += mc_exit_connection(top, wi, wn, beta, hg_phase(dot(w, wn), hg), 0,
-                                            mc_transmittance(ext, z, wn.z));
-                w = wn;
-                if (!(fabs(w.z) > MC_MIN_COS)) break;
-                continue;
-            }
-            beta *= exp(-sa * ((w.z < R(0.0) ? d - z : z) / fabs(w.z)));
-        } else {
-            beta *= mc_transmittance(sa, d, fabs(w.z));
-        }
+        real3 ext = mc_sigma_a(above) + above[MC_SIGMA_S];
+        int scattered = mc_free_flight(above, w, u[0], &z, &beta);
         if (!mc_nonzero3(beta)) break;
+        if (scattered) {
+            real hg = above[MC_HG_G];
+            real3 wn = sample_hg(w, hg, u[2], u[3]);
+            if (r <= r_nee && light_ok) {
+                /* NEE along -wl (no cosine at a medium vertex). */
+                real p = hg_phase(dot(w, ua), hg);
+                real wmis = top_delta ? R(1.0) : mc_power_heuristic(light_pdf, p);
+                f += beta * mc_transmittance(ext, z, fabs(ua.z))
+                     * mc_light_transmittance(stack, r, fabs(ua.z))
+                     * (p * light_fpdf * wmis);
+            }
+            if (r == 1 && !top_delta && wn.z > MC_MIN_COS)  /* ... and straight out */
+                f += mc_exit_connection(top, wi, wn, beta, hg_phase(dot(w, wn), hg), 0,
+                                        mc_transmittance(ext, z, wn.z));
+            w = wn;
+            if (!(fabs(w.z) > MC_MIN_COS)) break;
+            continue;
+        }
         real3 v = -w;
         if (w.z < R(0.0)) {
             /* The interface below region r, hit from above. */
@@ -543,24 +551,13 @@ inline int mc_forward_sample(__global const real *stack, int n_if, real3 wi, int
         if (!mc_russian_roulette(&beta, R(1.0), depth, g)) break;
         mc_rng_next4(g, u);
         real d = above[MC_THICKNESS];
-        real3 sa = mc_sigma_a(above);
-        real ss = above[MC_SIGMA_S];
-        if (ss > R(0.0) && d > R(0.0)) {
-            real ell = -log(R(1.0) - u[0]) / ss;
-            real zn = w.z < R(0.0) ? z + ell * fabs(w.z) : z - ell * fabs(w.z);
-            if (zn > R(0.0) && zn < d) {
-                beta *= exp(-sa * ell);
-                if (!mc_nonzero3(beta)) break;
-                z = zn;
-                w = sample_hg(w, above[MC_HG_G], u[2], u[3]);
-                if (!(fabs(w.z) > MC_MIN_COS)) break;
-                continue;
-            }
-            beta *= exp(-sa * ((w.z < R(0.0) ? d - z : z) / fabs(w.z)));
-        } else {
-            beta *= mc_transmittance(sa, d, fabs(w.z));
-        }
+        int scattered = mc_free_flight(above, w, u[0], &z, &beta);
         if (!mc_nonzero3(beta)) break;
+        if (scattered) {
+            w = sample_hg(w, above[MC_HG_G], u[2], u[3]);
+            if (!(fabs(w.z) > MC_MIN_COS)) break;
+            continue;
+        }
         real3 v = -w;
         if (w.z < R(0.0)) {
             deepest = max(deepest, r);

@@ -5,7 +5,8 @@
  * therefore one value per row: each lobe's D(h) in its own frame, the exact top lobe's
  * Fresnel F(wi·h), and -- in the half-vector-driven recursion (μ0 = |wi·h|, Belcour 2018
  * §6.2; the default options) -- the lobes themselves, taken from records computed at the
- * table's own cos θd samples (layered.h layered_lobe_records, no interpolation).  Only wi,
+ * table's own cos θd samples (layered.h layered_lobe_records, no interpolation; which lobes
+ * f sums: lobe_cache.h).  Only wi,
  * wo and with them Smith's G2 change along the row, so a cell costs one G2 per lobe: two
  * square roots and one division (DESIGN.md §2's Σ_k e_k D_k G2_k / (4 cos θi cos θo)).
  *
@@ -18,7 +19,10 @@
 #define BRDFGEN_TABLE_ROWS_H
 #include "brdfgen_real.h"
 #include "frame.h"
+#include "layer_layout.h"
+#include "lobe_cache.h"
 #include "microfacet_ggx.h"
+#include "model_options.h"
 #include "table_param.h"
 
 /* h of a row: Rz(φh) Ry(θh) z, from the cosines and sines of θh and φh. */
@@ -77,6 +81,38 @@ inline void row_add_lobe(real3 e, real alpha_u, real alpha_v, real cos_psi, real
         f_r[j] += wr * g;
         f_g[j] += wg * g;
         f_b[j] += wb * g;
+    }
+}
+
+/* Add the row's lobes to its n cells: the exact top lobe (OPT_EXACT_TOP) -- the top
+ * interface's GGX (layers[0]) with energy top_fresnel[0..2], its Fresnel RGB at this row's
+ * cos θd (read only then) -- and, when `lobes` is non-zero, every statistical lobe of the lobe-cache node `node`
+ * (records computed at this row's μ0 = cos θd) from first_statistical_lobe on that
+ * carries energy (lobe_cache.h: the sum_lobes rule, one row at a time). */
+inline void row_sum_lobes(int options, __global const real *restrict layers,
+                          __global const real *restrict top_fresnel,
+                          __global const real *restrict node, int lobes,
+                          real cos_theta_h, real sin_theta_h, real cos_phi_h, real sin_phi_h,
+                          real cos_theta_d, real sin_theta_d,
+                          __global const real *restrict cos_pd,
+                          __global const real *restrict sin_pd, uint n,
+                          __global real *restrict f_r, __global real *restrict f_g,
+                          __global real *restrict f_b)
+{
+    int first = first_statistical_lobe(options);
+    if (first)
+        row_add_lobe((real3)(top_fresnel[0], top_fresnel[1], top_fresnel[2]), layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
+                     layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI], cos_theta_h, sin_theta_h,
+                     cos_phi_h, sin_phi_h, cos_theta_d, sin_theta_d, cos_pd, sin_pd, n,
+                     f_r, f_g, f_b);
+    if (!lobes) return;
+    int n_lobes = lobe_count(node);
+    for (int k = first; k < n_lobes; ++k) {
+        ggx_lobe g = lobe_read(node + k * LOBE_RECORD);
+        if (!lobe_has_energy(g.energy)) continue;
+        row_add_lobe(g.energy, g.alpha_u, g.alpha_v, g.cos_psi, g.sin_psi, cos_theta_h,
+                     sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d, sin_theta_d, cos_pd,
+                     sin_pd, n, f_r, f_g, f_b);
     }
 }
 

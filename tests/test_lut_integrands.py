@@ -8,7 +8,7 @@ from brdfgen.cl.device_call import call_device
 from brdfgen.lut.bake import run_cells, run_fgd
 from brdfgen.reference import lut_integrands as I
 from brdfgen.reference import lut_quadrature as Q
-from brdfgen.reference.lut_adaptive import reference_cell
+from brdfgen.lut.adaptive import reference_cell
 from brdfgen.reference.microfacet_ggx import smith_g1, smith_g2
 from conftest import random_directions
 

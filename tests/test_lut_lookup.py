@@ -7,7 +7,8 @@ import pytest
 from brdfgen.errors import InputError
 from brdfgen.io import Axis, Dataset
 from brdfgen.lut import bake_lut, pack_for_device
-from brdfgen.reference.lut_lookup import lut_lookup, lut_lookup3, lut_lookup4
+from brdfgen.cl.device_call import call_device
+from brdfgen.reference.lut_lookup import lut_lookup, lut_lookup3, lut_lookup4, lut_upper
 
 AX4 = [("cos_theta", 0.0, 1.0, 7, "sqrt", "nodes"), ("alpha", 0.0, 1.0, 5, "linear", "centers"),
        ("eta", 1 / 32, 4.0, 6, "log", "nodes"), ("kappa", 0.0, 10.0, 4, "square", "centers")]
@@ -47,6 +48,15 @@ def _device(runtime, precision, packed, coords):
     out = cla.empty(q, n, dtype)
     kernel(q, (n,), None, *[b.data for b in bufs], out.data, np.int32(n))
     return out.get()
+
+
+def test00_upper_index_matches_twin(runtime):
+    i = np.array([0, 0, 3, 4, 7, 8])
+    n = np.array([1, 2, 5, 5, 9, 9])
+    got = call_device(runtime, ["lut_lookup.h"], "u = lut_upper((int)j, (int)m);",
+                      dict(j=i, m=n), {"u": "int"})
+    np.testing.assert_array_equal(got["u"], lut_upper(i, n))
+    np.testing.assert_array_equal(lut_upper(i, n), [0, 1, 4, 4, 8, 8])
 
 
 @pytest.mark.parametrize("spec", [AX3, AX4], ids=["3d", "4d"])

@@ -60,6 +60,23 @@ def test01_scalar_functions(runtime, precision, rng):
         np.testing.assert_allclose(got[k], v, rtol=0, atol=_tol(precision) * 30, err_msg=k)
 
 
+def test01b_root_and_sort_match_twin(runtime, precision, rng):
+    """lut_root_t (a root as t where it is >= 0) and lut_sort (in place, ascending)."""
+    n = 3000
+    num, den = rng.normal(size=n), rng.normal(size=n)
+    num[:5], den[5:10] = 0.0, 0.0
+    alpha = 10 ** rng.uniform(-3, 0, n)
+    vals = rng.random((n, 6))
+    body = ("t = lut_root_t(num, den, al); real b[6]; "
+            "for (int j = 0; j < 6; ++j) b[j] = v[j]; lut_sort(b, 6); "
+            "for (int j = 0; j < 6; ++j) s[j] = b[j];")
+    got = call_device(runtime, HDR, body, dict(num=num, den=den, al=alpha),
+                      {"t": "real", "s": "real[6]"}, precision, rows={"v": vals})
+    np.testing.assert_allclose(got["t"], Q.lut_root_t(num, den, alpha), rtol=0,
+                               atol=_tol(precision))
+    np.testing.assert_array_equal(got["s"], Q.lut_sort(vals.astype(precision)))
+
+
 def test02_nodes_and_weights(runtime, precision, rng):
     n = 2000
     mu, alpha, _, _, _, _ = _cells(rng, n)

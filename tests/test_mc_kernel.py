@@ -409,3 +409,37 @@ def test12_nonzero3_matches_twin(runtime, precision):
                       {"nz": "int"}, precision)
     np.testing.assert_array_equal(out["nz"].astype(bool), t.mc_nonzero3(b))
     assert list(t.mc_nonzero3(b)) == [False, True, True, False, True]
+
+
+def test_free_flight_and_row_accessors_match_twin(runtime, precision, rng):
+    """mc_free_flight (scattering inside the slab or reaching its boundary) and the row
+    accessors against the twin."""
+    n = 6000
+    rows = _random_rows(rng, n)
+    rows[:, t.MC_THICKNESS] = np.where(rng.random(n) < 0.1, 0.0, rng.uniform(0.05, 2.0, n))
+    rows[:, t.MC_SIGMA_A:t.MC_SIGMA_A + 3] = rng.uniform(0.0, 2.0, (n, 3))
+    rows[:, t.MC_SIGMA_S] = np.where(rng.random(n) < 0.3, 0.0, rng.uniform(0.1, 5.0, n))
+    w = random_directions(rng, n, lower=True)
+    z = rng.random(n) * rows[:, t.MC_THICKNESS]
+    beta = rng.uniform(0.1, 1.0, (n, 3))
+    u = rng.random(n)
+    cast = lambda x: x.astype(precision).astype(np.float64)  # noqa: E731
+    rows, w, z, beta, u = cast(rows), cast(w), cast(z), cast(beta), cast(u)
+    body = ("real zz = z; real3 b = beta; sc = mc_free_flight(region, w, u, &zz, &b); "
+            "zo = zz; bo = b; eta = mc_eta_rgb(region); k = mc_k_rgb(region); "
+            "sa = mc_sigma_a(region); zero = mc_zero3();")
+    got = call_device(runtime, ["mc_layered.h"], body, dict(w=w, u=u, z=z, beta=beta),
+                      {"sc": "int", "zo": "real", "bo": "real3", "eta": "real3", "k": "real3",
+                       "sa": "real3", "zero": "real3"}, precision, rows={"region": rows})
+    sc, zo, bo = t.mc_free_flight(rows, w, u, z, beta)
+    # a flight ending next to the boundary may land on either side in float32
+    agree = got["sc"].astype(bool) == sc
+    assert agree.mean() > (0.999 if precision == "float32" else 1.0 - 1e-12)
+    tol = 2e-4 if precision == "float32" else 1e-11
+    np.testing.assert_allclose(got["zo"][agree], zo[agree], rtol=tol, atol=tol)
+    np.testing.assert_allclose(got["bo"][agree], bo[agree], rtol=tol, atol=1e-30)
+    for name, want in (("eta", t.mc_eta_rgb(rows)), ("k", t.mc_k_rgb(rows)),
+                       ("sa", t.mc_sigma_a(rows)), ("zero", np.broadcast_to(t.mc_zero3(),
+                                                                           (n, 3)))):
+        np.testing.assert_array_equal(got[name], want.astype(precision), name)
+    assert sc.any() and (~sc).any()

@@ -3,7 +3,7 @@
 For each LUT of the catalogue at its default settings it measures
 
 (a) the quadrature error at grid nodes against an independent float64 reference --
-    scipy's adaptive cubature over directions (:mod:`brdfgen.reference.lut_adaptive`),
+    scipy's adaptive cubature over directions (:mod:`brdfgen.lut.adaptive`),
     which shares nothing with the kernels' rule -- on a seeded sub-sample of the nodes
     with α > 0 (α = 0 nodes are closed forms), always including the smallest μ and α;
 (c) the same error for a range of sample counts (the convergence curve);
@@ -49,7 +49,7 @@ TYPICAL = "cos_theta >= 0.05, alpha >= 0.01"
 
 def _reference(spec, node: dict) -> np.ndarray:
     """Independent reference of the channels of ``spec`` at one node (float64)."""
-    from ..reference import lut_adaptive as ra
+    from ..lut import adaptive as ra
     from ..reference.lut_quadrature import (
         LUT_KIND_ALBEDO, LUT_KIND_DFG, LUT_KIND_DIELECTRIC, LUT_KIND_FGD, LUT_KIND_TIR,
     )

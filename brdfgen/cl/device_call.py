@@ -15,20 +15,24 @@ __all__ = ["call_device"]
 
 
 def call_device(runtime: Runtime, headers, body: str, inputs: dict, outputs: dict,
-                precision: str = "float64") -> dict:
+                precision: str = "float64", rows: dict | None = None) -> dict:
     """Run ``body`` once per element on the device.
 
     inputs: name -> array of shape (n,) (a ``real``) or (n, 3) (a ``real3``); all share n.
-    outputs: name -> "real" | "real3" | "int"; the body assigns them, e.g.
-    ``{"d": "real"}`` with body ``"d = ggx_d(wm, ax, ay);"``.
-    Returns name -> array (n,) or (n, 3) in the requested precision.
+    rows: name -> array (n, m): element i sees ``__global const real *name``, its row i
+    (for functions that read packed arrays, e.g. a layer of layer_layout.h).
+    outputs: name -> "real" | "real3" | "int" | "real[m]"; the body assigns them, e.g.
+    ``{"d": "real"}`` with body ``"d = ggx_d(wm, ax, ay);"``; a "real[m]" output is a
+    ``__global real *name`` to the element's m reals.
+    Returns name -> array (n,), (n, 3) or (n, m) in the requested precision.
     """
     import pyopencl as cl
     import pyopencl.array as cla
 
     dtype = runtime.check_precision(precision)
     arrays = {k: np.asarray(v, dtype=dtype) for k, v in inputs.items()}
-    n = {a.shape[0] for a in arrays.values()}
+    row_arrays = {k: np.asarray(v, dtype=dtype) for k, v in (rows or {}).items()}
+    n = {a.shape[0] for a in list(arrays.values()) + list(row_arrays.values())}
     if len(n) != 1:
         raise ValueError("all inputs must share their first dimension")
     n = n.pop()
@@ -44,9 +48,19 @@ def call_device(runtime: Runtime, headers, body: str, inputs: dict, outputs: dic
             params.append(f"__global const real *{name}_in")
             loads.append(f"real {name} = {name}_in[i];")
             bufs.append(np.ascontiguousarray(a.reshape(n)))
+    for name, a in row_arrays.items():
+        m = a.shape[1]
+        params.append(f"__global const real *{name}_rows")
+        loads.append(f"__global const real *{name} = {name}_rows + (size_t)i * {m};")
+        bufs.append(np.ascontiguousarray(a.reshape(n * m)))
     out_bufs = {}
     for name, kind in outputs.items():
-        if kind == "real3":
+        if kind.startswith("real["):
+            m = int(kind[5:-1])
+            params.append(f"__global real *{name}_out")
+            decls.append(f"__global real *{name} = {name}_out + (size_t)i * {m};")
+            out_bufs[name] = ("rows", m)
+        elif kind == "real3":
             comps = [f"{name}_out_{c}" for c in "xyz"]
             params += [f"__global real *{c}" for c in comps]
             decls.append(f"real3 {name} = (real3)(0, 0, 0);")
@@ -66,7 +80,8 @@ def call_device(runtime: Runtime, headers, body: str, inputs: dict, outputs: dic
     kernel = runtime.inline_kernel(src, "brdfgen_call", precision)
     q = runtime.queue
     dev_in = [cla.to_device(q, b) for b in bufs]
-    dev_out = {name: [cla.empty(q, n, dtype) for _ in range(m)] for name, m in out_bufs.items()}
+    dev_out = {name: [cla.empty(q, n * m[1], dtype)] if isinstance(m, tuple)
+               else [cla.empty(q, n, dtype) for _ in range(m)] for name, m in out_bufs.items()}
     args = [b.data for b in dev_in]
     for name in outputs:
         args += [b.data for b in dev_out[name]]
@@ -74,6 +89,9 @@ def call_device(runtime: Runtime, headers, body: str, inputs: dict, outputs: dic
     result = {}
     for name, m in out_bufs.items():
         parts = [b.get() for b in dev_out[name]]
-        result[name] = np.stack(parts, axis=-1) if m == 3 else parts[0]
+        if isinstance(m, tuple):
+            result[name] = parts[0].reshape(n, m[1])
+        else:
+            result[name] = np.stack(parts, axis=-1) if m == 3 else parts[0]
     cl.enqueue_barrier(q)
     return result

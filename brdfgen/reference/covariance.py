@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..cl.headers import header_defines
+
 __all__ = ["roughness_to_variance", "variance_to_roughness", "cov_rotated_diag",
            "cov_principal", "hg_variance", "H_ALPHA_MAX"]
 
 #: α is clamped below 1 before h(α) = α^1.1/(1 − α^1.1) (Belcour's conversions.h clamps
 #: to 0.9999), so h stays finite.
-H_ALPHA_MAX = 0.9999
+H_ALPHA_MAX = header_defines("covariance.h")["H_ALPHA_MAX"]
 
 
 def roughness_to_variance(alpha):

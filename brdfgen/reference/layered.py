@@ -12,34 +12,32 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..cl.headers import header_defines
 from ..conventions import ALPHA_MAX, ALPHA_MIN
-from ..material import (LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_HG_G,
-                        LAYER_K, LAYER_KIND, LAYER_KIND_CONDUCTOR, LAYER_KIND_MEDIUM,
-                        LAYER_SIGMA_A, LAYER_SIGMA_S, LAYER_SIN_PHI, LAYER_THICKNESS,
-                        MAX_INTERFACES)
-from ..options import OPT_ENERGY_MASK, OPT_EXACT_TOP, OPT_HALF_VECTOR, OPT_S_ANGULAR
+from ..options import OPT_ENERGY_FRESNEL, OPT_ENERGY_FGD_TIR, OPT_ENERGY_MASK, \
+    OPT_HALF_VECTOR, OPT_S_ANGULAR
 from .covariance import (cov_principal, cov_rotated_diag, hg_variance, roughness_to_variance,
                          variance_to_roughness)
-from .frame import dot, half_vector, to_layer_frame
-from .fresnel import fresnel_conductor, fresnel_dielectric
-from .microfacet_interface import interface_reflection_rgb, microfacet_reflection_dg
+from .frame import dot, half_vector
+from .layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, \
+    LAYER_HG_G, LAYER_KIND, LAYER_KIND_CONDUCTOR, LAYER_KIND_MEDIUM, LAYER_SIGMA_S, \
+    LAYER_SIN_PHI, LAYER_THICKNESS, MAX_INTERFACES, layer_eta, layer_k, layer_sigma_a
+from .lobe_cache import GgxLobe, LOBE_RECORD, first_statistical_lobe, lobe_count, lobe_mix, \
+    lobe_read, lobe_write, sum_lobes, unused_lobe
+from .lut_lookup import lut_lookup3, lut_lookup4
+from .microfacet_interface import interface_fresnel_rgb
 
-__all__ = ["MU_MIN", "recursion_cosine", "transmitted_roughness_scale", "medium_transmittance",
-           "interface_energy", "layered_lobes", "lobe_to_ggx", "layered_brdf",
-           "top_interface_brdf", "layered_lobe_records", "layered_brdf_cached",
-           "LOBE_RECORD"]
-
-#: Reals per lobe record of the lobe cache (layered.h LOBE_RECORD); a μ0 holds
-#: MAX_INTERFACES records.
-LOBE_RECORD = 8
+__all__ = ["MU_MIN", "avg3", "recursion_cosine", "transmitted_roughness_scale",
+           "medium_transmittance", "interface_energy", "layered_lobes", "lobe_to_ggx",
+           "statistical_lobe", "layered_brdf", "layered_lobe_records", "layered_brdf_cached"]
 
 #: Lower bound of the propagated cosine between layers (HDRP's ComputeAdding): keeps d/μ
-#: and the Jacobians finite for grazing central paths.
-MU_MIN = 1e-4
-OPT_ENERGY_FGD, OPT_ENERGY_FGD_TIR = 1, 2
+#: and the Jacobians finite for grazing central paths (kernels/layered.h).
+MU_MIN = header_defines("layered.h")["MU_MIN"]
 
 
-def _avg(x):
+def avg3(x):
+    """Mean (...) of the three channels of x (..., 3)."""
     return np.mean(x, axis=-1)
 
 
@@ -79,18 +77,10 @@ def interface_energy(mu, eta, k, alpha_eff, options, lut_fgd=None):
     mu = np.asarray(mu, np.float64)[..., None]
     eta = np.asarray(eta, np.float64)
     k = np.asarray(k, np.float64)
-    mode = options & OPT_ENERGY_MASK
-    if mode == 0:
-        conductor = np.any(k > 0.0)
-        return fresnel_conductor(mu, eta, k) if conductor else fresnel_dielectric(mu, eta)
-    from .lut_lookup import lut_lookup4
+    if (options & OPT_ENERGY_MASK) == OPT_ENERGY_FRESNEL:
+        return interface_fresnel_rgb(mu[..., 0], eta, k)
     a = np.asarray(alpha_eff, np.float64)[..., None]
     return lut_lookup4(lut_fgd, mu, a, eta, k)
-
-
-def _tir_fraction(mu, alpha_eff, eta_exit, lut_tir):
-    from .lut_lookup import lut_lookup3
-    return lut_lookup3(lut_tir, mu, alpha_eff, eta_exit)
 
 
 def layered_lobes(layers, mu0, options, lut_fgd=None, lut_tir=None):
@@ -113,7 +103,7 @@ def layered_lobes(layers, mu0, options, lut_fgd=None, lut_tir=None):
     for k, layer in enumerate(layers):
         kind = int(layer[LAYER_KIND])
         if kind == LAYER_KIND_MEDIUM:
-            tau = medium_transmittance(layer[LAYER_THICKNESS], layer[LAYER_SIGMA_A:LAYER_SIGMA_A + 3],
+            tau = medium_transmittance(layer[LAYER_THICKNESS], layer_sigma_a(layer),
                                        layer[LAYER_SIGMA_S], mu)
             var = hg_variance(layer[LAYER_HG_G]) if layer[LAYER_SIGMA_S] > 0 else 0.0
             sig_t = np.broadcast_to(np.array([var, 0.0, var]), (n, 3))
@@ -124,8 +114,8 @@ def layered_lobes(layers, mu0, options, lut_fgd=None, lut_tir=None):
             is_interface = False
         else:
             conductor = kind == LAYER_KIND_CONDUCTOR
-            eta = layer[LAYER_ETA:LAYER_ETA + 3] / eta_above
-            kk = layer[LAYER_K:LAYER_K + 3] / eta_above
+            eta = layer_eta(layer) / eta_above
+            kk = layer_k(layer) / eta_above
             eta_s = float(np.mean(eta))
             # Snell on the central path: cos²θt = (η² − 1 + μ²)/η², written so that an
             # index-matched layer (η = 1) passes μ through exactly even at grazing angles
@@ -153,34 +143,34 @@ def layered_lobes(layers, mu0, options, lut_fgd=None, lut_tir=None):
             rr_up = np.where(tm, r, 0.0)
             tt_dn = tt_up = np.where(tm, t, 0.0)
             if (options & OPT_ENERGY_MASK) == OPT_ENERGY_FGD_TIR and eta_exit is not None:
-                tau = _tir_fraction(mu, alpha_eff, eta_exit, lut_tir)[:, None]
+                tau = lut_lookup3(lut_tir, mu, alpha_eff, eta_exit)[:, None]
                 r_up = np.clip(r_up + (1.0 - tau) * t_up, 0.0, 1.0)
                 t_up = tau * t_up
             is_interface = True
         # §1.5 steps 5-8: multiple scattering between this layer and the stack above
         d = 1.0 - r_up * r
-        valid = (_avg(d) > 0.0)[:, None]
+        valid = (avg3(d) > 0.0)[:, None]
         dd = np.where(valid, d, 1.0)
         m_r = np.where(valid, t_dn * r * t_up / dd, 0.0)
         m_ri = np.where(valid, tt_up * r_up * tt_dn / dd, 0.0)
         m_rr = np.where(valid, r_up * r / dd, 0.0)
-        m = _avg(m_rr)[:, None]
+        m = avg3(m_rr)[:, None]
         v_k = s_tup + j0i[:, None] * (s_tdn + sig_r + m * (sig_r + s_rup))
         new_r_dn = r_dn + m_r
         new_t_dn = np.where(valid, t_dn * tt_dn / dd, 0.0)
         new_r_up = rr_up + m_ri
         new_t_up = np.where(valid, tt_up * t_up / dd, 0.0)
-        a_rdn, a_mr, a_new_rdn = _avg(r_dn)[:, None], _avg(m_r)[:, None], _avg(new_r_dn)[:, None]
+        a_rdn, a_mr, a_new_rdn = avg3(r_dn)[:, None], avg3(m_r)[:, None], avg3(new_r_dn)[:, None]
         with np.errstate(divide="ignore", invalid="ignore"):
             new_s_rdn = np.where(a_new_rdn > 0, (a_rdn * s_rdn + a_mr * v_k) / a_new_rdn, 0.0)
-            a_rup, a_mri, a_new_rup = _avg(rr_up)[:, None], _avg(m_ri)[:, None], _avg(new_r_up)[:, None]
+            a_rup, a_mri, a_new_rup = avg3(rr_up)[:, None], avg3(m_ri)[:, None], avg3(new_r_up)[:, None]
             jd = j_dn[:, None]
             new_s_rup = np.where(a_new_rup > 0, (a_rup * sig_r + a_mri * (
                 sig_tdn + jd * (sig_tup + s_rup + m * (sig_r + s_rup)))) / a_new_rup, 0.0)
         new_s_tdn = jd * s_tdn + sig_tdn + jd * (sig_r + s_rup) * m
         new_s_tup = ji0[:, None] * sig_tup + s_tup + ji0[:, None] * (sig_r + s_rup) * m
         if is_interface:
-            lobe_ok = (_avg(m_r) > 0.0)[:, None]
+            lobe_ok = (avg3(m_r) > 0.0)[:, None]
             energies.append(np.where(lobe_ok, m_r, 0.0))
             covs.append(np.where(lobe_ok, v_k, 0.0))
             eta_exit = 1.0 / eta_s
@@ -202,57 +192,46 @@ def lobe_to_ggx(cov):
     return au, av, c, s
 
 
+def statistical_lobe(energy, cov) -> GgxLobe:
+    """Lobe k of the recursion (its energy (N, 3) and covariance (N, 3)) as a GGX lobe:
+    the energy and :func:`lobe_to_ggx` of the covariance."""
+    return GgxLobe(energy, *lobe_to_ggx(cov))
+
+
 def layered_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options):
     """f(wi, wo) (N, 3) of a stack: Σ_k e_k D_k G2_k / (4 cos θi cos θo), each lobe an
-    anisotropic GGX in its principal frame; with OPT_EXACT_TOP lobe 0 is the exact
-    microfacet BRDF of the top interface (Fresnel at the half vector)."""
+    anisotropic GGX in its principal frame, the lobes from the recursion at each pair's μ0
+    (:func:`brdfgen.reference.lobe_cache.sum_lobes`; with OPT_EXACT_TOP lobe 0 is the
+    exact microfacet BRDF of the top interface)."""
     wi = np.asarray(wi, np.float64)
     wo = np.asarray(wo, np.float64)
     layers = np.asarray(layers, np.float64)[:n_layers]
     above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
     mu0 = recursion_cosine(wi, wo, options)
     energy, cov = layered_lobes(layers, np.where(above, mu0, 1.0), options, lut_fgd, lut_tir)
-    au, av, c, s = lobe_to_ggx(cov)
-    f = np.zeros(wi.shape[:-1] + (3,))
-    first = 0
-    if options & OPT_EXACT_TOP:
-        f += top_interface_brdf(wi, wo, layers)
-        first = 1
-    for k in range(first, energy.shape[1]):
-        wi_l = to_layer_frame(wi, c[:, k], s[:, k])
-        wo_l = to_layer_frame(wo, c[:, k], s[:, k])
-        dg, _ = microfacet_reflection_dg(wi_l, wo_l, au[:, k], av[:, k])
-        f += energy[:, k] * dg[:, None]
-    return np.where(above[:, None], f, 0.0)
-
-
-def top_interface_brdf(wi, wo, layers):
-    """Exact microfacet reflection (N, 3) of the top interface alone (layers[0])."""
-    top = np.asarray(layers, np.float64)[0]
-    return interface_reflection_rgb(wi, wo, top[LAYER_ALPHA_X], top[LAYER_ALPHA_Y],
-                                    top[LAYER_COS_PHI], top[LAYER_SIN_PHI],
-                                    top[LAYER_ETA:LAYER_ETA + 3], top[LAYER_K:LAYER_K + 3])
+    n = energy.shape[1]
+    lobes = [statistical_lobe(energy[:, k], cov[:, k]) if k >= first_statistical_lobe(options)
+             else None for k in range(n)]
+    return np.where(above[:, None], sum_lobes(wi, wo, layers, options, lobes, n), 0.0)
 
 
 def layered_lobe_records(layers, mu0, options, lut_fgd=None, lut_tir=None):
-    """The lobe-cache records (N, MAX_INTERFACES, LOBE_RECORD) at cosines μ0 (N,): per lobe
-    slot e (3), α_u, α_v, cos ψ, sin ψ and, in slot 0's last entry, the number of lobes;
-    unused slots e = 0, α = 1, ψ = 0."""
+    """The lobe-cache nodes (N, MAX_INTERFACES, LOBE_RECORD) at cosines μ0 (N,)
+    (lobe_cache.h records): the recursion's lobes, unused slots e = 0, α = 1, ψ = 0,
+    record 0 carrying the number of lobes."""
     energy, cov = layered_lobes(layers, mu0, options, lut_fgd, lut_tir)
     n, k = energy.shape[:2]
-    rec = np.zeros((n, MAX_INTERFACES, LOBE_RECORD))
-    rec[:, :, 3:6] = 1.0
-    au, av, c, s = lobe_to_ggx(cov)
-    rec[:, :k, 0:3] = energy
-    rec[:, :k, 3], rec[:, :k, 4], rec[:, :k, 5], rec[:, :k, 6] = au, av, c, s
-    rec[:, 0, 7] = k
-    return rec
+    node = np.zeros((n, MAX_INTERFACES, LOBE_RECORD))
+    for j in range(MAX_INTERFACES):
+        lobe_write(statistical_lobe(energy[:, j], cov[:, j]) if j < k else unused_lobe(),
+                   k if j == 0 else 0.0, node[:, j])
+    return node
 
 
 def layered_brdf_cached(wi, wo, layers, options, cache):
-    """f(wi, wo) (N, 3) from lobe records ``cache`` (n_nodes, MAX_INTERFACES, LOBE_RECORD)
-    at μ0_j = j/(n_nodes − 1), linearly interpolated in μ0 (the unit orientation vector
-    interpolated and renormalised); the exact top lobe with OPT_EXACT_TOP."""
+    """f(wi, wo) (N, 3) from lobe-cache nodes ``cache`` (n_nodes, MAX_INTERFACES,
+    LOBE_RECORD) at μ0_j = j/(n_nodes − 1), the two nodes around each pair's μ0
+    interpolated (:func:`~brdfgen.reference.lobe_cache.lobe_mix`) and summed."""
     wi = np.asarray(wi, np.float64)
     wo = np.asarray(wo, np.float64)
     cache = np.asarray(cache, np.float64)
@@ -260,21 +239,9 @@ def layered_brdf_cached(wi, wo, layers, options, cache):
     above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
     t = np.clip(recursion_cosine(wi, wo, options), 0.0, 1.0) * (n_nodes - 1)
     j = np.minimum(t.astype(np.int64), n_nodes - 2)
-    w = (t - j)[:, None]
+    w = t - j
     a, b = cache[j], cache[j + 1]
-    f = np.zeros(wi.shape[:-1] + (3,))
-    first = 0
-    if options & OPT_EXACT_TOP:
-        f += top_interface_brdf(wi, wo, layers)
-        first = 1
-    for k in range(first, int(cache[0, 0, 7])):
-        r = a[:, k] + (b[:, k] - a[:, k]) * w
-        e = r[:, 0:3]
-        norm = np.hypot(r[:, 5], r[:, 6])
-        ok = norm > 0
-        c = np.where(ok, r[:, 5] / np.where(ok, norm, 1.0), 1.0)
-        s = np.where(ok, r[:, 6] / np.where(ok, norm, 1.0), 0.0)
-        dg, _ = microfacet_reflection_dg(to_layer_frame(wi, c, s), to_layer_frame(wo, c, s),
-                                         r[:, 3], r[:, 4])
-        f += np.where((e.sum(axis=1) > 0)[:, None], e * dg[:, None], 0.0)
-    return np.where(above[:, None], f, 0.0)
+    n = lobe_count(cache[0])
+    lobes = [lobe_mix(lobe_read(a[:, k]), lobe_read(b[:, k]), w)
+             if k >= first_statistical_lobe(options) else None for k in range(n)]
+    return np.where(above[:, None], sum_lobes(wi, wo, layers, options, lobes, n), 0.0)

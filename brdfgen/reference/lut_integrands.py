@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..cl.headers import header_defines
 from .fresnel import fresnel_conductor, fresnel_dielectric
 from .frame import dot, refract
 from .microfacet_ggx import ggx_projected_q
@@ -180,8 +181,8 @@ def _cells(kind, mu, alpha, eta, kappa, gl_x, gl_w):
     return np.where(smooth, lim0, v0), np.where(smooth, lim1, v1)
 
 
-#: number of Legendre moments / nodes of the FGD rule in c (kernels: LUT_FGD_MOMENTS)
-LUT_FGD_MOMENTS = 32
+#: number of Legendre moments / nodes of the FGD rule in c (read from kernels/lut_integrands.h)
+LUT_FGD_MOMENTS = header_defines("lut_integrands.h")["LUT_FGD_MOMENTS"]
 
 
 def lut_fgd_c_rule():

@@ -12,15 +12,23 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["LUT_HEADER_STRIDE", "WARP_CODES", "SAMPLING_CODES", "lut_data_offset",
-           "lut_warp_forward", "lut_axis_weight", "lut_axis_size", "lut_lookup3",
-           "lut_lookup4", "lut_lookup"]
+from ..cl.headers import header_defines
 
-LUT_HEADER_STRIDE = 5
+__all__ = ["LUT_HEADER_STRIDE", "LUT_WARP_LINEAR", "LUT_WARP_SQRT", "LUT_WARP_SQUARE",
+           "LUT_WARP_LOG", "LUT_SAMPLING_CENTERS", "LUT_SAMPLING_NODES", "WARP_CODES", "SAMPLING_CODES", "lut_data_offset",
+           "lut_warp_forward", "lut_axis_weight", "lut_axis_size", "lut_upper", "lut_lookup",
+           "lut_lookup3", "lut_lookup4"]
+
+_H = header_defines("lut_lookup.h")
+LUT_HEADER_STRIDE = _H["LUT_HEADER_STRIDE"]
+LUT_WARP_LINEAR, LUT_WARP_SQRT = _H["LUT_WARP_LINEAR"], _H["LUT_WARP_SQRT"]
+LUT_WARP_SQUARE, LUT_WARP_LOG = _H["LUT_WARP_SQUARE"], _H["LUT_WARP_LOG"]
+LUT_SAMPLING_CENTERS, LUT_SAMPLING_NODES = _H["LUT_SAMPLING_CENTERS"], _H["LUT_SAMPLING_NODES"]
 #: warp name -> code in the packed header (kernels/lut_lookup.h LUT_WARP_*).
-WARP_CODES = {"linear": 0, "sqrt": 1, "square": 2, "log": 3}
+WARP_CODES = {"linear": LUT_WARP_LINEAR, "sqrt": LUT_WARP_SQRT, "square": LUT_WARP_SQUARE,
+              "log": LUT_WARP_LOG}
 #: sampling name -> code (LUT_SAMPLING_*).
-SAMPLING_CODES = {"centers": 0, "nodes": 1}
+SAMPLING_CODES = {"centers": LUT_SAMPLING_CENTERS, "nodes": LUT_SAMPLING_NODES}
 
 _TINY = np.finfo(np.float64).tiny
 
@@ -33,23 +41,19 @@ def lut_data_offset(lut) -> int:
 def lut_warp_forward(warp, x):
     """u = warp(x) after clamping x into the warp's domain (NaN clamps like C's fmax)."""
     x = np.asarray(x, np.float64)
-    if warp == 1:
+    if warp == LUT_WARP_SQRT:
         return np.sqrt(np.fmax(x, 0.0))
-    if warp == 2:
+    if warp == LUT_WARP_SQUARE:
         return np.square(np.fmax(x, 0.0))
-    if warp == 3:
+    if warp == LUT_WARP_LOG:
         return np.log(np.fmax(x, _TINY))
     return x
-
-
-def lut_axis_size(lut, axis) -> int:
-    return int(lut[1 + LUT_HEADER_STRIDE * axis])
 
 
 def lut_axis_weight(lut, axis, x):
     """``(i0, w)``: lower sample index (<= n − 2) and the weight of sample i0 + 1."""
     a = lut[1 + LUT_HEADER_STRIDE * axis: 1 + LUT_HEADER_STRIDE * (axis + 1)]
-    n, warp, nodes = int(a[0]), int(a[1]), int(a[2]) == 1
+    n, warp, nodes = int(a[0]), int(a[1]), int(a[2]) == LUT_SAMPLING_NODES
     u_lo, u_hi = float(a[3]), float(a[4])
     x = np.asarray(x, np.float64)
     if n <= 1 or not u_hi != u_lo:
@@ -60,6 +64,15 @@ def lut_axis_weight(lut, axis, x):
     t = np.fmin(np.fmax(t, 0.0), float(n - 1))
     i = np.minimum(np.floor(t).astype(np.int64), n - 2)
     return i, t - i
+
+
+def lut_axis_size(lut, axis) -> int:
+    return int(lut[1 + LUT_HEADER_STRIDE * axis])
+
+
+def lut_upper(i, n):
+    """Sample index i + 1 clamped to the axis (for n = 1 both corners are sample 0)."""
+    return np.minimum(np.asarray(i) + 1, n - 1)
 
 
 def lut_lookup(lut, *coords):
@@ -78,7 +91,7 @@ def lut_lookup(lut, *coords):
         idx = []
         for d in range(ndim):
             bit = (corner >> (ndim - 1 - d)) & 1
-            idx.append(np.minimum(lower[d] + bit, sizes[d] - 1))
+            idx.append(lut_upper(lower[d], sizes[d]) if bit else lower[d])
             w = w * (weight[d] if bit else 1.0 - weight[d])
         out = out + w * data[tuple(idx)]
     return out

@@ -23,29 +23,33 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..cl.headers import header_defines
+
 __all__ = [
     "LUT_KIND_ALBEDO", "LUT_KIND_DFG", "LUT_KIND_FGD", "LUT_KIND_DIELECTRIC", "LUT_KIND_TIR",
     "LUT_PHI_BREAKS", "LUT_PSI_BREAKS", "LUT_GRADED", "LUT_GRADING", "lut_smoothstep",
     "lut_rule", "lut_incident", "lut_critical_cos", "lut_half_angle_tan",
     "lut_azimuth_tan", "lut_reflection_horizon_t", "lut_facing_t", "lut_grazing_layer_t",
-    "lut_tir_t", "lut_refraction_horizon_t", "lut_uses_tir", "lut_azimuth_breaks",
+    "lut_root_t", "lut_tir_t", "lut_refraction_horizon_t", "lut_uses_tir", "lut_sort",
+    "lut_azimuth_breaks",
     "lut_radial_breaks", "lut_azimuth_node", "lut_radial_node", "lut_half_vector",
     "lut_geometric_weight",
 ]
 
-#: integrand kinds (kernels/lut_quadrature.h LUT_KIND_*)
-LUT_KIND_ALBEDO = 0       # E(μ, α), F = 1
-LUT_KIND_DFG = 1          # (∫(1 − Fc) …, ∫Fc …), Fc = (1 − VoH)^5
-LUT_KIND_FGD = 2          # ∫F(VoH; η, κ) …
-LUT_KIND_DIELECTRIC = 3   # (reflected, transmitted) albedo of a dielectric
-LUT_KIND_TIR = 4          # escaping fraction τ
+_H = header_defines("lut_quadrature.h")
+#: integrand kinds (kernels/lut_quadrature.h LUT_KIND_*, read from there)
+LUT_KIND_ALBEDO = _H["LUT_KIND_ALBEDO"]           # E(μ, α), F = 1
+LUT_KIND_DFG = _H["LUT_KIND_DFG"]                 # (∫(1 − Fc) …, ∫Fc …), Fc = (1 − VoH)^5
+LUT_KIND_FGD = _H["LUT_KIND_FGD"]                 # ∫F(VoH; η, κ) …
+LUT_KIND_DIELECTRIC = _H["LUT_KIND_DIELECTRIC"]   # (reflected, transmitted) albedo
+LUT_KIND_TIR = _H["LUT_KIND_TIR"]                 # escaping fraction τ
 
 #: interior azimuth breakpoints per quarter turn and interior radial breakpoints per ray
-LUT_PHI_BREAKS = 8
-LUT_PSI_BREAKS = 13
+LUT_PHI_BREAKS = _H["LUT_PHI_BREAKS"]
+LUT_PSI_BREAKS = _H["LUT_PSI_BREAKS"]
 #: graded breaks at μ q^k, k < LUT_GRADED (azimuth |a| and reflected wr.z)
-LUT_GRADED = 4
-LUT_GRADING = 5.0
+LUT_GRADED = _H["LUT_GRADED"]
+LUT_GRADING = _H["LUT_GRADING"]
 
 
 def _f(x):
@@ -107,6 +111,13 @@ def lut_grazing_layer_t(mu, a, alpha, z):
     return np.where(ok, lut_half_angle_tan(np.maximum(num, 0.0), mu + z, alpha), 0.0)
 
 
+def lut_root_t(num, den, alpha):
+    """T = num/den as t where it is >= 0 (num, den of any sign), else 0."""
+    num, den = _f(num), _f(den)
+    good = ((num >= 0.0) & (den > 0.0)) | ((num <= 0.0) & (den < 0.0))
+    return np.where(good, lut_half_angle_tan(np.abs(num), np.abs(den), alpha), 0.0)
+
+
 def lut_tir_t(mu, a, alpha, cos_crit):
     """(t1, t2): where c = wi·h equals the critical cosine, roots of
     (a² − cc²) T² + 2aμ T + (μ² − cc²) = 0 (Numerical Recipes' stable form); 0 where a
@@ -119,11 +130,8 @@ def lut_tir_t(mu, a, alpha, cos_crit):
     sq = np.sqrt(np.maximum(disc, 0.0))
     q = -(qb + np.where(qb >= 0.0, sq, -sq))
     ok = (disc >= 0.0) & (q != 0.0)
-
-    def root(num, den):
-        good = ok & (((num >= 0.0) & (den > 0.0)) | ((num <= 0.0) & (den < 0.0)))
-        return np.where(good, lut_half_angle_tan(np.abs(num), np.abs(den), alpha), 0.0)
-    return root(q, qa), root(qc, q)
+    return (np.where(ok, lut_root_t(q, qa, alpha), 0.0),
+            np.where(ok, lut_root_t(qc, q, alpha), 0.0))
 
 
 def lut_refraction_horizon_t(mu, a, sin_phi, alpha, eta):
@@ -147,6 +155,11 @@ def lut_uses_tir(kind, eta, kappa):
     eta, kappa = _f(eta), _f(kappa)
     tir_kind = (kind == LUT_KIND_FGD) | (kind == LUT_KIND_DIELECTRIC) | (kind == LUT_KIND_TIR)
     return tir_kind & (eta < 1.0) & ~(kappa > 0.0)
+
+
+def lut_sort(b):
+    """b (..., n) sorted ascending along the last axis."""
+    return np.sort(_f(b), axis=-1)
 
 
 def lut_azimuth_breaks(kind, mu, eta, kappa):
@@ -176,7 +189,7 @@ def lut_azimuth_breaks(kind, mu, eta, kappa):
     meets = tir & (kind != LUT_KIND_TIR) & (np.abs(cos_b) <= 1.0)
     p5 = np.abs(hx) / np.sqrt(np.maximum(s * s + 2.0 * s * cos_b + 1.0, 1e-300))
     b5 = np.where(meets, lut_azimuth_tan(p5), 0.0)
-    b = np.sort(np.stack(np.broadcast_arrays(*graded, b2, b3, b4, b5), -1), axis=-1)
+    b = lut_sort(np.stack(np.broadcast_arrays(*graded, b2, b3, b4, b5), -1))
     zero = np.zeros(b.shape[:-1] + (1,))
     return np.concatenate([zero, b, zero + 1.0], -1)
 
@@ -212,7 +225,7 @@ def lut_radial_breaks(kind, mu, alpha, eta, kappa, a, sin_phi):
         r1 = r2 = zero
     b = np.stack(np.broadcast_arrays(*graze, *slope, refl, t1, t2, r1, r2), -1)
     end = np.broadcast_to(end, b.shape[:-1])
-    b = np.sort(np.minimum(b, end[..., None]), axis=-1)
+    b = lut_sort(np.minimum(b, end[..., None]))
     return np.concatenate([np.zeros(b.shape[:-1] + (1,)), b, end[..., None]], -1)
 
 

@@ -16,14 +16,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..material import (LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_HG_G,
-                        LAYER_K, LAYER_KIND, LAYER_KIND_CONDUCTOR, LAYER_KIND_MEDIUM,
-                        LAYER_SIGMA_A, LAYER_SIGMA_S, LAYER_SIN_PHI, LAYER_THICKNESS)
+from ..cl.headers import header_defines
 from .frame import dot, from_layer_frame, half_vector, reflect, refract, safe_sqrt, \
     to_layer_frame
-from .fresnel import fresnel_conductor, fresnel_dielectric
+from .fresnel import fresnel_dielectric
+from .layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_HG_G, \
+    LAYER_KIND, LAYER_KIND_CONDUCTOR, LAYER_KIND_MEDIUM, LAYER_SIGMA_S, LAYER_SIN_PHI, \
+    LAYER_THICKNESS, layer_eta, layer_k, layer_sigma_a
 from .microfacet_ggx import ggx_vndf_pdf, sample_ggx_vndf, smith_g1, smith_g2
-from .microfacet_interface import dielectric_btdf, interface_reflection_rgb
+from .microfacet_interface import dielectric_btdf, interface_fresnel_rgb, \
+    interface_reflection_rgb
 from .mc_rng import McRng, mc_rng_next4
 
 __all__ = [
@@ -31,21 +33,27 @@ __all__ = [
     "MC_K_RGB", "MC_ETA_BELOW", "MC_THICKNESS", "MC_SIGMA_A", "MC_SIGMA_S", "MC_HG_G",
     "MC_STRIDE", "MC_REFLECT", "MC_TRANSMIT", "MC_BOTH", "MC_RADIANCE", "MC_IMPORTANCE",
     "MC_MAX_DEPTH", "MC_RR_DEPTH", "MC_MIN_COS", "MC_INDEX_MATCH_TOL", "McSample",
-    "mc_stack", "mc_nonzero3", "mc_mirror_z", "mc_index_matched", "mc_transmittance",
-    "mc_power_heuristic", "mc_interface_f", "mc_interface_pdf", "mc_sample_interface",
-    "hg_phase", "mc_onb", "sample_hg", "mc_russian_roulette", "mc_exit_connection",
+    "mc_stack", "mc_zero3", "mc_mirror_z", "mc_nonzero3", "mc_eta_rgb", "mc_k_rgb",
+    "mc_sigma_a", "mc_index_matched", "mc_transmittance", "mc_power_heuristic",
+    "mc_interface_f", "mc_interface_pdf", "mc_sample_interface", "hg_phase", "mc_onb",
+    "sample_hg", "mc_free_flight", "mc_russian_roulette", "mc_exit_connection",
     "mc_light_transmittance", "mc_eval_sample", "mc_forward_sample",
 ]
 
-# mc_stack row layout; must equal kernels/mc_layered.h (tests/test_mc_kernel.py parses it).
-MC_AX, MC_AY, MC_COS_PHI, MC_SIN_PHI, MC_CONDUCTOR, MC_ETA = 0, 1, 2, 3, 4, 5
-MC_ETA_RGB, MC_K_RGB, MC_ETA_BELOW, MC_THICKNESS = 6, 9, 12, 13
-MC_SIGMA_A, MC_SIGMA_S, MC_HG_G, MC_STRIDE = 14, 17, 18, 19
-MC_REFLECT, MC_TRANSMIT, MC_BOTH = 1, 2, 3
-MC_RADIANCE, MC_IMPORTANCE = 0, 1
-MC_MAX_DEPTH, MC_RR_DEPTH = 100, 3
-MC_MIN_COS = 1e-6
-MC_INDEX_MATCH_TOL = 1e-6
+# mc_stack row layout, sampling flags, modes and limits: read from kernels/mc_layered.h.
+_H = header_defines("mc_layered.h")
+MC_AX, MC_AY = _H["MC_AX"], _H["MC_AY"]
+MC_COS_PHI, MC_SIN_PHI = _H["MC_COS_PHI"], _H["MC_SIN_PHI"]
+MC_CONDUCTOR, MC_ETA = _H["MC_CONDUCTOR"], _H["MC_ETA"]
+MC_ETA_RGB, MC_K_RGB = _H["MC_ETA_RGB"], _H["MC_K_RGB"]
+MC_ETA_BELOW, MC_THICKNESS = _H["MC_ETA_BELOW"], _H["MC_THICKNESS"]
+MC_SIGMA_A, MC_SIGMA_S = _H["MC_SIGMA_A"], _H["MC_SIGMA_S"]
+MC_HG_G, MC_STRIDE = _H["MC_HG_G"], _H["MC_STRIDE"]
+MC_REFLECT, MC_TRANSMIT, MC_BOTH = _H["MC_REFLECT"], _H["MC_TRANSMIT"], _H["MC_BOTH"]
+MC_RADIANCE, MC_IMPORTANCE = _H["MC_RADIANCE"], _H["MC_IMPORTANCE"]
+MC_MAX_DEPTH, MC_RR_DEPTH = _H["MC_MAX_DEPTH"], _H["MC_RR_DEPTH"]
+MC_MIN_COS = _H["MC_MIN_COS"]
+MC_INDEX_MATCH_TOL = _H["MC_INDEX_MATCH_TOL"]
 
 
 def mc_stack(packed) -> np.ndarray:
@@ -61,18 +69,18 @@ def mc_stack(packed) -> np.ndarray:
         if layer[LAYER_KIND] == LAYER_KIND_MEDIUM:
             row = rows[-1]
             row[MC_THICKNESS] = layer[LAYER_THICKNESS]
-            row[MC_SIGMA_A:MC_SIGMA_A + 3] = layer[LAYER_SIGMA_A:LAYER_SIGMA_A + 3]
+            row[MC_SIGMA_A:MC_SIGMA_A + 3] = layer_sigma_a(layer)
             row[MC_SIGMA_S] = layer[LAYER_SIGMA_S]
             row[MC_HG_G] = layer[LAYER_HG_G]
             continue
         row = np.zeros(MC_STRIDE)
-        eta = layer[LAYER_ETA:LAYER_ETA + 3]
+        eta = layer_eta(layer)
         conductor = layer[LAYER_KIND] == LAYER_KIND_CONDUCTOR
         row[MC_AX], row[MC_AY] = layer[LAYER_ALPHA_X], layer[LAYER_ALPHA_Y]
         row[MC_COS_PHI], row[MC_SIN_PHI] = layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI]
         row[MC_CONDUCTOR] = 1.0 if conductor else 0.0
         row[MC_ETA_RGB:MC_ETA_RGB + 3] = eta / eta_above
-        row[MC_K_RGB:MC_K_RGB + 3] = layer[LAYER_K:LAYER_K + 3] / eta_above
+        row[MC_K_RGB:MC_K_RGB + 3] = layer_k(layer) / eta_above
         row[MC_ETA] = np.mean(eta) / eta_above
         row[MC_ETA_BELOW] = np.mean(eta)
         eta_above = float(np.mean(eta))
@@ -93,8 +101,15 @@ def _col(iface, i):
     return np.asarray(iface, np.float64)[..., i]
 
 
-def _rgb(iface, i):
-    return np.asarray(iface, np.float64)[..., i:i + 3]
+def mc_zero3():
+    """(0, 0, 0)."""
+    return np.zeros(3)
+
+
+def mc_mirror_z(w):
+    """(x, y, -z)."""
+    w = np.asarray(w, np.float64)
+    return np.stack([w[..., 0], w[..., 1], -w[..., 2]], -1)
 
 
 def mc_nonzero3(b):
@@ -102,10 +117,19 @@ def mc_nonzero3(b):
     return np.any(np.asarray(b) > 0.0, axis=-1)
 
 
-def mc_mirror_z(w):
-    """(x, y, -z)."""
-    w = np.asarray(w, np.float64)
-    return np.stack([w[..., 0], w[..., 1], -w[..., 2]], -1)
+def mc_eta_rgb(iface):
+    """Relative η per channel (..., 3) of mc_stack rows."""
+    return np.asarray(iface, np.float64)[..., MC_ETA_RGB:MC_ETA_RGB + 3]
+
+
+def mc_k_rgb(iface):
+    """Relative κ per channel (..., 3) of mc_stack rows (dielectric: 0)."""
+    return np.asarray(iface, np.float64)[..., MC_K_RGB:MC_K_RGB + 3]
+
+
+def mc_sigma_a(iface):
+    """Absorption per unit length (..., 3) of the medium below mc_stack rows."""
+    return np.asarray(iface, np.float64)[..., MC_SIGMA_A:MC_SIGMA_A + 3]
 
 
 def mc_index_matched(iface):
@@ -146,8 +170,8 @@ def mc_interface_f(iface, wl, wv):
     up = (wl[..., 2] > 0.0) & (wv[..., 2] > 0.0)
     down = (wl[..., 2] < 0.0) & (wv[..., 2] < 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        f_up = interface_reflection_rgb(wl, wv, ax, ay, c, s, _rgb(iface, MC_ETA_RGB),
-                                        _rgb(iface, MC_K_RGB))
+        f_up = interface_reflection_rgb(wl, wv, ax, ay, c, s, mc_eta_rgb(iface),
+                                        mc_k_rgb(iface))
         e = np.broadcast_to((1.0 / eta)[..., None], f_up.shape)
         f_down = interface_reflection_rgb(mc_mirror_z(wl), mc_mirror_z(wv), ax, ay, c, s, e,
                                           np.zeros_like(f_up))
@@ -216,9 +240,10 @@ def mc_sample_interface(iface, v, flags, mode, uc, u1, u2) -> McSample:
         m = sample_ggx_vndf(vl, ax, ay, u1, u2)
         vm = dot(vl, m)
         g1 = smith_g1(vl, ax, ay)
-        f_c = fresnel_conductor(vm[..., None], _rgb(iface, MC_ETA_RGB), _rgb(iface, MC_K_RGB))
-        f_d = fresnel_dielectric(vm, eta)
-        fr = np.where(conductor[..., None], f_c, f_d[..., None])
+        # the Fresnel factor of mc_interface_f's reflection, at the sampled normal
+        cond = conductor[..., None]
+        fr = interface_fresnel_rgb(vm, np.where(cond, mc_eta_rgb(iface), eta[..., None]),
+                                   np.where(cond, mc_k_rgb(iface), mc_zero3()))
         force_r = conductor | (flags == MC_REFLECT)
         force_t = ~force_r & (flags == MC_TRANSMIT)
         choose = ~force_r & ~force_t
@@ -294,6 +319,29 @@ def sample_hg(w, g, u1, u2):
     return wn / np.sqrt(dot(wn, wn))[..., None]
 
 
+def mc_free_flight(region, w, u, z, beta):
+    """The free flight of walks travelling along w (n, 3) through the media of ``region``
+    (mc_stack rows (n, MC_STRIDE)) from depths z (n,), u (n,) uniform: see the kernel.
+    Returns (scattered (n,) bool, z (n,), beta (n, 3)): scattered lanes with their new depth
+    and beta times exp(−σa ℓ), the others with z unchanged and beta times the absorption
+    to the slab's boundary."""
+    region = np.asarray(region, np.float64)
+    w = np.asarray(w, np.float64)
+    d = region[:, MC_THICKNESS]
+    sa = mc_sigma_a(region)
+    ss = region[:, MC_SIGMA_S]
+    medium = (ss > 0.0) & (d > 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ell = -np.log(1.0 - u) / ss
+        zn = np.where(w[:, 2] < 0.0, z + ell * np.abs(w[:, 2]), z - ell * np.abs(w[:, 2]))
+        scatter = medium & (zn > 0.0) & (zn < d)
+        to_edge = np.where(w[:, 2] < 0.0, d - z, z) / np.abs(w[:, 2])
+        beta = np.where(scatter[:, None], beta * np.exp(-sa * ell[:, None]),
+                        np.where(medium[:, None], beta * np.exp(-sa * to_edge[:, None]),
+                                 beta * mc_transmittance(sa, d, np.abs(w[:, 2]))))
+    return scatter, np.where(scatter, zn, z), beta
+
+
 def mc_russian_roulette(beta, flux_scale, depth, g: McRng, lanes):
     """Russian roulette on lanes (indices into g); returns (survive (m,), beta (m, 3)).
 
@@ -326,30 +374,6 @@ class _Walk:
         self.alive = np.ones(len(lanes), bool)
 
 
-def _traverse(stack, st: _Walk, a, u):
-    """Advance lanes a through their region (free flight or Beer-Lambert).  Returns
-    (scatter mask over a, region rows (len(a), MC_STRIDE))."""
-    above = stack[st.r[a] - 1]
-    d = above[:, MC_THICKNESS]
-    sa = above[:, MC_SIGMA_A:MC_SIGMA_A + 3]
-    ss = above[:, MC_SIGMA_S]
-    w = st.w[a]
-    z = st.z[a]
-    medium = (ss > 0.0) & (d > 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ell = -np.log(1.0 - u[:, 0]) / ss
-        zn = np.where(w[:, 2] < 0.0, z + ell * np.abs(w[:, 2]), z - ell * np.abs(w[:, 2]))
-        scatter = medium & (zn > 0.0) & (zn < d)
-        to_edge = np.where(w[:, 2] < 0.0, d - z, z) / np.abs(w[:, 2])
-        beta = st.beta[a]
-        beta = np.where(scatter[:, None], beta * np.exp(-sa * ell[:, None]),
-                        np.where(medium[:, None], beta * np.exp(-sa * to_edge[:, None]),
-                                 beta * mc_transmittance(sa, d, np.abs(w[:, 2]))))
-    st.beta[a] = beta
-    st.z[a] = np.where(scatter, zn, z)
-    return scatter, above
-
-
 def mc_exit_connection(top, wi, w, beta, pdf, delta, tr):
     """Exit connection (n, 3): beta · f_top(wi, -w) · tr · MIS weight (see the kernel)."""
     fo = mc_interface_f(top, wi, -np.asarray(w, np.float64))
@@ -367,7 +391,7 @@ def mc_light_transmittance(stack, r, abs_cos):
     t = np.ones(abs_cos.shape + (3,))
     for q in range(1, int(np.max(r, initial=1))):
         row = stack[q - 1]
-        tq = mc_transmittance(row[MC_SIGMA_A:MC_SIGMA_A + 3] + row[MC_SIGMA_S],
+        tq = mc_transmittance(mc_sigma_a(row) + row[MC_SIGMA_S],
                               np.full(abs_cos.shape, row[MC_THICKNESS]), abs_cos)
         t = np.where((q < r)[..., None], t * tq, t)
     return t
@@ -404,7 +428,7 @@ def mc_eval_sample(stack, n_if, wi, wo, max_depth, g: McRng):
         while r_nee <= n_if - 2 and bool(mc_index_matched(stack[r_nee])):
             r_nee += 1
     d1 = top[MC_THICKNESS]
-    ext1 = top[MC_SIGMA_A:MC_SIGMA_A + 3] + top[MC_SIGMA_S]
+    ext1 = mc_sigma_a(top) + top[MC_SIGMA_S]
     u = mc_rng_next4(g, lanes)
     es = mc_sample_interface(top, wo[lanes], MC_TRANSMIT, MC_RADIANCE, u[:, 0], u[:, 1],
                              u[:, 2])
@@ -452,11 +476,13 @@ def mc_eval_sample(stack, n_if, wi, wo, max_depth, g: McRng):
         if a.size == 0:
             break
         u = mc_rng_next4(g, st.lanes[a])
-        scatter, above = _traverse(stack, st, a, u)
+        above = stack[st.r[a] - 1]
+        scatter, st.z[a], st.beta[a] = mc_free_flight(above, st.w[a], u[:, 0], st.z[a],
+                                                      st.beta[a])
         live = mc_nonzero3(st.beta[a])
         st.alive[a[~live]] = False
         a, u, scatter, above = a[live], u[live], scatter[live], above[live]
-        ext_a = above[:, MC_SIGMA_A:MC_SIGMA_A + 3] + above[:, MC_SIGMA_S][:, None]
+        ext_a = mc_sigma_a(above) + above[:, MC_SIGMA_S][:, None]
         # -- scattering events -------------------------------------------------------------
         s_idx = a[scatter]
         if s_idx.size:
@@ -571,7 +597,9 @@ def mc_forward_sample(stack, n_if, wi, max_depth, g: McRng):
         if a.size == 0:
             break
         u = mc_rng_next4(g, st.lanes[a])
-        scatter, above = _traverse(stack, st, a, u)
+        above = stack[st.r[a] - 1]
+        scatter, st.z[a], st.beta[a] = mc_free_flight(above, st.w[a], u[:, 0], st.z[a],
+                                                      st.beta[a])
         live = mc_nonzero3(st.beta[a])
         st.alive[a[~live]] = False
         a, u, scatter, above = a[live], u[live], scatter[live], above[live]

@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..cl.headers import header_defines
+
 __all__ = ["MC_TAG_EVAL", "MC_TAG_FORWARD", "PHILOX_M4x32", "PHILOX_W32", "mc_philox4x32",
            "mc_uniform", "seed_key", "McRng", "mc_rng_init", "mc_rng_next4"]
 
-MC_TAG_EVAL = 0
-MC_TAG_FORWARD = 1
+#: counter tags of the estimators (read from kernels/mc_rng.h)
+MC_TAG_EVAL = header_defines("mc_rng.h")["MC_TAG_EVAL"]
+MC_TAG_FORWARD = header_defines("mc_rng.h")["MC_TAG_FORWARD"]
 
 #: Philox4x32 round multipliers and Weyl key increments (Random123 philox.h).
 PHILOX_M4x32 = (0xD2511F53, 0xCD9E8D57)

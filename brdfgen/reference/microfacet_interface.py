@@ -13,7 +13,7 @@ from .fresnel import fresnel_conductor, fresnel_dielectric
 from .microfacet_ggx import ggx_d, smith_g2_over_cos
 
 __all__ = ["microfacet_reflection_dg", "microfacet_reflection_brdf", "dielectric_btdf",
-           "interface_reflection_rgb", "interface_fresnel_rgb"]
+           "interface_fresnel_rgb", "interface_reflection_rgb"]
 
 
 def microfacet_reflection_dg(wi, wo, alpha_x, alpha_y):
@@ -67,6 +67,16 @@ def dielectric_btdf(wi, wo, alpha_x, alpha_y, eta):
     return np.where(ok, ft, 0.0)
 
 
+def interface_fresnel_rgb(c, eta, k):
+    """RGB Fresnel reflectance (..., 3) at cos θd = c (..., ) to the microfacet normal;
+    eta, k (..., 3) or (3,) relative to the medium above (all k = 0: dielectric)."""
+    c = np.asarray(c, np.float64)[..., None]
+    eta = np.asarray(eta, np.float64)
+    k = np.asarray(k, np.float64)
+    conductor = np.any(k > 0.0, axis=-1, keepdims=True)
+    return np.where(conductor, fresnel_conductor(c, eta, k), fresnel_dielectric(c, eta))
+
+
 def interface_reflection_rgb(wi, wo, alpha_x, alpha_y, cos_phi, sin_phi, eta, k):
     """RGB reflection BRDF (..., 3) of an interface turned by φ about z.
 
@@ -78,13 +88,3 @@ def interface_reflection_rgb(wi, wo, alpha_x, alpha_y, cos_phi, sin_phi, eta, k)
     dg, wm = microfacet_reflection_dg(wi_l, wo_l, alpha_x, alpha_y)
     f = interface_fresnel_rgb(dot(wi_l, wm), eta, k)
     return np.where((dg > 0.0)[..., None], f * dg[..., None], 0.0)
-
-
-def interface_fresnel_rgb(c, eta, k):
-    """RGB Fresnel reflectance (..., 3) at cos θd = c (..., ) to the microfacet normal;
-    eta, k (..., 3) or (3,) relative to the medium above (all k = 0: dielectric)."""
-    c = np.asarray(c, np.float64)[..., None]
-    eta = np.asarray(eta, np.float64)
-    k = np.asarray(k, np.float64)
-    conductor = np.any(k > 0.0, axis=-1, keepdims=True)
-    return np.where(conductor, fresnel_conductor(c, eta, k), fresnel_dielectric(c, eta))

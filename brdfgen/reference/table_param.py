@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..cl.headers import header_defines
 from .frame import half_vector
 
 __all__ = ["TABLE_PARAM_RUSINKIEWICZ", "TABLE_PARAM_SPHERICAL", "TABLE_INVALID",
@@ -19,10 +20,11 @@ __all__ = ["TABLE_PARAM_RUSINKIEWICZ", "TABLE_PARAM_SPHERICAL", "TABLE_INVALID",
            "azimuth", "directions_to_half_diff", "spherical_cs_to_direction",
            "table_cell_indices", "table_cell_directions", "table_value", "table_trig"]
 
-TABLE_PARAM_RUSINKIEWICZ = 0
-TABLE_PARAM_SPHERICAL = 1
+_H = header_defines("table_param.h")
+TABLE_PARAM_RUSINKIEWICZ = _H["TABLE_PARAM_RUSINKIEWICZ"]
+TABLE_PARAM_SPHERICAL = _H["TABLE_PARAM_SPHERICAL"]
 #: Stored for cells whose pair has wi or wo at or below the horizon (MERL: negative = none).
-TABLE_INVALID = -1.0
+TABLE_INVALID = _H["TABLE_INVALID"]
 
 
 def half_frame_to_surface(v, cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h):

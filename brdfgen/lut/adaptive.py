@@ -8,7 +8,8 @@ from the existing twins (``microfacet_reflection_dg``, ``microfacet_reflection_b
 ``dielectric_btdf``, ``ggx_vndf_pdf``), with scipy's adaptive Gauss–Kronrod cubature
 (``scipy.integrate.cubature``).  Nothing is shared with the kernels' change of variables,
 breakpoints or rule, so agreement tests both.  Slow (0.05–2 s per value); used by
-``brdfgen bench lut`` and the slow tests.
+``brdfgen bench lut`` and the slow tests.  It twins no kernel (an independent check of
+them), so it lives here and not among the kernels' twins in :mod:`brdfgen.reference`.
 
 Coordinates are centred on wi: a direction at angle γ from wi and azimuth β about it
 (β = 0 toward the mirror direction).  Then c = wi·h is a function of γ alone, for
@@ -22,13 +23,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .lut_integrands import schlick_weight
-from .lut_quadrature import (
+from ..reference.lut_integrands import schlick_weight
+from ..reference.lut_quadrature import (
     LUT_KIND_ALBEDO, LUT_KIND_DFG, LUT_KIND_DIELECTRIC, LUT_KIND_FGD, LUT_KIND_TIR,
     lut_critical_cos,
 )
-from .microfacet_ggx import ggx_vndf_pdf
-from .microfacet_interface import (
+from ..reference.microfacet_ggx import ggx_vndf_pdf
+from ..reference.microfacet_interface import (
     dielectric_btdf, microfacet_reflection_brdf, microfacet_reflection_dg,
 )
 
