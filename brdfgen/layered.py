@@ -1,37 +1,25 @@
 """The analytic layered model behind ``brdfgen.evaluate`` and ``brdfgen.lobes``.
 
 Kernel: ``kernels/layered.h`` (called through ``material_brdf`` in material.h); float64 twin:
-:mod:`brdfgen.reference.layered`.  Options: :class:`brdfgen.options.ModelOptions`.
+:mod:`brdfgen.reference.layered`.  Options: :class:`brdfgen.options.ModelOptions`; LUTs:
+:func:`brdfgen.lut.model_luts`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
+from .directions import check_directions
 from .errors import InputError
+from .lut.model import model_luts
 from .material import Material
+from .model import device_brdf
 from .options import ModelOptions
+from .reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
 
-__all__ = ["evaluate_layered", "lobes", "Lobe", "model_luts"]
-
-
-@lru_cache(maxsize=None)
-def _packed_model_lut(name: str) -> np.ndarray:
-    # once per process: model_lut reads the on-disk cache (baking it the first time ever)
-    from .lut import model_lut, pack_for_device
-    packed = pack_for_device(model_lut(name))
-    packed.setflags(write=False)
-    return packed
-
-
-def model_luts(options: ModelOptions, material: Material | None = None) -> dict:
-    """Packed device/twin arrays of the LUTs the options need (name -> float64 array);
-    with ``material``, only those evaluating it needs (ModelOptions.luts_for)."""
-    names = options.needs_luts if material is None else options.luts_for(material)
-    return {name: _packed_model_lut(name) for name in names}
+__all__ = ["evaluate_layered", "lobes", "Lobe"]
 
 
 def _dummy():
@@ -40,18 +28,14 @@ def _dummy():
 
 def evaluate_layered(material: Material, wi, wo, backend="opencl", precision="float64",
                      device=None, options: ModelOptions | None = None) -> np.ndarray:
-    """f(wi, wo) (N, 3) of any stack; wi, wo (N, 3) validated unit vectors."""
+    """f(wi, wo) (N, 3) of any stack through the layered recursion (per pair, exact);
+    wi, wo (N, 3) validated unit vectors."""
     options = options or ModelOptions()
     luts = model_luts(options)
     if backend == "numpy":
-        from .reference.layered import layered_brdf
         return layered_brdf(wi, wo, material.pack(), len(material.layers),
                             luts.get("fgd", _dummy()), luts.get("tir", _dummy()), options.bits())
-    from .cl.launch import run_pairs_kernel
-    from .cl.runtime import get_runtime
-    from .model import material_kernel_args
-    args = material_kernel_args(material, options, get_runtime(device), precision, luts)
-    return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision, device)
+    return device_brdf(material, wi, wo, options, precision, device, luts)
 
 
 @dataclass
@@ -80,8 +64,6 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     top first.  The numpy twin computes them (the kernel runs the same recursion inside
     every evaluation).
     """
-    from .evaluate import check_directions
-    from .reference.layered import layered_lobes, lobe_to_ggx
     material = Material.coerce(material)
     options = ModelOptions.coerce(options)
     w = check_directions(w, "w").reshape(-1, 3)

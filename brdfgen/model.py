@@ -1,65 +1,125 @@
-"""Device arguments of a material for kernels that call ``material_brdf`` (material.h).
+"""The material model on the device: the arguments of kernels that call ``material_brdf``
+(material.h), the lobe-cache tabulation, and :func:`device_brdf`, the one call that
+evaluates a material's BRDF on the device at direction pairs.
 
-``material_kernel_args(material, options, runtime, precision)`` returns the buffers and
-scalars that a kernel declared with ``MATERIAL_PARAMS`` expects, in order, ready to be
-spliced into a kernel call.
+Building the arguments (:func:`material_args`) uploads the packed layers and LUTs and
+launches nothing; tabulating the lobe cache (:func:`tabulate_lobe_cache`) is its own,
+visible step: one launch of ``layered_lobe_table`` (eval_brdf.cl).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
+
 import numpy as np
 
+from .cl.launch import run_pairs_kernel
+from .cl.runtime import get_runtime
 from .errors import InputError
+from .lut.model import model_luts
 from .material import MAX_INTERFACES, Material
 from .options import ModelOptions
-from .reference.layered import LOBE_RECORD
+from .reference.lobe_cache import LOBE_RECORD
 
 #: Default lobe-cache size for tables (uniform in μ0; the interpolation error this gives is
 #: reported by the accuracy benchmark and bounded in tests/test_lobe_cache.py).
 TABLE_LOBE_CACHE_NODES = 4096
 
-__all__ = ["material_kernel_args"]
+__all__ = ["MaterialArgs", "material_args", "tabulate_lobe_cache", "device_brdf",
+           "TABLE_LOBE_CACHE_NODES"]
 
 
-def material_kernel_args(material: Material, options: ModelOptions | None, runtime,
-                         precision: str, luts: dict | None = None,
-                         lobe_cache_nodes: int = 0) -> list:
-    """[layers, n_layers, lut_fgd, lut_tir, option bits, lobe cache, cache nodes].
+def _cl():
+    # pyopencl is imported when a kernel is prepared, not with brdfgen: `import brdfgen`
+    # and `brdfgen --version` must start without loading an OpenCL stack
+    import pyopencl as cl
+    return cl
+
+
+@dataclass(frozen=True)
+class MaterialArgs:
+    """The device arguments of MATERIAL_PARAMS (material.h), by name.
+
+    layers: the packed stack (layer_layout.h), n_layers its rows; lut_fgd, lut_tir: packed
+    LUTs (1-element dummies when unused); options: the option bits (model_options.h);
+    lobe_cache, lobe_cache_nodes: the tabulated lobes (a dummy and 0: the recursion runs
+    per pair).  Buffers are pyopencl Buffers, scalars numpy int32."""
+
+    layers: object
+    n_layers: np.int32
+    lut_fgd: object
+    lut_tir: object
+    options: np.int32
+    lobe_cache: object
+    lobe_cache_nodes: np.int32
+
+    def kernel_args(self) -> tuple:
+        """MATERIAL_PARAMS in order, to splice into a kernel call."""
+        return (self.layers, self.n_layers, self.lut_fgd, self.lut_tir, self.options,
+                self.lobe_cache, self.lobe_cache_nodes)
+
+    def recursion_args(self) -> tuple:
+        """(layers, n_layers, lut_fgd, lut_tir, options): what the kernels that run the
+        recursion alone take (layered_lobe_table, layered_lobe_records_at)."""
+        return (self.layers, self.n_layers, self.lut_fgd, self.lut_tir, self.options)
+
+
+def material_args(material: Material, options: ModelOptions | None, runtime, precision: str,
+                  luts: dict | None = None) -> MaterialArgs:
+    """The arguments of ``material`` under ``options`` for ``runtime``'s device, uploaded
+    in ``precision``, without a lobe cache (the exact recursion per pair).
 
     luts: name -> packed float64 array (brdfgen.lut device packing) for the LUTs the
-    options need; None loads the model's own (brdfgen.layered.model_luts).  A 1-element
-    dummy buffer stands in for unused ones; a needed LUT that is missing is an error.
-    lobe_cache_nodes: 0 evaluates the layered recursion per pair (exact); n ≥ 2 tabulates
-    the lobes once on n nodes of μ0 and interpolates (layered.h "Lobe cache") — what tables
-    use.  Ignored for single interfaces with the exact top lobe.
+    options need; None loads the model's own (:func:`brdfgen.lut.model_luts`).  A
+    1-element dummy buffer stands in for unused ones; a needed LUT that is missing is an
+    error.
     """
-    import pyopencl as cl
-
+    cl = _cl()
     options = options or ModelOptions()
     dtype = runtime.check_precision(precision)
-    mf = cl.mem_flags
-    ctx = runtime.context
 
     def buf(a):
         a = np.ascontiguousarray(a, dtype=dtype).ravel()
-        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
+        return cl.Buffer(runtime.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                         hostbuf=a)
 
-    needed = options.luts_for(material)
     if luts is None:
-        from .layered import model_luts
         luts = model_luts(options, material)
-    for name in needed:
+    for name in options.luts_for(material):
         if name not in luts:
             raise InputError("luts", f"options {options.to_dict()} need the {name!r} LUT")
     dummy = np.zeros(1)
-    args = [buf(material.pack()), np.int32(len(material.layers)),
-            buf(luts.get("fgd", dummy)), buf(luts.get("tir", dummy)), np.int32(options.bits())]
-    if lobe_cache_nodes and options.runs_recursion(material):
-        if lobe_cache_nodes < 2:
-            raise InputError("lobe_cache_nodes", f"must be 0 or >= 2, got {lobe_cache_nodes}")
-        cache = cl.Buffer(ctx, mf.READ_WRITE,
-                          lobe_cache_nodes * MAX_INTERFACES * LOBE_RECORD * dtype.itemsize)
-        kernel = runtime.kernel("eval_brdf.cl", "layered_lobe_table", precision)
-        kernel(runtime.queue, (lobe_cache_nodes,), None, *args, np.int32(lobe_cache_nodes), cache)
-        return args + [cache, np.int32(lobe_cache_nodes)]
-    return args + [buf(dummy), np.int32(0)]
+    return MaterialArgs(buf(material.pack()), np.int32(len(material.layers)),
+                        buf(luts.get("fgd", dummy)), buf(luts.get("tir", dummy)),
+                        np.int32(options.bits()), buf(dummy), np.int32(0))
+
+
+def tabulate_lobe_cache(args: MaterialArgs, runtime, precision: str,
+                        nodes: int) -> MaterialArgs:
+    """``args`` with the lobe cache: the lobes tabulated on ``nodes`` ≥ 2 nodes of μ0 by one
+    launch of layered_lobe_table (layered.h "Lobe cache"), to be interpolated per pair --
+    what tables use.  Only meaningful where the recursion runs
+    (:meth:`ModelOptions.runs_recursion`)."""
+    if nodes < 2:
+        raise InputError("lobe_cache_nodes", f"must be 0 or >= 2, got {nodes}")
+    cl = _cl()
+    dtype = runtime.check_precision(precision)
+    cache = cl.Buffer(runtime.context, cl.mem_flags.READ_WRITE,
+                      nodes * MAX_INTERFACES * LOBE_RECORD * dtype.itemsize)
+    kernel = runtime.kernel("eval_brdf.cl", "layered_lobe_table", precision)
+    kernel(runtime.queue, (nodes,), None, *args.recursion_args(), np.int32(nodes), cache)
+    return replace(args, lobe_cache=cache, lobe_cache_nodes=np.int32(nodes))
+
+
+def device_brdf(material: Material, wi, wo, options: ModelOptions | None = None,
+                precision: str = "float64", device: str | None = None, luts: dict | None = None,
+                args: MaterialArgs | None = None) -> np.ndarray:
+    """f(wi, wo) (N, 3) of ``material`` from the device (kernel eval_material, which calls
+    material_brdf): wi, wo (N, 3) validated unit vectors in the surface frame, values in
+    1/sr in the precision's dtype.  args: prepared arguments of this material and options
+    (:func:`material_args`, possibly with a lobe cache) to reuse across calls; else they
+    are built from ``options`` and ``luts``."""
+    if args is None:
+        args = material_args(material, options, get_runtime(device), precision, luts)
+    return run_pairs_kernel("eval_brdf.cl", "eval_material", args.kernel_args(), wi, wo,
+                            precision, device)

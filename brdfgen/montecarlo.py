@@ -25,8 +25,8 @@ from __future__ import annotations
 import numpy as np
 
 from .cl.runtime import precision_dtype
+from .directions import check_direction_pairs, check_directions
 from .errors import InputError
-from .evaluate import check_direction_pairs, check_directions
 from .material import (LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_K,
                        LAYER_SIN_PHI, Material)
 from .reference import mc_layered as twin

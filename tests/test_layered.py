@@ -10,7 +10,7 @@ from brdfgen.conventions import spherical_to_direction
 from brdfgen.material import Material
 from brdfgen.options import ModelOptions
 from brdfgen.reference import layered as L
-from brdfgen.layered import model_luts
+from brdfgen.lut import model_luts
 from brdfgen.reference.covariance import roughness_to_variance
 from conftest import random_directions
 from layered_stacks import random_stack

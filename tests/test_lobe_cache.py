@@ -1,23 +1,31 @@
-"""Lobe cache (layered.h): tabulated lobes over μ0 reproduce the per-pair recursion."""
+"""Lobe cache: kernels/lobe_cache.h (records, the sum of lobes) against its twin
+brdfgen/reference/lobe_cache.py, and layered.h's tabulated lobes over μ0 reproducing the
+per-pair recursion."""
 
 import numpy as np
 import pytest
 
 import brdfgen
-from brdfgen.cl.launch import run_pairs_kernel
+from brdfgen.cl.device_call import call_device
 from brdfgen.conventions import spherical_to_direction
 from brdfgen.errors import InputError
-from brdfgen.layered import model_luts
+from brdfgen.lut import model_luts
 from brdfgen.material import MAX_INTERFACES
-from brdfgen.model import TABLE_LOBE_CACHE_NODES, material_kernel_args
+from brdfgen.model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, \
+    tabulate_lobe_cache
 from brdfgen.options import ModelOptions
 from brdfgen.reference import layered as L
+from brdfgen.reference import lobe_cache as C
 from conftest import random_directions
 
 
+def _cache_args(m, opts, rt, nodes, precision):
+    return tabulate_lobe_cache(material_args(m, opts, rt, precision), rt, precision, nodes)
+
+
 def _cached(m, opts, rt, wi, wo, nodes, precision="float64"):
-    args = material_kernel_args(m, opts, rt, precision, lobe_cache_nodes=nodes)
-    return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision)
+    return device_brdf(m, wi, wo, opts, precision, args=_cache_args(m, opts, rt, nodes,
+                                                                    precision))
 
 
 #: the view-driven model of Yamaguchi / HDRP with exact Fresnel energies
@@ -65,15 +73,15 @@ def test03_error_falls_with_nodes(runtime, rng):
 def test04_bad_node_count(runtime):
     m = brdfgen.Material.from_toml("examples/scene.toml", "car_paint")
     with pytest.raises(InputError, match="lobe_cache_nodes"):
-        material_kernel_args(m, None, runtime, "float32", lobe_cache_nodes=1)
+        _cache_args(m, None, runtime, 1, "float32")
 
 
 def _device_records(runtime, m, opts, nodes):
     """The lobe cache layered_lobe_table writes, read back (float64)."""
     import pyopencl as cl
-    args = material_kernel_args(m, opts, runtime, "float64", lobe_cache_nodes=nodes)
-    rec = np.empty((nodes, MAX_INTERFACES, L.LOBE_RECORD))
-    cl.enqueue_copy(runtime.queue, rec, args[-2])
+    args = _cache_args(m, opts, runtime, nodes, "float64")
+    rec = np.empty((nodes, MAX_INTERFACES, C.LOBE_RECORD))
+    cl.enqueue_copy(runtime.queue, rec, args.lobe_cache)
     return rec
 
 
@@ -101,3 +109,60 @@ def test06_cached_brdf_kernel_matches_twin(runtime, opts, rng):
     want = L.layered_brdf_cached(wi, wo, m.pack(), opts.bits(), rec)
     np.testing.assert_allclose(_cached(m, opts, runtime, wi, wo, nodes), want, rtol=1e-9,
                                atol=1e-12)
+
+
+def _random_records(rng, n, k):
+    """n nodes of MAX_INTERFACES records with k lobes: random energies (some lobes dark),
+    roughness, unit orientations; record 0 carries k."""
+    node = np.zeros((n, MAX_INTERFACES, C.LOBE_RECORD))
+    e = rng.uniform(0.0, 0.6, (n, k, 3)) * (rng.random((n, k, 1)) > 0.2)
+    psi = rng.uniform(-np.pi, np.pi, (n, k))
+    node[:, :k, C.LOBE_ENERGY:C.LOBE_ENERGY + 3] = e
+    node[:, :k, C.LOBE_ALPHA_U] = 10.0 ** rng.uniform(-2, 0, (n, k))
+    node[:, :k, C.LOBE_ALPHA_V] = 10.0 ** rng.uniform(-2, 0, (n, k))
+    node[:, :k, C.LOBE_COS_PSI], node[:, :k, C.LOBE_SIN_PSI] = np.cos(psi), np.sin(psi)
+    node[:, 0, C.LOBE_COUNT] = k
+    return node
+
+
+def test07_record_functions_match_twin(runtime, precision, rng):
+    """lobe_read, lobe_mix, lobe_write, lobe_has_energy (lobe_cache.h) against the twin."""
+    n = 4000
+    a, b = _random_records(rng, n, 1)[:, 0], _random_records(rng, n, 1)[:, 0]
+    w = rng.random(n)
+    body = ("ggx_lobe g = lobe_mix(lobe_read(ra), lobe_read(rb), w); "
+            "lobe_write(g, R(5.0), out); lit = lobe_has_energy(g.energy);")
+    got = call_device(runtime, ["lobe_cache.h"], body, {"w": w},
+                      {"out": f"real[{C.LOBE_RECORD}]", "lit": "int"}, precision,
+                      rows={"ra": a, "rb": b})
+    want = np.empty((n, C.LOBE_RECORD))
+    g = C.lobe_mix(C.lobe_read(a), C.lobe_read(b), w)
+    C.lobe_write(g, 5.0, want)
+    tol = 1e-6 if precision == "float32" else 1e-14
+    np.testing.assert_allclose(got["out"], want, rtol=tol, atol=tol)
+    np.testing.assert_array_equal(got["lit"].astype(bool), C.lobe_has_energy(g.energy))
+    u = C.unused_lobe()
+    assert not C.lobe_has_energy(u.energy) and (u.cos_psi, u.sin_psi) == (1.0, 0.0)
+
+
+@pytest.mark.parametrize("exact_top", [True, False])
+def test08_sum_lobes_matches_twin(runtime, precision, rng, exact_top):
+    """sum_lobes (the exact top lobe + the statistical lobes that carry energy) on the
+    device against its twin, for the same lobes."""
+    m = brdfgen.Material.from_toml("examples/scene.toml", "double_coated_brushed_gold")
+    n, k = 5000, 3
+    node = _random_records(rng, n, k)
+    wi, wo = random_directions(rng, n, 0), random_directions(rng, n, 0)
+    bits = ModelOptions(exact_top=exact_top).bits()
+    body = ("ggx_lobe g[MAX_INTERFACES]; int cnt = lobe_count(node); "
+            "for (int j = 0; j < cnt; ++j) g[j] = lobe_read(node + j * LOBE_RECORD); "
+            "f = sum_lobes(wi, wo, layers, (int)opt, g, cnt);")
+    got = call_device(runtime, ["lobe_cache.h"], body, {"wi": wi, "wo": wo,
+                                                         "opt": np.full(n, bits)},
+                      {"f": "real3"}, precision,
+                      rows={"node": node.reshape(n, -1), "layers": np.tile(m.pack()[0], (n, 1))})
+    lobes = [C.lobe_read(node[:, j]) for j in range(k)]
+    want = C.sum_lobes(wi, wo, m.pack(), bits, lobes, C.lobe_count(node[0]))
+    rtol = 2e-3 if precision == "float32" else 1e-10
+    np.testing.assert_allclose(got["f"], want, rtol=rtol, atol=rtol * want.max())
+    assert C.first_statistical_lobe(bits) == int(exact_top)

@@ -1,4 +1,5 @@
-"""Material validation at the boundary: every invalid parameter raises an error naming it."""
+"""Material validation at the boundary: every invalid parameter raises an error naming it;
+and material.h's material_brdf, the one device function of a material, against its twin."""
 
 import re
 import warnings
@@ -10,6 +11,12 @@ import brdfgen
 from brdfgen import material as mat
 from brdfgen.cl import kernels_dir
 from brdfgen.errors import InputError
+from brdfgen.lut import model_luts
+from brdfgen.model import device_brdf, material_args, tabulate_lobe_cache
+from brdfgen.options import ModelOptions
+from brdfgen.reference.layered import layered_lobe_records
+from brdfgen.reference.material import material_brdf
+from conftest import random_directions
 
 GOOD = {"layers": [
     {"type": "dielectric", "ior": 1.5, "alpha": [0.05, 0.01], "rotation_deg": 10},
@@ -106,3 +113,26 @@ def test06_from_toml(tmp_path):
 def test07_explicit_conductor_and_scalar_rgb():
     m = brdfgen.Material.from_dict({"layers": [{"type": "conductor", "ior": 0.2, "k": 3.0}]})
     assert m.layers[0].eta == (0.2, 0.2, 0.2) and m.layers[0].k == (3.0, 3.0, 3.0)
+
+
+@pytest.mark.parametrize("name,options,nodes", [
+    ("rough_gold", {}, 0), ("car_paint", {}, 0), ("car_paint", {"cosine": "view"}, 64),
+    ("lacquered_brushed_gold", {"exact_top": False, "energy": "fresnel"}, 64)],
+    ids=["single-interface", "layered", "layered-cached", "statistical-top-cached"])
+def test08_material_brdf_kernel_matches_twin(runtime, rng, name, options, nodes):
+    """material_brdf (material.h, through eval_material) against its twin
+    brdfgen/reference/material.py on each of its three paths."""
+    m = brdfgen.Material.from_toml("examples/scene.toml", name)
+    opts = ModelOptions.coerce(options)
+    wi, wo = random_directions(rng, 4000, 0), random_directions(rng, 4000, 0)
+    luts = model_luts(opts, m)
+    fgd, tir = luts.get("fgd", np.zeros(1)), luts.get("tir", np.zeros(1))
+    args = material_args(m, opts, runtime, "float64")
+    cache = np.zeros(1)
+    if nodes:
+        args = tabulate_lobe_cache(args, runtime, "float64", nodes)
+        cache = layered_lobe_records(m.pack(), np.arange(nodes) / (nodes - 1), opts.bits(),
+                                     fgd, tir)
+    got = device_brdf(m, wi, wo, opts, args=args)
+    want = material_brdf(wi, wo, m.pack(), len(m.layers), fgd, tir, opts.bits(), cache, nodes)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 import brdfgen
 from brdfgen.material import Material
-from brdfgen.layered import model_luts
+from brdfgen.lut import model_luts
 from brdfgen.options import ModelOptions
 from brdfgen.reference.layered import layered_lobes
 

@@ -9,9 +9,10 @@ import pytest
 import brdfgen
 from brdfgen import Material
 from brdfgen.cl.device_call import call_device
-from brdfgen.layered import model_luts
+from brdfgen.lut import model_luts
 from brdfgen.options import ModelOptions
 from brdfgen.reference import table_rows as tr
+from brdfgen.reference.layer_layout import layer_eta, layer_k
 from brdfgen.reference.layered import layered_brdf, layered_lobe_records
 from brdfgen.reference.microfacet_interface import interface_fresnel_rgb, \
     interface_reflection_rgb
@@ -39,23 +40,19 @@ def _row_angles(rng, n):
 
 
 def twin_row(material, options, ct, st, cp, sp, cd, sd, cos_pd, sin_pd):
-    """One row through the twin, as the kernel bake_table_rows assembles it."""
+    """One row through the twin, as the kernel bake_table_rows assembles it: the top
+    Fresnel and the lobe records at μ0 = cos θd (its side tables), row_sum_lobes."""
     p = material.pack()
     f = tr.row_clear(len(cos_pd))
-    first = 0
-    if options.exact_top:
-        e = interface_fresnel_rgb(cd, p[0, 1:4], p[0, 4:7])
-        f = tr.row_add_lobe(e, p[0, 7], p[0, 8], p[0, 9], p[0, 10], ct, st, cp, sp, cd, sd,
-                            cos_pd, sin_pd, f)
-        first = 1
-    if options.runs_recursion(material):
+    top_fresnel = interface_fresnel_rgb(cd, layer_eta(p[0]), layer_k(p[0]))
+    lobes = options.runs_recursion(material)
+    node = np.zeros(1)
+    if lobes:
         luts = model_luts(options, material)
-        rec = layered_lobe_records(p, np.array([cd]), options.bits(), luts.get("fgd"),
-                                   luts.get("tir"))[0]
-        for q in rec[first:int(rec[0, 7])]:
-            if q[:3].sum() > 0:
-                f = tr.row_add_lobe(q[:3], q[3], q[4], q[5], q[6], ct, st, cp, sp, cd, sd,
-                                    cos_pd, sin_pd, f)
+        node = layered_lobe_records(p, np.array([cd]), options.bits(), luts.get("fgd"),
+                                    luts.get("tir"))[0]
+    f = tr.row_sum_lobes(options.bits(), p, top_fresnel, node, lobes, ct, st, cp, sp, cd, sd,
+                         cos_pd, sin_pd, f)
     return tr.row_finish(ct, st, cd, sd, cos_pd, f)
 
 
@@ -164,13 +161,13 @@ def test06_per_theta_d_side_tables_match_the_twins(runtime):
     row kernel reads, at the table's cos θd samples, against their twins."""
     import pyopencl as cl
     from brdfgen.material import MAX_INTERFACES
-    from brdfgen.reference.layered import LOBE_RECORD
+    from brdfgen.reference.lobe_cache import LOBE_RECORD
     options = ModelOptions()
     spec = table_spec(COATED, (4, 5, 9, 6), verify=False)
     tk = TableKernel(runtime, COATED, spec, options, "float64", lobe_cache_nodes=4096)
     n0, n1, n2, _ = (int(x) for x in spec.logical_sizes())
     cos_td = np.abs(spec.trig()[2 * (n0 + n1):2 * (n0 + n1) + n2])
-    fresnel, records = tk.fixed[-3], tk.fixed[-2]
+    fresnel, records = tk.top_fresnel, tk.row_lobes
     got_f = np.empty((n2, 3))
     got_r = np.empty((n2, MAX_INTERFACES, LOBE_RECORD))
     cl.enqueue_copy(runtime.queue, got_f, fresnel)

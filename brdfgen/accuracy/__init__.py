@@ -9,7 +9,8 @@ and run times, the Pareto front and the chosen defaults (:mod:`.pareto`), and a 
 PNG report (:mod:`.report`).  docs/accuracy.md describes the results.
 """
 
-from .benchmark import PRESETS, AccuracyConfig, aggregate, choose_defaults, run_accuracy
+from .aggregate import aggregate
+from .benchmark import PRESETS, AccuracyConfig, choose_defaults, run_accuracy
 from .materials import CLASSES, Case, material_matrix
 from .metrics import lobe_energy_errors, lobe_rrmse, orientation_error_deg, relative_l1
 from .pareto import pareto_front, pick_tradeoff

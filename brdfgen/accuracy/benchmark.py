@@ -34,12 +34,25 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import ModelOptions, evaluate, lobes
+from ..bench import random_hemisphere
+from ..cl.runtime import get_runtime
+from ..io import read
+from ..lut import model_lut, model_luts, pack_for_device
+from ..material import Material, Medium
+from ..model import device_brdf, material_args
+from ..montecarlo import mc_evaluate, mc_lobe
+from ..reference.fresnel import fresnel_conductor, fresnel_dielectric
+from ..reference.layered import layered_lobes
+from ..tables import bake_table, sample_table, table_spec
+from .aggregate import aggregate, case_rows
 from .materials import CLASSES, Case, material_matrix
 from .metrics import MIN_LOBE_FRACTION, lobe_energy_errors, lobe_rrmse, \
     orientation_error_deg, relative_l1, roughness_error
 from .optionsets import all_option_sets, energy_availability
 from .pareto import pareto_front, pick_tradeoff, tradeoff_candidates
 from .quadrature import lobe_quadrature
+from .report import write_report
 from .roughness import incident_direction, lobe_roughness, tabulate_disc_variance
 
 __all__ = ["AccuracyConfig", "run_accuracy", "PRESETS", "aggregate", "choose_defaults"]
@@ -125,7 +138,6 @@ def _case_seed(material_json: str, theta: float, seed: int) -> int:
 
 def _top_only(material):
     """The material's top interface alone (lobe 0's exact counterpart)."""
-    from ..material import Material
     return Material([material.layers[0]], name=f"{material.name}_top")
 
 
@@ -133,13 +145,12 @@ def _narrowest_alpha(material, model_lobes) -> float:
     """Smallest α among the material's interfaces and the model's lobes (sets the
     quadrature's resolution at the specular peak)."""
     a = [min(i.alpha_x, i.alpha_y) for i in material.interfaces]
-    for lobes in model_lobes:
-        a += [lb.alpha_v for lb in lobes if np.sum(lb.energy) > 0]
+    for set_lobes in model_lobes:
+        a += [lb.alpha_v for lb in set_lobes if np.sum(lb.energy) > 0]
     return max(min(a), 1e-4)
 
 
 def _mc_case(material, w, cfg, seed):
-    from ..montecarlo import mc_lobe
     t0 = time.perf_counter()
     r = mc_lobe(material, w, n_theta=cfg.n_theta, n_phi=cfg.n_phi, samples=cfg.samples,
                 seed=seed, device=cfg.device)
@@ -150,7 +161,6 @@ def _mc_case(material, w, cfg, seed):
 def _top_fresnel(material):
     """Channel-mean Fresnel of the top interface as a function of cos θd: the weight
     of MC lobe 0, which is the top interface's own exact reflection."""
-    from ..reference.fresnel import fresnel_conductor, fresnel_dielectric
     top = material.interfaces[0]
     eta, k = np.array(top.eta), np.array(top.k)
     if top.is_conductor:
@@ -162,7 +172,6 @@ def _lobe0_is_top(material) -> bool:
     """Whether MC depth class 0 is the top interface's reflection alone: not when a
     scattering medium lies under it (paths it turns back before they reach the next
     interface count for class 0, docs/montecarlo.md)."""
-    from ..material import Medium
     below = material.layers[1] if len(material.layers) > 1 else None
     return not (isinstance(below, Medium) and below.sigma_s > 0)
 
@@ -191,7 +200,6 @@ def _model_lobe_stats(material, w, model_opts, exact_top_albedo):
     """Lobe energies (K, 3) and (α_u, α_v, ψ) lists of one model option set for w; with
     exact_top the top lobe's energy is the exact interface albedo (the model then
     renders the exact microfacet lobe, not a statistical one)."""
-    from .. import lobes
     lb = lobes(material, w, model_opts)
     energy = np.array([x.energy for x in lb])
     if model_opts.exact_top:
@@ -236,8 +244,6 @@ def evaluate_material(case: Case, cfg: AccuracyConfig, option_sets, table, mc_ca
     """All per-case results of one material (one dict per incident angle): the MC
     reference (cached in ``mc_cache`` by physical material and angle), the model's lobe
     statistics per model option set, its binned-lobe errors per option set."""
-    from .. import ModelOptions, evaluate, lobes
-    from ..material import Material
     material = Material.from_dict(case.material, name=case.name)
     key = material.canonical_json()
     models = {}
@@ -301,7 +307,6 @@ def evaluate_material(case: Case, cfg: AccuracyConfig, option_sets, table, mc_ca
 # -- run times --------------------------------------------------------------------------
 def _random_pairs(n, seed):
     """n (wi, wo) pairs uniform on the upper hemisphere (fixed seed)."""
-    from ..bench import random_hemisphere
     rng = np.random.default_rng(seed)
     return random_hemisphere(rng, n), random_hemisphere(rng, n)
 
@@ -310,14 +315,9 @@ def _kernel_eval(material, options, precision, device, luts=None):
     """A function (wi, wo) -> f of the layered model's kernel with its arguments (layers,
     LUTs) uploaded once -- what a table bake or a long-running user pays per pair;
     ``brdfgen.evaluate`` repacks and uploads the LUTs on every call."""
-    from ..cl.launch import run_pairs_kernel
-    from ..cl.runtime import get_runtime
-    from ..layered import model_luts
-    from ..model import material_kernel_args
     luts = model_luts(options) if luts is None else luts
-    args = material_kernel_args(material, options, get_runtime(device), precision, luts)
-    return lambda wi, wo: run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo,
-                                           precision, device)
+    args = material_args(material, options, get_runtime(device), precision, luts)
+    return lambda wi, wo: device_brdf(material, wi, wo, options, precision, device, args=args)
 
 
 def time_option_sets(materials: dict, option_sets, cfg) -> dict:
@@ -347,7 +347,6 @@ def time_reference(material, cfg) -> dict:
     """The MC reference on the same kind of work: seconds per direction pair of
     mc_evaluate at cfg.reference_samples samples, and the median relative standard error
     it reaches there."""
-    from ..montecarlo import mc_evaluate
     wi, wo = _random_pairs(cfg.reference_pairs, seed=5)
     dt = np.inf
     for _ in range(2):     # the first launch of a size builds and specialises the kernel
@@ -361,49 +360,7 @@ def time_reference(material, cfg) -> dict:
             "median_relative_se": noise}
 
 
-# -- aggregation ------------------------------------------------------------------------
-METRICS = ("corrected", "rrmse", "floor", "albedo_err", "lobe_energy_err", "width_err",
-           "orientation_err")
-
-
-def case_rows(results, option_sets) -> list:
-    """Flat rows (one per case × option set) with every metric."""
-    rows = []
-    for res in results:
-        for s in option_sets:
-            st = res["sets"].get(s.key)
-            if st is None:
-                continue
-            md = res["models"][s.model_key]
-            rows.append({"case": res["case"], "class": res["class"], "group": res["group"],
-                         "theta_deg": res["theta_deg"], "set": s.key, "model": s.model_key,
-                         "corrected": st["corrected"], "rrmse": st["rrmse"],
-                         "floor": st["floor"], "albedo_err": st["albedo_err"],
-                         "lobe_energy_err": md["lobe_energy_err_total"],
-                         "width_err": md["width_err"], "orientation_err": md["orientation_err"]})
-    return rows
-
-
-def _nanmean(x):
-    x = np.asarray([v for v in x if v is not None], np.float64)
-    x = x[np.isfinite(x)]
-    return float(np.mean(x)) if x.size else float("nan")
-
-
-def aggregate(rows, keys, by=("class",)) -> dict:
-    """Mean of every metric per option set and per value of the ``by`` fields:
-    {set: {group_tuple: {metric: mean}}}; group_tuple () for everything."""
-    out = {}
-    for k in keys:
-        sel = [r for r in rows if r["set"] == k]
-        groups = {}
-        for r in sel:
-            groups.setdefault(tuple(r[b] for b in by), []).append(r)
-        out[k] = {g: {m: _nanmean([r[m] for r in rs]) for m in METRICS}
-                  for g, rs in groups.items()}
-    return out
-
-
+# -- defaults -------------------------------------------------------------------------
 def _precision_preference(keys):
     """0 for float32 sets, 1 for float64: the precision changes no error beyond 1e-4, so
     between sets the clock cannot separate, float32 (half the memory and bandwidth of a
@@ -445,10 +402,6 @@ def table_resolution_axis(cases_by_class, option_set, cfg, mc_cache, log=print) 
     """Lobe errors of dense tables baked at each of cfg.table_resolutions (Rusinkiewicz,
     the table package's defaults otherwise) for one material per class, sampled at the
     quadrature points, against the same MC lobes."""
-    from .. import lobes
-    from ..io import read
-    from ..material import Material
-    from ..tables import bake_table, sample_table, table_spec
     rows = []
     with tempfile.TemporaryDirectory(prefix="brdfgen_accuracy_") as tmp:
         for klass, case in cases_by_class.items():
@@ -492,10 +445,6 @@ def lut_resolution_axis(cases_by_class, option_sets, cfg, mc_cache, log=print) -
     at every angle: the lobe rRMSE and albedo error of the kernel's BRDF and the lobe
     energies of the twin's recursion, against the same MC lobes.  option_sets: the sets
     to run (one per FGD energy mode)."""
-    from .. import evaluate, lobes
-    from ..lut import model_lut, pack_for_device
-    from ..material import Material
-    from ..reference.layered import layered_lobes
     rows = []
     for level in cfg.lut_levels:
         fgd_res, tir_res = LUT_LEVELS[level]
@@ -559,9 +508,6 @@ def _best_per_energy(choice, option_sets, energies):
 def run_accuracy(cfg: AccuracyConfig, output, log=print) -> dict:
     """Run the benchmark of ``cfg`` and write its report into the folder ``output``
     (created): report.md, results.json and the PNG plots.  Returns the results dict."""
-    from ..cl.runtime import get_runtime
-    from ..material import Material
-    from .report import write_report
     t_start = time.perf_counter()
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)

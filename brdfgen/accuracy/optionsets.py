@@ -64,7 +64,6 @@ def energy_availability(material=None, device=None) -> dict:
             out[energy] = None
             continue
         try:
-            import brdfgen.lut  # noqa: F401  (the LUT package is written in parallel)
             opts = ModelOptions(energy=energy)
             f = evaluate(material, w, w, options=opts, device=device)
             lobes(material, w, opts)

@@ -9,7 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_write_bytes
-from .benchmark import aggregate
+from ..options import ModelOptions
+from .aggregate import aggregate
+from .optionsets import OptionSet
 from .pareto import pareto_front
 
 __all__ = ["write_report", "PLOTS"]
@@ -42,14 +44,13 @@ def _save(fig, path: Path) -> None:
 
 
 def _figure(w, h):
+    # matplotlib is an optional dependency of the report's plots
     from matplotlib.figure import Figure
     return Figure(figsize=(w, h), layout="constrained")
 
 
 def _current_default_key(out) -> str | None:
     """Key of today's defaults: ModelOptions() at evaluate()'s float64."""
-    from ..options import ModelOptions
-    from .optionsets import OptionSet
     k = OptionSet(ModelOptions(), "float64").key
     return k if any(s["key"] == k for s in out["option_sets"]) else None
 

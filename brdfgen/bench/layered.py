@@ -23,7 +23,7 @@ def measure(n, device=None, repeat=3, options=None):
     from ..cl.runtime import get_runtime
     from ..layered import evaluate_layered
     from ..material import Material
-    from ..model import material_kernel_args
+    from ..model import material_args
     from ..options import ModelOptions
 
     options = options or ModelOptions()
@@ -45,7 +45,7 @@ def measure(n, device=None, repeat=3, options=None):
                          hostbuf=np.ascontiguousarray(a[:, j], dtype))
                for a in (wi, wo) for j in range(3)]
         outs = [cl.Buffer(rt.context, mf.WRITE_ONLY, n * dtype.itemsize) for _ in range(3)]
-        args = material_kernel_args(m, options, rt, precision)
+        args = material_args(m, options, rt, precision).kernel_args()
         k = rt.kernel("eval_brdf.cl", "eval_material", precision)
 
         def run():

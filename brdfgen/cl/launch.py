@@ -14,7 +14,7 @@ def run_pairs_kernel(source: str, kernel_name: str, middle_args, wi, wo, precisi
     """Run a kernel with signature (wi_x, wi_y, wi_z, wo_x, wo_y, wo_z, *middle_args,
     f_r, f_g, f_b, n) over (N, 3) direction arrays, in chunks of at most ``chunk`` pairs.
 
-    middle_args: device buffers / numpy scalars (e.g. brdfgen.model.material_kernel_args).
+    middle_args: device buffers / numpy scalars (e.g. brdfgen.model.MaterialArgs.kernel_args()).
     Returns (N, 3) values in the precision's dtype.
     """
     import pyopencl as cl

@@ -1,6 +1,9 @@
-"""The layered model's own LUTs (FGD, TIR): baked once per machine, then a cache read.
+"""The layered model's own LUTs (FGD, TIR): baked once per machine, then a cache read --
+the one source of the LUTs the model's kernels and twins read.
 
-``model_lut(name)`` returns the LUT at its default spec.  The file is
+``model_lut(name)`` returns the LUT at its default spec as a Dataset; ``model_luts(options,
+material)`` the packed arrays (kernels/lut_lookup.h layout) of those the options need, as
+every evaluation takes them.  The file is
 ``<cache>/<name>-<hash>.npy`` (+ its ``.npy.json`` sidecar with axes, metadata and the
 SHA-256 of the data), written atomically; the hash covers the resolved spec and the LUT
 code (kernels and rule), so a change of either bakes anew instead of reading stale data.
@@ -12,14 +15,18 @@ from __future__ import annotations
 
 import os
 import threading
+from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import InputError
-from ..io import Dataset
+from ..io import Dataset, read, write
 from .bake import bake_spec, code_digest, resolve
 from .catalog import MODEL_LUTS
+from .device import pack_for_device
 
-__all__ = ["model_lut", "cache_dir", "cache_path"]
+__all__ = ["model_lut", "model_luts", "packed_model_lut", "cache_dir", "cache_path"]
 
 _MEMO: dict = {}
 _LOCK = threading.Lock()
@@ -48,7 +55,6 @@ def _model_spec(name, resolution, samples):
 
 
 def _read(path: Path, spec_hash: str):
-    from ..io import read
     try:
         ds = read(path)
     except Exception:          # noqa: BLE001 - a damaged cache file is baked again
@@ -61,7 +67,6 @@ def model_lut(name: str, resolution=None, samples=None, device=None,
     """The model LUT ``name`` ("fgd" or "tir") as a float64 Dataset: from memory, else from
     the cache file, else baked (and cached).  resolution/samples override the defaults
     (tests use small ones); each setting has its own cache file."""
-    from ..io import write
     spec = _model_spec(name, resolution, samples)
     spec_hash = spec.hash(code_digest())
     path = cache_dir() / f"{name}-{spec_hash}.npy"
@@ -75,3 +80,20 @@ def model_lut(name: str, resolution=None, samples=None, device=None,
             write(path, ds, format="npy")
         _MEMO[path] = ds
         return ds
+
+
+@lru_cache(maxsize=None)
+def packed_model_lut(name: str) -> np.ndarray:
+    """The model LUT ``name`` at its default spec, packed for the device and the twins
+    (:func:`brdfgen.lut.pack_for_device`), read-only; computed once per process."""
+    packed = pack_for_device(model_lut(name))
+    packed.setflags(write=False)
+    return packed
+
+
+def model_luts(options, material=None) -> dict:
+    """name -> packed array of the LUTs ``options`` (a :class:`brdfgen.ModelOptions`)
+    need (``options.needs_luts``); with ``material``, only those evaluating it needs
+    (``options.luts_for(material)``: none where the recursion does not run)."""
+    names = options.needs_luts if material is None else options.luts_for(material)
+    return {name: packed_model_lut(name) for name in names}

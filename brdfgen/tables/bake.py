@@ -32,12 +32,13 @@ import numpy as np
 from .._version import __version__
 from ..errors import InputError
 from ..io.dataset import Dataset
+from ..lut.model import model_luts
 from ..material import Material
 from ..options import ModelOptions
 from .journal import PartialFile, missing_ranges
 from .kernel import TableKernel, table_evaluation
 from .progress import Progress, format_count
-from .spec import TableSpec, model_luts, table_spec, table_symmetries
+from .spec import TableSpec, table_spec, table_symmetries
 
 __all__ = ["bake_table", "check_bake", "BakeResult", "BakePlan", "FORMATS",
            "DEFAULT_CHUNK_BYTES", "IN_MEMORY_LIMIT", "table_file_meta"]
@@ -369,8 +370,8 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     about this plus the process's fixed footprint (OpenEXR: plus the whole table).
     progress: progress bar with ETA on stderr once a bake runs longer than 2 s.
     resume: keep an interrupted bake's partial file and continue it next time.
-    luts: packed LUTs the options need (brdfgen.model.material_kernel_args); default: the
-    layered model's own (brdfgen.layered.model_luts).
+    luts: packed LUTs the options need (brdfgen.model.material_args); default: the
+    layered model's own (brdfgen.lut.model_luts).
     lobe_cache_nodes: lobes tabulated on this many μ0 nodes and interpolated (layered.h
     "Lobe cache"; default brdfgen.model.TABLE_LOBE_CACHE_NODES; 0 = the exact recursion per
     cell); recorded in the file's metadata.
@@ -390,7 +391,7 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     options = _options(options)
     if format not in FORMATS:
         raise InputError("format", f"{format!r} is not one of {', '.join(FORMATS)}")
-    luts = model_luts(options, luts, material)
+    luts = model_luts(options, material) if luts is None else luts
     if spec is None:
         spec = table_spec(material, options=options, format=format, device=device,
                           luts=luts, allow_inexact_fold=allow_inexact_fold)

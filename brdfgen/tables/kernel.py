@@ -25,14 +25,21 @@ import numpy as np
 
 from ..errors import InputError
 from ..material import MAX_INTERFACES, Material
-from ..model import LOBE_RECORD
+from ..model import material_args, tabulate_lobe_cache
 from ..options import ModelOptions
+from ..reference.lobe_cache import LOBE_RECORD
 from ..reference.table_param import TABLE_PARAM_RUSINKIEWICZ
 from .spec import TableSpec
 
 __all__ = ["TableKernel", "table_evaluation", "row_chunk_cells", "EVALUATIONS"]
 
 EVALUATIONS = ("rows", "cells")
+
+
+def _cl():
+    # pyopencl loads with the first table kernel, not with brdfgen (cold start: the CLI)
+    import pyopencl as cl
+    return cl
 
 
 def table_evaluation(material: Material, spec: TableSpec, options: ModelOptions,
@@ -79,43 +86,47 @@ class TableKernel:
             self.fixed = self._row_args(rt, material, options, precision, luts, trig)
 
     def _buffer(self, rt, host):
-        import pyopencl as cl
+        cl = _cl()
         return cl.Buffer(rt.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
                          hostbuf=host)
 
     def _cell_args(self, rt, material, spec, options, precision, luts, trig, nodes) -> list:
-        from ..model import material_kernel_args
+        """bake_table's fixed arguments: the parameterisation, sizes, the trig table and
+        the material's (with the lobe cache tabulated where the recursion runs and
+        ``nodes`` asks for one)."""
+        args = material_args(material, options, rt, precision, luts)
+        if nodes and options.runs_recursion(material):
+            args = tabulate_lobe_cache(args, rt, precision, nodes)
         return [np.int32(spec.param_code)] + [np.uint32(n) for n in self.sizes] + \
-            [self._buffer(rt, trig)] + material_kernel_args(material, options, rt, precision,
-                                                            luts, lobe_cache_nodes=nodes)
+            [self._buffer(rt, trig)] + list(args.kernel_args())
 
     def _row_args(self, rt, material, options, precision, luts, trig) -> list:
-        """bake_table_rows' fixed arguments, with the per-θd side tables computed here:
-        the top interface's Fresnel and the lobe records at μ0 = cos θd of every θd
-        sample (axis 2), which is wi·h along the row."""
-        import pyopencl as cl
-        from ..model import material_kernel_args
-        args = material_kernel_args(material, options, rt, precision, luts)
-        layers, bits = args[0], args[4]
+        """bake_table_rows' fixed arguments, with the per-θd side tables computed here
+        (:attr:`top_fresnel`, :attr:`row_lobes`): the top interface's Fresnel and the lobe
+        records at μ0 = cos θd of every θd sample (axis 2), which is wi·h along the row."""
+        cl = _cl()
+        args = material_args(material, options, rt, precision, luts)
         n0, n1, n2, _ = self.sizes
         cos_td = self._buffer(rt, np.abs(trig[2 * (n0 + n1):2 * (n0 + n1) + n2]))
         item = self.dtype.itemsize
         if options.exact_top:
-            fresnel = cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, 3 * n2 * item)
+            self.top_fresnel = cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, 3 * n2 * item)
             rt.kernel("eval_brdf.cl", "interface_fresnel_at", precision)(
-                rt.queue, (n2,), None, layers, cos_td, np.int32(n2), fresnel)
+                rt.queue, (n2,), None, args.layers, cos_td, np.int32(n2), self.top_fresnel)
         else:
-            fresnel = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY, item)
+            self.top_fresnel = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY, item)
         lobes = options.runs_recursion(material)
         if lobes:
-            records = cl.Buffer(rt.context, cl.mem_flags.READ_WRITE,
-                                n2 * MAX_INTERFACES * LOBE_RECORD * item)
+            self.row_lobes = cl.Buffer(rt.context, cl.mem_flags.READ_WRITE,
+                                       n2 * MAX_INTERFACES * LOBE_RECORD * item)
             rt.kernel("eval_brdf.cl", "layered_lobe_records_at", precision)(
-                rt.queue, (n2,), None, *args[:5], cos_td, np.int32(n2), records)
+                rt.queue, (n2,), None, *args.recursion_args(), cos_td, np.int32(n2),
+                self.row_lobes)
         else:
-            records = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY, item)
-        return [np.uint32(n) for n in self.sizes] + [self._buffer(rt, trig), layers, bits,
-                                                     fresnel, records, np.int32(lobes)]
+            self.row_lobes = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY, item)
+        return [np.uint32(n) for n in self.sizes] + [self._buffer(rt, trig), args.layers,
+                                                     args.options, self.top_fresnel,
+                                                     self.row_lobes, np.int32(lobes)]
 
     def capacity(self, n: int) -> int:
         """Cells per channel the output buffers need for chunks of up to n cells."""

@@ -18,8 +18,8 @@ import math
 import numpy as np
 
 from ..conventions import direction_to_spherical
+from ..directions import check_direction_pairs
 from ..errors import InputError
-from ..evaluate import check_direction_pairs
 from ..io.dataset import Dataset
 from ..reference.table_param import directions_to_half_diff
 

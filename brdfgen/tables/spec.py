@@ -55,16 +55,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..cl.runtime import get_runtime
 from ..errors import InputError
 from ..io.dataset import Axis
 from ..material import BrdfgenWarning, Material
+from ..model import device_brdf
 from ..options import ModelOptions
 from ..reference.table_param import TABLE_INVALID, TABLE_PARAM_RUSINKIEWICZ, \
     TABLE_PARAM_SPHERICAL, table_trig
 
 __all__ = ["PARAMETERIZATIONS", "SYMMETRIES", "CHANNELS", "MAX_CELLS", "TableSpec",
            "table_spec", "table_symmetries", "is_reciprocal", "symmetry_transform",
-           "symmetry_test_pairs", "verify_symmetries", "default_resolution", "model_luts"]
+           "symmetry_test_pairs", "verify_symmetries", "default_resolution"]
 
 PARAMETERIZATIONS = ("rusinkiewicz", "spherical")
 SYMMETRIES = ("isotropy", "half_turn", "mirror", "reciprocity")
@@ -167,55 +169,31 @@ def symmetry_test_pairs(rng, n: int):
     return np.concatenate(out_i)[:n], np.concatenate(out_o)[:n]
 
 
-def model_luts(options: ModelOptions, luts=None, material: Material | None = None):
-    """The packed LUTs the options need (for ``material``, ModelOptions.luts_for):
-    ``luts`` when given, else the layered model's own (brdfgen.layered.model_luts), else
-    None."""
-    needed = options.needs_luts if material is None else options.luts_for(material)
-    if luts is not None or not needed:
-        return luts
-    try:
-        from ..layered import model_luts as layered_luts
-    except ImportError:
-        return None
-    return layered_luts(options, material)
-
-
-def _device_brdf(material, options, wi, wo, device, precision, luts=None):
-    from ..cl.launch import run_pairs_kernel
-    from ..cl.runtime import get_runtime
-    from ..model import material_kernel_args
-    rt = get_runtime(device)
-    args = material_kernel_args(material, options, rt, precision, luts)
-    return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision, device)
-
-
 def verify_symmetries(material: Material, options=None, symmetries=None, device=None,
                       n: int = 384, seed: int = 20240607, luts=None) -> dict:
     """Largest relative deviation max|f(T x) − f(x)| / max|f(x)| of each symmetry over
     ``n`` pairs (:func:`symmetry_test_pairs`), from the device evaluation of the material
-    with these options (float64 when the device has it).  Returns name -> deviation."""
-    from ..cl.runtime import get_runtime
+    with these options (float64 when the device has it).  luts: packed LUTs the options
+    need (default: the model's own, :func:`brdfgen.lut.model_luts`).  Returns name ->
+    deviation."""
     options = _options(options)
     symmetries = table_symmetries(material, options) if symmetries is None else symmetries
     rt = get_runtime(device)
     precision = "float64" if rt.has_fp64 else "float32"
-    luts = model_luts(options, luts, material)
     rng = np.random.default_rng(seed)
     wi, wo = symmetry_test_pairs(rng, n)
-    base = _device_brdf(material, options, wi, wo, device, precision, luts)
+    base = device_brdf(material, wi, wo, options, precision, device, luts)
     scale = max(float(np.max(np.abs(base))), 1e-30)
     out = {}
     for name in symmetries:
         angle = rng.uniform(0.0, TWO_PI, n) if name == "isotropy" else None
         ti, to = symmetry_transform(name, wi, wo, angle)
-        got = _device_brdf(material, options, ti, to, device, precision, luts)
+        got = device_brdf(material, ti, to, options, precision, device, luts)
         out[name] = float(np.max(np.abs(got - base)) / scale)
     return out
 
 
 def _verified(material, options, claims, device, luts) -> tuple:
-    from ..cl.runtime import get_runtime
     if not claims:
         return claims
     dev = verify_symmetries(material, options, claims, device, luts=luts)
