@@ -13,61 +13,11 @@ import pytest
 
 from brdfgen.cli import main
 from brdfgen.io.atomic import TEMP_PREFIX
+from scene_files import scene
 
 distributed = pytest.importorskip("distributed")
 
-SCENE = """
-[materials.brushed]
-layers = [{ type = "conductor", ior = "Au", alpha = [0.35, 0.08], rotation_deg = 10 }]
-
-[materials.brushed_again]
-layers = [{ type = "conductor", ior = "Au", alpha = [0.35, 0.08], rotation_deg = 10 }]
-
-[materials.coated]
-layers = [
-  { type = "dielectric", ior = 1.5, alpha = [0.05, 0.02] },
-  { type = "medium", thickness = 0.5, sigma_a = [0.2, 0.5, 1.0] },
-  { type = "conductor", ior = "Cu", alpha = [0.3, 0.1], rotation_deg = 45 },
-]
-
-[materials.rough]
-layers = [{ type = "conductor", ior = "Ag", alpha = 0.3 }]
-
-[[outputs]]
-material = "brushed"
-kind = "table"
-format = "merl4d"
-resolution = [16, 32, 16, 32]
-path = "out/brushed.brdf4d"
-
-[[outputs]]
-material = "brushed_again"
-kind = "table"
-format = "merl4d"
-resolution = [16, 32, 16, 32]
-path = "out/brushed_again.brdf4d"
-
-[[outputs]]
-material = "coated"
-kind = "table"
-format = "npy"
-resolution = [16, 32, 16, 32]
-precision = "float64"
-path = "out/coated.npy"
-
-[[outputs]]
-material = "rough"
-kind = "table"
-format = "exr"
-resolution = [16, 16, 32]
-path = "out/rough.exr"
-
-[[outputs]]
-kind = "lut"
-lut = "kulla_conty"
-resolution = [16, 16]
-path = "out/kc.exr"
-"""
+SCENE = scene("dask", "brushed", "brushed_copy", "coated_cu", "rough")
 
 
 @pytest.fixture(scope="module")
@@ -121,21 +71,21 @@ def test01_cluster_bake_equals_local_bake(tmp_path, cluster, capsys):
 def test02_cluster_resumes_a_local_partial_file(tmp_path, cluster, capsys, monkeypatch):
     from brdfgen.tables import bake as tbake
     (tmp_path / "scene.toml").write_text(SCENE)
-    real, calls = tbake._write_chunk, []
+    real, calls = tbake.TableBake.write, []
 
     class Stop(Exception):
         pass
 
-    def failing(sink, start, planes):
+    def failing(bake, start, planes):
         if len(calls) == 3:
             raise Stop
-        real(sink, start, planes)
-        sink.partial.sync()
+        real(bake, start, planes)
+        bake.sync()
         calls.append(start)
-    monkeypatch.setattr(tbake, "_write_chunk", failing)
+    monkeypatch.setattr(tbake.TableBake, "write", failing)
     with pytest.raises(Stop):
         main(["bake", str(tmp_path / "scene.toml"), "--no-progress", "--chunk-mb", "0.5"])
-    monkeypatch.setattr(tbake, "_write_chunk", real)
+    monkeypatch.setattr(tbake.TableBake, "write", real)
     assert len(list(tmp_path.rglob(TEMP_PREFIX + "brushed.brdf4d.*.part"))) == 1
     capsys.readouterr()
     assert main(["bake", str(tmp_path / "scene.toml"), "--no-progress", "--chunk-mb", "0.5",

@@ -14,36 +14,12 @@ from pathlib import Path
 
 import pytest
 
-from brdfgen import scene as bscene
 from brdfgen.cli import main
+from brdfgen.scene import plan as scene_plan
+from scene_files import materials, outputs
 
-MATERIALS = """\
-[materials.gold]
-layers = [{ type = "conductor", ior = "Au", alpha = [0.3, 0.1], rotation_deg = 20 }]
-
-[materials.coated]
-layers = [
-  { type = "dielectric", ior = 1.5, alpha = 0.05 },
-  { type = "medium", thickness = 0.5, sigma_a = [0.2, 0.5, 1.0] },
-  { type = "conductor", ior = "Au", alpha = 0.2 },
-]
-"""
-
-GOOD = """
-[[outputs]]
-material = "gold"
-kind = "table"
-format = "merl4d"
-resolution = [4, 8, 4, 8]
-path = "out/gold.brdf4d"
-
-[[outputs]]
-material = "coated"
-kind = "table"
-format = "npy"
-resolution = [4, 4, 8]
-path = "out/coated.npy"
-"""
+MATERIALS = materials("brushed", "coated")
+GOOD = outputs("bad_input")
 
 
 @pytest.fixture(scope="module")
@@ -89,38 +65,46 @@ def folder(baked, tmp_path):
 
 
 def _out(**kw) -> str:
-    entry = {"material": '"gold"', "kind": '"table"', "format": '"merl4d"',
+    entry = {"material": '"brushed"', "kind": '"table"', "format": '"merl4d"',
              "resolution": "[4, 8, 4, 8]", "path": '"out/third.brdf4d"'}
     entry.update(kw)
     return "\n[[outputs]]\n" + "\n".join(f"{k} = {v}" for k, v in entry.items() if v is not None)
 
 
+def _line(text: str, line: str, k: int = 0) -> int:
+    """The 1-based number of the (k+1)-th line of ``text`` equal to ``line``."""
+    return [i for i, ln in enumerate(text.splitlines(), 1) if ln == line][k]
+
+
+_TOML = MATERIALS + GOOD + "\n[[outputs]]\nmaterial = brushed\n"
+_KIND_LUT = 'kind = "lut"'
+_DUPLICATE = MATERIALS + GOOD.replace('kind = "table"\nformat = "merl4d"',
+                                      'kind = "table"\nkind = "lut"', 1)
+
 CASES = {
     # malformed TOML: line and column, the line quoted
-    "toml": (MATERIALS + GOOD + "\n[[outputs]]\nmaterial = gold\n",
-             r"line 26, column 12: malformed TOML: Invalid value\n    material = gold\n"
-             r"               \^"),
-    "toml-duplicate": (MATERIALS + GOOD.replace('kind = "table"\nformat = "merl4d"',
-                                                'kind = "table"\nkind = "lut"', 1),
-                       r"line 14, column \d+: malformed TOML: Cannot overwrite a value"),
+    "toml": (_TOML, rf"line {_line(_TOML, 'material = brushed')}, column 12: malformed TOML: "
+             r"Invalid value\n    material = brushed\n               \^"),
+    "toml-duplicate": (_DUPLICATE, rf"line {_line(_DUPLICATE, _KIND_LUT)}, column \d+: "
+                       r"malformed TOML: Cannot overwrite a value"),
     # unknown keys, the nearest valid one suggested
     "top-key": ("[material.gold]\nlayers = []\n" + MATERIALS + GOOD,
                 r"material: unknown key \(did you mean 'materials'\?\); valid keys: "
                 r"materials, outputs"),
     "output-key": (MATERIALS + GOOD + _out(resolutoin="[4, 8, 4, 8]"),
                    r"outputs\[2\]\.resolutoin: unknown key \(did you mean 'resolution'\?\)"),
-    "layer-key": (MATERIALS.replace("rotation_deg = 20", "rotation = 20") + GOOD,
-                  r"materials\.gold\.layers\[0\]\.rotation: unknown key \(did you mean "
+    "layer-key": (MATERIALS.replace("rotation_deg = 10", "rotation = 10") + GOOD,
+                  r"materials\.brushed\.layers\[0\]\.rotation: unknown key \(did you mean "
                   r"'rotation_deg'\?\); valid keys: type, ior, k, alpha, rotation_deg"),
-    "material-key": (MATERIALS.replace("[materials.gold]\nlayers",
-                                       "[materials.gold]\nlayer = 1\nlayers") + GOOD,
-                     r"materials\.gold\.layer: unknown key \(did you mean 'layers'\?\)"),
+    "material-key": (MATERIALS.replace("[materials.brushed]\nlayers",
+                                       "[materials.brushed]\nlayer = 1\nlayers") + GOOD,
+                     r"materials\.brushed\.layer: unknown key \(did you mean 'layers'\?\)"),
     "tolerance-key": (MATERIALS + GOOD + _out(tolerance="{ rtl = 1e-3 }"),
                       r"outputs\[2\]\.tolerance\.rtl: unknown key \(did you mean 'rtol'\?\); "
                       r"valid keys: rtol, atol"),
-    "material-name": (MATERIALS + GOOD + _out(material='"gld"'),
-                      r"outputs\[2\]\.material: no material 'gld' in the scene \(did you mean "
-                      r"'gold'\?\) \(it has: gold, coated\)"),
+    "material-name": (MATERIALS + GOOD + _out(material='"brushd"'),
+                      r"outputs\[2\]\.material: no material 'brushd' in the scene \(did you "
+                      r"mean 'brushed'\?\) \(it has: brushed, coated\)"),
     "format-name": (MATERIALS + GOOD + _out(format='"merl4"'),
                     r"outputs\[2\]\.format: 'merl4' is not one of merl, merl4d, exr, npy "
                     r"\(did you mean 'merl4d'\?\)"),
@@ -136,12 +120,12 @@ CASES = {
     "type-precision": (MATERIALS + GOOD + _out(precision="64"),
                        r"outputs\[2\]\.precision: expected a non-empty string, got 64; one of "
                        r"float32, float64"),
-    "type-layers": (MATERIALS.replace("[materials.gold]\nlayers = [", "[materials.gold]\nlayers = "
-                                      "[3, ") + GOOD,
-                    r"materials\.gold\.layers\[0\]: each layer must be a table/dict, got int"),
+    "type-layers": (MATERIALS.replace("[materials.brushed]\nlayers = [",
+                                      "[materials.brushed]\nlayers = [3, ") + GOOD,
+                    r"materials\.brushed\.layers\[0\]: each layer must be a table/dict, got int"),
     # NaN and infinity
-    "nan-alpha": (MATERIALS.replace("alpha = [0.3, 0.1]", "alpha = [nan, 0.1]") + GOOD,
-                  r"materials\.gold\.layers\[0\]\.alpha\[0\]: must be finite, got nan"),
+    "nan-alpha": (MATERIALS.replace("alpha = [0.35, 0.08]", "alpha = [nan, 0.08]") + GOOD,
+                  r"materials\.brushed\.layers\[0\]\.alpha\[0\]: must be finite, got nan"),
     "inf-thickness": (MATERIALS.replace("thickness = 0.5", "thickness = inf") + GOOD,
                       r"materials\.coated\.layers\[1\]\.thickness: must be finite, got inf"),
     "inf-count": (MATERIALS + GOOD + _out(resolution="[4, inf, 4, 8]"),
@@ -152,8 +136,8 @@ CASES = {
     "negative-alpha": (MATERIALS.replace("alpha = 0.05", "alpha = -0.05") + GOOD,
                        r"materials\.coated\.layers\[0\]\.alpha: -0\.05 is out of range: must be "
                        r">= 0\.0 and <= 1\.0"),
-    "alpha-above-1": (MATERIALS.replace("alpha = [0.3, 0.1]", "alpha = [0.3, 1.5]") + GOOD,
-                      r"materials\.gold\.layers\[0\]\.alpha\[1\]: 1\.5 is out of range: must be "
+    "alpha-above-1": (MATERIALS.replace("alpha = [0.35, 0.08]", "alpha = [0.35, 1.5]") + GOOD,
+                      r"materials\.brushed\.layers\[0\]\.alpha\[1\]: 1\.5 is out of range: must be "
                       r"<= 1\.0 and >= 0\.0"),
     "negative-sigma": (MATERIALS.replace("sigma_a = [0.2, 0.5, 1.0]", "sigma_a = [0.2, -0.5, 1]")
                        + GOOD, r"materials\.coated\.layers\[1\]\.sigma_a\[1\]: -0\.5 is out of "
@@ -190,8 +174,8 @@ CASES = {
     "parent-is-file": (MATERIALS + GOOD + _out(path='"scene.toml/x.brdf4d"'),
                        r"outputs\[2\]\.path: cannot create .*scene\.toml: .*scene\.toml is a "
                        r"file, not a folder"),
-    "duplicate-path": (MATERIALS + GOOD + _out(path='"./out/gold.brdf4d"'),
-                       r"outputs\[2\]\.path: .*out/gold\.brdf4d is also the path of outputs\[0\]"),
+    "duplicate-path": (MATERIALS + GOOD + _out(path='"./out/brushed.brdf4d"'),
+                       r"outputs\[2\]\.path: .*out/brushed\.brdf4d is also the path of outputs\[0\]"),
     # other shapes
     "no-outputs": (MATERIALS, r"outputs: scene\.toml lists no \[\[outputs\]\]"),
     "kind": (MATERIALS + GOOD + _out(kind='"image"'),
@@ -220,14 +204,14 @@ def test02_a_bad_unused_material_is_refused_too(folder):
 
 def test03_output_that_would_not_fit_on_disk(folder, monkeypatch):
     free = 50 << 20
-    monkeypatch.setattr(bscene, "_free_bytes", lambda p: free)
+    monkeypatch.setattr(scene_plan, "_free_bytes", lambda p: free)
     text = MATERIALS + GOOD + _out(resolution="[64, 128, 64, 64]", precision='"float64"')
     msg = run_bad(folder, text)
     assert re.search(r"outputs\[2\]\.resolution: the output out/third\.brdf4d \(merl4d, "
                      r"rusinkiewicz 64×128×64×64 .* float64\) would take about 768\.\d MiB on "
                      r"disk, more than the 50\.0 MiB free on the file system of ", msg), msg
     # each fits, together they do not
-    monkeypatch.setattr(bscene, "_free_bytes", lambda p: 60 << 20)
+    monkeypatch.setattr(scene_plan, "_free_bytes", lambda p: 60 << 20)
     text = MATERIALS + GOOD + _out(resolution="[32, 64, 32, 64]") + \
         _out(resolution="[32, 64, 32, 60]", path='"out/fourth.brdf4d"')
     msg = run_bad(folder, text)
@@ -262,7 +246,7 @@ def test05_outside_paths_are_accepted_with_an_explicit_allowance(folder, tmp_pat
     (folder / "scene.toml").write_text(MATERIALS + GOOD)
     assert main(["bake", str(folder / "scene.toml"), "--no-progress", "--out-dir", str(other),
                  "--manifest", str(other / "m.json")]) == 0
-    assert (other / "out" / "gold.brdf4d").is_file() and (other / "m.json").is_file()
+    assert (other / "out" / "brushed.brdf4d").is_file() and (other / "m.json").is_file()
     (folder / "scene.toml").write_text(MATERIALS + GOOD + _out(path='"../x.brdf4d"'))
     capsys.readouterr()
     assert main(["bake", str(folder / "scene.toml"), "--out-dir", str(other)]) == 2
@@ -312,26 +296,3 @@ def test08_missing_and_unreadable_scene_files(tmp_path, capsys):
     assert main(["bake", str(tmp_path / "bin.toml")]) == 2
     assert "bin.toml: not UTF-8 text" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bin.toml"]
-
-
-def test09_no_lut_module_and_no_fgd_luts_are_refused_at_validation(folder, monkeypatch):
-    monkeypatch.setattr(bscene, "_bake_lut_function", lambda: None)
-    monkeypatch.setattr(bscene, "_model_lut_functions", lambda: None)
-    # the default energy back-end is FGD: without brdfgen.lut a layered output must say
-    # energy = "fresnel", and one that does not is refused the same way
-    msg = run_bad(folder, MATERIALS + GOOD)
-    assert re.search(r"outputs\[1\]\.options\.energy: 'fgd' needs the fgd LUT", msg), msg
-    good = GOOD.replace('path = "out/coated.npy"',
-                        'path = "out/coated.npy"\noptions = { energy = "fresnel" }')
-    lut = '\n[[outputs]]\nkind = "lut"\nlut = "dfg"\npath = "out/dfg.exr"\n'
-    assert re.search(r"outputs\[2\]\.kind: LUT outputs are not available: brdfgen\.lut .*; "
-                     r"kinds available: table", run_bad(folder, MATERIALS + good + lut))
-    msg = run_bad(folder, MATERIALS + good + _out(material='"coated"',
-                                                   options='{ energy = "fgd" }'))
-    assert re.search(r"outputs\[2\]\.options\.energy: 'fgd' needs the fgd LUT\(s\), and "
-                     r"brdfgen\.lut .* is not part of this installation; use energy = "
-                     r"'fresnel'", msg), msg
-    # a single interface with the exact top lobe never runs the recursion: no LUT needed
-    assert main(["bake", str(folder / "scene.toml"), "--no-progress", "--dry-run"]) == 2
-    (folder / "scene.toml").write_text(MATERIALS + good + _out(options='{ energy = "fgd" }'))
-    assert main(["bake", str(folder / "scene.toml"), "--no-progress", "--dry-run"]) == 0

@@ -19,22 +19,11 @@ from brdfgen.cli import main
 from brdfgen.io import read
 from brdfgen.io.atomic import TEMP_PREFIX
 from brdfgen.manifest import data_digest
+from scene_files import materials
 
 ROOT = Path(__file__).resolve().parent.parent
 
-MATERIALS = """
-[materials.rough]
-layers = [{ type = "conductor", ior = "Ag", alpha = 0.3 }]
-
-[materials.gold]
-layers = [{ type = "conductor", ior = "Au", alpha = [0.35, 0.08], rotation_deg = 10 }]
-
-[materials.coat]
-layers = [
-  { type = "dielectric", ior = 1.5, alpha = [0.05, 0.02] },
-  { type = "conductor", ior = "Cu", alpha = [0.3, 0.1], rotation_deg = 45 },
-]
-"""
+MATERIALS = materials("rough", "brushed", "coated_cu")
 
 
 def _out(material, fmt, res, path):
@@ -53,13 +42,13 @@ def _env():
 SLOW_BAKE = r"""
 import sys, time
 from brdfgen.tables import bake as tbake
-real = tbake._write_chunk
-def slow(sink, start, planes):
-    real(sink, start, planes)
-    sink.partial.sync()
+real = tbake.TableBake.write
+def slow(bake, start, planes):
+    real(bake, start, planes)
+    bake.sync()
     print("chunk", start, flush=True)
     time.sleep(0.15)
-tbake._write_chunk = slow
+tbake.TableBake.write = slow
 from brdfgen.cli import main
 sys.exit(main(["bake", sys.argv[1], "--no-progress", "--chunk-mb", sys.argv[2]]))
 """
@@ -99,8 +88,8 @@ def _temps(folder: Path) -> list:
 
 def test01_sigkill_mid_table_keeps_old_versions_and_the_rerun_resumes(tmp_path, capsys):
     v1 = MATERIALS + _out("rough", "npy", "[4, 4, 8]", "out/a.npy") + \
-        _out("gold", "merl4d", "[16, 32, 16, 32]", "out/b.brdf4d") + \
-        _out("coat", "merl4d", "[8, 16, 8, 16]", "out/c.brdf4d")
+        _out("brushed", "merl4d", "[16, 32, 16, 32]", "out/b.brdf4d") + \
+        _out("coated_cu", "merl4d", "[8, 16, 8, 16]", "out/c.brdf4d")
     scene = tmp_path / "scene.toml"
     scene.write_text(v1)
     assert main(["bake", str(scene), "--no-progress"]) == 0
@@ -147,7 +136,7 @@ def test01_sigkill_mid_table_keeps_old_versions_and_the_rerun_resumes(tmp_path, 
 
 def test02_ctrl_c_exits_130_keeps_the_partial_and_resumes(tmp_path, capsys):
     scene = tmp_path / "scene.toml"
-    scene.write_text(MATERIALS + _out("gold", "npy", "[16, 32, 16, 32]", "out/g.npy"))
+    scene.write_text(MATERIALS + _out("brushed", "npy", "[16, 32, 16, 32]", "out/g.npy"))
     proc = _run_until_chunks(scene, "0.05", 2, signal.SIGINT)
     err = proc.stderr.read()
     proc.stderr.close()
@@ -186,9 +175,9 @@ def _check_invariants(folder: Path, want: dict) -> int:
 def test03_sigkill_at_any_moment_of_a_real_bake(tmp_path):
     """The unmodified command, killed at three moments spread over its run time: after each
     kill the invariants hold; the last run completes with the reference data."""
-    text = MATERIALS + _out("gold", "merl4d", "[32, 64, 32, 48]", "out/g.brdf4d") + \
-        _out("coat", "npy", "[16, 32, 16, 32]", "out/c.npy") + \
-        _out("coat", "merl4d", "[24, 48, 24, 48]", "out/c.brdf4d")
+    text = MATERIALS + _out("brushed", "merl4d", "[32, 64, 32, 48]", "out/g.brdf4d") + \
+        _out("coated_cu", "npy", "[16, 32, 16, 32]", "out/c.npy") + \
+        _out("coated_cu", "merl4d", "[24, 48, 24, 48]", "out/c.brdf4d")
     ref, work = tmp_path / "ref", tmp_path / "work"
     for d in (ref, work):
         d.mkdir()

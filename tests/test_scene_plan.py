@@ -15,48 +15,13 @@ from brdfgen import scene as bscene
 from brdfgen.cli import main
 from brdfgen.io import read
 from brdfgen.manifest import data_digest
+from brdfgen.scene import jobs
+from brdfgen.scene import outputs as scene_outputs
+from brdfgen.tables.bake import TableBake
+from scene_files import materials, outputs
 
-MATERIALS = """
-[materials.brushed]
-layers = [{ type = "conductor", ior = "Au", alpha = [0.35, 0.08], rotation_deg = 10 }]
-
-[materials.brushed_copy]
-description = "the same stack under another name"
-layers = [{ type = "conductor", ior = "Au", alpha = [0.35, 0.08], rotation_deg = 10 }]
-
-[materials.rough]
-layers = [{ type = "conductor", ior = "Ag", alpha = 0.3 }]
-"""
-
-OUTPUTS = """
-[[outputs]]
-material = "brushed"
-kind = "table"
-format = "merl4d"
-resolution = [6, 12, 6, 12]
-path = "out/brushed.brdf4d"
-
-[[outputs]]
-material = "brushed_copy"
-kind = "table"
-format = "merl4d"
-resolution = [6, 12, 6, 12]
-path = "out/brushed_copy.brdf4d"
-
-[[outputs]]
-material = "rough"
-kind = "table"
-format = "npy"
-resolution = [6, 12, 6, 12]
-path = "out/rough.npy"
-
-[[outputs]]
-material = "rough"
-kind = "table"
-format = "exr"
-resolution = [6, 6, 12]
-path = "out/rough.exr"
-"""
+MATERIALS = materials("brushed", "brushed_copy", "rough")
+OUTPUTS = outputs("plan")
 
 
 def _scene(tmp_path, text=MATERIALS + OUTPUTS) -> Path:
@@ -77,15 +42,14 @@ def forbid_kernels(monkeypatch):
     """Make every way to OpenCL kernel work — builds, kernel retrieval, the table baker,
     the symmetry check, LUT bakes — raise, so a test proves none happens."""
     from brdfgen.cl import runtime
-    from brdfgen.tables import bake as tbake
 
     def refuse(*a, **k):
         raise KernelWork("kernel work during a bake that should do none")
     for name in ("program", "build_source", "kernel", "inline_kernel"):
         monkeypatch.setattr(runtime.Runtime, name, refuse)
-    monkeypatch.setattr(tbake, "bake_table", refuse)
-    monkeypatch.setattr(bscene, "verified_spec", refuse)
-    monkeypatch.setattr(bscene, "_call_bake_lut", refuse)
+    monkeypatch.setattr(TableBake, "compute", refuse)
+    monkeypatch.setattr(jobs, "verified_spec", refuse)
+    monkeypatch.setattr(jobs, "bake_lut_dataset", refuse)
 
 
 def test01_first_bake_writes_everything_and_the_manifest(tmp_path, capsys):
@@ -130,11 +94,10 @@ def test02_rerun_of_an_unchanged_scene_does_no_kernel_work(tmp_path, capsys, mon
               if p.is_file()}
     calls = []
     from brdfgen.cl import runtime
-    from brdfgen.tables import bake as tbake
     for name in ("program", "build_source", "kernel", "inline_kernel"):
         monkeypatch.setattr(runtime.Runtime, name,
                             lambda *a, _n=name, **k: calls.append(_n) or pytest.fail(_n))
-    monkeypatch.setattr(tbake, "bake_table", lambda *a, **k: calls.append("bake_table"))
+    monkeypatch.setattr(TableBake, "compute", lambda *a, **k: calls.append("compute"))
     assert main(["bake", str(scene), "--no-progress"]) == 0
     out = capsys.readouterr()
     assert calls == []
@@ -262,30 +225,26 @@ def test07_fgd_tables_share_one_model_lut_bake(tmp_path, capsys, monkeypatch):
         calls.append(name)
         return name
 
-    monkeypatch.setattr(bscene, "_model_lut_functions",
-                        lambda: (model_lut, lambda n: _packed(4 if n == "fgd" else 3, 0.9)))
-    text = MATERIALS + """
-[materials.coated]
-layers = [
-  { type = "dielectric", ior = 1.5, alpha = [0.05, 0.03] },
-  { type = "conductor", ior = "Au", alpha = [0.3, 0.1], rotation_deg = 30 },
-]
+    monkeypatch.setattr(jobs.lut, "model_lut", model_lut)
+    monkeypatch.setattr(jobs.lut, "pack_for_device",
+                        lambda n: _packed(4 if n == "fgd" else 3, 0.9))
+    text = MATERIALS + materials("coated_cu") + """
 [[outputs]]
-material = "coated"
+material = "coated_cu"
 kind = "table"
 format = "merl4d"
 resolution = [4, 8, 4, 8]
 options = { energy = "fgd_tir" }
 path = "out/a.brdf4d"
 [[outputs]]
-material = "coated"
+material = "coated_cu"
 kind = "table"
 format = "npy"
 resolution = [4, 8, 4, 8]
 options = { energy = "fgd" }
 path = "out/b.npy"
 [[outputs]]
-material = "coated"
+material = "coated_cu"
 kind = "table"
 format = "npy"
 resolution = [4, 8, 4, 8]
@@ -295,7 +254,7 @@ path = "out/c.npy"
     scene = _scene(tmp_path, text)
     assert main(["bake", str(scene), "--dry-run"]) == 0
     plan = capsys.readouterr().out
-    assert "outputs[0] coated -> out/a.brdf4d: bake (not baked yet); merl4d" in plan
+    assert "outputs[0] coated_cu -> out/a.brdf4d: bake (not baked yet); merl4d" in plan
     assert "needs model LUT fgd, tir" in plan and "needs model LUT fgd\n" in plan
     assert "model LUT fgd: computed once, in memory, for outputs[0], outputs[1]" in plan
     assert "model LUT tir: computed once, in memory, for outputs[0]" in plan
@@ -305,7 +264,7 @@ path = "out/c.npy"
     doc = _manifest(scene)["outputs"]
     assert doc["out/a.brdf4d"]["spec_parts"]["code"] != doc["out/c.npy"]["spec_parts"]["code"]
     # a different LUT code version re-bakes the FGD tables only
-    monkeypatch.setattr(bscene, "_lut_code_digest", lambda: "0" * 64)
+    monkeypatch.setattr(scene_outputs, "_lut_code_digest", lambda: "0" * 64)
     capsys.readouterr()
     assert main(["bake", str(scene), "--dry-run"]) == 0
     plan = capsys.readouterr().out
@@ -328,11 +287,10 @@ def test08_python_api(tmp_path):
 
 
 def test09_identical_lut_requests_are_one_bake(tmp_path, capsys, monkeypatch):
-    lut = pytest.importorskip("brdfgen.lut")
     calls = []
-    real = lut.bake_lut
-    monkeypatch.setattr(bscene, "_bake_lut_function",
-                        lambda: lambda name, **k: calls.append(name) or real(name, **k))
+    real = jobs.lut.bake_lut
+    monkeypatch.setattr(jobs.lut, "bake_lut",
+                        lambda name, **k: calls.append(name) or real(name, **k))
     text = MATERIALS + """
 [[outputs]]
 kind = "lut"
@@ -395,3 +353,30 @@ def test10_a_second_bake_of_the_same_scene_is_refused(tmp_path, capsys):
         assert main(["bake", str(scene), "--dry-run"]) == 0       # planning needs no lock
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]
     assert main(["bake", str(scene), "--no-progress"]) == 0
+
+
+def test11_a_table_spec_is_built_once_and_rebuilt_only_when_a_claim_fails(tmp_path,
+                                                                         monkeypatch):
+    """The bake folds by the spec load_scene built once its symmetry claims hold on the
+    device; a claim that fails there unfolds the table (a warning, the sizes checked again
+    for the larger table)."""
+    import warnings
+    from brdfgen.material import BrdfgenWarning
+    from brdfgen.tables import bake as tbake
+    from brdfgen.tables import spec as tspec
+    scene = bscene.load_scene(_scene(tmp_path))
+    out = scene.outputs[0]
+    assert jobs.verified_spec(out) is out.spec
+    # claim every symmetry for the anisotropic, rotated brushed material
+    monkeypatch.setattr(tspec, "table_symmetries", lambda m, o=None: tspec.SYMMETRIES)
+    monkeypatch.setattr(tbake, "table_symmetries", lambda m, o=None: tspec.SYMMETRIES)
+    scene = bscene.load_scene(_scene(tmp_path))
+    out = scene.outputs[0]
+    assert out.spec.is_isotropic and "isotropy" in out.spec.folds     # as claimed
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        bake = jobs.table_bake(out, None, jobs.ModelLuts(), "device")
+    assert any(issubclass(w.category, BrdfgenWarning) and "the isotropy symmetry claimed"
+               in str(w.message) for w in caught)
+    assert "isotropy" not in bake.spec.folds and bake.spec.shape[:2] == (6, 12)
+    assert bake.plan.cells_per_chunk == bake.spec.n_cells > out.plan.cells_per_chunk

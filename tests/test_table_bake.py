@@ -250,14 +250,15 @@ class Boom(RuntimeError):
     pass
 
 
-def _failing_after(k, real=tbake._write_chunk):
+def _failing_after(k, real=tbake.TableBake.write):
+    """TableBake.write failing at its k-th chunk (a disk error, say)."""
     calls = {"n": 0}
 
-    def write(sink, start, planes):
+    def write(bake, start, planes):
         if calls["n"] == k:
             raise Boom("injected failure")
         calls["n"] += 1
-        real(sink, start, planes)
+        real(bake, start, planes)
     return write
 
 
@@ -268,7 +269,7 @@ def test06_exception_midway_leaves_no_file_and_resume_completes(tmp_path, monkey
                       format=fmt)
     final = tmp_path / f"t{EXT[fmt]}"
     small = 16 << 10 if fmt != "merl" else 1 << 20
-    monkeypatch.setattr(tbake, "_write_chunk", _failing_after(3))
+    monkeypatch.setattr(tbake.TableBake, "write", _failing_after(3))
     with pytest.raises(Boom):
         bake_table(material, spec, final, fmt, progress=False, chunk_bytes=small)
     assert not final.exists()
@@ -285,7 +286,7 @@ def test06_exception_midway_leaves_no_file_and_resume_completes(tmp_path, monkey
     assert final.read_bytes() == fresh.read_bytes()
     assert not list(tmp_path.glob(TEMP_PREFIX + "*"))
     # without resume, a failure removes the partial file too
-    monkeypatch.setattr(tbake, "_write_chunk", _failing_after(2))
+    monkeypatch.setattr(tbake.TableBake, "write", _failing_after(2))
     with pytest.raises(Boom):
         bake_table(material, spec, tmp_path / f"u{EXT[fmt]}", fmt, progress=False,
                    chunk_bytes=small, resume=False)
@@ -298,13 +299,13 @@ import sys, time
 from pathlib import Path
 from brdfgen import Material
 from brdfgen.tables import bake as tbake, table_spec
-real = tbake._write_chunk
-def slow(sink, start, planes):
-    real(sink, start, planes)
-    sink.partial.sync()                 # journal it now, so the parent sees progress
+real = tbake.TableBake.write
+def slow(bake, start, planes):
+    real(bake, start, planes)
+    bake.sync()                         # journal it now, so the parent sees progress
     print("chunk", start, flush=True)
     time.sleep(0.2)
-tbake._write_chunk = slow
+tbake.TableBake.write = slow
 m = Material.from_dict({"layers": [{"type": "conductor", "ior": "Au", "alpha": [0.5, 0.2],
                                     "rotation_deg": 25}]}, name="aniso")
 spec = table_spec(m, (8, 12, 8, 12))
@@ -410,3 +411,51 @@ def test11_journal_ranges_and_lock(tmp_path):
         c = PartialFile(tmp_path / "x.bin", args[0], args[1], args[2], 10).open()
         assert c.done == []
         c.abandon(keep=False)
+
+
+def test12_table_bake_driven_step_by_step_is_bake_table(tmp_path, runtime):
+    """TableBake's steps as a cluster coordinator drives them — chunks computed elsewhere
+    (here: by hand, out of order), written or recorded after a write into the shared
+    partial file — give the file bake_table writes, and its fingerprint is the file's."""
+    import pyopencl as cl
+    from brdfgen.manifest import fingerprint
+    from brdfgen.options import ModelOptions
+    from brdfgen.tables.fingerprint import fingerprint_file
+    from brdfgen.tables.kernel import TableKernel
+    spec = table_spec(ANISO, (8, 12, 8, 12))
+    options = ModelOptions()
+    plan = tbake.check_bake(ANISO, spec, "merl4d", options, "float32", 16 << 10)
+    ref = bake_table(ANISO, spec, tmp_path / "ref.brdf4d", "merl4d", progress=False)
+    bake = tbake.TableBake(ANISO, spec, tmp_path / "t.brdf4d", "merl4d", options, "float32",
+                           runtime.name, plan)
+    with pytest.raises(brdfgen.BrdfgenError, match="not committed"):
+        bake.fingerprint()
+    assert bake.open() == [] and bake.resumed == 0
+    chunks = bake.chunks(500)
+    assert len(chunks) > 3 and sum(n for _, n in chunks) == spec.n_cells
+    tk = TableKernel(runtime, ANISO, spec, options, "float32", None, bake.lobe_cache_nodes)
+    shared = bake.shared()
+    for k, (start, n) in enumerate(reversed(chunks)):
+        dev = [cl.Buffer(runtime.context, cl.mem_flags.WRITE_ONLY, tk.capacity(n) * 4)
+               for _ in spec.channels]
+        host = [np.empty(n, np.float32) for _ in spec.channels]
+        cl.wait_for_events(tbake.enqueue_chunk(tk, start, n, dev, host, np.dtype("float32")))
+        if k % 2:                               # a worker wrote it into the shared file
+            fd = os.open(shared["tmp"], os.O_RDWR)
+            for offset, arr in shared["segments"](start, host):
+                os.pwrite(fd, np.ascontiguousarray(arr).tobytes(), offset)
+            os.close(fd)
+            bake.record(start, n)
+        else:
+            bake.write(start, host)
+    assert bake.done == spec.n_cells
+    bake.commit()
+    assert (tmp_path / "t.brdf4d").read_bytes() == ref.path.read_bytes()
+    fp = bake.fingerprint()
+    assert fp == fingerprint_file(ref.path)
+    assert (fp["data_hash"], fp["summary"]) == fingerprint(read(ref.path))
+    # abandoning a bake removes its partial file unless it is kept for a resume
+    gone = tbake.TableBake(ANISO, spec, tmp_path / "u.brdf4d", "merl4d", options, "float32",
+                           runtime.name, plan, resume=False)
+    gone.open()
+    assert gone.abandon() is False and not list(tmp_path.glob(TEMP_PREFIX + "*"))

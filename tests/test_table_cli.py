@@ -11,24 +11,12 @@ import pytest
 from brdfgen.cli import main
 from brdfgen.errors import InputError
 from brdfgen.io import read
-from brdfgen import scene as bscene
-from brdfgen.scene import TableOutput, bake_scene, load_scene, plan_bake, plan_outputs
+from brdfgen.scene import TableOutput, bake_scene, jobs, load_scene, plan_bake, plan_outputs
+from scene_files import materials, outputs
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
-MATERIALS = """
-[materials.brushed]
-layers = [{ type = "conductor", ior = "Au", alpha = [0.35, 0.08], rotation_deg = 10 }]
-
-[materials.rough]
-layers = [{ type = "conductor", ior = "Ag", alpha = 0.3 }]
-
-[materials.coated]
-layers = [
-  { type = "dielectric", ior = 1.5, alpha = 0.05 },
-  { type = "conductor", ior = "Au", alpha = 0.2 },
-]
-"""
+MATERIALS = materials("brushed", "rough", "coated")
 
 
 def _scene(tmp_path, outputs: str, materials: str = MATERIALS) -> Path:
@@ -37,44 +25,7 @@ def _scene(tmp_path, outputs: str, materials: str = MATERIALS) -> Path:
     return p
 
 
-ALL_FORMATS = """
-[[outputs]]
-material = "brushed"
-kind = "table"
-format = "merl4d"
-resolution = [8, 16, 8, 16]
-path = "out/brushed.brdf4d"
-
-[[outputs]]
-material = "brushed"
-kind = "table"
-format = "npy"
-resolution = [6, 12, 6, 12]
-parameterization = "spherical"
-precision = "float64"
-path = "out/brushed_sph.npy"
-
-[[outputs]]
-material = "rough"
-kind = "table"
-format = "exr"
-resolution = [8, 8, 16]
-path = "out/rough.exr"
-
-[[outputs]]
-material = "rough"
-kind = "table"
-format = "merl"
-path = "out/rough.binary"
-
-[[outputs]]
-material = "coated"
-kind = "table"
-format = "merl4d"
-resolution = [6, 6, 12]
-options = { cosine = "half" }
-path = "out/coated.brdf4d"
-"""
+ALL_FORMATS = outputs("formats")
 
 
 def test01_bake_every_format_then_info(tmp_path, capsys):
@@ -204,14 +155,7 @@ LUT = ('[[outputs]]\nkind = "lut"\nlut = "dfg"\nformat = "exr"\nresolution = [16
        'path = "out/dfg.exr"\n')
 
 
-def test05_lut_outputs_without_brdfgen_lut_are_refused(tmp_path, monkeypatch):
-    monkeypatch.setattr(bscene, "_bake_lut_function", lambda: None)
-    with pytest.raises(InputError, match=r"scene\.toml: outputs\[0\]\.kind: LUT outputs are "
-                       r"not available"):
-        plan_outputs(_scene(tmp_path, LUT))
-
-
-def test06_lut_outputs_go_to_bake_lut(tmp_path, monkeypatch):
+def test05_lut_outputs_go_to_bake_lut(tmp_path, monkeypatch):
     calls = []
 
     def bake_lut(name, resolution=None, samples=None, device=None, **switches):
@@ -220,7 +164,7 @@ def test06_lut_outputs_go_to_bake_lut(tmp_path, monkeypatch):
         axes = [Axis.regular("cos_theta", 0, 1, resolution[0]),
                 Axis.regular("alpha", 0, 1, resolution[1])]
         return Dataset(np.ones(tuple(resolution) + (2,), np.float32), axes, ("scale", "bias"))
-    monkeypatch.setattr(bscene, "_bake_lut_function", lambda: bake_lut)
+    monkeypatch.setattr(jobs.lut, "bake_lut", bake_lut)
     table = ('[[outputs]]\nmaterial = "rough"\nkind = "table"\nformat = "npy"\n'
              'resolution = [4, 4, 8]\npath = "out/t.npy"\n')
     plan = plan_outputs(_scene(tmp_path, LUT + table))
@@ -239,7 +183,7 @@ def test06_lut_outputs_go_to_bake_lut(tmp_path, monkeypatch):
         plan_outputs(_scene(tmp_path, LUT.replace("[16, 8]", "[16, 8, 4]")))
 
 
-def test07_example_scene_bakes(tmp_path):
+def test06_example_scene_bakes(tmp_path):
     """The example scene's table outputs validate and bake (in a copy of the scene)."""
     shutil.copy(EXAMPLES / "scene.toml", tmp_path / "scene.toml")
     plan = plan_outputs(tmp_path / "scene.toml")

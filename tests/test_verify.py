@@ -18,41 +18,9 @@ from brdfgen.cli import main
 from brdfgen.io import read, write
 from brdfgen.io import merl4d
 from brdfgen.manifest import data_digest, write_manifest
+from scene_files import scene
 
-SCENE = """
-[materials.brushed]
-layers = [{ type = "conductor", ior = "Au", alpha = [0.35, 0.08], rotation_deg = 10 }]
-
-[materials.coated]
-layers = [
-  { type = "dielectric", ior = 1.5, alpha = 0.05 },
-  { type = "medium", thickness = 0.5, sigma_a = [0.2, 0.5, 1.0] },
-  { type = "conductor", ior = "Au", alpha = 0.2 },
-]
-
-[[outputs]]
-material = "brushed"
-kind = "table"
-format = "merl4d"
-resolution = [6, 12, 6, 12]
-path = "out/brushed.brdf4d"
-
-[[outputs]]
-material = "coated"
-kind = "table"
-format = "npy"
-resolution = [6, 6, 12]
-tolerance = { rtol = 0.05, atol = 1e-4 }
-path = "out/coated.npy"
-
-[[outputs]]
-material = "coated"
-kind = "table"
-format = "exr"
-resolution = [6, 6, 12]
-precision = "float64"
-path = "out/coated.exr"
-"""
+SCENE = scene("verify", "brushed", "coated")
 
 
 @pytest.fixture(scope="module")

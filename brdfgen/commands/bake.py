@@ -38,7 +38,7 @@ def run(args) -> int:
         return 0
     client = None
     if args.scheduler:
-        from ..distributed import connect
+        from ..scene.distributed import connect
         client = connect(args.scheduler, timeout=args.scheduler_timeout)
     try:
         print(f"# {args.scene}: {len(plan.steps)} output(s): {plan.count('bake')} to bake, "

@@ -1,6 +1,8 @@
-"""Dense BRDF tables (DESIGN.md §3): specs and symmetries (:mod:`.spec`), the streamed
-OpenCL baker (:mod:`.bake`), lookups at arbitrary direction pairs (:mod:`.sample`) and
-the scene-file outputs of ``brdfgen bake`` (:mod:`.scene`).
+"""Dense BRDF tables (docs/design.md §3): specs and symmetries (:mod:`.spec`), the streamed
+OpenCL baker (:mod:`.bake`: :func:`bake_table` and the :class:`TableBake` it runs, with
+the per-format sinks of :mod:`.sinks` and the manifest fingerprint of :mod:`.fingerprint`)
+and lookups at arbitrary direction pairs (:mod:`.sample`).  Scene files are
+:mod:`brdfgen.scene`.
 
 Typical use::
 
@@ -12,11 +14,11 @@ Typical use::
     f = sample_table(brdfgen.io.read("out/gold.brdf4d"), wi, wo)
 """
 
-from .bake import DEFAULT_CHUNK_BYTES, FORMATS, BakeResult, bake_table, check_bake
+from .bake import DEFAULT_CHUNK_BYTES, FORMATS, BakeResult, TableBake, bake_table, check_bake
 from .sample import sample_table
 from .spec import PARAMETERIZATIONS, SYMMETRIES, TableSpec, is_reciprocal, table_spec, \
     table_symmetries, verify_symmetries
 
 __all__ = ["table_spec", "table_symmetries", "is_reciprocal", "verify_symmetries",
-           "TableSpec", "bake_table", "check_bake", "BakeResult", "sample_table",
+           "TableSpec", "bake_table", "check_bake", "BakeResult", "TableBake", "sample_table",
            "FORMATS", "PARAMETERIZATIONS", "SYMMETRIES", "DEFAULT_CHUNK_BYTES"]

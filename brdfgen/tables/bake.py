@@ -2,12 +2,23 @@
 chunk goes straight to its place in the output file, so memory stays bounded by
 ``chunk_bytes`` whatever the table size (a 90×180×90×180 RGB float32 table is 3.1 GB).
 
-Pipeline (double buffered): two slots of device + host buffers; while the host writes
-chunk k to the file, the device computes chunk k + 1 (kernels/bake_table.cl: directions
-from the cell index and per-axis cos/sin tables, then material_brdf).  Planar formats
-(merl4d, MERL) take each chunk's channel planes at known offsets; ``.npy`` interleaves
-them per chunk; OpenEXR, whose binding writes whole images, assembles the table in memory
-and is refused when that would exceed ``memory_limit``.
+Two layers:
+
+- :func:`check_request` / :func:`check_bake` validate a bake before any work (InputError
+  naming the parameter) and size it (:class:`BakePlan`) — the boundary, run once.
+- :class:`TableBake` is one table on its way into its file, from checked inputs: it opens
+  the output (:mod:`brdfgen.tables.sinks`), cuts the missing cells into chunks, writes
+  them, commits (or abandons) the file and fingerprints it.  :meth:`TableBake.compute`
+  runs those steps on one device; :func:`bake_table` is check + compute, and the Dask
+  back-end (:mod:`brdfgen.scene.distributed`) drives the same steps with chunks computed
+  by its workers.
+
+Pipeline of :meth:`TableBake.compute` (double buffered): two slots of device + host
+buffers; while the host writes chunk k to the file, the device computes chunk k + 1
+(kernels/bake_table.cl: directions from the cell index and per-axis cos/sin tables, then
+material_brdf).  Planar formats (merl4d, MERL) take each chunk's channel planes at known
+offsets; ``.npy`` interleaves them per chunk; OpenEXR, whose binding writes whole images,
+assembles the table in memory and is refused when that would exceed ``memory_limit``.
 
 Crash safety and resume (:mod:`brdfgen.tables.journal`): the output is written to a
 temporary file next to the final name, with a journal of the cell ranges written; it is
@@ -20,7 +31,6 @@ code — continues from the ranges already written.
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import sys
 import time
@@ -30,17 +40,22 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from ..errors import InputError
-from ..io.dataset import Dataset
+from ..cl.runtime import get_runtime, kernels_digest, precision_dtype
+from ..errors import BrdfgenError, InputError
+from ..io import merl
 from ..material import Material
+from ..model import TABLE_LOBE_CACHE_NODES
 from ..options import ModelOptions
-from .journal import PartialFile, missing_ranges
-from .kernel import TableKernel, table_evaluation
+from .fingerprint import fingerprint_file
+from .journal import missing_ranges
+from .kernel import TableKernel, row_chunk_cells, table_evaluation
 from .progress import Progress, format_count
+from .sinks import open_sink
 from .spec import TableSpec, model_luts, table_spec, table_symmetries
 
-__all__ = ["bake_table", "check_bake", "BakeResult", "BakePlan", "FORMATS",
-           "DEFAULT_CHUNK_BYTES", "IN_MEMORY_LIMIT", "table_file_meta"]
+__all__ = ["bake_table", "check_bake", "check_request", "TableBake", "BakeResult",
+           "BakePlan", "enqueue_chunk", "FORMATS", "DEFAULT_CHUNK_BYTES", "IN_MEMORY_LIMIT",
+           "table_file_meta"]
 
 FORMATS = ("merl", "merl4d", "exr", "npy")
 #: Default budget of the chunk buffers (device and host, both slots, scratch).
@@ -49,7 +64,7 @@ DEFAULT_CHUNK_BYTES = 256 << 20
 IN_MEMORY_LIMIT = 1 << 30
 #: Buffers per cell in flight: 2 slots × (device + host copy).
 _BUFFERS_PER_CELL = 4
-#: Temporaries per cell of the format's conversion of one chunk (bytes; see _FileLayout).
+#: Temporaries per cell of MERL's conversion of one chunk (bytes; brdfgen.tables.sinks).
 _MERL_SCRATCH = 64
 
 
@@ -94,11 +109,15 @@ def _gb(n: int) -> str:
     return f"{n / 1e9:.2f} GB" if n >= 1e8 else f"{n / 1e6:.1f} MB"
 
 
-def check_bake(material: Material, spec: TableSpec, format: str, options: ModelOptions,
-               precision: str, chunk_bytes: int = DEFAULT_CHUNK_BYTES,
-               memory_limit: int = IN_MEMORY_LIMIT, luts=None) -> BakePlan:
-    """Validate a bake before any work (InputError naming the parameter) and size it."""
-    from ..cl.runtime import precision_dtype
+# -- the boundary: validation and sizes ----------------------------------------------------
+
+def check_request(material: Material, spec: TableSpec, format: str, options: ModelOptions,
+                  precision: str, chunk_bytes: int = DEFAULT_CHUNK_BYTES,
+                  memory_limit: int = IN_MEMORY_LIMIT) -> BakePlan:
+    """Validate what a bake is asked for — format, spec and its folds, MERL's layout,
+    precision, chunk budget, OpenEXR's in-memory size — before any work (InputError
+    naming the parameter) and size it.  The LUTs the options need are not asked for
+    (:func:`check_bake` checks them when they are at hand)."""
     if format not in FORMATS:
         raise InputError("format", f"{format!r} is not one of {', '.join(FORMATS)}")
     if not isinstance(spec, TableSpec):
@@ -111,14 +130,8 @@ def check_bake(material: Material, spec: TableSpec, format: str, options: ModelO
                          f"{material.name!r} with these options does not have; build the "
                          "spec with table_spec(material, ..., options=options)")
     if format == "merl":
-        from ..io import merl
         merl.check_layout(spec.axes, spec.channels)
     dtype = precision_dtype(precision)
-    missing = [n for n in options.luts_for(material) if not (luts and n in luts)]
-    if missing:
-        raise InputError("options.energy", f"energy = {options.energy!r} needs the "
-                         f"{' and '.join(missing)} LUT(s): pass luts={{name: packed array}} "
-                         "(brdfgen.lut's device packing)")
     if isinstance(chunk_bytes, bool) or not isinstance(chunk_bytes, (int, np.integer)):
         raise InputError("chunk_bytes", f"expected an integer number of bytes, got "
                          f"{chunk_bytes!r}")
@@ -132,7 +145,7 @@ def check_bake(material: Material, spec: TableSpec, format: str, options: ModelO
     in_memory = 0
     if format == "exr":
         # the table itself, the float32 copy the EXR writer makes and its per-channel
-        # contiguous slices (brdfgen/io/exr.py; formats-and-luts.md §3.1 pitfall 1)
+        # contiguous slices (brdfgen/io/exr.py)
         in_memory = spec.n_cells * c * (dtype.itemsize + 4 + 4)
         if in_memory + chunk_bytes > memory_limit:
             raise InputError("format", f"exr: a {spec.describe()} table needs about "
@@ -141,6 +154,21 @@ def check_bake(material: Material, spec: TableSpec, format: str, options: ModelO
                              "'merl4d' (streamed to disk chunk by chunk) or a smaller "
                              "resolution")
     return BakePlan(cells_per_chunk, per_cell, in_memory)
+
+
+def check_bake(material: Material, spec: TableSpec, format: str, options: ModelOptions,
+               precision: str, chunk_bytes: int = DEFAULT_CHUNK_BYTES,
+               memory_limit: int = IN_MEMORY_LIMIT, luts=None) -> BakePlan:
+    """Validate a bake before any work (InputError naming the parameter) and size it:
+    :func:`check_request`, and every LUT the options need present in ``luts``."""
+    plan = check_request(material, spec, format, options, precision, chunk_bytes,
+                         memory_limit)
+    missing = [n for n in options.luts_for(material) if not (luts and n in luts)]
+    if missing:
+        raise InputError("options.energy", f"energy = {options.energy!r} needs the "
+                         f"{' and '.join(missing)} LUT(s): pass luts={{name: packed array}} "
+                         "(brdfgen.lut's device packing)")
+    return plan
 
 
 def table_file_meta(material: Material, options: ModelOptions, spec: TableSpec,
@@ -159,10 +187,8 @@ def table_file_meta(material: Material, options: ModelOptions, spec: TableSpec,
 
 
 def _bake_key(material, options, spec, format, precision, device, luts,
-              lobe_cache_nodes=0, evaluation="auto") -> str:
-    from ..cl.runtime import kernels_digest
-    if evaluation == "auto":
-        evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
+              lobe_cache_nodes, evaluation) -> str:
+    """The journal key: everything that determines the bytes of a partial file."""
     h = hashlib.sha256()
     h.update(json.dumps({"material": material.canonical_json(), "options": options.to_dict(),
                          "spec": spec.to_json(), "format": format, "precision": precision,
@@ -176,124 +202,174 @@ def _bake_key(material, options, spec, format, precision, device, luts,
     return h.hexdigest()
 
 
-# -- sinks: where chunks go ---------------------------------------------------------------
+# -- one table on its way into its file ---------------------------------------------------
 
-class _FileSink:
-    """A streamed file format: header bytes, total size, the (offset, array) segments of
-    a chunk, and what to do before the rename (sidecars)."""
+class TableBake:
+    """One table bake from checked inputs to a committed, fingerprinted file.
 
-    def __init__(self, path, key, header, size, segments, before_commit, resume):
-        self.partial = PartialFile(path, key, header, size, cells=0, resume=resume)
-        self.segments = segments
-        self.before_commit = before_commit
-        self.resumable = True
+    material, spec, format, options, precision: a request :func:`check_request` passed,
+    ``plan`` the sizes it returned.  device: the device name recorded in the file and in
+    the journal key.  luts: the packed LUTs the kernel gets (part of the journal key;
+    None: the layered model's own).  resume: continue a partial file of the same bake.
+    lobe_cache_nodes, evaluation: as :func:`bake_table`'s ("auto" resolved here).
 
-    def open(self, cells: int) -> list:
-        self.partial.cells = cells
-        return self.partial.open().done
+    The steps, in order: :meth:`open`, :meth:`chunks`, :meth:`write` per chunk (or
+    :meth:`record` for a chunk another process wrote into the :meth:`shared` partial
+    file), :meth:`commit`, :meth:`fingerprint`; :meth:`abandon` after a failure.
+    :meth:`compute` runs them all on one device.
+    """
 
-    def write(self, start, planes) -> None:
-        for offset, arr in self.segments(start, planes):
-            self.partial.pwrite(offset, arr)
-        self.partial.record(start, start + len(planes[0]))
+    def __init__(self, material: Material, spec: TableSpec, path, format: str,
+                 options: ModelOptions, precision: str, device: str, plan: BakePlan, *,
+                 luts=None, resume: bool = True, lobe_cache_nodes: int = TABLE_LOBE_CACHE_NODES,
+                 evaluation: str = "auto"):
+        self.material, self.spec, self.path, self.format = material, spec, Path(path), format
+        self.options, self.precision, self.device, self.plan = options, precision, device, plan
+        self.luts, self.resume, self.lobe_cache_nodes = luts, resume, lobe_cache_nodes
+        self.evaluation = table_evaluation(material, spec, options, lobe_cache_nodes) \
+            if evaluation == "auto" else evaluation
+        self.dtype = np.dtype(precision)
+        self.meta = table_file_meta(material, options, spec, precision, device,
+                                    lobe_cache_nodes, self.evaluation)
+        #: the journal key: a partial file resumes only for the same bake
+        self.key = _bake_key(material, options, spec, format, precision, device, luts,
+                             lobe_cache_nodes, self.evaluation)
+        self.sink = open_sink(self.path, format, self.key, spec, self.dtype, self.meta,
+                              resume)
+        self.cells = spec.n_cells
+        #: cells taken from a resumed partial file, and cells written so far
+        self.resumed = self.done = 0
+        self.committed = False
+        self._missing = [(0, self.cells)]
+
+    @property
+    def resumable(self) -> bool:
+        """Whether an interrupted bake of this format can be resumed (not OpenEXR's)."""
+        return self.sink.resumable
+
+    def open(self) -> list:
+        """Create the partial output (or, resuming, reopen it); returns the cell ranges
+        already written."""
+        done = self.sink.open(self.cells)
+        self.resumed = self.done = sum(e - s for s, e in done)
+        self._missing = missing_ranges(done, self.cells)
+        return done
+
+    def chunks(self, cells_per_chunk: int | None = None) -> list:
+        """(start, n) of the chunks of the cells still missing after :meth:`open`: at most
+        ``cells_per_chunk`` (default: the plan's) cells each, whole rows for the row
+        evaluation (:func:`brdfgen.tables.kernel.row_chunk_cells`)."""
+        n = self.plan.cells_per_chunk if cells_per_chunk is None else cells_per_chunk
+        n = row_chunk_cells(n, self.evaluation, self.spec.logical_sizes()[3])
+        self.cells_per_chunk = n
+        return [(start, min(n, e - start)) for s, e in self._missing
+                for start in range(s, e, n)]
+
+    def write(self, start: int, planes) -> None:
+        """Write one computed chunk — the channel planes of cells [start, start + n) —
+        at its place in the output and journal it."""
+        self.sink.write(start, planes)
+        self.done += len(planes[0])
+
+    def shared(self) -> dict | None:
+        """What another process on the same file system needs to write chunks into the
+        partial file itself ({tmp, header, segments}); None for OpenEXR (in memory)."""
+        part = self.sink.partial
+        if part is None:
+            return None
+        return {"tmp": str(part.tmp), "header": part.header, "segments": self.sink.segments}
+
+    def record(self, start: int, n: int) -> None:
+        """Journal cells [start, start + n) that another process wrote (:meth:`shared`)."""
+        self.sink.record(start, start + n)
+        self.done += n
+
+    def sync(self) -> None:
+        """Put the chunks written so far and their journal entries on disk now (a killed
+        process resumes from here)."""
+        self.sink.sync()
 
     def commit(self) -> None:
-        self.partial.sync()
-        self.before_commit(self.partial)
-        self.partial.commit()
+        """Finish the file: sidecars, then the rename over the final name (OpenEXR: the
+        table written whole, atomically)."""
+        self.sink.commit()
+        self.committed = True
 
-    def abandon(self, keep: bool) -> None:
-        self.partial.abandon(keep)
+    def fingerprint(self) -> dict:
+        """The committed output's fingerprint for the manifest
+        (:func:`brdfgen.tables.fingerprint.fingerprint_file`: data hash, summary, shape,
+        channels, dtype).  The file is read back after the commit; the hash runs over the
+        cells in order, so it can be fed by :meth:`write` chunk by chunk instead."""
+        if not self.committed:
+            raise BrdfgenError(f"{self.path}: fingerprint of a table bake that is not "
+                               "committed")
+        return fingerprint_file(self.path)
 
+    def abandon(self, keep: bool | None = None) -> bool:
+        """After a failure: keep the partial file and journal for a resume (default: when
+        resuming and the format is resumable) or remove both; returns whether kept."""
+        if keep is None:
+            keep = self.resume and self.resumable
+        self.sink.abandon(keep)
+        return keep
 
-class _MemorySink:
-    """OpenEXR: the table assembled in memory, then written whole (atomically)."""
+    # -- on one device ----------------------------------------------------------------------
+    def compute(self, rt, progress: bool = True) -> BakeResult:
+        """Open, compute every missing chunk on ``rt``'s device (two slots: chunk k + 1 runs
+        while chunk k is written), commit; abandon on any failure (Ctrl-C included)."""
+        t0 = time.perf_counter()
+        table_kernel = TableKernel(rt, self.material, self.spec, self.options, self.precision,
+                                   self.luts, self.lobe_cache_nodes, self.evaluation)
+        self.open()
+        chunks = self.chunks()
+        bar = Progress(self.cells, f"baking {self.path.name}", enabled=progress)
+        bar.update(self.done)
+        try:
+            self._compute_chunks(rt, table_kernel, chunks, lambda: bar.update(self.done))
+            self.commit()
+        except BaseException:
+            keep = self.abandon()
+            bar.close()
+            if keep and progress:
+                print(f"brdfgen: bake of {self.path.name} interrupted after "
+                      f"{format_count(self.done)} of {format_count(self.cells)} cells; the "
+                      f"partial file is kept and the same bake resumes it", file=sys.stderr)
+            raise
+        bar.close()
+        return BakeResult(self.path, self.format, self.spec, self.precision, rt.name,
+                          self.cells, self.cells - self.resumed, self.resumed, len(chunks),
+                          self.cells_per_chunk, time.perf_counter() - t0)
 
-    resumable = False
+    def _compute_chunks(self, rt, table_kernel, chunks, on_chunk) -> None:
+        import pyopencl as cl
+        if not chunks:
+            return
+        q = rt.queue
+        m = max(n for _, n in chunks)
+        channels = len(self.spec.channels)
+        slots = [_Slot(rt.context, m, table_kernel.capacity(m), self.dtype, channels)
+                 for _ in range(min(2, len(chunks)))]
 
-    def __init__(self, path, spec, dtype, meta):
-        self.path, self.spec, self.dtype, self.meta = Path(path), spec, dtype, meta
-        self.data = None
+        def submit(k):
+            start, n = chunks[k]
+            s = slots[k % len(slots)]
+            events = enqueue_chunk(table_kernel, start, n, s.dev, s.host, self.dtype)
+            q.flush()
+            return events
 
-    def open(self, cells: int) -> list:
-        self.data = np.empty((cells, len(self.spec.channels)), self.dtype)
-        return []
+        try:
+            pending = submit(0)
+            for k in range(len(chunks)):
+                following = submit(k + 1) if k + 1 < len(chunks) else None
+                cl.wait_for_events(pending)
+                start, n = chunks[k]
+                s = slots[k % len(slots)]
+                self.write(start, [h[:n] for h in s.host])
+                on_chunk()
+                pending = following
+        finally:
+            q.finish()
 
-    def write(self, start, planes) -> None:
-        for c, plane in enumerate(planes):
-            self.data[start:start + len(plane), c] = plane
-
-    def commit(self) -> None:
-        from ..io import exr
-        ds = Dataset(self.data.reshape(self.spec.shape + (len(self.spec.channels),)),
-                     list(self.spec.axes), self.spec.channels, self.meta)
-        exr.write(self.path, ds)
-        self.data = None
-
-    def abandon(self, keep: bool) -> None:
-        self.data = None
-
-
-def _merl4d_sink(path, key, spec, dtype, meta, resume):
-    from ..io import merl4d
-    header = merl4d.encode_header(spec.axes, spec.channels, dtype, meta)
-    n = spec.n_cells
-    size = merl4d.file_size(len(header), n, len(spec.channels), dtype)
-    return _FileSink(path, key, header, size,
-                     lambda start, planes: merl4d.plane_segments(len(header), n, start,
-                                                                 planes, dtype),
-                     lambda partial: None, resume)
-
-
-def _merl_sink(path, key, spec, dtype, meta, resume):
-    from ..io import merl
-
-    def segments(start, planes):
-        for c, plane in enumerate(planes):
-            yield merl.plane_offset(c, start), merl.encode_plane(plane, c).astype("<f8")
-
-    def sidecar(partial):
-        merl.write_sidecar(path, meta, dtype, merl.file_digest(partial.tmp))
-    return _FileSink(path, key, merl.HEADER, merl.FILE_SIZE, segments, sidecar, resume)
-
-
-def _npy_sink(path, key, spec, dtype, meta, resume):
-    from ..io import npy
-    from ..io.atomic import atomic_write_bytes
-    shape = spec.shape + (len(spec.channels),)
-    le = np.dtype(dtype).newbyteorder("<")
-    buf = io.BytesIO()
-    np.lib.format.write_array_header_1_0(buf, {"descr": np.lib.format.dtype_to_descr(le),
-                                               "fortran_order": False, "shape": shape})
-    header = buf.getvalue()
-    c = len(spec.channels)
-    size = len(header) + spec.n_cells * c * le.itemsize
-
-    def segments(start, planes):
-        yield len(header) + start * c * le.itemsize, np.stack(planes, -1).astype(le, copy=False)
-
-    def sidecar(partial):
-        # the same sidecar npy.write makes: layout, metadata, SHA-256 of the array bytes
-        h = hashlib.sha256()
-        for off in range(len(header), size, 1 << 20):   # small blocks: bounded memory
-            h.update(partial.read_range(off, min(1 << 20, size - off)))
-        layout = Dataset(np.broadcast_to(np.zeros((), dtype), shape), list(spec.axes),
-                         spec.channels, meta).layout_json()
-        doc = {"brdfgen_format": "npy", "format_version": 1, "layout": layout, "meta": meta,
-               "sha256": h.hexdigest()}
-        atomic_write_bytes(npy.sidecar(path), json.dumps(doc, indent=1, sort_keys=True).encode())
-    return _FileSink(path, key, header, size, segments, sidecar, resume)
-
-
-_SINKS = {"merl4d": _merl4d_sink, "merl": _merl_sink, "npy": _npy_sink}
-
-
-def _write_chunk(sink, start: int, planes) -> None:
-    """Hand one computed chunk (channel planes of cells [start, start + n)) to the sink."""
-    sink.write(start, planes)
-
-
-# -- the device loop ----------------------------------------------------------------------
 
 class _Slot:
     """Device output buffers and host arrays of one in-flight chunk."""
@@ -305,14 +381,6 @@ class _Slot:
         self.host = [np.empty(n, dtype) for _ in range(channels)]
 
 
-def _chunks(pending_ranges, cells_per_chunk: int) -> list:
-    out = []
-    for s, e in pending_ranges:
-        for start in range(s, e, cells_per_chunk):
-            out.append((start, min(cells_per_chunk, e - start)))
-    return out
-
-
 def enqueue_chunk(table_kernel, start: int, n: int, dev, host, dtype) -> list:
     """Launch cells [start, start + n) of a table into the device buffers ``dev`` and
     queue their copies into ``host`` (arrays of at least n); returns the copy events."""
@@ -320,38 +388,6 @@ def enqueue_chunk(table_kernel, start: int, n: int, dev, host, dtype) -> list:
     at = table_kernel.enqueue(start, n, dev)
     return [cl.enqueue_copy(table_kernel.queue, h[:n], d, src_offset=at * dtype.itemsize,
                             is_blocking=False) for h, d in zip(host, dev)]
-
-
-def _run(rt, table_kernel, chunks, sink, dtype, channels, on_chunk) -> None:
-    """Compute and write ``chunks`` with two slots: chunk k + 1 runs on the device while
-    chunk k is written."""
-    import pyopencl as cl
-    if not chunks:
-        return
-    q = rt.queue
-    m = max(n for _, n in chunks)
-    slots = [_Slot(rt.context, m, table_kernel.capacity(m), dtype, channels)
-             for _ in range(min(2, len(chunks)))]
-
-    def submit(k):
-        start, n = chunks[k]
-        s = slots[k % len(slots)]
-        events = enqueue_chunk(table_kernel, start, n, s.dev, s.host, dtype)
-        q.flush()
-        return events
-
-    try:
-        pending = submit(0)
-        for k in range(len(chunks)):
-            following = submit(k + 1) if k + 1 < len(chunks) else None
-            cl.wait_for_events(pending)
-            start, n = chunks[k]
-            s = slots[k % len(slots)]
-            _write_chunk(sink, start, [h[:n] for h in s.host])
-            on_chunk(n)
-            pending = following
-    finally:
-        q.finish()
 
 
 def bake_table(material, spec, path, format, options=None, precision: str = "float32",
@@ -379,13 +415,9 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     Values are f in 1/sr without the cosine; cells with a direction at or below the
     horizon hold −1 (no value).
     """
-    from ..cl.runtime import get_runtime
-    from ..model import TABLE_LOBE_CACHE_NODES
-
+    t0 = time.perf_counter()
     if lobe_cache_nodes is None:
         lobe_cache_nodes = TABLE_LOBE_CACHE_NODES
-
-    t0 = time.perf_counter()
     material = Material.coerce(material)
     options = _options(options)
     if format not in FORMATS:
@@ -394,48 +426,12 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     if spec is None:
         spec = table_spec(material, options=options, format=format, device=device,
                           luts=luts, allow_inexact_fold=allow_inexact_fold)
-    path = Path(path)
     plan = check_bake(material, spec, format, options, precision, chunk_bytes, memory_limit,
                       luts)
     rt = get_runtime(device)
-    dtype = rt.check_precision(precision)
-    table_kernel = TableKernel(rt, material, spec, options, precision, luts, lobe_cache_nodes,
-                               evaluation)
-    evaluation = table_kernel.evaluation
-    meta = table_file_meta(material, options, spec, precision, rt.name, lobe_cache_nodes,
-                           evaluation)
-    if format == "exr":
-        sink = _MemorySink(path, spec, dtype, meta)
-    else:
-        key = _bake_key(material, options, spec, format, precision, rt.name, luts,
-                        lobe_cache_nodes, evaluation)
-        sink = _SINKS[format](path, key, spec, dtype, meta, resume)
-
-    n_cells = spec.n_cells
-    done_ranges = sink.open(n_cells)
-    resumed = sum(e - s for s, e in done_ranges)
-    per_chunk = table_kernel.chunk_cells(plan.cells_per_chunk)
-    chunks = _chunks(missing_ranges(done_ranges, n_cells), per_chunk)
-    bar = Progress(n_cells, f"baking {path.name}", enabled=progress)
-    state = {"done": resumed}
-    bar.update(resumed)
-
-    def on_chunk(n):
-        state["done"] += n
-        bar.update(state["done"])
-
-    try:
-        _run(rt, table_kernel, chunks, sink, dtype, len(spec.channels), on_chunk)
-        sink.commit()
-    except BaseException:
-        keep = resume and sink.resumable
-        sink.abandon(keep)
-        bar.close()
-        if keep and progress:
-            print(f"brdfgen: bake of {path.name} interrupted after "
-                  f"{format_count(state['done'])} of {format_count(n_cells)} cells; the "
-                  f"partial file is kept and the same bake resumes it", file=sys.stderr)
-        raise
-    bar.close()
-    return BakeResult(path, format, spec, precision, rt.name, n_cells, n_cells - resumed,
-                      resumed, len(chunks), per_chunk, time.perf_counter() - t0)
+    bake = TableBake(material, spec, path, format, options, precision, rt.name, plan,
+                     luts=luts, resume=resume, lobe_cache_nodes=lobe_cache_nodes,
+                     evaluation=evaluation)
+    result = bake.compute(rt, progress)
+    result.seconds = time.perf_counter() - t0      # the whole call, the spec's check included
+    return result

@@ -64,7 +64,8 @@ from ..reference.table_param import TABLE_INVALID, TABLE_PARAM_RUSINKIEWICZ, \
 
 __all__ = ["PARAMETERIZATIONS", "SYMMETRIES", "CHANNELS", "MAX_CELLS", "TableSpec",
            "table_spec", "table_symmetries", "is_reciprocal", "symmetry_transform",
-           "symmetry_test_pairs", "verify_symmetries", "default_resolution", "model_luts"]
+           "symmetry_test_pairs", "verify_symmetries", "verified_symmetries",
+           "default_resolution", "model_luts"]
 
 PARAMETERIZATIONS = ("rusinkiewicz", "spherical")
 SYMMETRIES = ("isotropy", "half_turn", "mirror", "reciprocity")
@@ -231,6 +232,14 @@ def _verified(material, options, claims, device, luts) -> tuple:
     return tuple(kept)
 
 
+def verified_symmetries(material: Material, options=None, claims=(), device=None,
+                        luts=None) -> tuple:
+    """The symmetries of ``claims`` (e.g. the ``symmetries`` of a spec built with
+    ``verify=False``) that hold numerically on the device (:func:`verify_symmetries`); a
+    failing one is dropped with a warning, as :func:`table_spec` does when it verifies."""
+    return _verified(material, _options(options), tuple(claims), device, luts)
+
+
 # -- the spec ---------------------------------------------------------------------------
 
 def theta_h_axis(n: int) -> Axis:
@@ -367,14 +376,15 @@ def _resolution(resolution, isotropic: bool, parameterization: str, name: str) -
 
 def table_spec(material: Material, resolution=None, parameterization: str = "rusinkiewicz",
                options=None, *, format: str | None = None, allow_inexact_fold: bool = False,
-               verify: bool = True, device=None, luts=None) -> TableSpec:
+               verify: bool = True, device=None, luts=None, symmetries=None) -> TableSpec:
     """The spec of ``material``'s dense table.
 
     resolution: sample counts in the parameterisation's axis order — 4 for an anisotropic
     material, 3 (or 4, the azimuth entry then ignored) for an isotropic one, whose table
     drops φh / φi; default :func:`default_resolution`.  format: "merl" enforces MERL's
     fixed layout (isotropic, rusinkiewicz, 90 × 90 × 180, φd ∈ [0, π)).  verify: check
-    every symmetry numerically on the device before folding by it.
+    every symmetry numerically on the device before folding by it.  symmetries: the ones
+    already checked (:func:`verified_symmetries`): folded by without checking again.
     """
     if not isinstance(material, Material):
         raise InputError("material", f"expected a brdfgen.Material, got "
@@ -384,7 +394,10 @@ def table_spec(material: Material, resolution=None, parameterization: str = "rus
                          f"{', '.join(PARAMETERIZATIONS)}")
     options = _options(options)
     claims = table_symmetries(material, options)
-    syms = _verified(material, options, claims, device, luts) if verify else claims
+    if symmetries is not None:
+        syms, verify = tuple(symmetries), True
+    else:
+        syms = _verified(material, options, claims, device, luts) if verify else claims
     iso = "isotropy" in syms
     inexact = ()
     if format == "merl":

@@ -8,17 +8,19 @@ How the work is split:
 
 - The coordinator (the process running ``brdfgen bake``) validates and plans the scene,
   checks each table's symmetries on its own device (the spec), computes the model LUTs the
-  FGD energy modes need (once), and opens each table's resumable temporary file with its
-  journal (:mod:`brdfgen.tables.journal`): a bake interrupted here resumes locally or on a
-  cluster alike, since the journal key is the same.
+  FGD energy modes need (once), and opens each table's
+  :class:`~brdfgen.tables.bake.TableBake` — the one a local bake uses — with its resumable
+  temporary file and journal (:mod:`brdfgen.tables.journal`): a bake interrupted here
+  resumes locally or on a cluster alike, since the journal key is the same.
 - Each table's missing cell ranges become tasks of at most ``chunk_bytes`` worth of
   buffers, and at least :data:`TASKS_PER_WORKER` tasks per worker when the table is large
   enough.  A worker builds its own OpenCL context and kernels (``get_runtime`` in the
   worker process, cached for the tasks that follow), computes the cells and either writes
   them at their offsets of the temporary file — when it sees that file, i.e. the file
   system is shared, as on one machine — or returns the arrays for the coordinator to
-  write.  The coordinator journals each range once it is on disk and renames the file into
-  place when every range is, so a killed coordinator or worker leaves no truncated file.
+  write.  The coordinator journals each range once it is on disk (``TableBake.record`` or
+  ``write``) and commits the file when every range is, so a killed coordinator or worker
+  leaves no truncated file.
 - LUT outputs are baked whole by a worker (each LUT is small) and the Dataset returned;
   the coordinator writes it atomically.  Copies of identical outputs stay on the
   coordinator (no kernel work).
@@ -36,7 +38,15 @@ import time
 
 import numpy as np
 
-from .errors import DeviceError, InputError
+from ..cl.runtime import get_runtime
+from ..errors import DeviceError, InputError
+from ..io import write
+from ..tables.bake import enqueue_chunk
+from ..tables.fingerprint import fingerprint_file
+from ..tables.kernel import TableKernel
+from ..tables.progress import Progress
+from .jobs import bake_lut_dataset, device_identity, table_bake
+from .outputs import LutOutput
 
 __all__ = ["connect", "bake_steps", "compute_chunk", "worker_identity", "TASKS_PER_WORKER",
            "MIN_TASK_CELLS"]
@@ -96,15 +106,12 @@ def _worker_address() -> str:
 def worker_identity(device=None) -> dict:
     """{device, device_id, worker} of the calling worker process; building it creates the
     worker's own OpenCL context (brdfgen.cl.get_runtime)."""
-    from .scene import device_identity
     return {**device_identity(device), "worker": _worker_address()}
 
 
 def _table_state(payload: dict):
     """(runtime, table kernel, lock) of a table, built once per worker process and reused
     by its later tasks (the lobes are computed here)."""
-    from .cl.runtime import get_runtime
-    from .tables.kernel import TableKernel
     key = payload["key"]
     with _TABLES_LOCK:
         state = _TABLES.get(key)
@@ -156,7 +163,6 @@ def compute_chunk(payload: dict, start: int, n: int):
     """Worker task: cells [start, start + n) of a table.  Returns (start, n, planes or
     None when written to the shared temporary file, worker address)."""
     import pyopencl as cl
-    from .tables.bake import enqueue_chunk
     rt, tk, lock = _table_state(payload)
     dtype = np.dtype(payload["precision"])
     channels = len(payload["spec"].channels)
@@ -174,83 +180,57 @@ def compute_chunk(payload: dict, start: int, n: int):
 
 
 def bake_lut_task(out, device=None):
-    """Worker task: the Dataset of a LUT output (:func:`brdfgen.scene.bake_lut_dataset`);
+    """Worker task: the Dataset of a LUT output (:func:`brdfgen.scene.jobs.bake_lut_dataset`);
     the coordinator writes it."""
-    from .scene import bake_lut_dataset
     return bake_lut_dataset(out, device)
 
 
 # -- coordinator side -------------------------------------------------------------------------
 
 class _TableJob:
-    """One table being baked on the cluster: its resumable sink and the tasks left."""
+    """One table being baked on the cluster: its :class:`~brdfgen.tables.bake.TableBake`
+    (opened on the coordinator) and the chunk tasks left."""
 
-    def __init__(self, client, step, spec, luts, device, device_name, chunk_bytes,
-                 memory_limit, resume, n_workers):
-        from .model import TABLE_LOBE_CACHE_NODES
-        from .tables import bake as tbake
-        from .tables.journal import missing_ranges
-        from .tables.kernel import row_chunk_cells, table_evaluation
-        out = step.output
+    def __init__(self, client, step, bake, device, n_workers):
         self.step = step
+        self.bake = bake
         self.t0 = time.perf_counter()
-        plan = tbake.check_bake(out.material, spec, out.format, out.options, out.precision,
-                                chunk_bytes, memory_limit, luts)
-        dtype = np.dtype(out.precision)
-        meta = tbake.table_file_meta(out.material, out.options, spec, out.precision,
-                                     device_name, TABLE_LOBE_CACHE_NODES)
-        # the same journal key as bake_table: a partial file resumes on either path
-        key = tbake._bake_key(out.material, out.options, spec, out.format, out.precision,
-                              device_name, luts, TABLE_LOBE_CACHE_NODES)
-        shared = None
-        if out.format == "exr":
-            self.sink = tbake._MemorySink(out.path, spec, dtype, meta)
-        else:
-            self.sink = tbake._SINKS[out.format](out.path, key, spec, dtype, meta, resume)
-        n_cells = spec.n_cells
-        done = self.sink.open(n_cells)
-        if out.format != "exr":
-            part = self.sink.partial
-            shared = {"tmp": str(part.tmp), "header": part.header,
-                      "segments": self.sink.segments}
-        self.total = n_cells
-        self.resumed = sum(e - s for s, e in done)
-        self.done = self.resumed
-        per_task = min(plan.cells_per_chunk,
-                       max(MIN_TASK_CELLS, -(-n_cells // (TASKS_PER_WORKER * n_workers))))
-        per_task = row_chunk_cells(per_task, table_evaluation(
-            out.material, spec, out.options, TABLE_LOBE_CACHE_NODES), spec.logical_sizes()[3])
-        self.chunks = tbake._chunks(missing_ranges(done, n_cells), per_task)
-        payload = {"key": key, "material": out.material, "options": out.options,
-                   "spec": spec, "precision": out.precision, "device": device,
-                   "luts": luts, "lobe_cache_nodes": TABLE_LOBE_CACHE_NODES,
-                   "shared": shared}
+        bake.open()
+        per_task = min(bake.plan.cells_per_chunk,
+                       max(MIN_TASK_CELLS, -(-bake.cells // (TASKS_PER_WORKER * n_workers))))
+        self.chunks = bake.chunks(per_task)
+        out = step.output
+        payload = {"key": bake.key, "material": out.material, "options": out.options,
+                   "spec": bake.spec, "precision": out.precision, "device": device,
+                   "luts": bake.luts, "lobe_cache_nodes": bake.lobe_cache_nodes,
+                   "shared": bake.shared()}
         self.payload = client.scatter([payload], hash=False)[0]
         self.finished = False
 
     def put(self, start: int, n: int, planes) -> None:
         if planes is None:
-            self.sink.partial.record(start, start + n)
+            self.bake.record(start, n)
         else:
-            self.sink.write(start, planes)
-        self.done += n
+            self.bake.write(start, planes)
 
-    def finish(self) -> None:
-        self.sink.commit()
+    def finish(self) -> dict:
+        """Commit the file; returns its fingerprint."""
+        self.bake.commit()
         self.finished = True
+        return self.bake.fingerprint()
 
 
-def bake_steps(client, steps, luts, *, device=None, chunk_bytes: int, memory_limit: int,
+def bake_steps(client, steps, luts, *, device=None, budget: tuple | None = None,
                progress: bool = True, resume: bool = True, on_done) -> dict:
     """Bake ``steps`` (the "bake" steps of a :class:`brdfgen.scene.Plan`) on the cluster
-    of ``client``; ``luts`` is the plan's shared model-LUT node; ``on_done(step, seconds,
-    device, extra, detail)`` is called as each output completes (the manifest update).
+    of ``client``; ``luts`` is the plan's shared model-LUT node
+    (:class:`brdfgen.scene.jobs.ModelLuts`); budget: (chunk_bytes, memory_limit), None:
+    the outputs' own (:func:`brdfgen.scene.jobs.table_bake`); ``on_done(step, seconds,
+    device, fingerprint, extra, detail)`` is called as each output completes (the
+    manifest update).
     Returns {"tasks": {worker address: chunk tasks run}, "shared_writes": chunks the
     workers wrote straight into the shared temporary files}."""
     distributed = _require()
-    from .io import write
-    from .scene import LutOutput, verified_spec
-    from .tables.progress import Progress
     idents = client.run(worker_identity, device)
     if not idents:
         raise DeviceError("the Dask cluster has no workers")
@@ -271,23 +251,22 @@ def bake_steps(client, steps, luts, *, device=None, chunk_bytes: int, memory_lim
                 owner[f] = ("lut", s, time.perf_counter())
                 ac.add(f)
                 continue
-            packed = luts.get(out.options.luts_for(out.material))
-            spec = verified_spec(out, device, packed)
-            tables.append(_TableJob(client, s, spec, packed, device, dev["device"],
-                                    chunk_bytes, memory_limit, resume, n_workers))
+            bake = table_bake(out, device, luts, dev["device"], resume=resume, budget=budget)
+            tables.append(_TableJob(client, s, bake, device, n_workers))
         queue = collections.deque((job, start, n) for job in tables for start, n in job.chunks)
-        bar = Progress(sum(job.total - job.done for job in tables),
+        bar = Progress(sum(job.bake.cells - job.bake.done for job in tables),
                        f"baking {len(tables)} table(s) on {n_workers} worker(s)",
                        enabled=progress)
         state = {"cells": 0, "in_flight": 0}
         window = WINDOW_PER_WORKER * n_workers
 
         def finish(job):
-            job.finish()
-            detail = f", {job.total} cells on the cluster" + (
-                f", resumed {job.resumed}" if job.resumed else "")
-            on_done(job.step, time.perf_counter() - job.t0, dev,
-                    {"resumed_cells": job.resumed}, detail)
+            fp = job.finish()
+            resumed = job.bake.resumed
+            detail = f", {job.bake.cells} cells on the cluster" + (
+                f", resumed {resumed}" if resumed else "")
+            on_done(job.step, time.perf_counter() - job.t0, dev, fp,
+                    {"resumed_cells": resumed}, detail)
 
         def refill():
             while queue and state["in_flight"] < window:
@@ -307,7 +286,7 @@ def bake_steps(client, steps, luts, *, device=None, chunk_bytes: int, memory_lim
             f.release()
             if kind == "lut":
                 write(what.output.path, res, format=what.output.format)
-                on_done(what, time.perf_counter() - t0, dev)
+                on_done(what, time.perf_counter() - t0, dev, fingerprint_file(what.output.path))
                 continue
             state["in_flight"] -= 1
             start, n, planes, worker = res
@@ -316,7 +295,7 @@ def bake_steps(client, steps, luts, *, device=None, chunk_bytes: int, memory_lim
             shared += planes is None
             state["cells"] += n
             bar.update(state["cells"])
-            if what.done == what.total:
+            if what.bake.done == what.bake.cells:
                 finish(what)
             refill()
         bar.close()
@@ -325,6 +304,6 @@ def bake_steps(client, steps, luts, *, device=None, chunk_bytes: int, memory_lim
             f.cancel()
         for job in tables:
             if not job.finished:
-                job.sink.abandon(resume and job.sink.resumable)
+                job.bake.abandon()
         raise
     return {"tasks": dict(counts), "shared_writes": shared}

@@ -1,0 +1,114 @@
+"""The work items the later stages share (beneath :mod:`~brdfgen.scene.bake`,
+:mod:`~brdfgen.scene.verify` and :mod:`~brdfgen.scene.distributed`): the device identity
+bit-identical output is promised for, the model LUTs computed once per run, a table
+output's spec checked on the device and its :class:`~brdfgen.tables.bake.TableBake`, and
+a LUT output's bake.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .. import lut
+from ..cl.runtime import get_runtime
+from ..errors import BrdfgenError
+from ..io import write
+from ..tables.bake import DEFAULT_CHUNK_BYTES, IN_MEMORY_LIMIT, TableBake, check_request
+from ..tables.spec import TableSpec, table_spec, verified_symmetries
+from .errors import SceneError
+from .outputs import LutOutput, TableOutput
+
+__all__ = ["device_identity", "runtime_identity", "check_precisions", "ModelLuts",
+           "verified_spec", "table_bake", "bake_lut_dataset", "write_lut"]
+
+
+def runtime_identity(rt) -> dict:
+    """{device, device_id} of a runtime's OpenCL device: its name, and the name with
+    platform and driver versions — what bit-identical output is promised for."""
+    d = rt.device
+    return {"device": rt.name,
+            "device_id": f"{rt.name} | {d.platform.version.strip()} | driver "
+                         f"{d.driver_version.strip()}"}
+
+
+def device_identity(device=None) -> dict:
+    """:func:`runtime_identity` of a device spec (:func:`brdfgen.cl.runtime.get_runtime`)."""
+    return runtime_identity(get_runtime(device))
+
+
+def check_precisions(rt, outputs, file) -> None:
+    """Refuse, before any work, a table output whose precision the device lacks
+    (float64 without cl_khr_fp64): SceneError naming its ``precision`` key."""
+    for out in outputs:
+        if isinstance(out, TableOutput):
+            try:
+                rt.check_precision(out.precision)
+            except BrdfgenError as exc:
+                raise SceneError(file, f"{out.label}.precision", str(exc)) from None
+
+
+class ModelLuts:
+    """The FGD/TIR LUTs of the energy modes, computed once per run (the shared node of the
+    dependency graph) and kept as the packed arrays the kernels take."""
+
+    def __init__(self):
+        self.packed: dict = {}
+
+    def get(self, names) -> dict | None:
+        """name -> packed array for ``names`` (None when there are none)."""
+        if not names:
+            return None
+        for n in names:
+            if n not in self.packed:
+                self.packed[n] = lut.pack_for_device(lut.model_lut(n))
+        return {n: self.packed[n] for n in names}
+
+
+def verified_spec(out: TableOutput, device=None, luts=None) -> TableSpec:
+    """The spec the output's table is baked with: its symmetry claims checked numerically
+    on the device.  When they hold, that is the spec :func:`~brdfgen.scene.load.load_scene`
+    built; it is built again only with fewer folds (a claim failed, with a warning) or for
+    MERL's inexact fold (whose warning belongs to the bake)."""
+    kept = verified_symmetries(out.material, out.options, out.spec.symmetries, device, luts)
+    if kept == tuple(out.spec.symmetries) and not out.spec.inexact_folds:
+        return out.spec
+    return table_spec(out.material, out.resolution, out.parameterization, out.options,
+                      format=out.format, allow_inexact_fold=out.allow_inexact_fold,
+                      symmetries=kept)
+
+
+def table_bake(out: TableOutput, device, model_luts: ModelLuts, device_name: str, *,
+               path=None, resume: bool = True, budget: tuple | None = None) -> TableBake:
+    """The :class:`~brdfgen.tables.bake.TableBake` of a table output into ``path``
+    (default: its own): the spec checked on ``device`` (:func:`verified_spec`), the model
+    LUTs it needs from the run's ``model_luts``, ``device_name`` recorded in the file.
+    budget: (chunk_bytes, memory_limit) of the bake; None: the one the output was
+    validated with (the baker's defaults for an output rebuilt from a manifest).
+
+    The sizes are those :func:`~brdfgen.scene.load.load_scene` checked; the request is
+    checked again only where the bake differs from what was checked: a claimed symmetry
+    failed on the device (the table is unfolded, so larger), another budget, or an output
+    not checked yet.
+    """
+    packed = model_luts.get(out.options.luts_for(out.material))
+    spec = verified_spec(out, device, packed)
+    if budget is None:
+        budget = out.budget or (DEFAULT_CHUNK_BYTES, IN_MEMORY_LIMIT)
+    plan = out.plan
+    if plan is None or tuple(budget) != out.budget or spec != out.spec:
+        plan = check_request(out.material, spec, out.format, out.options, out.precision,
+                             *budget)
+    return TableBake(out.material, spec, out.path if path is None else Path(path),
+                     out.format, out.options, out.precision, device_name, plan, luts=packed,
+                     resume=resume)
+
+
+def bake_lut_dataset(out: LutOutput, device=None):
+    """The Dataset of a LUT output: ``brdfgen.lut.bake_lut(name, resolution, samples,
+    device, **switches)``."""
+    return lut.bake_lut(out.name, **dict(out.params, device=device))
+
+
+def write_lut(out: LutOutput, path: Path, device=None) -> None:
+    """Bake a LUT output and write it to ``path`` (atomically, brdfgen.io)."""
+    write(path, bake_lut_dataset(out, device), format=out.format)
