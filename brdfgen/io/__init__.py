@@ -2,7 +2,8 @@
 
 ``read(path)`` returns a :class:`Dataset` (``data``, ``axes``, ``channels``, ``meta``,
 ``sample(**coords)``) for any format; ``write(path, dataset, format=None, **options)``
-picks the format from the extension unless told.  Each format is a module of this package
+picks the format from the extension unless told (``rgl`` — the renderers' ``.bsdf`` —
+is written from a Material, see :mod:`brdfgen.io.rgl`).  Each format is a module of this package
 defining ``FORMAT``, ``EXTENSIONS``, ``write(path, ds, **options)`` and ``read(path)``
 (optionally ``sniff(first_bytes) -> bool``); they are discovered automatically.
 All writes are atomic (:mod:`brdfgen.io.atomic`).
@@ -19,7 +20,7 @@ from .dataset import Axis, Dataset, axis_values
 
 __all__ = ["read", "write", "formats", "Axis", "Dataset", "axis_values"]
 
-_SKIP = {"atomic", "dataset"}
+_SKIP = {"atomic", "dataset", "tensor_file"}
 _FORMATS: dict = {}
 
 
@@ -43,7 +44,10 @@ def _by_extension(path: Path):
     return None
 
 
-def write(path, dataset: Dataset, format: str | None = None, **options):
+def write(path, dataset, format: str | None = None, **options):
+    """Write ``dataset`` (a :class:`Dataset`) to ``path`` in ``format`` (default: by
+    extension).  The ``rgl`` format (``.bsdf``) is made from a material instead: pass a
+    :class:`brdfgen.Material` (options as for :func:`brdfgen.io.rgl.write_material`)."""
     path = Path(path)
     if format is None:
         module = _by_extension(path)
@@ -54,6 +58,10 @@ def write(path, dataset: Dataset, format: str | None = None, **options):
         if format not in formats():
             raise InputError("format", f"{format!r} is not one of {', '.join(formats())}")
         module = formats()[format]
+    if not isinstance(dataset, Dataset) and not getattr(module, "WRITES_MATERIALS", False):
+        raise InputError("dataset", f"format {module.FORMAT!r} writes a Dataset (a baked "
+                         f"table or LUT), got {type(dataset).__name__}; a material is "
+                         "written as a renderer's tabulated BSDF by format='rgl' (.bsdf)")
     module.write(path, dataset, **options)
 
 
