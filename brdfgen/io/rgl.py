@@ -198,7 +198,7 @@ def write_material(path, material, resolution=None, options=None, *, spectral: b
     meta = {"brdfgen_format": "rgl", "format_version": 1,
             "material": {"name": material.name, **material.to_dict()},
             "options": options.to_dict(), "brdfgen_version": __version__,
-            "precision": precision, "colour": colour, "rgl": info}
+            "precision": precision, "colour": colour, "parameterization": info}
     fields[META_FIELD] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"),
                                        np.uint8).copy()
     write_tensor_file(path, fields)
