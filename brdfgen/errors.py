@@ -6,11 +6,19 @@ prints the message and exits with status 2.
 
 from __future__ import annotations
 
+import difflib
 import os
 import sys
 
 __all__ = ["BrdfgenError", "InputError", "DamagedFileError", "DeviceError", "BuildError",
-           "display_path", "external_stacklevel"]
+           "did_you_mean", "display_path", "external_stacklevel"]
+
+
+def did_you_mean(word, choices) -> str:
+    """" (did you mean 'x'?)" naming the choice closest to a mistyped ``word`` (difflib's
+    ratio >= 0.6), or "" when none is close."""
+    near = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1)
+    return f" (did you mean {near[0]!r}?)" if near else ""
 
 
 class BrdfgenError(Exception):

@@ -14,7 +14,8 @@ import numpy as np
 from brdfgen.io import Axis, Dataset, merl, write
 
 #: format -> extension of the files made here
-EXT = {"merl4d": ".brdf4d", "npy": ".npy", "exr": ".exr", "header": ".h", "merl": ".binary"}
+EXT = {"merl4d": ".brdf4d", "npy": ".npy", "exr": ".exr", "header": ".h", "merl": ".binary",
+       "rgl": ".bsdf"}
 #: formats with a JSON sidecar next to the file
 SIDECAR = ("npy", "merl")
 
@@ -33,10 +34,26 @@ def merl_dataset(seed: int = 0) -> Dataset:
     return Dataset(data, merl.merl_axes(), merl.CHANNELS, {"material": {"name": "m"}})
 
 
+def rgl_fields(seed: int = 0) -> dict:
+    """The fields of a small, structurally valid RGL .bsdf (brdfgen.io.rgl.check_fields),
+    made without baking: 1 x 3 incident directions, 4 x 4 samples, RGB."""
+    rng = np.random.default_rng(seed)
+    f32 = lambda *shape: rng.random(shape).astype(np.float32)   # noqa: E731
+    return {"description": np.frombuffer(b"test material", np.uint8).copy(),
+            "jacobian": np.ones(1, np.uint8), "theta_i": np.float32([0.0, 0.5, 1.0]),
+            "phi_i": np.float32([0.0]), "ndf": f32(8, 8), "sigma": f32(8, 8),
+            "vndf": f32(1, 3, 8, 8), "luminance": f32(1, 3, 4, 4), "rgb": f32(1, 3, 3, 4, 4),
+            "brdfgen": np.frombuffer(b'{"material": {"name": "t"}}', np.uint8).copy()}
+
+
 def make_valid(folder: Path, fmt: str) -> Path:
     """Write a valid file of ``fmt`` (and its sidecar) into ``folder``; returns its path."""
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"valid{EXT[fmt]}"
+    if fmt == "rgl":
+        from brdfgen.io.tensor_file import write_tensor_file
+        write_tensor_file(path, rgl_fields())
+        return path
     ds = merl_dataset() if fmt == "merl" else small_dataset()
     write(path, ds, format=fmt)
     return path
@@ -60,6 +77,9 @@ MERL4D_FIELDS = [(8, "<I"), (12, "<I"), (16, "<I"), (20, "<I"), (24, "<I"), (28,
                  (32 + 60, "<I"), (32 + 64 + 16, "<Q"), (32 + 128 + 16, "<Q")]
 #: npy: the header length (version 1.0)
 NPY_FIELDS = [(8, "<H")]
+#: RGL tensor file: the field count, then the first field's name length, ndim, dtype code,
+#: offset and first dimension (its name, "description", is 11 bytes)
+RGL_FIELDS = [(14, "<I"), (18, "<H"), (31, "<H"), (33, "<B"), (34, "<Q"), (42, "<Q")]
 EXTREME_INTS = (0, 1, 2, 63, 64, 65, (1 << 16) - 1, (1 << 31) - 1, 1 << 31, (1 << 32) - 1,
                 0xFFFFFFC0, 1 << 40, (1 << 63) - 1, 1 << 63, (1 << 64) - 1)
 EXTREME_FLOATS = (0.0, -0.0, -1.0, 1e-300, 1e300, math.inf, -math.inf, math.nan)

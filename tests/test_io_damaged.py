@@ -14,17 +14,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from brdfgen import scene as bscene
+from brdfgen.scene import verify as scene_verify
 from brdfgen.cli import main
 from brdfgen.errors import DamagedFileError, InputError
-from brdfgen.io import exr, header, merl, merl4d, npy, read
+from brdfgen.io import exr, header, merl, merl4d, npy, read, rgl
 from brdfgen.manifest import load_manifest
 
 from damaged_files import (EXT, assert_valid_dataset, make_valid, set_field, sidecar,
                            traced_peak, with_json)
 
 READERS = {"merl4d": merl4d.read, "npy": npy.read, "exr": exr.read, "header": header.read,
-           "merl": merl.read}
+           "merl": merl.read, "rgl": rgl.read}
 #: Allocation a refused crafted header may cost (parsing it, the error message).
 SMALL = 1 << 20
 
@@ -153,8 +153,12 @@ def test04_exr_channels_attributes_and_crafted_window(valid, tmp_path):
     p = _copy(valid, "exr", tmp_path)
     raw = p.read_bytes()
     # wrong channel set: the layout names channels the image does not have
-    p.write_bytes(raw.replace(b'"channels": ["R", "G", "B"]', b'"channels": ["R", "G", "X"]'))
+    p.write_bytes(raw.replace(b'"exr_channels": ["R", "G", "B"]',
+                              b'"exr_channels": ["R", "G", "X"]'))
     _refused(p, "exr", "the image has channels")
+    p.write_bytes(raw.replace(b'"exr_channels": ["R", "G", "B"]',
+                              b'"exr_channels": ["R", "G", "G"]'))
+    _refused(p, "exr", "exr_channels")
     # an attribute that is not JSON / not brdfgen's
     p.write_bytes(raw.replace(b'{"format_version":', b'{"format_version";', 1))
     _refused(p, "exr", "not JSON")
@@ -216,26 +220,42 @@ def test06_header_files(valid, tmp_path):
     _refused(p, "header", "layout.shape")
     p.write_text(text.replace("*/", "*", 1))
     _refused(p, "header", ".")
-    p.write_text(text + "0x1234,\n")
+    p.write_text(text + "0x12345678,\n")
     _refused(p, "header", "more data words than the 360")
+    p.write_text(text.replace('"word_hex_digits": 8', '"word_hex_digits": 4'))
+    _refused(p, "header", "is not a layout brdfgen writes")
+    # float16 packed two per uint (shader flavours): 180 words hold the 360 values
+    from brdfgen.io import write
+    from damaged_files import small_dataset
+    g = tmp_path / "packed.glsl"
+    write(g, small_dataset(np.float16))
+    assert np.array_equal(header.read(g).data, small_dataset(np.float16).data)
+    packed = g.read_text()
+    g.write_text(packed.replace('"values_per_word": 2', '"values_per_word": 1'))
+    _refused(g, "header", "is not a layout brdfgen writes")
+    g.write_text(packed.replace('"values": 360', '"values": 359'))
+    _refused(g, "header", "states 180 words of 359 values")
 
 
 def test07_header_word_scan_matches_the_pattern():
-    """The vectorised scan finds exactly what the documented pattern _WORD finds."""
+    """The vectorised scan finds exactly what the documented pattern finds."""
     import io
     rng = np.random.default_rng(7)
-    alphabet = list("0x3cAfu, _z\n}{;(") + ["0x", "0x3c00", "0x3c00u", "u0x1111", "a0x2222"]
-    for trial in range(300):
-        text = "".join(rng.choice(alphabet, rng.integers(0, 60)))
-        want = [int(m, 16) for m in header._WORD.findall(text)]
-        raw = text.encode()
-        out = np.empty(len(want) + 1, np.uint16)
-        got = header._scan_words(io.BytesIO(raw), 0, len(raw), out, "x")
-        assert list(out[:got]) == want, text
+    alphabet = list("0x3cAfu, _z\n}{;(") + ["0x", "0x3c00", "0x3c00u", "u0x1111", "a0x2222",
+                                            "0x3f800000", "0x3f800000u"]
+    for digits, dtype in ((4, np.uint16), (8, np.uint32)):
+        pattern = header._word_pattern(digits)
+        for trial in range(300):
+            text = "".join(rng.choice(alphabet, rng.integers(0, 60)))
+            want = [int(m, 16) for m in pattern.findall(text)]
+            raw = text.encode()
+            out = np.empty(len(want) + 1, dtype)
+            got = header._scan_words(io.BytesIO(raw), 0, len(raw), out, digits, "x")
+            assert list(out[:got]) == want, text
     # across block boundaries
     body = ("0x0001, " * 70000).encode()
     out = np.empty(70000, np.uint16)
-    assert header._scan_words(io.BytesIO(body), 0, len(body), out, "x") == 70000
+    assert header._scan_words(io.BytesIO(body), 0, len(body), out, 4, "x") == 70000
     assert np.all(out == 1)
 
 
@@ -258,6 +278,45 @@ def test08_merl_sidecars(valid, tmp_path):
     side.write_text("{")
     with pytest.warns(UserWarning, match="unreadable sidecar ignored"):
         assert_valid_dataset(merl.read(p))
+
+
+def test08b_rgl_tensor_files(valid, tmp_path):
+    from damaged_files import rgl_fields
+    from brdfgen.io.tensor_file import write_tensor_file
+    p = _copy(valid, "rgl", tmp_path)
+    raw = p.read_bytes()
+    for (offset, fmt, value), pattern in (((14, "<I", 0xFFFFFFFF), ""),
+                                          ((42, "<Q", 1 << 40), "runs past the end"),
+                                          ((33, "<B", 99), "unknown dtype code 99"),
+                                          ((12, "<B", 2), "version 2.0")):
+        bad = bytearray(raw)
+        set_field(bad, offset, fmt, value)
+        p.write_bytes(bad)
+        _refused(p, "rgl", re.escape(pattern))
+    # two fields claiming the same bytes, each alone fitting the file: together they are
+    # more than the file holds, so neither is allocated
+    from brdfgen.io import tensor_file
+    x = np.zeros(1000)
+    head, offsets = tensor_file._header({"a": x, "b": x})
+    head = bytearray(head)
+    at = head.rindex(struct.pack("<Q", offsets[1]))
+    head[at:at + 8] = struct.pack("<Q", offsets[0])
+    p.write_bytes(bytes(head).ljust(offsets[0], b"\0") + x.tobytes())
+    exc, peak = traced_peak(lambda: rgl.read(p))
+    assert isinstance(exc, DamagedFileError) and "overlaps" in str(exc), exc
+    assert peak < p.stat().st_size + SMALL
+    fields = rgl_fields()
+    for name, value, pattern in (("theta_i", np.float32([0.0, np.nan, 1.0]), "finite"),
+                                 ("theta_i", np.float32([0.0, 0.0, 1.0]), "increasing"),
+                                 ("rgb", np.zeros((1, 3, 3, 4, 5), np.float32), "inconsistent"),
+                                 ("ndf", None, "missing field")):
+        bad = dict(fields)
+        if value is None:
+            bad.pop(name)
+        else:
+            bad[name] = value
+        write_tensor_file(p, bad)
+        _refused(p, "rgl", pattern)
 
 
 def test09_io_read_refuses_what_is_not_a_file(tmp_path):
@@ -341,7 +400,7 @@ def test12_verify_never_reads_a_file_a_manifest_key_points_outside(tmp_path, cap
     key = os.path.relpath(victim, deep)
     p = _manifest(deep, {key: ENTRY})
     read_paths = []
-    monkeypatch.setattr(bscene, "fingerprint_file", lambda path: read_paths.append(path))
+    monkeypatch.setattr(scene_verify, "fingerprint_file", lambda path: read_paths.append(path))
     assert main(["verify", str(p)]) == 2
     err = capsys.readouterr().err
     assert f"outputs[{key!r}]: the key does not end in a merl4d extension" in err

@@ -20,16 +20,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from brdfgen.errors import InputError
-from brdfgen.io import exr, header, merl, merl4d, npy, read
+from brdfgen.io import exr, header, merl, merl4d, npy, read, rgl
 from brdfgen.manifest import load_manifest
 
 from damaged_files import (EXT, EXTREME_FLOATS, EXTREME_INTS, MERL4D_FIELDS,
-                           NPY_FIELDS, assert_valid_dataset, make_valid, set_field, sidecar,
-                           total_size, traced_peak)
+                           NPY_FIELDS, RGL_FIELDS, assert_valid_dataset, make_valid, set_field,
+                           sidecar, total_size, traced_peak)
 
 READERS = {"merl4d": merl4d.read, "npy": npy.read, "exr": exr.read, "header": header.read,
-           "merl": merl.read}
-FIELDS = {"merl4d": MERL4D_FIELDS, "npy": NPY_FIELDS}
+           "merl": merl.read, "rgl": rgl.read}
+FIELDS = {"merl4d": MERL4D_FIELDS, "npy": NPY_FIELDS, "rgl": RGL_FIELDS}
 #: The fixed bound of the allocation a read may add to the file's size: a block being read
 #: and decoded (brdfgen.io.checks.READ_BLOCK, 1 MiB; MERL's decoding holds three of its
 #: size) plus parsing a small file's JSON.
@@ -39,7 +39,8 @@ FIXED_BOUND = 4 << 20
 SIZE_FACTOR = {"exr": 2 * 1032}
 #: examples per reader: (default suite, -m slow)
 EXAMPLES = {"merl4d": (250, 5000), "npy": (250, 5000), "exr": (120, 2500),
-            "header": (200, 4000), "merl": (12, 200), "manifest": (250, 5000)}
+            "header": (200, 4000), "merl": (12, 200), "rgl": (250, 5000),
+            "manifest": (250, 5000)}
 _NUMBER = re.compile(rb"-?\d+(\.\d+)?(e[-+]?\d+)?")
 
 
@@ -177,7 +178,7 @@ def test02_mutated_files_long_run(valid, tmp_path, fmt):
     _fuzz(fmt, valid, tmp_path, EXAMPLES[fmt][1], derandomize=False)
 
 
-@pytest.mark.parametrize("fmt", ["merl4d", "npy"])
+@pytest.mark.parametrize("fmt", ["merl4d", "npy", "rgl"])
 def test03_dispatch_of_mutated_files(valid, tmp_path, fmt):
     """brdfgen.io.read picks the reader by the first bytes: a file damaged there still
     ends in InputError (whichever reader got it), never a traceback."""

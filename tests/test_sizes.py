@@ -74,7 +74,7 @@ def test03_check_bake_refuses_a_hand_built_spec_over_the_limits(tmp_path):
 
 def test04_table_estimates_are_exact_counts_and_a_rate_based_time():
     from brdfgen.estimate import BakeEstimate
-    from brdfgen.tables.spec import estimate_table_bake
+    from brdfgen.tables.bake import estimate_table_bake
     spec = table_spec(ANISO, (90, 180, 90, 180), verify=False)
     est = spec.estimate("float32", "rows", 1)
     assert isinstance(est, BakeEstimate)

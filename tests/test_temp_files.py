@@ -46,16 +46,16 @@ class Boom(Exception):
 def _interrupted(monkeypatch, path: Path, spec, after: int = 2) -> list:
     """Bake ``path`` and fail after ``after`` chunks, keeping the partial file and its
     journal; returns their paths."""
-    real = tbake._write_chunk
+    real = tbake.TableBake.write
     count = {"n": 0}
 
-    def failing(sink, start, planes):
+    def failing(bake, start, planes):
         if count["n"] == after:
             raise Boom()
         count["n"] += 1
-        real(sink, start, planes)
-        sink.partial.sync()
-    monkeypatch.setattr(tbake, "_write_chunk", failing)
+        real(bake, start, planes)
+        bake.sync()
+    monkeypatch.setattr(tbake.TableBake, "write", failing)
     with pytest.raises(Boom):
         bake_table(ANISO, spec, path, "merl4d", progress=False, chunk_bytes=16 << 10)
     monkeypatch.undo()

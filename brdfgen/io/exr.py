@@ -9,6 +9,15 @@ sampling, channel names, dtype, metadata — is one JSON string attribute ``brdf
 the binding narrows float attributes to 32 bits and drops int lists.
 Pixel types: float32 (FLOAT) or float16 (HALF); float64 data is stored as float32 and the
 header says so.  Compression ZIP (default) or PIZ, both lossless.
+
+Channel names: OpenEXR stores channels sorted by name, and generic readers (OpenImageIO,
+engine texture importers) take ``R``, ``G``, ``B``, ``A`` as texture channels 0-3.  Up to
+four dataset channels are therefore written as R, G, B, A in the dataset's order (a DFG LUT:
+R = scale, G = bias, as UE4's and Filament's shaders read it; docs/luts.md §5 lists every
+LUT); the semantic names stay in the layout JSON (``channels``, with ``exr_channels`` the
+names in the file) and in the readable attribute ``brdfgen_channels``.  :func:`read`
+returns the semantic names, also for files written before this naming (which used the
+semantic names as EXR channel names).
 """
 
 from __future__ import annotations
@@ -42,6 +51,15 @@ READ_COMPRESSIONS = ("NO_COMPRESSION", "RLE_COMPRESSION", "ZIPS_COMPRESSION",
 STORED = {"float32": 4, "float16": 2}
 #: What the binding raises for a file it cannot read.
 _BINDING_ERRORS = (RuntimeError, ValueError, TypeError, IndexError, KeyError, OSError)
+#: Texture channel names, in the order engines and image tools read them.
+IMAGE_CHANNELS = ("R", "G", "B", "A")
+
+
+def image_channels(channels) -> tuple:
+    """The EXR channel names of a dataset's channels: R, G, B, A in order for up to four
+    channels; more than four have no texture meaning and keep their own names."""
+    channels = tuple(channels)
+    return IMAGE_CHANNELS[:len(channels)] if len(channels) <= len(IMAGE_CHANNELS) else channels
 
 
 def _compression(name: str):
@@ -63,14 +81,17 @@ def write(path, ds: Dataset, pixel_type: str = "float", compression: str = "zip"
     width = data.shape[-2] if data.ndim >= 2 else 1
     height = int(np.prod(data.shape[:-2])) if data.ndim > 2 else 1
     flat = np.asarray(data, dtype).reshape(height, width, data.shape[-1])
-    channels = {name: np.ascontiguousarray(flat[:, :, c]) for c, name in enumerate(ds.channels)}
+    names = image_channels(ds.channels)
+    channels = {name: np.ascontiguousarray(flat[:, :, c]) for c, name in enumerate(names)}
     layout = ds.layout_json()
+    layout["exr_channels"] = list(names)
     layout["stored_dtype"] = np.dtype(dtype).name
     layout["image"] = {"width": width, "height": height,
                        "rows": "C-order flat index of the leading axes (slices stacked vertically)"}
     header = {"compression": _compression(compression), "type": OpenEXR.scanlineimage,
               ATTRIBUTE: json.dumps({"format_version": 1, "layout": layout, "meta": ds.meta},
-                                    sort_keys=True)}
+                                    sort_keys=True),
+              "brdfgen_channels": ", ".join(f"{e} = {c}" for e, c in zip(names, ds.channels))}
     with atomic_path(path, suffix=".exr") as tmp:
         with OpenEXR.File(header, dict(channels)) as f:
             f.write(str(tmp))
@@ -138,8 +159,9 @@ def _image_size(shape) -> tuple:
 
 
 def _layout(path, header: dict, size: int) -> tuple:
-    """(axes, channels, shape, stored dtype, doc) from a header, checked against the
-    image the header describes and the file's size before any pixel is decoded."""
+    """(axes, channels, the channels' names in the file, shape, stored dtype, doc) from a
+    header, checked against the image the header describes and the file's size before
+    any pixel is decoded."""
     import OpenEXR
     if header.get("type") != OpenEXR.scanlineimage:
         raise damaged(path, FORMAT, f"image type {header.get('type')}; brdfgen writes "
@@ -176,9 +198,16 @@ def _layout(path, header: dict, size: int) -> tuple:
     if (width, height) != _image_size(shape):
         raise damaged(path, FORMAT, f"the image is {width}x{height}, the layout {list(shape)} "
                       f"needs {'x'.join(map(str, _image_size(shape)))}")
-    if sorted(names) != sorted(channels):
+    # files written before the R, G, B, A naming carry the semantic names as EXR channels
+    stored_names = lay.get("exr_channels", list(channels))
+    if not isinstance(stored_names, list) or len(stored_names) != len(channels) or \
+            len(set(map(str, stored_names))) != len(channels) or \
+            not all(isinstance(n, str) for n in stored_names):
+        raise damaged(path, FORMAT, f"exr_channels {stored_names!r} does not name one "
+                      f"channel per layout channel {list(channels)}")
+    if sorted(names) != sorted(stored_names):
         raise damaged(path, FORMAT, f"the image has channels {sorted(names)}, the layout "
-                      f"{sorted(channels)}")
+                      f"{sorted(stored_names)}")
     if sampling != {(1, 1)}:
         raise damaged(path, FORMAT, f"channel subsampling {sorted(sampling)}; brdfgen writes "
                       "every channel at full resolution")
@@ -186,7 +215,7 @@ def _layout(path, header: dict, size: int) -> tuple:
     if decoded > MAX_EXPANSION * size:
         raise damaged(path, FORMAT, f"{decoded} bytes of pixels in a {size}-byte file: more "
                       f"than the {MAX_EXPANSION}:1 any lossless compression reaches")
-    return axes, channels, shape, np.dtype(stored), doc
+    return axes, channels, tuple(stored_names), shape, np.dtype(stored), doc
 
 
 def read(path) -> Dataset:
@@ -200,11 +229,11 @@ def read(path) -> Dataset:
         if f.read(len(MAGIC)) != MAGIC:
             raise damaged(path, FORMAT, "bad magic (not an OpenEXR file)")
     header, _ = _open(path, header_only=True)
-    axes, channels, shape, dtype, doc = _layout(path, header, size)
+    axes, channels, names, shape, dtype, doc = _layout(path, header, size)
     width, height = _image_size(shape)
     _, pixels = _open(path, header_only=False)
     flat = np.empty((height, width, len(channels)), dtype)
-    for c, name in enumerate(channels):
+    for c, name in enumerate(names):
         p = pixels.get(name)
         if not isinstance(p, np.ndarray) or p.shape != (height, width) or p.dtype != dtype:
             got = (p.shape, p.dtype) if isinstance(p, np.ndarray) else type(p).__name__

@@ -127,11 +127,11 @@ class LUTSpec:
 
     def quadrature_nodes(self) -> int:
         """Integrand evaluations of the bake (exact count of the rule's nodes): per cell
-        RULE_PIECES × samples² -- times the μ nodes of an ``_avg`` LUT.  FGD on its
-        (μ, α, η, κ) grid (brdfgen.lut.bake.run_fgd): the rule once per (μ, α) pair for
-        the moment weights, LUT_FGD_MOMENTS per cell to apply them, and the whole rule
-        again in the cells that integrate directly (α > 0 with a TIR kink: η < 1, κ = 0)."""
-        from .catalog import AVG_MU_NODES
+        RULE_PIECES × samples² -- times the μ nodes of an ``_avg`` LUT
+        (``fixed["mu_nodes"]``).  FGD on its (μ, α, η, κ) grid
+        (brdfgen.lut.bake.run_fgd): the rule once per (μ, α) pair for the moment weights,
+        LUT_FGD_MOMENTS per cell to apply them, and the whole rule again in the cells that
+        integrate directly (α > 0 with a TIR kink: η < 1, κ = 0)."""
         rule = RULE_PIECES * self.samples ** 2
         names = tuple(a.name for a in self.axes)
         if self.kind == "fgd" and names == ("cos_theta", "alpha", "eta", "kappa"):
@@ -139,7 +139,7 @@ class LUTSpec:
             direct = (mu.size * int((alpha > 0).sum()) * int((eta < 1).sum()) *
                       int((kappa <= 0).sum()))
             return (mu.size * alpha.size + direct) * rule + self.cells * LUT_FGD_MOMENTS
-        inner = AVG_MU_NODES if self.kind.endswith("_avg") else 1
+        inner = int(self.fixed.get("mu_nodes", 1)) if self.kind.endswith("_avg") else 1
         return self.cells * inner * rule
 
     @staticmethod
