@@ -14,12 +14,11 @@ from .conventions import UNIT_TOLERANCE
 from .errors import InputError
 from .material import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_K, \
     LAYER_SIN_PHI, Material
+from .precision import check_precision_range
 
 __all__ = ["evaluate", "check_directions", "check_direction_pairs"]
 
 BACKENDS = ("opencl", "numpy")
-#: Direction pairs per kernel launch: bounds device and host memory for huge inputs.
-CHUNK = 1 << 21
 
 
 def check_direction_pairs(wi, wo) -> tuple[np.ndarray, np.ndarray, tuple]:
@@ -46,7 +45,8 @@ def check_directions(w, name: str) -> np.ndarray:
         raise InputError(name, f"must have shape (..., 3), got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise InputError(name, "contains NaN or infinity")
-    norm = np.sqrt(np.sum(a * a, axis=-1))
+    with np.errstate(over="ignore"):      # |w| = inf for huge components: refused below
+        norm = np.sqrt(np.sum(a * a, axis=-1))
     bad = np.abs(norm - 1.0) > UNIT_TOLERANCE
     if np.any(bad):
         raise InputError(name, f"must be unit vectors (|w| = 1 ± {UNIT_TOLERANCE}); "
@@ -54,16 +54,53 @@ def check_directions(w, name: str) -> np.ndarray:
     return a
 
 
+#: NumPy back-end: direction pairs per chunk, so the twin's float64 temporaries stay at a
+#: few hundred MiB whatever N is (it allocated ~0.5 KB a pair at once before).
+NUMPY_CHUNK = 1 << 16
+
+
+def direction_array(w, name: str) -> np.ndarray:
+    """``w`` as an array (..., 3) of float32 or float64 (other numbers become float64);
+    the shape is checked here, the values where they are read (kernels/eval_pairs.cl, or
+    :func:`check_directions` for the NumPy back-end)."""
+    a = w if isinstance(w, np.ndarray) and w.dtype in (np.float32, np.float64) else None
+    if a is None:
+        try:
+            a = np.asarray(w, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(name, "must be an array of shape (..., 3) of numbers") from None
+    if a.ndim == 0 or a.shape[-1] != 3:
+        raise InputError(name, f"must have shape (..., 3), got {a.shape}")
+    return a
+
+
+def _pair_rows(a: np.ndarray, shape: tuple) -> np.ndarray:
+    """Rows (N, 3) of a broadcast to shape + (3,), C-contiguous; (1, 3) when a is one
+    direction for every pair (the kernels broadcast it themselves: no copy)."""
+    if a.size == 3 and int(np.prod(shape)) != 1:
+        return np.ascontiguousarray(a.reshape(1, 3))
+    return np.ascontiguousarray(np.broadcast_to(a, shape + (3,)).reshape(-1, 3))
+
+
+def _raise_not_unit(arrays: dict):
+    def fail(name, index):
+        check_directions(arrays[name][index], name)
+        # the kernel's |w|² test and the float64 one disagree only within rounding of the
+        # tolerance's edge; the float64 verdict (the documented rule) wins
+    return fail
+
+
 def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float64",
              device: str | None = None, options=None) -> np.ndarray:
     """f(wi, wo) of ``material`` in 1/sr, shape (..., 3) (RGB), without the cosine.
 
-    wi, wo: unit vectors (..., 3) in the surface frame (z = normal), broadcast together.
-    backend: "opencl" or "numpy" (float64 reference; ``precision`` then only sets the
-    output dtype).  precision: "float32" or "float64".  device: OpenCL device spec (see
-    :mod:`brdfgen.cl.runtime`).  options: :class:`brdfgen.options.ModelOptions` or a dict
-    of its fields (layered stacks only).  Pairs with either direction at or below the
-    horizon give 0.
+    wi, wo: unit vectors (..., 3) in the surface frame (z = normal), broadcast together;
+    float32 and float64 arrays are read in place.  backend: "opencl" or "numpy" (float64
+    reference; ``precision`` then only sets the output dtype).  precision: "float32" or
+    "float64".  device: OpenCL device spec (see :mod:`brdfgen.cl.runtime`).  options:
+    :class:`brdfgen.options.ModelOptions` or a dict of its fields (layered stacks only).
+    Pairs with either direction at or below the horizon give 0.  Memory beyond the inputs
+    and the result is bounded (both back-ends work in chunks).
     """
     from .options import ModelOptions
     material = Material.coerce(material)
@@ -71,16 +108,47 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
     if backend not in BACKENDS:
         raise InputError("backend", f"{backend!r} is not one of {', '.join(BACKENDS)}")
     dtype = precision_dtype(precision)
-    wi, wo, shape = check_direction_pairs(wi, wo)
-    if options.runs_recursion(material):
-        from .layered import evaluate_layered
-        out = evaluate_layered(material, wi, wo, backend=backend, precision=precision,
-                               device=device, options=options)
-    elif backend == "numpy":
-        out = _single_interface_numpy(material, wi, wo)
+    wi, wo = direction_array(wi, "wi"), direction_array(wo, "wo")
+    try:
+        shape = np.broadcast_shapes(wi.shape[:-1], wo.shape[:-1])
+    except ValueError:
+        raise InputError("wo", f"shape {wo.shape} does not broadcast with wi {wi.shape}") \
+            from None
+    rows = {"wi": _pair_rows(wi, shape), "wo": _pair_rows(wo, shape)}
+    if backend == "numpy":
+        out = _numpy_chunks(material, rows["wi"], rows["wo"], options, dtype)
     else:
-        out = _single_interface_opencl(material, wi, wo, precision, device)
-    return out.astype(dtype, copy=False).reshape(shape + (3,))
+        from .cl.runtime import get_runtime
+        check_precision_range(material, precision)
+        rt = get_runtime(device)
+        rt.check_precision(precision)
+        bounds = ((1.0 - UNIT_TOLERANCE) ** 2, (1.0 + UNIT_TOLERANCE) ** 2)
+        if options.runs_recursion(material):
+            from .layered import evaluate_layered_pairs
+            out = evaluate_layered_pairs(material, rows["wi"], rows["wo"], precision, device,
+                                         options, bounds, _raise_not_unit(rows))
+        else:
+            out = _single_interface_opencl(material, rows["wi"], rows["wo"], precision,
+                                           device, bounds, _raise_not_unit(rows))
+    return out.reshape(shape + (3,))
+
+
+def _numpy_chunks(material, wi, wo, options, dtype) -> np.ndarray:
+    """The float64 twin over chunks of NUMPY_CHUNK pairs, each validated as it is read."""
+    n = max(wi.shape[0], wo.shape[0])
+    out = np.empty((n, 3), dtype)
+    for start in range(0, n, NUMPY_CHUNK):
+        stop = min(start + NUMPY_CHUNK, n)
+        a = check_directions(wi if wi.shape[0] == 1 else wi[start:stop], "wi")
+        b = check_directions(wo if wo.shape[0] == 1 else wo[start:stop], "wo")
+        a, b = np.broadcast_arrays(a, b)
+        if options.runs_recursion(material):
+            from .layered import evaluate_layered
+            out[start:stop] = evaluate_layered(material, a, b, backend="numpy",
+                                               options=options)
+        else:
+            out[start:stop] = _single_interface_numpy(material, a, b)
+    return out
 
 
 def _single_interface_numpy(material: Material, wi, wo) -> np.ndarray:
@@ -91,10 +159,16 @@ def _single_interface_numpy(material: Material, wi, wo) -> np.ndarray:
                                     p[LAYER_ETA:LAYER_ETA + 3], p[LAYER_K:LAYER_K + 3])
 
 
-def _single_interface_opencl(material: Material, wi, wo, precision, device) -> np.ndarray:
+def _single_interface_opencl(material: Material, wi, wo, precision, device, bounds,
+                             on_not_unit) -> np.ndarray:
     from .cl.launch import run_pairs_kernel
-    from .cl.runtime import get_runtime
-    from .model import material_kernel_args
-    args = material_kernel_args(material, None, get_runtime(device), precision)
-    return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision, device,
-                            chunk=CHUNK)
+    from .reference.microfacet_interface import fresnel_case
+    dtype = precision_dtype(precision)
+    p = material.pack()[0]
+    args = [dtype.type(x) for x in (p[LAYER_ALPHA_X], p[LAYER_ALPHA_Y], p[LAYER_COS_PHI],
+                                    p[LAYER_SIN_PHI], *p[LAYER_ETA:LAYER_ETA + 3],
+                                    *p[LAYER_K:LAYER_K + 3])]
+    return run_pairs_kernel("eval_pairs.cl", "eval_interface_pairs", args, wi, wo, precision,
+                            device, defines={"BRDFGEN_FRESNEL_CASE": fresnel_case(
+                                p[LAYER_ETA:LAYER_ETA + 3], p[LAYER_K:LAYER_K + 3])},
+                            unit_bounds=bounds, on_not_unit=on_not_unit)

@@ -13,9 +13,9 @@ import numpy as np
 
 from .errors import InputError
 from .material import Material
-from .options import ModelOptions
+from .options import OPT_EXACT_TOP, OPT_HALF_VECTOR, ModelOptions
 
-__all__ = ["evaluate_layered", "lobes", "Lobe", "model_luts"]
+__all__ = ["evaluate_layered", "evaluate_layered_pairs", "lobes", "Lobe", "model_luts"]
 
 
 @lru_cache(maxsize=None)
@@ -52,6 +52,51 @@ def evaluate_layered(material: Material, wi, wo, backend="opencl", precision="fl
     from .model import material_kernel_args
     args = material_kernel_args(material, options, get_runtime(device), precision, luts)
     return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision, device)
+
+
+#: Batches of at least this many pairs are evaluated from the lobe cache (layered.h: the
+#: lobes tabulated once over μ0 on TABLE_LOBE_CACHE_NODES nodes, ~4 ms, then per pair only
+#: the lobes' D G2); smaller ones run the recursion in every pair.  The interpolation error
+#: is the tables' (tests/test_lobe_cache.py bounds it; docs/performance.md).
+LOBE_CACHE_MIN_PAIRS = 1 << 15
+
+
+def evaluate_layered_pairs(material: Material, wi, wo, precision, device, options,
+                           unit_bounds, on_not_unit) -> np.ndarray:
+    """f(wi, wo) (N, 3) of a layered stack on the OpenCL device; wi, wo: (N, 3) or (1, 3)
+    direction rows read in place and validated as they are read (brdfgen.cl.launch)."""
+    from .cl.launch import run_pairs_kernel
+    from .cl.runtime import get_runtime, precision_dtype
+    from .material import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_K, \
+        LAYER_SIN_PHI
+    from .model import TABLE_LOBE_CACHE_NODES, material_kernel_args
+    from .precision import device_layers
+    from .reference.microfacet_interface import fresnel_case
+    rt = get_runtime(device)
+    n = max(wi.shape[0], wo.shape[0])
+    luts = model_luts(options, material)
+    check = dict(unit_bounds=unit_bounds, on_not_unit=on_not_unit)
+    if n < LOBE_CACHE_MIN_PAIRS:
+        args = material_kernel_args(material, options, rt, precision, luts)
+        return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision,
+                                device, **check)
+    nodes = TABLE_LOBE_CACHE_NODES
+    cache = material_kernel_args(material, options, rt, precision, luts,
+                                 lobe_cache_nodes=nodes)[-2]
+    dtype = precision_dtype(precision)
+    top = device_layers(material, precision)[0]
+    bits = options.bits()
+    exact_top = bool(bits & OPT_EXACT_TOP)
+    args = [dtype.type(x) for x in (top[LAYER_ALPHA_X], top[LAYER_ALPHA_Y], top[LAYER_COS_PHI],
+                                    top[LAYER_SIN_PHI], *top[LAYER_ETA:LAYER_ETA + 3],
+                                    *top[LAYER_K:LAYER_K + 3])]
+    args += [np.int32(bool(bits & OPT_HALF_VECTOR)), cache, np.int32(nodes)]
+    defines = {"BRDFGEN_N_LOBES": len(material.interfaces),
+               "BRDFGEN_FIRST_LOBE": int(exact_top),
+               "BRDFGEN_FRESNEL_CASE": fresnel_case(top[LAYER_ETA:LAYER_ETA + 3],
+                                                    top[LAYER_K:LAYER_K + 3])}
+    return run_pairs_kernel("eval_brdf.cl", "eval_layered_cached_pairs", args, wi, wo,
+                            precision, device, defines=defines, **check)
 
 
 @dataclass

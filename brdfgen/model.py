@@ -12,6 +12,7 @@ import numpy as np
 from .errors import InputError
 from .material import MAX_INTERFACES, Material
 from .options import ModelOptions
+from .precision import check_precision_range, device_layers
 from .reference.layered import LOBE_RECORD
 
 #: Default lobe-cache size for tables (uniform in μ0; the interpolation error this gives is
@@ -52,7 +53,9 @@ def material_kernel_args(material: Material, options: ModelOptions | None, runti
         if name not in luts:
             raise InputError("luts", f"options {options.to_dict()} need the {name!r} LUT")
     dummy = np.zeros(1)
-    args = [buf(material.pack()), np.int32(len(material.layers)),
+    # float32: refuse what it cannot hold, rewrite what it can exactly (brdfgen.precision)
+    check_precision_range(material, precision)
+    args = [buf(device_layers(material, precision)), np.int32(len(material.layers)),
             buf(luts.get("fgd", dummy)), buf(luts.get("tir", dummy)), np.int32(options.bits())]
     if lobe_cache_nodes and options.runs_recursion(material):
         if lobe_cache_nodes < 2:

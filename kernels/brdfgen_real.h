@@ -33,8 +33,6 @@ typedef float4 real4;
 #define BRDFGEN_PI R(3.14159265358979323846)
 #define BRDFGEN_INV_PI R(0.31830988618379067154)
 
-inline real sqr(real x) { return x * x; }
-
 /* sqrt for loops the compiler should vectorise.  PoCL (pip build, LLVM's loop vectoriser)
  * cannot widen a call to an OpenCL builtin -- sqrt, fabs, fmin, rsqrt, native_* all block
  * vectorisation of the loop they are in -- while clang's __builtin_sqrt is the llvm.sqrt
@@ -53,9 +51,40 @@ inline real sqr(real x) { return x * x; }
 #define vsqrt(x) sqrt(x)
 #endif
 
+/* fabs, fmin, fmax for the same loops: clang's builtins are the llvm.fabs / llvm.minnum /
+ * llvm.maxnum intrinsics, which widen; OpenCL's fabs/fmin/fmax are calls PoCL leaves scalar
+ * (docs/performance.md).  Same IEEE results (fmin/fmax return the non-NaN operand). */
+#if defined(__clang__) && defined(__has_builtin)
+#if __has_builtin(__builtin_fabsf) && __has_builtin(__builtin_fminf) && \
+    __has_builtin(__builtin_fmaxf)
+#if BRDFGEN_DOUBLE
+#define vfabs(x) __builtin_fabs(x)
+#define vfmin(a, b) __builtin_fmin(a, b)
+#define vfmax(a, b) __builtin_fmax(a, b)
+#else
+#define vfabs(x) __builtin_fabsf(x)
+#define vfmin(a, b) __builtin_fminf(a, b)
+#define vfmax(a, b) __builtin_fmaxf(a, b)
+#endif
+#endif
+#endif
+#ifndef vfabs
+#define vfabs(x) fabs(x)
+#define vfmin(a, b) fmin(a, b)
+#define vfmax(a, b) fmax(a, b)
+#endif
+
+/* For the small functions the per-pair loops are built of.  PoCL's inliner leaves a large
+ * callee that is called from several work-item loop copies out of line, and a call inside
+ * the work-item loop keeps the whole loop scalar (measured: an out-of-line per-pair helper
+ * ran the single-interface kernel at 1/19 of its inlined speed). */
+#define BRDFGEN_INLINE inline __attribute__((always_inline))
+
+BRDFGEN_INLINE real sqr(real x) { return x * x; }
+
 /* sqrt that returns 0 for the tiny negative arguments rounding produces near 0. */
 inline real safe_sqrt(real x) { return sqrt(fmax(x, R(0.0))); }
 
-inline real clamp01(real x) { return fmin(fmax(x, R(0.0)), R(1.0)); }
+BRDFGEN_INLINE real clamp01(real x) { return vfmin(vfmax(x, R(0.0)), R(1.0)); }
 
 #endif

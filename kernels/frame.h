@@ -15,7 +15,7 @@ inline real cos2_theta(real3 w) { return w.z * w.z; }
 inline real sin2_theta(real3 w) { return fmax(R(0.0), R(1.0) - w.z * w.z); }
 
 /* Express a surface-frame direction in the frame of a layer rotated by φ about z. */
-inline real3 to_layer_frame(real3 w, real cos_phi, real sin_phi)
+BRDFGEN_INLINE real3 to_layer_frame(real3 w, real cos_phi, real sin_phi)
 {
     return (real3)(cos_phi * w.x + sin_phi * w.y, -sin_phi * w.x + cos_phi * w.y, w.z);
 }
@@ -32,14 +32,17 @@ inline real3 reflect(real3 w, real3 n)
     return R(2.0) * dot(w, n) * n - w;
 }
 
-/* Unit half vector of a reflection pair, on the side of +z; (0,0,0) when wi = -wo. */
-inline real3 half_vector(real3 wi, real3 wo)
+/* Unit half vector of a reflection pair, on the side of +z; (0,0,0) when wi = -wo.
+ * Branch-free (selects, vsqrt) so the per-pair loops that call it vectorise. */
+BRDFGEN_INLINE real3 half_vector(real3 wi, real3 wo)
 {
     real3 h = wi + wo;
-    real len2 = dot(h, h);
-    if (!(len2 > R(0.0))) return (real3)(R(0.0), R(0.0), R(0.0));
-    h = h * rsqrt(len2);
-    return h.z < R(0.0) ? -h : h;
+    real len2 = h.x * h.x + h.y * h.y + h.z * h.z;
+    int ok = len2 > R(0.0);
+    real inv = R(1.0) / vsqrt(ok ? len2 : R(1.0));
+    inv = h.z < R(0.0) ? -inv : inv;
+    inv = ok ? inv : R(0.0);
+    return (real3)(h.x * inv, h.y * inv, h.z * inv);
 }
 
 /* Refract w (pointing away from the surface on the side of n) through a surface whose

@@ -14,22 +14,24 @@
  *     r_s = (1 − η²) / (c + g)²,   r_p = (η² − 1)(c² (η² + 1) − 1) / (η² c + g)²
  * (equal to the textbook (c − g)/(c + g) and (η² c − g)/(η² c + g)) so that η → 1, where
  * the reflectance is O((η − 1)²), keeps its relative precision in float32. */
-inline real fresnel_dielectric(real cos_theta_i, real eta)
+BRDFGEN_INLINE real fresnel_dielectric(real cos_theta_i, real eta)
 {
-    if (cos_theta_i < R(0.0)) {
-        eta = R(1.0) / eta;
-        cos_theta_i = -cos_theta_i;
-    }
-    real c = fmin(cos_theta_i, R(1.0));
+    /* branch-free (selects, vsqrt) for the per-pair loops */
+    int flip = cos_theta_i < R(0.0);
+    eta = flip ? R(1.0) / eta : eta;
+    real c = vfmin(vfabs(cos_theta_i), R(1.0));
     real eta2_m1 = (eta - R(1.0)) * (eta + R(1.0));
     real g2 = eta2_m1 + c * c;
-    if (!(g2 > R(0.0))) return R(1.0);
-    real g = sqrt(g2);
+    int tir = !(g2 > R(0.0));
+    real g = vsqrt(tir ? R(1.0) : g2);
     real eta2 = eta * eta;
     real r_s = -eta2_m1 / sqr(c + g);
     real den_p = sqr(eta2 * c + g);
-    real r_p = den_p > R(0.0) ? eta2_m1 * (c * c * (eta2 + R(1.0)) - R(1.0)) / den_p : R(1.0);
-    return clamp01(R(0.5) * (r_s * r_s + r_p * r_p));
+    int p_ok = den_p > R(0.0);
+    real r_p = eta2_m1 * (c * c * (eta2 + R(1.0)) - R(1.0)) / (p_ok ? den_p : R(1.0));
+    r_p = p_ok ? r_p : R(1.0);
+    real r = clamp01(R(0.5) * (r_s * r_s + r_p * r_p));
+    return tir ? R(1.0) : r;
 }
 
 /* Conductor Fresnel reflectance for the complex relative IOR eta + i k, unpolarised.
@@ -40,28 +42,31 @@ inline real fresnel_dielectric(real cos_theta_i, real eta)
  * squares so nothing cancels: a² or b² is taken from whichever of (|t0| ± t0)/2 does not
  * cancel and the other from a b = η k).  With k = 0 it equals fresnel_dielectric for
  * cos_theta_i >= 0, TIR included.  cos_theta_i is clamped to [0, 1]. */
-inline real fresnel_conductor(real cos_theta_i, real eta, real k)
+BRDFGEN_INLINE real fresnel_conductor(real cos_theta_i, real eta, real k)
 {
     real c = clamp01(cos_theta_i);
     real c2 = c * c;
     real s2 = R(1.0) - c2;
     real t0 = eta * eta - k * k - s2;
-    real a2_plus_b2 = hypot(t0, R(2.0) * eta * k);
-    real a, b;
-    if (t0 >= R(0.0)) {
-        a = sqrt(R(0.5) * (a2_plus_b2 + t0));
-        b = a > R(0.0) ? eta * k / a : R(0.0);
-    } else {
-        b = sqrt(R(0.5) * (a2_plus_b2 - t0));
-        a = eta * k / b;
-    }
+    real eta_k = eta * k;
+    /* hypot(t0, 2 η k) without the call (PoCL's hypot keeps the loop scalar); callers keep
+     * η, k below 1e9 in float32 (brdfgen/precision.py), so the squares do not overflow */
+    real a2_plus_b2 = vsqrt(t0 * t0 + R(4.0) * eta_k * eta_k);
+    /* the root of whichever of (|t0| ± t0)/2 does not cancel, the other from a b = η k */
+    real p = vsqrt(R(0.5) * (a2_plus_b2 + vfabs(t0)));
+    real q = eta_k / (p > R(0.0) ? p : R(1.0));
+    q = p > R(0.0) ? q : R(0.0);
+    int pos = t0 >= R(0.0);
+    real a = pos ? p : q, b = pos ? q : p;
     real b2 = b * b;
     real rs_num = sqr(a - c) + b2, rs_den = sqr(a + c) + b2;
     real rp_num = sqr(a * c - s2) + b2 * c2, rp_den = sqr(a * c + s2) + b2 * c2;
-    /* A zero denominator needs c = 0 and a = b = 0 (no medium at all): reflect fully. */
-    real r_s = rs_den > R(0.0) ? rs_num / rs_den : R(1.0);
-    real r_p = rp_den > R(0.0) ? r_s * rp_num / rp_den : R(1.0);
-    return clamp01(R(0.5) * (r_s + r_p));
+    /* A zero denominator needs c = 0 and a = b = 0 (no medium at all): reflect fully.
+     * (R_s + R_p)/2 = R_s (1 + rp_num / rp_den)/2 over one division. */
+    real den = rs_den * rp_den;
+    int ok = den > R(0.0);
+    real r = R(0.5) * rs_num * (rp_den + rp_num) / (ok ? den : R(1.0));
+    return ok ? clamp01(r) : R(1.0);
 }
 
 #endif

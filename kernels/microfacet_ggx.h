@@ -7,26 +7,35 @@
  * ("Sampling the GGX Distribution of Visible Normals", JCGT 7(4)).
  * Twin: brdfgen/reference/microfacet_ggx.py (same names and argument order).
  *
- * Written without pow/pown/trig in D, Λ, G (PoCL's builtins cost 20-200 ns each,
- * ../shared/reference/toolchain.md §1); the sampler needs one sincos.
+ * Written without pow/pown/trig in D, Λ, G (PoCL's builtins cost 20-200 ns each and keep
+ * loops scalar, docs/performance.md); D and G2/cos are branch-free (selects, vsqrt) for the
+ * per-pair loops; the sampler needs one sincos.
  */
 #ifndef BRDFGEN_MICROFACET_GGX_H
 #define BRDFGEN_MICROFACET_GGX_H
 #include "brdfgen_real.h"
 #include "frame.h"
 
-/* D(wm) = 1 / (π αx αy (x²/αx² + y²/αy² + z²)²) for a unit microfacet normal wm with
- * z > 0 (Walter et al. 2007 eq. 33 rewritten without tan θ and φ); 0 below the horizon.
+/* D(wm) = 1 / (π αx αy (x²/αx² + y²/αy² + z²)²) for a unit microfacet normal
+ * wm = (x, y, z) with z > 0 (Walter et al. 2007 eq. 33 rewritten without tan θ and φ); 0 below the horizon.
  * Units: 1/sr. */
-inline real ggx_d(real3 wm, real alpha_x, real alpha_y)
+BRDFGEN_INLINE real ggx_d_xyz(real x, real y, real z, real alpha_x, real alpha_y)
 {
-    if (!(wm.z > R(0.0))) return R(0.0);
-    real t = sqr(wm.x / alpha_x) + sqr(wm.y / alpha_y) + sqr(wm.z);
-    return R(1.0) / (BRDFGEN_PI * alpha_x * alpha_y * t * t);
+    real t = sqr(x / alpha_x) + sqr(y / alpha_y) + sqr(z);
+    real d = R(1.0) / (BRDFGEN_PI * alpha_x * alpha_y * t * t);
+    return z > R(0.0) ? d : R(0.0);
+}
+
+/* ggx_d of a real3.  The per-pair kernels use the _xyz forms: PoCL widens a loop over
+ * work items only when its body is scalar -- float3 arithmetic in it keeps it scalar
+ * (docs/performance.md). */
+BRDFGEN_INLINE real ggx_d(real3 wm, real alpha_x, real alpha_y)
+{
+    return ggx_d_xyz(wm.x, wm.y, wm.z, alpha_x, alpha_y);
 }
 
 /* q(w) = αx² x² + αy² y² = α(φ)² sin²θ: the projected roughness term shared by Λ and G. */
-inline real ggx_projected_q(real3 w, real alpha_x, real alpha_y)
+BRDFGEN_INLINE real ggx_projected_q(real3 w, real alpha_x, real alpha_y)
 {
     return sqr(alpha_x * w.x) + sqr(alpha_y * w.y);
 }
@@ -62,16 +71,27 @@ inline real smith_g2(real3 wi, real3 wo, real alpha_x, real alpha_y)
     return denom > R(0.0) ? R(2.0) * zi * zo / denom : R(0.0);
 }
 
-/* G2(wi, wo) / (|cos θi| |cos θo|) = 2 / (|zo| si + |zi| so): the form every BRDF needs,
+/* G2(wi, wo) / (|cos θi| |cos θo|) = 2 / (|zo| si + |zi| so), wi = (xi, yi, zi) and
+ * wo = (xo, yo, zo): the form every BRDF needs,
  * free of the 1/(cos θi cos θo) that underflows to 0 (and gives inf/NaN) when both
  * cosines are tiny.  0 when both directions are exactly grazing. */
-inline real smith_g2_over_cos(real3 wi, real3 wo, real alpha_x, real alpha_y)
+BRDFGEN_INLINE real smith_g2_over_cos_xyz(real xi, real yi, real zi, real xo, real yo,
+                                          real zo, real alpha_x, real alpha_y)
 {
-    real zi = fabs(wi.z), zo = fabs(wo.z);
-    real si = sqrt(zi * zi + ggx_projected_q(wi, alpha_x, alpha_y));
-    real so = sqrt(zo * zo + ggx_projected_q(wo, alpha_x, alpha_y));
+    zi = vfabs(zi);
+    zo = vfabs(zo);
+    real si = vsqrt(zi * zi + sqr(alpha_x * xi) + sqr(alpha_y * yi));
+    real so = vsqrt(zo * zo + sqr(alpha_x * xo) + sqr(alpha_y * yo));
     real denom = zo * si + zi * so;
-    return denom > R(0.0) ? R(2.0) / denom : R(0.0);
+    int ok = denom > R(0.0);
+    real g = R(2.0) / (ok ? denom : R(1.0));
+    return ok ? g : R(0.0);
+}
+
+/* smith_g2_over_cos of two real3 (see ggx_d for why the _xyz form exists). */
+BRDFGEN_INLINE real smith_g2_over_cos(real3 wi, real3 wo, real alpha_x, real alpha_y)
+{
+    return smith_g2_over_cos_xyz(wi.x, wi.y, wi.z, wo.x, wo.y, wo.z, alpha_x, alpha_y);
 }
 
 /* Distribution of visible normals D_w(wm) = G1(w) max(0, w·wm) D(wm) / cos θ_w

@@ -14,13 +14,49 @@
 #include "microfacet_ggx.h"
 
 /* The Fresnel-free part of the reflection BRDF, D(wm) G2(wi, wo) / (4 cos θi cos θo),
- * with wm the half vector.  Returns 0 unless both directions are strictly above the
- * horizon; writes the half vector to *wm (needed for the Fresnel factor). */
-inline real microfacet_reflection_dg(real3 wi, real3 wo, real alpha_x, real alpha_y, real3 *wm)
+ * with wm the half vector, for wi = (xi, yi, zi), wo = (xo, yo, zo) given in a frame in
+ * which the GGX axes are turned by φ (cos_phi, sin_phi) about z (frame.h to_layer_frame;
+ * (1, 0): the directions' own frame).  Returns 0 unless both directions are strictly
+ * above the horizon; writes the half vector, in the directions' frame, to (*hx, *hy, *hz)
+ * (needed for the Fresnel factor).  Scalar and branch-free (selects, vsqrt).
+ * The half vector is summed before it is turned: at a sharp specular peak wi + wo nearly
+ * cancels in x and y, and the sum of the given directions is exact there (Sterbenz),
+ * while turning each direction first adds rounding of order ε|w| ≫ α ε to a component
+ * that D divides by α (float32 went 4× wrong at α = 1e-4, tests/test_microfacet_interface). */
+BRDFGEN_INLINE real microfacet_reflection_dg_xyz(real xi, real yi, real zi, real xo, real yo,
+                                                 real zo, real alpha_x, real alpha_y,
+                                                 real cos_phi, real sin_phi,
+                                                 real *hx, real *hy, real *hz)
 {
-    *wm = half_vector(wi, wo);
-    if (!(wi.z > R(0.0)) || !(wo.z > R(0.0)) || !((*wm).z > R(0.0))) return R(0.0);
-    return R(0.25) * ggx_d(*wm, alpha_x, alpha_y) * smith_g2_over_cos(wi, wo, alpha_x, alpha_y);
+    /* the half vector (frame.h half_vector), written out in scalars */
+    real x = xi + xo, y = yi + yo, z = zi + zo;
+    real len2 = x * x + y * y + z * z;
+    int ok = len2 > R(0.0);
+    real inv = R(1.0) / vsqrt(ok ? len2 : R(1.0));
+    inv = z < R(0.0) ? -inv : inv;
+    inv = ok ? inv : R(0.0);
+    x *= inv; y *= inv; z *= inv;
+    *hx = x; *hy = y; *hz = z;
+    int above = (zi > R(0.0)) & (zo > R(0.0)) & (z > R(0.0));
+    real d = ggx_d_xyz(cos_phi * x + sin_phi * y, cos_phi * y - sin_phi * x, z, alpha_x,
+                       alpha_y);
+    real g = smith_g2_over_cos_xyz(cos_phi * xi + sin_phi * yi, cos_phi * yi - sin_phi * xi, zi,
+                                   cos_phi * xo + sin_phi * yo, cos_phi * yo - sin_phi * xo, zo,
+                                   alpha_x, alpha_y);
+    real dg = R(0.25) * d * g;
+    return above ? dg : R(0.0);
+}
+
+/* microfacet_reflection_dg_xyz of two real3 in the GGX axes' own frame (microfacet_ggx.h
+ * ggx_d: why the _xyz form exists). */
+BRDFGEN_INLINE real microfacet_reflection_dg(real3 wi, real3 wo, real alpha_x, real alpha_y,
+                                             real3 *wm)
+{
+    real hx, hy, hz;
+    real dg = microfacet_reflection_dg_xyz(wi.x, wi.y, wi.z, wo.x, wo.y, wo.z, alpha_x,
+                                           alpha_y, R(1.0), R(0.0), &hx, &hy, &hz);
+    *wm = (real3)(hx, hy, hz);
+    return dg;
 }
 
 /* Single-interface reflection BRDF for one colour channel: F(wi·wm; eta, k) · D G2 /
@@ -65,34 +101,90 @@ inline real dielectric_btdf(real3 wi, real3 wo, real alpha_x, real alpha_y, real
            * smith_g2_over_cos(wi, wo, alpha_x, alpha_y) * fabs(wi_m * wo_m / denom);
 }
 
-/* RGB Fresnel reflectance of an interface at cos θd = wi·wm (the cosine to the
- * microfacet normal); eta, k per channel, relative to the medium above (k = 0: dielectric). */
-inline real3 interface_fresnel_rgb(real c, real3 eta, real3 k)
+/* The three cases of interface_fresnel_rgb, for kernels built for one material. */
+#define FRESNEL_CASE_DIELECTRIC 0      /* one IOR on every channel, k = 0 */
+#define FRESNEL_CASE_CONDUCTOR 1       /* some k > 0 */
+#define FRESNEL_CASE_DIELECTRIC_RGB 2  /* k = 0, IOR per channel */
+
+/* Which FRESNEL_CASE_* an interface of relative IOR eta + i k is. */
+BRDFGEN_INLINE int fresnel_case(real3 eta, real3 k)
 {
-    if (k.x == R(0.0) && k.y == R(0.0) && k.z == R(0.0) && eta.x == eta.y && eta.y == eta.z) {
-        /* a dielectric (one IOR on every channel): one Fresnel evaluation, not three */
+    if (k.x > R(0.0) || k.y > R(0.0) || k.z > R(0.0)) return FRESNEL_CASE_CONDUCTOR;
+    if (eta.x == eta.y && eta.y == eta.z) return FRESNEL_CASE_DIELECTRIC;
+    return FRESNEL_CASE_DIELECTRIC_RGB;
+}
+
+/* RGB Fresnel reflectance of an interface at cos θd = wi·wm (the cosine to the
+ * microfacet normal); eta, k per channel, relative to the medium above (k = 0:
+ * dielectric), with its case (FRESNEL_CASE_*, fresnel_case) given, not tested per call --
+ * a dielectric with one IOR costs one Fresnel evaluation, not three.  Kernels built per material pass a build-time constant: then no branch is left, while a
+ * run-time test keeps PoCL from vectorising the loop over pairs (docs/performance.md). */
+BRDFGEN_INLINE real3 interface_fresnel_rgb_case(real c, real3 eta, real3 k, int fresnel_case)
+{
+    if (fresnel_case == FRESNEL_CASE_CONDUCTOR)
+        return (real3)(fresnel_conductor(c, eta.x, k.x), fresnel_conductor(c, eta.y, k.y),
+                       fresnel_conductor(c, eta.z, k.z));
+    if (fresnel_case == FRESNEL_CASE_DIELECTRIC) {
         real fd = fresnel_dielectric(c, eta.x);
         return (real3)(fd, fd, fd);
     }
-    if (k.x > R(0.0) || k.y > R(0.0) || k.z > R(0.0))
-        return (real3)(fresnel_conductor(c, eta.x, k.x), fresnel_conductor(c, eta.y, k.y),
-                       fresnel_conductor(c, eta.z, k.z));
     return (real3)(fresnel_dielectric(c, eta.x), fresnel_dielectric(c, eta.y),
                    fresnel_dielectric(c, eta.z));
 }
 
-/* RGB reflection BRDF of one interface whose frame is turned by φ about z (cos_phi,
- * sin_phi), for surface-frame directions; eta, k per channel, relative to the medium above.
- * The half vector and D G2 are computed once, the Fresnel factor per channel. */
-inline real3 interface_reflection_rgb(real3 wi, real3 wo, real alpha_x, real alpha_y,
-                                      real cos_phi, real sin_phi, real3 eta, real3 k)
+/* The same with the case found per call. */
+BRDFGEN_INLINE real3 interface_fresnel_rgb(real c, real3 eta, real3 k)
 {
-    real3 wi_l = to_layer_frame(wi, cos_phi, sin_phi);
-    real3 wo_l = to_layer_frame(wo, cos_phi, sin_phi);
-    real3 wm;
-    real dg = microfacet_reflection_dg(wi_l, wo_l, alpha_x, alpha_y, &wm);
-    if (!(dg > R(0.0))) return (real3)(R(0.0), R(0.0), R(0.0));
-    return interface_fresnel_rgb(dot(wi_l, wm), eta, k) * dg;
+    return interface_fresnel_rgb_case(c, eta, k, fresnel_case(eta, k));
+}
+
+/* RGB reflection BRDF of one interface whose frame is turned by φ about z (cos_phi,
+ * sin_phi), for surface-frame directions wi = (xi, yi, zi), wo = (xo, yo, zo); eta, k per
+ * channel, relative to the medium above; fresnel_case: FRESNEL_CASE_* of (eta, k).  The
+ * half vector and D G2 are computed once, the Fresnel factor per channel; writes
+ * (*f_r, *f_g, *f_b).  Scalar and branch-free with a constant case: the per-pair kernels
+ * (eval_pairs.cl, eval_brdf.cl) vectorise it across pairs. */
+BRDFGEN_INLINE void interface_reflection_rgb_xyz(real xi, real yi, real zi, real xo, real yo,
+                                                 real zo, real alpha_x, real alpha_y,
+                                                 real cos_phi, real sin_phi, real eta_r,
+                                                 real eta_g, real eta_b, real k_r, real k_g,
+                                                 real k_b, int fresnel_case, real *f_r,
+                                                 real *f_g, real *f_b)
+{
+    real hx, hy, hz;
+    real dg = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, alpha_x, alpha_y, cos_phi,
+                                           sin_phi, &hx, &hy, &hz);
+    /* dg is 0 for every pair it rejects (and the Fresnel factor finite): no branch */
+    real c = xi * hx + yi * hy + zi * hz;
+    real fr, fg, fb;
+    if (fresnel_case == FRESNEL_CASE_CONDUCTOR) {
+        fr = fresnel_conductor(c, eta_r, k_r);
+        fg = fresnel_conductor(c, eta_g, k_g);
+        fb = fresnel_conductor(c, eta_b, k_b);
+    } else if (fresnel_case == FRESNEL_CASE_DIELECTRIC) {
+        fr = fresnel_dielectric(c, eta_r);
+        fg = fr;
+        fb = fr;
+    } else {
+        fr = fresnel_dielectric(c, eta_r);
+        fg = fresnel_dielectric(c, eta_g);
+        fb = fresnel_dielectric(c, eta_b);
+    }
+    *f_r = fr * dg;
+    *f_g = fg * dg;
+    *f_b = fb * dg;
+}
+
+/* interface_reflection_rgb_xyz of real3 directions and colours, the Fresnel case found
+ * per call (interface_fresnel_rgb). */
+BRDFGEN_INLINE real3 interface_reflection_rgb(real3 wi, real3 wo, real alpha_x, real alpha_y,
+                                              real cos_phi, real sin_phi, real3 eta, real3 k)
+{
+    real r, g, b;
+    interface_reflection_rgb_xyz(wi.x, wi.y, wi.z, wo.x, wo.y, wo.z, alpha_x, alpha_y,
+                                 cos_phi, sin_phi, eta.x, eta.y, eta.z, k.x, k.y, k.z,
+                                 fresnel_case(eta, k), &r, &g, &b);
+    return (real3)(r, g, b);
 }
 
 #endif

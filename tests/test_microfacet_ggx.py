@@ -172,3 +172,22 @@ def test06_chi2_detects_a_wrong_sampler(rng):
     w = np.array([0.5, 0.2, np.sqrt(1 - 0.29)])
     s = ggx.sample_ggx_vndf(w, 0.3, 0.3, rng.random(n), rng.random(n))
     assert _chi2_vndf(s, w, 0.33, 0.33) < 1e-6
+
+
+def test_xyz_forms_match_twins(runtime, precision, rng):
+    """ggx_d_xyz and smith_g2_over_cos_xyz (the per-pair kernels' scalar forms)."""
+    from brdfgen.cl.device_call import call_device
+    from brdfgen.reference import microfacet_ggx as g
+    from conftest import random_alphas, random_directions
+    n = 5000
+    x = dict(wi=random_directions(rng, n), wo=random_directions(rng, n),
+             ax=random_alphas(rng, n), ay=random_alphas(rng, n))
+    x = {k: np.asarray(v).astype(precision).astype(np.float64) for k, v in x.items()}
+    out = call_device(runtime, ["microfacet_ggx.h"],
+                      "d = ggx_d_xyz(wi.x, wi.y, wi.z, ax, ay);"
+                      "s = smith_g2_over_cos_xyz(wi.x, wi.y, wi.z, wo.x, wo.y, wo.z, ax, ay);",
+                      x, {"d": "real", "s": "real"}, precision)
+    rtol = 1e-4 if precision == "float32" else 1e-12
+    np.testing.assert_allclose(out["d"], g.ggx_d_xyz(*x["wi"].T, x["ax"], x["ay"]), rtol=rtol)
+    np.testing.assert_allclose(out["s"], g.smith_g2_over_cos_xyz(*x["wi"].T, *x["wo"].T,
+                                                                 x["ax"], x["ay"]), rtol=rtol)

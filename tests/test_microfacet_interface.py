@@ -52,13 +52,14 @@ def test01_reflection_kernel_matches_twin(runtime, precision, rng):
     k3 = np.stack([x["k"], x["k"], x["k"] * 0.5], -1)
     rgb_ref = mi.interface_reflection_rgb(x["wi"], x["wo"], x["ax"], x["ay"], x["cp"], x["sp"],
                                           eta3, k3)
-    # the rotation into the layer frame happens on the device: relative error scales with
-    # D's sensitivity to wm, largest for α → 1e-4 (|∂ ln D/∂wm| ~ 1/α), so compare the
-    # bulk tightly and the sharpest lobes loosely.
+    # relative error scales with D's sensitivity to wm, largest for α → 1e-4
+    # (|∂ ln D/∂wm| ~ 1/α), so the sharpest lobes get a looser bound.  The half vector is
+    # summed in the surface frame before it is turned into the layer's (exact where wi + wo
+    # cancels); turning wi and wo first measured up to 1.7e3 here in float32, now 3.4e-2.
     sharp = np.minimum(x["ax"], x["ay"]) < 1e-2
     np.testing.assert_allclose(out["rgb"][~sharp], rgb_ref[~sharp], rtol=5e-3 if f32 else 1e-8,
                                atol=1e-30)
-    np.testing.assert_allclose(out["rgb"][sharp], rgb_ref[sharp], rtol=1.0 if f32 else 1e-6,
+    np.testing.assert_allclose(out["rgb"][sharp], rgb_ref[sharp], rtol=0.1 if f32 else 1e-6,
                                atol=1e-30)
 
 
@@ -191,3 +192,32 @@ def test_interface_fresnel_rgb_kernel_matches_twin(runtime, precision, rng):
     want = mi.interface_fresnel_rgb(c, eta, k)
     np.testing.assert_allclose(out["f"], want, rtol=2e-4 if precision == "float32" else 1e-12,
                                atol=1e-6 if precision == "float32" else 1e-14)
+
+
+def test_xyz_forms_match_twins(runtime, precision, rng):
+    """The scalar forms the per-pair kernels use (microfacet_reflection_dg_xyz with turned
+    GGX axes, interface_reflection_rgb_xyz per Fresnel case) against their twins."""
+    x = _inputs(rng, precision)
+    rtol = 5e-3 if precision == "float32" else 1e-8
+    wide = np.minimum(x["ax"], x["ay"]) >= 1e-2
+    for case in (mi.FRESNEL_CASE_DIELECTRIC, mi.FRESNEL_CASE_CONDUCTOR,
+                 mi.FRESNEL_CASE_DIELECTRIC_RGB):
+        out = call_device(
+            runtime, ["microfacet_interface.h"],
+            "real hx, hy, hz; dg = microfacet_reflection_dg_xyz(wi.x, wi.y, wi.z, wo.x, wo.y,"
+            " wo.z, ax, ay, cp, sp, &hx, &hy, &hz);"
+            "real r, g, b; interface_reflection_rgb_xyz(wi.x, wi.y, wi.z, wo.x, wo.y, wo.z, ax,"
+            f" ay, cp, sp, eta, eta * R(1.1), eta, k, k, k, {case}, &r, &g, &b);"
+            "rgb = (real3)(r, g, b);",
+            x, {"dg": "real", "rgb": "real3"}, precision)
+        dg, _ = mi.microfacet_reflection_dg_xyz(*x["wi"].T, *x["wo"].T, x["ax"], x["ay"],
+                                                x["cp"], x["sp"])
+        np.testing.assert_allclose(out["dg"][wide], dg[wide], rtol=rtol, atol=1e-30)
+        k = x["k"] if case == mi.FRESNEL_CASE_CONDUCTOR else 0.0 * x["k"]
+        want = mi.interface_reflection_rgb_xyz(*x["wi"].T, *x["wo"].T, x["ax"], x["ay"],
+                                               x["cp"], x["sp"], x["eta"], x["eta"] * 1.1,
+                                               x["eta"], k, k, k, case)
+        if case == mi.FRESNEL_CASE_DIELECTRIC:   # one IOR: the red channel's for all three
+            want = (want[0], want[0], want[0])
+        np.testing.assert_allclose(out["rgb"][wide], np.stack(want, -1)[wide], rtol=rtol,
+                                   atol=1e-30)

@@ -12,7 +12,7 @@ import numpy as np
 from .frame import dot, safe_sqrt
 
 __all__ = [
-    "ggx_d", "ggx_projected_q", "ggx_lambda", "smith_g1", "smith_g2", "smith_g2_over_cos",
+    "ggx_d", "ggx_d_xyz", "smith_g2_over_cos_xyz", "ggx_projected_q", "ggx_lambda", "smith_g1", "smith_g2", "smith_g2_over_cos",
     "ggx_vndf_pdf",
     "sample_ggx_vndf",
 ]
@@ -25,6 +25,17 @@ def ggx_d(wm, alpha_x, alpha_y):
     with np.errstate(divide="ignore"):
         d = 1.0 / (np.pi * alpha_x * alpha_y * t * t)
     return np.where(wm[..., 2] > 0.0, d, 0.0)
+
+
+def ggx_d_xyz(x, y, z, alpha_x, alpha_y):
+    """ggx_d of wm = (x, y, z) given by components."""
+    return ggx_d(np.stack(np.broadcast_arrays(x, y, z), -1), alpha_x, alpha_y)
+
+
+def smith_g2_over_cos_xyz(xi, yi, zi, xo, yo, zo, alpha_x, alpha_y):
+    """smith_g2_over_cos of wi = (xi, yi, zi), wo = (xo, yo, zo) given by components."""
+    return smith_g2_over_cos(np.stack(np.broadcast_arrays(xi, yi, zi), -1),
+                             np.stack(np.broadcast_arrays(xo, yo, zo), -1), alpha_x, alpha_y)
 
 
 def ggx_projected_q(w, alpha_x, alpha_y):

@@ -13,7 +13,15 @@ from .fresnel import fresnel_conductor, fresnel_dielectric
 from .microfacet_ggx import ggx_d, smith_g2_over_cos
 
 __all__ = ["microfacet_reflection_dg", "microfacet_reflection_brdf", "dielectric_btdf",
-           "interface_reflection_rgb", "interface_fresnel_rgb"]
+           "fresnel_case", "interface_fresnel_rgb_case", "interface_fresnel_rgb",
+           "microfacet_reflection_dg_xyz", "interface_reflection_rgb_xyz",
+           "interface_reflection_rgb",
+           "FRESNEL_CASE_DIELECTRIC", "FRESNEL_CASE_CONDUCTOR", "FRESNEL_CASE_DIELECTRIC_RGB"]
+
+#: The cases of interface_fresnel_rgb (microfacet_interface.h FRESNEL_CASE_*).
+FRESNEL_CASE_DIELECTRIC = 0
+FRESNEL_CASE_CONDUCTOR = 1
+FRESNEL_CASE_DIELECTRIC_RGB = 2
 
 
 def microfacet_reflection_dg(wi, wo, alpha_x, alpha_y):
@@ -67,6 +75,33 @@ def dielectric_btdf(wi, wo, alpha_x, alpha_y, eta):
     return np.where(ok, ft, 0.0)
 
 
+def microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, alpha_x, alpha_y, cos_phi, sin_phi):
+    """D G2 / (4 cos θi cos θo) for directions given by components in a frame in which the
+    GGX axes are turned by φ (cos_phi, sin_phi) about z; returns ``(dg, (hx, hy, hz))``,
+    the half vector in the directions' frame."""
+    wi = np.stack(np.broadcast_arrays(xi, yi, zi), -1).astype(np.float64)
+    wo = np.stack(np.broadcast_arrays(xo, yo, zo), -1).astype(np.float64)
+    wm = half_vector(wi, wo)
+    ok = (wi[..., 2] > 0.0) & (wo[..., 2] > 0.0) & (wm[..., 2] > 0.0)
+    dg = 0.25 * ggx_d(to_layer_frame(wm, cos_phi, sin_phi), alpha_x, alpha_y) \
+        * smith_g2_over_cos(to_layer_frame(wi, cos_phi, sin_phi),
+                            to_layer_frame(wo, cos_phi, sin_phi), alpha_x, alpha_y)
+    return np.where(ok, dg, 0.0), (wm[..., 0], wm[..., 1], wm[..., 2])
+
+
+def interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, alpha_x, alpha_y, cos_phi, sin_phi,
+                                 eta_r, eta_g, eta_b, k_r, k_g, k_b, fresnel_case_):
+    """interface_reflection_rgb by components, with the Fresnel case given (one case for
+    every pair); returns ``(f_r, f_g, f_b)``."""
+    dg, (hx, hy, hz) = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, alpha_x,
+                                                    alpha_y, cos_phi, sin_phi)
+    c = xi * hx + yi * hy + zi * hz
+    eta = np.stack(np.broadcast_arrays(eta_r, eta_g, eta_b, c)[:3], -1)
+    k = np.stack(np.broadcast_arrays(k_r, k_g, k_b, c)[:3], -1)
+    f = interface_fresnel_rgb_case(c, eta, k, fresnel_case_)
+    return tuple(np.where(dg > 0.0, f[..., j] * dg, 0.0) for j in range(3))
+
+
 def interface_reflection_rgb(wi, wo, alpha_x, alpha_y, cos_phi, sin_phi, eta, k):
     """RGB reflection BRDF (..., 3) of an interface turned by φ about z.
 
@@ -78,6 +113,29 @@ def interface_reflection_rgb(wi, wo, alpha_x, alpha_y, cos_phi, sin_phi, eta, k)
     dg, wm = microfacet_reflection_dg(wi_l, wo_l, alpha_x, alpha_y)
     f = interface_fresnel_rgb(dot(wi_l, wm), eta, k)
     return np.where((dg > 0.0)[..., None], f * dg[..., None], 0.0)
+
+
+def fresnel_case(eta, k) -> int:
+    """Which FRESNEL_CASE_* an interface of relative IOR eta + i k (3,) each is."""
+    eta = np.asarray(eta, np.float64)
+    if np.any(np.asarray(k, np.float64) > 0.0):
+        return FRESNEL_CASE_CONDUCTOR
+    if eta[0] == eta[1] == eta[2]:
+        return FRESNEL_CASE_DIELECTRIC
+    return FRESNEL_CASE_DIELECTRIC_RGB
+
+
+def interface_fresnel_rgb_case(c, eta, k, fresnel_case_):
+    """RGB Fresnel reflectance (..., 3) at cos θd = c for one interface (eta, k (3,)) whose
+    FRESNEL_CASE_* is given: conductor Fresnel per channel, or dielectric (one IOR or one
+    per channel)."""
+    c = np.asarray(c, np.float64)[..., None]
+    eta = np.asarray(eta, np.float64)
+    if fresnel_case_ == FRESNEL_CASE_CONDUCTOR:
+        return fresnel_conductor(c, eta, np.asarray(k, np.float64))
+    if fresnel_case_ == FRESNEL_CASE_DIELECTRIC:
+        return np.repeat(fresnel_dielectric(c, eta[..., :1]), 3, axis=-1)
+    return fresnel_dielectric(c, eta)
 
 
 def interface_fresnel_rgb(c, eta, k):
