@@ -168,7 +168,11 @@ def _single_interface_opencl(material: Material, wi, wo, precision, device, boun
     args = [dtype.type(x) for x in (p[LAYER_ALPHA_X], p[LAYER_ALPHA_Y], p[LAYER_COS_PHI],
                                     p[LAYER_SIN_PHI], *p[LAYER_ETA:LAYER_ETA + 3],
                                     *p[LAYER_K:LAYER_K + 3])]
-    return run_pairs_kernel("eval_pairs.cl", "eval_interface_pairs", args, wi, wo, precision,
-                            device, defines={"BRDFGEN_FRESNEL_CASE": fresnel_case(
-                                p[LAYER_ETA:LAYER_ETA + 3], p[LAYER_K:LAYER_K + 3])},
+    kernel = PAIR_KERNELS[fresnel_case(p[LAYER_ETA:LAYER_ETA + 3], p[LAYER_K:LAYER_K + 3])]
+    return run_pairs_kernel("eval_pairs.cl", kernel, args, wi, wo, precision, device,
                             unit_bounds=bounds, on_not_unit=on_not_unit)
+
+
+#: kernels/eval_pairs.cl's single-interface kernel per Fresnel case (FRESNEL_CASE_*).
+PAIR_KERNELS = {0: "eval_interface_pairs_dielectric", 1: "eval_interface_pairs_conductor",
+                2: "eval_interface_pairs_dielectric_rgb"}

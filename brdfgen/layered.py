@@ -77,8 +77,8 @@ def evaluate_layered_pairs(material: Material, wi, wo, precision, device, option
     luts = model_luts(options, material)
     check = dict(unit_bounds=unit_bounds, on_not_unit=on_not_unit)
     if n < LOBE_CACHE_MIN_PAIRS:
-        args = material_kernel_args(material, options, rt, precision, luts)
-        return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision,
+        args = material_kernel_args(material, options, rt, precision, luts)[:5]
+        return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs", args, wi, wo, precision,
                                 device, **check)
     nodes = TABLE_LOBE_CACHE_NODES
     cache = material_kernel_args(material, options, rt, precision, luts,

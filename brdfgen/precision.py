@@ -21,9 +21,9 @@ from .material import (LAYER_KIND, LAYER_KIND_MEDIUM, LAYER_SIGMA_A, LAYER_SIGMA
 __all__ = ["FLOAT32_IOR_RANGE", "FLOAT32_SIGMA_MAX", "OPTICAL_DEPTH_CAP",
            "check_precision_range", "device_layers"]
 
-#: IORs and extinction coefficients k the float32 kernels take: relative IORs between two
-#: such interfaces stay within 1e8, so η⁴-sized products in the Fresnel formulas stay
-#: below 1e32 (float32 overflows at 3.4e38).  Real materials are 1-4 (IOR) and < 100 (k).
+#: IORs the float32 kernels take (k: up to the upper limit): relative IORs between two such
+#: interfaces stay within 1e8, so η⁴-sized products in the Fresnel formulas stay below
+#: 1e32 (float32 overflows at 3.4e38).  Real materials are 1-4 (IOR) and < 100 (k).
 FLOAT32_IOR_RANGE = (1e-4, 1e4)
 #: The largest absorption / scattering coefficient the float32 kernels take.
 FLOAT32_SIGMA_MAX = 1e30
@@ -41,11 +41,14 @@ def check_precision_range(material: Material, precision: str) -> None:
     for i, layer in enumerate(material.layers):
         where = f"layers[{i}]"
         if isinstance(layer, Interface):
-            for name, values in (("ior", layer.eta), ("k", layer.k)):
+            # k only enters squared next to η² (a tiny k is a dielectric); η also enters
+            # inverted (the far side's relative IOR), hence its lower limit
+            for name, values, low in (("ior", layer.eta, lo), ("k", layer.k, 0.0)):
                 for v in values:
-                    if v != 0.0 and not lo <= v <= hi:
+                    if not low <= v <= hi:
+                        allowed = f"[{low:g}, {hi:g}]"
                         raise InputError(f"{where}.{name}",
-                                         f"{v:g} is outside [{lo:g}, {hi:g}], the range the "
+                                         f"{v:g} is outside {allowed}, the range the "
                                          "float32 kernels evaluate; use precision='float64'")
         elif isinstance(layer, Medium):
             for name, values in (("sigma_a", layer.sigma_a), ("sigma_s", (layer.sigma_s,))):

@@ -1,8 +1,8 @@
 /* eval_brdf.cl -- entry points that evaluate a material's BRDF at arrays of direction
  * pairs, and the lobe-cache tables they read.  Work item i reads wi[i], wo[i]
  * (structure-of-arrays: PoCL does not vectorise float4 loads, docs/performance.md) and
- * writes f(wi, wo) as row i of RGB.  Inputs: unit directions in the surface frame, as
- * kernels/eval_pairs.cl load_directions writes them; layers: the packed stack
+ * writes f(wi, wo) as row i of RGB.  Inputs: unit directions in the surface frame and
+ * their half vectors, as kernels/eval_pairs.cl load_pairs writes them; layers: the packed stack
  * (layer_layout.h).  The single interface's per-pair kernel is in eval_pairs.cl.
  */
 #include "brdfgen_real.h"
@@ -11,11 +11,14 @@
 
 /* Any material stack (material.h): the exact per-pair path (the recursion in every pair)
  * for brdfgen.evaluate's small batches and the spherical tables' checks.  Writes f as n
- * rows of RGB (f[3 i .. 3 i + 2]), the layout of the caller's (n, 3) result. */
+ * rows of RGB (f[3 i .. 3 i + 2]), the layout of the caller's (n, 3) result; h (the half
+ * vectors load_pairs writes) is not read: material_brdf forms its own. */
 __kernel void eval_material(__global const real *wi_x, __global const real *wi_y,
                             __global const real *wi_z, __global const real *wo_x,
                             __global const real *wo_y, __global const real *wo_z,
-                            MATERIAL_PARAMS, __global real *f, const int n)
+                            __global const real *h_x, __global const real *h_y,
+                            __global const real *h_z, MATERIAL_PARAMS, __global real *f,
+                            const int n)
 {
     int i = get_global_id(0);
     if (i >= n) return;
@@ -27,30 +30,86 @@ __kernel void eval_material(__global const real *wi_x, __global const real *wi_y
     f[3 * i + 2] = v.z;
 }
 
-/* One statistical lobe from the lobe cache (layered.h), added to (*f_r, *f_g, *f_b): the
- * records ra, rb of the nodes either side of μ0, mixed with weight w (the unit orientation
- * vector mixed and renormalised, as layered_brdf_cached), rendered as
- * e · D G2 / (4 cos θi cos θo) in the lobe's principal frame, for surface-frame wi =
- * (xi, yi, zi), wo = (xo, yo, zo).  The per-lobe step of eval_layered_cached_pairs: it
- * takes only the lobe's own parameters, so a model with other lobes needs only other
- * records.  Scalar and branch-free (microfacet_ggx.h ggx_d: why). */
-BRDFGEN_INLINE void cached_lobe_brdf(real xi, real yi, real zi, real xo, real yo, real zo,
-                                     __global const real *ra, __global const real *rb, real w,
-                                     real *f_r, real *f_g, real *f_b)
+/* One statistical lobe, added to (*f_r, *f_g, *f_b): energy e (RGB) times the GGX
+ * D G2 / (4 cos θi cos θo) of roughness (α_u, α_v) along axes turned by ψ (cos_psi,
+ * sin_psi) from the surface tangent, for surface-frame wi = (xi, yi, zi), wo = (xo, yo,
+ * zo) and their half vector (hx, hy, hz) (DESIGN.md §2's e_k D_k G2_k / (4 cos θi
+ * cos θo)).  The per-lobe step of the layered pair kernels: it takes only the lobe's own
+ * parameters, so a model with other lobes changes only where they come from.  Scalar and
+ * branch-free (microfacet_ggx.h ggx_d: why); a lobe without energy adds 0. */
+BRDFGEN_INLINE void lobe_brdf_xyz(real xi, real yi, real zi, real xo, real yo, real zo,
+                                  real hx, real hy, real hz, real e_r, real e_g, real e_b,
+                                  real alpha_u, real alpha_v, real cos_psi, real sin_psi,
+                                  real *f_r, real *f_g, real *f_b)
 {
-    real au = ra[3] + (rb[3] - ra[3]) * w, av = ra[4] + (rb[4] - ra[4]) * w;
+    real dg = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_u,
+                                           alpha_v, cos_psi, sin_psi);
+    *f_r += e_r * dg;
+    *f_g += e_g * dg;
+    *f_b += e_b * dg;
+}
+
+/* One lobe of the lobe cache (layered.h) added as lobe_brdf_xyz: the records ra, rb of
+ * the nodes either side of μ0 mixed with weight w, the unit orientation vector mixed and
+ * renormalised (as layered_brdf_cached). */
+BRDFGEN_INLINE void cached_lobe_brdf(real xi, real yi, real zi, real xo, real yo, real zo,
+                                     real hx, real hy, real hz, __global const real *ra,
+                                     __global const real *rb, real w, real *f_r, real *f_g,
+                                     real *f_b)
+{
     real c = ra[5] + (rb[5] - ra[5]) * w, s = ra[6] + (rb[6] - ra[6]) * w;
     real n2 = c * c + s * s;
     int ok = n2 > R(0.0);
     real inv = R(1.0) / vsqrt(ok ? n2 : R(1.0));
-    c = ok ? c * inv : R(1.0);
-    s = ok ? s * inv : R(0.0);
-    real hx, hy, hz;
-    real dg = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, au, av, c, s, &hx, &hy, &hz);
-    /* a lobe without energy adds 0 (dg is finite) */
-    *f_r += (ra[0] + (rb[0] - ra[0]) * w) * dg;
-    *f_g += (ra[1] + (rb[1] - ra[1]) * w) * dg;
-    *f_b += (ra[2] + (rb[2] - ra[2]) * w) * dg;
+    lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, ra[0] + (rb[0] - ra[0]) * w,
+                  ra[1] + (rb[1] - ra[1]) * w, ra[2] + (rb[2] - ra[2]) * w,
+                  ra[3] + (rb[3] - ra[3]) * w, ra[4] + (rb[4] - ra[4]) * w,
+                  ok ? c * inv : R(1.0), ok ? s * inv : R(0.0), f_r, f_g, f_b);
+}
+
+/* f(wi, wo) of a layered stack with the recursion run in every pair (layered.h
+ * layered_brdf, the same values; what brdfgen.evaluate runs below LOBE_CACHE_MIN_PAIRS),
+ * from planar wi, wo and h as load_pairs writes them: the lobes rendered by lobe_brdf_xyz
+ * with the half vector formed from the caller's float64 directions (see load_pairs).
+ * Material arguments as MATERIAL_PARAMS without the cache. */
+__kernel void eval_layered_pairs(__global const real *wi_x, __global const real *wi_y,
+                                 __global const real *wi_z, __global const real *wo_x,
+                                 __global const real *wo_y, __global const real *wo_z,
+                                 __global const real *h_x, __global const real *h_y,
+                                 __global const real *h_z, __global const real *layers,
+                                 const int n_layers, __global const real *lut_fgd,
+                                 __global const real *lut_tir, const int options,
+                                 __global real *f, const int n)
+{
+    int i = get_global_id(0);
+    if (i >= n) return;
+    real xi = wi_x[i], yi = wi_y[i], zi = wi_z[i], xo = wo_x[i], yo = wo_y[i], zo = wo_z[i];
+    real hx = h_x[i], hy = h_y[i], hz = h_z[i];
+    real fr = R(0.0), fg = R(0.0), fb = R(0.0);
+    if (zi > R(0.0) && zo > R(0.0)) {
+        real mu0 = (options & OPT_HALF_VECTOR) ? fabs(xi * hx + yi * hy + zi * hz) : zo;
+        layer_lobe lobes[MAX_INTERFACES];
+        int n_lobes = layered_lobes(layers, n_layers, mu0, options, lut_fgd, lut_tir, lobes);
+        int first = 0;
+        if (options & OPT_EXACT_TOP) {
+            real3 eta = layer_eta(layers), k = layer_k(layers);
+            interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz,
+                                         layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
+                                         layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI],
+                                         eta.x, eta.y, eta.z, k.x, k.y, k.z,
+                                         fresnel_case(eta, k), &fr, &fg, &fb);
+            first = 1;
+        }
+        for (int k = first; k < n_lobes; ++k) {
+            real4 g = lobe_to_ggx(lobes[k].cov);
+            real3 e = lobes[k].energy;
+            lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, e.x, e.y, e.z, g.x, g.y, g.z,
+                          g.w, &fr, &fg, &fb);
+        }
+    }
+    f[3 * i] = fr;
+    f[3 * i + 1] = fg;
+    f[3 * i + 2] = fb;
 }
 
 /* f(wi, wo) of a layered stack from its lobe cache (layered.h layered_brdf_cached, the
@@ -68,6 +127,9 @@ __kernel void eval_layered_cached_pairs(__global const real *restrict wi_x,
                                         __global const real *restrict wo_x,
                                         __global const real *restrict wo_y,
                                         __global const real *restrict wo_z,
+                                        __global const real *restrict h_x,
+                                        __global const real *restrict h_y,
+                                        __global const real *restrict h_z,
                                         const real alpha_x, const real alpha_y,
                                         const real cos_phi, const real sin_phi,
                                         const real eta_r, const real eta_g, const real eta_b,
@@ -80,8 +142,8 @@ __kernel void eval_layered_cached_pairs(__global const real *restrict wi_x,
     int i = (int)get_global_id(0);
     i = i < n ? i : n - 1;
     real xi = wi_x[i], yi = wi_y[i], zi = wi_z[i], xo = wo_x[i], yo = wo_y[i], zo = wo_z[i];
-    /* μ0 = |wi·h| = sqrt((1 + wi·wo) / 2) for unit directions (h = (wi + wo)/|wi + wo|) */
-    real mu_h = vsqrt(vfmax(R(0.5) * (R(1.0) + xi * xo + yi * yo + zi * zo), R(0.0)));
+    real hx = h_x[i], hy = h_y[i], hz = h_z[i];
+    real mu_h = vfabs(xi * hx + yi * hy + zi * hz);
     real t = clamp01(half_vector_mu0 ? mu_h : zo) * (real)(n_nodes - 1);
     int j = (int)t;
     j = j < n_nodes - 2 ? j : n_nodes - 2;
@@ -90,14 +152,14 @@ __kernel void eval_layered_cached_pairs(__global const real *restrict wi_x,
     __global const real *b = a + MAX_INTERFACES * LOBE_RECORD;
     real fr = R(0.0), fg = R(0.0), fb = R(0.0);
 #if BRDFGEN_FIRST_LOBE
-    interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, alpha_x, alpha_y, cos_phi, sin_phi,
-                                 eta_r, eta_g, eta_b, k_r, k_g, k_b, BRDFGEN_FRESNEL_CASE,
-                                 &fr, &fg, &fb);
+    interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y,
+                                 cos_phi, sin_phi, eta_r, eta_g, eta_b, k_r, k_g, k_b,
+                                 BRDFGEN_FRESNEL_CASE, &fr, &fg, &fb);
 #endif
 #pragma unroll
     for (int k = BRDFGEN_FIRST_LOBE; k < BRDFGEN_N_LOBES; ++k)
-        cached_lobe_brdf(xi, yi, zi, xo, yo, zo, a + k * LOBE_RECORD, b + k * LOBE_RECORD, w,
-                         &fr, &fg, &fb);
+        cached_lobe_brdf(xi, yi, zi, xo, yo, zo, hx, hy, hz, a + k * LOBE_RECORD,
+                         b + k * LOBE_RECORD, w, &fr, &fg, &fb);
     int above = (zi > R(0.0)) & (zo > R(0.0));
     f[3 * i] = above ? fr : R(0.0);
     f[3 * i + 1] = above ? fg : R(0.0);

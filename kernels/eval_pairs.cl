@@ -1,80 +1,108 @@
 /* eval_pairs.cl -- the per-pair entry points of brdfgen.evaluate for arrays of direction
- * pairs: reading the caller's arrays (validation fused in) and the single-interface BRDF.
+ * pairs: reading the caller's arrays (validation and the half vector fused in) and the
+ * single-interface BRDF.
  *
  * Written for PoCL's work-group vectoriser, which runs a kernel's work items as one loop
  * and widens it when the body is straight-line scalar code: no OpenCL builtin calls
- * (vsqrt, vfabs, ... of brdfgen_real.h), selects instead of branches, structure-of-arrays
- * loads, every helper inlined (docs/performance.md).  The layered entry points are in
- * eval_brdf.cl.
- *
- * The build defines BRDFGEN_IN_DOUBLE to 0 or 1: the element type of the caller's arrays
- * (float or double), read in place whatever the precision of `real`.
+ * (vsqrt, vfabs, ... of brdfgen_real.h), no float3, selects instead of branches,
+ * structure-of-arrays loads, every helper inlined (docs/performance.md).  The layered
+ * entry points are in eval_brdf.cl.  Every kernel's global size is n rounded up to whole
+ * work-groups: the surplus items redo pair n − 1 and store its values again (an early
+ * return would branch around the whole body).
  */
 #include "brdfgen_real.h"
 #include "microfacet_interface.h"
 
-#ifndef BRDFGEN_FRESNEL_CASE
-#define BRDFGEN_FRESNEL_CASE FRESNEL_CASE_CONDUCTOR
+/* load_pairs for rows of float (IN_F32) and, where the device has doubles, of double: the
+ * caller's (n, 3) arrays are read as they are (row i at w + i·stride; stride 0 broadcasts
+ * one direction) and written as planar `real` arrays wi, wo and h, the unit half vector of
+ * the pair on the side of +z (frame.h half_vector; 0 for wi = −wo), computed in the
+ * input's own precision: at grazing specular pairs wi + wo cancels in x and y, and summed
+ * after rounding to float32 the rounding of |x| ≈ 1 (6e-8) is not small against the
+ * tilt of h (cos θ ~ 1e-6 at θ = 89.9999°) -- float32 gave 0.57 relative there
+ * (tests/test_float32_horizon.py).  W: the type the norms and h are computed in, the
+ * wider of the input's and `real`.  bad[i]: bit 0 set where wi_i, bit 1 where wo_i is not a
+ * unit vector, |w|² outside [lo2, hi2] (brdfgen.evaluate passes (1 ∓ UNIT_TOLERANCE)²), in
+ * the input's precision; NaN and ±inf fail both comparisons.  One pass over the input: the
+ * validation and the half vector cost no extra read. */
+#define LOAD_PAIRS(NAME, IN, W, SQRT)                                                         \
+__kernel void NAME(__global const IN *restrict wi, const int stride_i,                     \
+                   __global const IN *restrict wo, const int stride_o,                     \
+                   const W lo2, const W hi2,                                               \
+                   __global real *restrict wi_x, __global real *restrict wi_y,             \
+                   __global real *restrict wi_z, __global real *restrict wo_x,             \
+                   __global real *restrict wo_y, __global real *restrict wo_z,             \
+                   __global real *restrict h_x, __global real *restrict h_y,               \
+                   __global real *restrict h_z, __global uchar *restrict bad, const int n) \
+{                                                                                          \
+    int i = (int)get_global_id(0);                                                         \
+    i = i < n ? i : n - 1;                                                                 \
+    W xi = wi[i * stride_i], yi = wi[i * stride_i + 1], zi = wi[i * stride_i + 2];        \
+    W xo = wo[i * stride_o], yo = wo[i * stride_o + 1], zo = wo[i * stride_o + 2];        \
+    W ni = xi * xi + yi * yi + zi * zi, no = xo * xo + yo * yo + zo * zo;                 \
+    W x = xi + xo, y = yi + yo, z = zi + zo;                                              \
+    W len2 = x * x + y * y + z * z;                                                       \
+    int ok = len2 > (W)0;                                                                 \
+    W inv = (W)1 / SQRT(ok ? len2 : (W)1);                                                \
+    inv = z < (W)0 ? -inv : inv;                                                          \
+    inv = ok ? inv : (W)0;                                                                \
+    wi_x[i] = (real)xi; wi_y[i] = (real)yi; wi_z[i] = (real)zi;                            \
+    wo_x[i] = (real)xo; wo_y[i] = (real)yo; wo_z[i] = (real)zo;                            \
+    h_x[i] = (real)(x * inv); h_y[i] = (real)(y * inv); h_z[i] = (real)(z * inv);          \
+    bad[i] = (uchar)(((ni >= lo2) & (ni <= hi2) ? 0 : 1) | ((no >= lo2) & (no <= hi2) ? 0 : 2)); \
+}
+
+#if defined(__clang__) && defined(__has_builtin)
+#if __has_builtin(__builtin_sqrtf) && __has_builtin(__builtin_sqrt)
+#define SQRT_F32(x) __builtin_sqrtf(x)
+#define SQRT_F64(x) __builtin_sqrt(x)
 #endif
-#ifndef BRDFGEN_IN_DOUBLE
-#define BRDFGEN_IN_DOUBLE 0
 #endif
-#if BRDFGEN_IN_DOUBLE
-#pragma OPENCL EXTENSION cl_khr_fp64 : enable
-typedef double in_real;
-#else
-typedef float in_real;
+#ifndef SQRT_F32
+#define SQRT_F32(x) sqrt(x)
+#define SQRT_F64(x) sqrt(x)
 #endif
 
-/* Directions (n, 3) as the caller holds them (row i at w + i·stride; stride 0 broadcasts
- * one direction) → three planar arrays of `real`, and bad[i] = 1 where w_i is not a unit
- * vector: |w|² outside [lo2, hi2] (brdfgen.evaluate passes (1 ∓ UNIT_TOLERANCE)²),
- * computed in the input's own precision; NaN and ±inf fail both comparisons.  One pass
- * over the input: the validation costs no extra read. */
-__kernel void load_directions(__global const in_real *restrict w, const int stride,
-                              const in_real lo2, const in_real hi2,
-                              __global real *restrict x, __global real *restrict y,
-                              __global real *restrict z, __global uchar *restrict bad,
-                              const int n)
-{
-    /* the global size is n rounded up to whole work-groups: the surplus items redo pair
-     * n − 1 and store its values again (an early return would branch around the body) */
-    int i = (int)get_global_id(0);
-    i = i < n ? i : n - 1;
-    in_real a = w[i * stride], b = w[i * stride + 1], c = w[i * stride + 2];
-    in_real n2 = a * a + b * b + c * c;
-    x[i] = (real)a;
-    y[i] = (real)b;
-    z[i] = (real)c;
-    bad[i] = (n2 >= lo2) & (n2 <= hi2) ? 0 : 1;
-}
+#if BRDFGEN_DOUBLE
+LOAD_PAIRS(load_pairs_f32, float, double, SQRT_F64)
+#else
+LOAD_PAIRS(load_pairs_f32, float, float, SQRT_F32)
+#endif
+#if BRDFGEN_DOUBLE || defined(cl_khr_fp64)
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+LOAD_PAIRS(load_pairs_f64, double, double, SQRT_F64)
+#endif
 
 /* f(wi, wo) of one interface under air (microfacet_interface.h interface_reflection_rgb_xyz)
- * at n pairs given as planar arrays; writes f as n rows of RGB (f[3 i .. 3 i + 2]), the
- * layout of the caller's (n, 3) result.  alpha, rotation (cos φ, sin φ), eta, k: the
- * layer's own (layer_layout.h), passed as scalars; the build defines BRDFGEN_FRESNEL_CASE,
- * the material's case of interface_fresnel_rgb (microfacet_interface.h). */
-__kernel void eval_interface_pairs(__global const real *restrict wi_x,
-                                   __global const real *restrict wi_y,
-                                   __global const real *restrict wi_z,
-                                   __global const real *restrict wo_x,
-                                   __global const real *restrict wo_y,
-                                   __global const real *restrict wo_z,
-                                   const real alpha_x, const real alpha_y,
-                                   const real cos_phi, const real sin_phi,
-                                   const real eta_r, const real eta_g, const real eta_b,
-                                   const real k_r, const real k_g, const real k_b,
-                                   __global real *restrict f, const int n)
-{
-    /* the global size is n rounded up to whole work-groups: the surplus items redo pair
-     * n − 1 and store its values again (an early return would branch around the body) */
-    int i = (int)get_global_id(0);
-    i = i < n ? i : n - 1;
-    real r, g, b;
-    interface_reflection_rgb_xyz(wi_x[i], wi_y[i], wi_z[i], wo_x[i], wo_y[i], wo_z[i],
-                                 alpha_x, alpha_y, cos_phi, sin_phi, eta_r, eta_g, eta_b,
-                                 k_r, k_g, k_b, BRDFGEN_FRESNEL_CASE, &r, &g, &b);
-    f[3 * i] = r;
-    f[3 * i + 1] = g;
-    f[3 * i + 2] = b;
+ * at n pairs given as planar arrays (wi, wo and their half vector h, as load_pairs writes
+ * them); writes f as n rows of RGB (f[3 i .. 3 i + 2]), the layout of the caller's (n, 3)
+ * result.  alpha, rotation (cos φ, sin φ), eta, k: the layer's own (layer_layout.h), as
+ * scalars.  One kernel per case of interface_fresnel_rgb (FRESNEL_CASE_*): a case tested
+ * per pair keeps PoCL from vectorising, and one program holds all three (one build). */
+#define EVAL_INTERFACE_PAIRS(NAME, CASE)                                                   \
+__kernel void NAME(__global const real *restrict wi_x, __global const real *restrict wi_y, \
+                   __global const real *restrict wi_z, __global const real *restrict wo_x, \
+                   __global const real *restrict wo_y, __global const real *restrict wo_z, \
+                   __global const real *restrict h_x, __global const real *restrict h_y,   \
+                   __global const real *restrict h_z,                                      \
+                   const real alpha_x, const real alpha_y,                                 \
+                   const real cos_phi, const real sin_phi,                                 \
+                   const real eta_r, const real eta_g, const real eta_b,                   \
+                   const real k_r, const real k_g, const real k_b,                         \
+                   __global real *restrict f, const int n)                                 \
+{                                                                                          \
+    int i = (int)get_global_id(0);                                                         \
+    i = i < n ? i : n - 1;                                                                 \
+    real r, g, b;                                                                          \
+    interface_reflection_rgb_xyz(wi_x[i], wi_y[i], wi_z[i], wo_x[i], wo_y[i], wo_z[i],     \
+                                 h_x[i], h_y[i], h_z[i], alpha_x, alpha_y, cos_phi,        \
+                                 sin_phi, eta_r, eta_g, eta_b, k_r, k_g, k_b, CASE,        \
+                                 &r, &g, &b);                                              \
+    f[3 * i] = r;                                                                          \
+    f[3 * i + 1] = g;                                                                      \
+    f[3 * i + 2] = b;                                                                      \
 }
+
+EVAL_INTERFACE_PAIRS(eval_interface_pairs_dielectric, FRESNEL_CASE_DIELECTRIC)
+EVAL_INTERFACE_PAIRS(eval_interface_pairs_conductor, FRESNEL_CASE_CONDUCTOR)
+EVAL_INTERFACE_PAIRS(eval_interface_pairs_dielectric_rgb, FRESNEL_CASE_DIELECTRIC_RGB)

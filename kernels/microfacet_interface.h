@@ -14,31 +14,22 @@
 #include "microfacet_ggx.h"
 
 /* The Fresnel-free part of the reflection BRDF, D(wm) G2(wi, wo) / (4 cos θi cos θo),
- * with wm the half vector, for wi = (xi, yi, zi), wo = (xo, yo, zo) given in a frame in
- * which the GGX axes are turned by φ (cos_phi, sin_phi) about z (frame.h to_layer_frame;
- * (1, 0): the directions' own frame).  Returns 0 unless both directions are strictly
- * above the horizon; writes the half vector, in the directions' frame, to (*hx, *hy, *hz)
- * (needed for the Fresnel factor).  Scalar and branch-free (selects, vsqrt).
- * The half vector is summed before it is turned: at a sharp specular peak wi + wo nearly
- * cancels in x and y, and the sum of the given directions is exact there (Sterbenz),
- * while turning each direction first adds rounding of order ε|w| ≫ α ε to a component
- * that D divides by α (float32 went 4× wrong at α = 1e-4, tests/test_microfacet_interface). */
+ * for wi = (xi, yi, zi), wo = (xo, yo, zo) and their unit half vector wm = (hx, hy, hz)
+ * (frame.h half_vector) given in a frame in which the GGX axes are turned by φ (cos_phi,
+ * sin_phi) about z (frame.h to_layer_frame; (1, 0): the directions' own frame).  Returns 0
+ * unless both directions and wm are strictly above the horizon.  Scalar and branch-free.
+ * The half vector is an input, formed before anything is turned (and by the per-pair
+ * kernels from the caller's float64 directions, eval_pairs.cl load_pairs): at a sharp or a
+ * grazing specular peak wi + wo cancels in x and y, and turning each direction first adds
+ * rounding of order ε|w| to a component that D divides by α (float32 went 1.7e3× wrong
+ * at α = 1e-4, tests/test_microfacet_interface.py). */
 BRDFGEN_INLINE real microfacet_reflection_dg_xyz(real xi, real yi, real zi, real xo, real yo,
-                                                 real zo, real alpha_x, real alpha_y,
-                                                 real cos_phi, real sin_phi,
-                                                 real *hx, real *hy, real *hz)
+                                                 real zo, real hx, real hy, real hz,
+                                                 real alpha_x, real alpha_y,
+                                                 real cos_phi, real sin_phi)
 {
-    /* the half vector (frame.h half_vector), written out in scalars */
-    real x = xi + xo, y = yi + yo, z = zi + zo;
-    real len2 = x * x + y * y + z * z;
-    int ok = len2 > R(0.0);
-    real inv = R(1.0) / vsqrt(ok ? len2 : R(1.0));
-    inv = z < R(0.0) ? -inv : inv;
-    inv = ok ? inv : R(0.0);
-    x *= inv; y *= inv; z *= inv;
-    *hx = x; *hy = y; *hz = z;
-    int above = (zi > R(0.0)) & (zo > R(0.0)) & (z > R(0.0));
-    real d = ggx_d_xyz(cos_phi * x + sin_phi * y, cos_phi * y - sin_phi * x, z, alpha_x,
+    int above = (zi > R(0.0)) & (zo > R(0.0)) & (hz > R(0.0));
+    real d = ggx_d_xyz(cos_phi * hx + sin_phi * hy, cos_phi * hy - sin_phi * hx, hz, alpha_x,
                        alpha_y);
     real g = smith_g2_over_cos_xyz(cos_phi * xi + sin_phi * yi, cos_phi * yi - sin_phi * xi, zi,
                                    cos_phi * xo + sin_phi * yo, cos_phi * yo - sin_phi * xo, zo,
@@ -47,16 +38,15 @@ BRDFGEN_INLINE real microfacet_reflection_dg_xyz(real xi, real yi, real zi, real
     return above ? dg : R(0.0);
 }
 
-/* microfacet_reflection_dg_xyz of two real3 in the GGX axes' own frame (microfacet_ggx.h
- * ggx_d: why the _xyz form exists). */
+/* microfacet_reflection_dg_xyz of two real3 in the GGX axes' own frame; writes their half
+ * vector to *wm (microfacet_ggx.h ggx_d: why the _xyz form exists). */
 BRDFGEN_INLINE real microfacet_reflection_dg(real3 wi, real3 wo, real alpha_x, real alpha_y,
                                              real3 *wm)
 {
-    real hx, hy, hz;
-    real dg = microfacet_reflection_dg_xyz(wi.x, wi.y, wi.z, wo.x, wo.y, wo.z, alpha_x,
-                                           alpha_y, R(1.0), R(0.0), &hx, &hy, &hz);
-    *wm = (real3)(hx, hy, hz);
-    return dg;
+    real3 h = half_vector(wi, wo);
+    *wm = h;
+    return microfacet_reflection_dg_xyz(wi.x, wi.y, wi.z, wo.x, wo.y, wo.z, h.x, h.y, h.z,
+                                        alpha_x, alpha_y, R(1.0), R(0.0));
 }
 
 /* Single-interface reflection BRDF for one colour channel: F(wi·wm; eta, k) · D G2 /
@@ -139,21 +129,21 @@ BRDFGEN_INLINE real3 interface_fresnel_rgb(real c, real3 eta, real3 k)
 }
 
 /* RGB reflection BRDF of one interface whose frame is turned by φ about z (cos_phi,
- * sin_phi), for surface-frame directions wi = (xi, yi, zi), wo = (xo, yo, zo); eta, k per
- * channel, relative to the medium above; fresnel_case: FRESNEL_CASE_* of (eta, k).  The
- * half vector and D G2 are computed once, the Fresnel factor per channel; writes
- * (*f_r, *f_g, *f_b).  Scalar and branch-free with a constant case: the per-pair kernels
- * (eval_pairs.cl, eval_brdf.cl) vectorise it across pairs. */
+ * sin_phi), for surface-frame directions wi = (xi, yi, zi), wo = (xo, yo, zo) and their
+ * unit half vector (hx, hy, hz) (frame.h half_vector); eta, k per channel, relative to the
+ * medium above; fresnel_case: FRESNEL_CASE_* of (eta, k).  D G2 is computed once, the
+ * Fresnel factor per channel; writes (*f_r, *f_g, *f_b).  Scalar and branch-free with a
+ * constant case: the per-pair kernels (eval_pairs.cl, eval_brdf.cl) vectorise it. */
 BRDFGEN_INLINE void interface_reflection_rgb_xyz(real xi, real yi, real zi, real xo, real yo,
-                                                 real zo, real alpha_x, real alpha_y,
+                                                 real zo, real hx, real hy, real hz,
+                                                 real alpha_x, real alpha_y,
                                                  real cos_phi, real sin_phi, real eta_r,
                                                  real eta_g, real eta_b, real k_r, real k_g,
                                                  real k_b, int fresnel_case, real *f_r,
                                                  real *f_g, real *f_b)
 {
-    real hx, hy, hz;
-    real dg = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, alpha_x, alpha_y, cos_phi,
-                                           sin_phi, &hx, &hy, &hz);
+    real dg = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x,
+                                           alpha_y, cos_phi, sin_phi);
     /* dg is 0 for every pair it rejects (and the Fresnel factor finite): no branch */
     real c = xi * hx + yi * hy + zi * hz;
     real fr, fg, fb;
@@ -175,14 +165,15 @@ BRDFGEN_INLINE void interface_reflection_rgb_xyz(real xi, real yi, real zi, real
     *f_b = fb * dg;
 }
 
-/* interface_reflection_rgb_xyz of real3 directions and colours, the Fresnel case found
- * per call (interface_fresnel_rgb). */
+/* interface_reflection_rgb_xyz of real3 directions and colours, the half vector formed
+ * here and the Fresnel case found per call (interface_fresnel_rgb). */
 BRDFGEN_INLINE real3 interface_reflection_rgb(real3 wi, real3 wo, real alpha_x, real alpha_y,
                                               real cos_phi, real sin_phi, real3 eta, real3 k)
 {
+    real3 h = half_vector(wi, wo);
     real r, g, b;
-    interface_reflection_rgb_xyz(wi.x, wi.y, wi.z, wo.x, wo.y, wo.z, alpha_x, alpha_y,
-                                 cos_phi, sin_phi, eta.x, eta.y, eta.z, k.x, k.y, k.z,
+    interface_reflection_rgb_xyz(wi.x, wi.y, wi.z, wo.x, wo.y, wo.z, h.x, h.y, h.z, alpha_x,
+                                 alpha_y, cos_phi, sin_phi, eta.x, eta.y, eta.z, k.x, k.y, k.z,
                                  fresnel_case(eta, k), &r, &g, &b);
     return (real3)(r, g, b);
 }

@@ -15,6 +15,7 @@ from brdfgen.options import ModelOptions
 from brdfgen.reference import eval_brdf as EB
 from brdfgen.reference import layered as L
 from brdfgen.reference import microfacet_interface as mi
+from brdfgen.reference.frame import half_vector
 from conftest import random_directions
 
 SCENE = "examples/scene.toml"
@@ -32,8 +33,9 @@ def test01_interface_pairs_match_twin(runtime, precision, rng, spec):
     assert got.dtype == np.dtype(precision) and got.shape == (30000, 3)
     p = m.pack()[0]
     case = mi.fresnel_case(p[1:4], p[4:7])
-    want = np.stack(mi.interface_reflection_rgb_xyz(*wi.T, *wo.T, p[7], p[8], p[9], p[10],
-                                                    *p[1:4], *p[4:7], case), -1)
+    h = half_vector(wi, wo)
+    want = np.stack(mi.interface_reflection_rgb_xyz(*wi.T, *wo.T, *h.T, p[7], p[8], p[9],
+                                                    p[10], *p[1:4], *p[4:7], case), -1)
     np.testing.assert_allclose(want, brdfgen.evaluate(m, wi, wo, backend="numpy"),
                                rtol=1e-12, atol=1e-300)
     rtol = 2e-3 if precision == "float32" else 1e-10
@@ -107,11 +109,9 @@ def test06_chunks_join_seamlessly(runtime, rng):
     wi, wo = random_directions(rng, 2500), random_directions(rng, 2500)
     p = m.pack()[0]
     args = [np.float64(x) for x in (p[7], p[8], p[9], p[10], *p[1:4], *p[4:7])]
-    kw = dict(defines={"BRDFGEN_FRESNEL_CASE": 1})
-    one = run_pairs_kernel("eval_pairs.cl", "eval_interface_pairs", args, wi, wo, "float64",
-                           **kw)
-    many = run_pairs_kernel("eval_pairs.cl", "eval_interface_pairs", args, wi, wo, "float64",
-                            chunk=700, **kw)
+    name = "eval_interface_pairs_conductor"
+    one = run_pairs_kernel("eval_pairs.cl", name, args, wi, wo, "float64")
+    many = run_pairs_kernel("eval_pairs.cl", name, args, wi, wo, "float64", chunk=700)
     np.testing.assert_array_equal(one, many)
 
 
@@ -166,6 +166,7 @@ def test09_cached_lobe_twin_sums_to_the_cached_brdf(runtime, rng):
     j = np.minimum(t.astype(int), nodes - 2)
     f = L.top_interface_brdf(wi, wo, m.pack())
     for k in range(1, len(m.interfaces)):
-        f = f + EB.cached_lobe_brdf(*wi.T, *wo.T, rec[j, k], rec[j + 1, k], t - j)
+        f = f + EB.cached_lobe_brdf(*wi.T, *wo.T, *half_vector(wi, wo).T, rec[j, k],
+                                    rec[j + 1, k], t - j)
     np.testing.assert_allclose(f, L.layered_brdf_cached(wi, wo, m.pack(), opts.bits(), rec),
                                rtol=1e-12, atol=1e-14)

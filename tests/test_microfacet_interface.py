@@ -6,7 +6,7 @@ import pytest
 from brdfgen.cl.device_call import call_device
 from brdfgen.reference import microfacet_ggx as ggx
 from brdfgen.reference import microfacet_interface as mi
-from brdfgen.reference.frame import reflect, refract
+from brdfgen.reference.frame import half_vector, reflect, refract
 from conftest import hemisphere_quadrature, random_alphas, random_directions
 
 N = 20000
@@ -204,17 +204,19 @@ def test_xyz_forms_match_twins(runtime, precision, rng):
                  mi.FRESNEL_CASE_DIELECTRIC_RGB):
         out = call_device(
             runtime, ["microfacet_interface.h"],
-            "real hx, hy, hz; dg = microfacet_reflection_dg_xyz(wi.x, wi.y, wi.z, wo.x, wo.y,"
-            " wo.z, ax, ay, cp, sp, &hx, &hy, &hz);"
-            "real r, g, b; interface_reflection_rgb_xyz(wi.x, wi.y, wi.z, wo.x, wo.y, wo.z, ax,"
-            f" ay, cp, sp, eta, eta * R(1.1), eta, k, k, k, {case}, &r, &g, &b);"
+            "real3 h = half_vector(wi, wo); dg = microfacet_reflection_dg_xyz(wi.x, wi.y,"
+            " wi.z, wo.x, wo.y, wo.z, h.x, h.y, h.z, ax, ay, cp, sp);"
+            "real r, g, b; interface_reflection_rgb_xyz(wi.x, wi.y, wi.z, wo.x, wo.y, wo.z,"
+            f" h.x, h.y, h.z, ax, ay, cp, sp, eta, eta * R(1.1), eta, k, k, k, {case}, &r,"
+            " &g, &b);"
             "rgb = (real3)(r, g, b);",
             x, {"dg": "real", "rgb": "real3"}, precision)
-        dg, _ = mi.microfacet_reflection_dg_xyz(*x["wi"].T, *x["wo"].T, x["ax"], x["ay"],
-                                                x["cp"], x["sp"])
+        h = half_vector(x["wi"], x["wo"])
+        dg = mi.microfacet_reflection_dg_xyz(*x["wi"].T, *x["wo"].T, *h.T, x["ax"], x["ay"],
+                                             x["cp"], x["sp"])
         np.testing.assert_allclose(out["dg"][wide], dg[wide], rtol=rtol, atol=1e-30)
         k = x["k"] if case == mi.FRESNEL_CASE_CONDUCTOR else 0.0 * x["k"]
-        want = mi.interface_reflection_rgb_xyz(*x["wi"].T, *x["wo"].T, x["ax"], x["ay"],
+        want = mi.interface_reflection_rgb_xyz(*x["wi"].T, *x["wo"].T, *h.T, x["ax"], x["ay"],
                                                x["cp"], x["sp"], x["eta"], x["eta"] * 1.1,
                                                x["eta"], k, k, k, case)
         if case == mi.FRESNEL_CASE_DIELECTRIC:   # one IOR: the red channel's for all three

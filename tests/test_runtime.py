@@ -29,9 +29,9 @@ def test02_build_failure_shows_options_and_log(runtime):
 
 
 def test03_kernels_are_retrieved_once(runtime):
-    a = runtime.kernel("eval_pairs.cl", "eval_interface_pairs", "float32")
-    assert runtime.kernel("eval_pairs.cl", "eval_interface_pairs", "float32") is a
-    assert runtime.kernel("eval_pairs.cl", "eval_interface_pairs", "float64") is not a
+    a = runtime.kernel("eval_pairs.cl", "eval_interface_pairs_conductor", "float32")
+    assert runtime.kernel("eval_pairs.cl", "eval_interface_pairs_conductor", "float32") is a
+    assert runtime.kernel("eval_pairs.cl", "eval_interface_pairs_conductor", "float64") is not a
 
 
 def test04_float64_needs_cl_khr_fp64(runtime, monkeypatch):

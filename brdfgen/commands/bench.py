@@ -15,4 +15,6 @@ def register(sub):
     p.add_argument("-n", type=int, default=1 << 20, help="evaluations per run")
     p.add_argument("--repeat", type=int, default=5, help="runs per variant (best is kept)")
     p.add_argument("-o", "--output", default=None, help="report folder (where supported)")
+    p.add_argument("--before", default=None, metavar="DIR",
+                   help="another brdfgen checkout to time side by side (where supported)")
     p.set_defaults(func=run)

@@ -7,14 +7,23 @@ import numpy as np
 
 from .microfacet_interface import microfacet_reflection_dg_xyz
 
-__all__ = ["cached_lobe_brdf"]
+__all__ = ["lobe_brdf_xyz", "cached_lobe_brdf"]
 
 
-def cached_lobe_brdf(xi, yi, zi, xo, yo, zo, ra, rb, w):
-    """One statistical lobe of the lobe cache, RGB (N, 3): records ra, rb (N, LOBE_RECORD)
-    of the nodes either side of μ0 mixed with weight w (N,), the unit orientation vector
-    renormalised, rendered as e · D G2 / (4 cos θi cos θo) in the lobe's principal frame
-    (surface-frame directions by components)."""
+def lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, e_r, e_g, e_b, alpha_u, alpha_v,
+                  cos_psi, sin_psi):
+    """One statistical lobe, RGB (N, 3): energy e times the GGX D G2 / (4 cos θi cos θo) of
+    roughness (α_u, α_v) along axes turned by ψ, for surface-frame directions and their
+    half vector by components."""
+    dg = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_u, alpha_v,
+                                      cos_psi, sin_psi)
+    return np.stack(np.broadcast_arrays(e_r, e_g, e_b, dg)[:3], -1) * dg[..., None]
+
+
+def cached_lobe_brdf(xi, yi, zi, xo, yo, zo, hx, hy, hz, ra, rb, w):
+    """One lobe of the lobe cache, RGB (N, 3): records ra, rb (N, LOBE_RECORD) of the nodes
+    either side of μ0 mixed with weight w (N,), the unit orientation vector renormalised,
+    rendered by :func:`lobe_brdf_xyz`."""
     ra, rb = np.asarray(ra, np.float64), np.asarray(rb, np.float64)
     r = ra + (rb - ra) * np.asarray(w, np.float64)[..., None]
     n2 = r[..., 5] ** 2 + r[..., 6] ** 2
@@ -22,5 +31,5 @@ def cached_lobe_brdf(xi, yi, zi, xo, yo, zo, ra, rb, w):
     inv = 1.0 / np.sqrt(np.where(ok, n2, 1.0))
     c = np.where(ok, r[..., 5] * inv, 1.0)
     s = np.where(ok, r[..., 6] * inv, 0.0)
-    dg, _ = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, r[..., 3], r[..., 4], c, s)
-    return r[..., 0:3] * dg[..., None]
+    return lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, r[..., 0], r[..., 1], r[..., 2],
+                         r[..., 3], r[..., 4], c, s)

@@ -75,26 +75,28 @@ def dielectric_btdf(wi, wo, alpha_x, alpha_y, eta):
     return np.where(ok, ft, 0.0)
 
 
-def microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, alpha_x, alpha_y, cos_phi, sin_phi):
-    """D G2 / (4 cos θi cos θo) for directions given by components in a frame in which the
-    GGX axes are turned by φ (cos_phi, sin_phi) about z; returns ``(dg, (hx, hy, hz))``,
-    the half vector in the directions' frame."""
+def microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y,
+                                 cos_phi, sin_phi):
+    """D G2 / (4 cos θi cos θo) for directions and their unit half vector given by
+    components in a frame in which the GGX axes are turned by φ (cos_phi, sin_phi) about
+    z; 0 unless both directions and the half vector are above the horizon."""
     wi = np.stack(np.broadcast_arrays(xi, yi, zi), -1).astype(np.float64)
     wo = np.stack(np.broadcast_arrays(xo, yo, zo), -1).astype(np.float64)
-    wm = half_vector(wi, wo)
+    wm = np.stack(np.broadcast_arrays(hx, hy, hz), -1).astype(np.float64)
     ok = (wi[..., 2] > 0.0) & (wo[..., 2] > 0.0) & (wm[..., 2] > 0.0)
     dg = 0.25 * ggx_d(to_layer_frame(wm, cos_phi, sin_phi), alpha_x, alpha_y) \
         * smith_g2_over_cos(to_layer_frame(wi, cos_phi, sin_phi),
                             to_layer_frame(wo, cos_phi, sin_phi), alpha_x, alpha_y)
-    return np.where(ok, dg, 0.0), (wm[..., 0], wm[..., 1], wm[..., 2])
+    return np.where(ok, dg, 0.0)
 
 
-def interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, alpha_x, alpha_y, cos_phi, sin_phi,
-                                 eta_r, eta_g, eta_b, k_r, k_g, k_b, fresnel_case_):
-    """interface_reflection_rgb by components, with the Fresnel case given (one case for
-    every pair); returns ``(f_r, f_g, f_b)``."""
-    dg, (hx, hy, hz) = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, alpha_x,
-                                                    alpha_y, cos_phi, sin_phi)
+def interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y,
+                                 cos_phi, sin_phi, eta_r, eta_g, eta_b, k_r, k_g, k_b,
+                                 fresnel_case_):
+    """interface_reflection_rgb by components, the half vector given, with the Fresnel case
+    given (one case for every pair); returns ``(f_r, f_g, f_b)``."""
+    dg = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y,
+                                      cos_phi, sin_phi)
     c = xi * hx + yi * hy + zi * hz
     eta = np.stack(np.broadcast_arrays(eta_r, eta_g, eta_b, c)[:3], -1)
     k = np.stack(np.broadcast_arrays(k_r, k_g, k_b, c)[:3], -1)
