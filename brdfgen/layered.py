@@ -61,6 +61,12 @@ def evaluate_layered(material: Material, wi, wo, backend="opencl", precision="fl
 LOBE_CACHE_MIN_PAIRS = 1 << 15
 
 
+#: Lobe caches kept on the device for the materials evaluated last (a renderer evaluates
+#: one material many times; the cache costs 4096 recursions, ~4-40 ms here, to rebuild).
+LOBE_CACHES_KEPT = 8
+_LOBE_CACHES: dict = {}
+
+
 def evaluate_layered_pairs(material: Material, wi, wo, precision, device, options,
                            unit_bounds, on_not_unit) -> np.ndarray:
     """f(wi, wo) (N, 3) of a layered stack on the OpenCL device; wi, wo: (N, 3) or (1, 3)
@@ -81,8 +87,14 @@ def evaluate_layered_pairs(material: Material, wi, wo, precision, device, option
         return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs", args, wi, wo, precision,
                                 device, **check)
     nodes = TABLE_LOBE_CACHE_NODES
-    cache = material_kernel_args(material, options, rt, precision, luts,
-                                 lobe_cache_nodes=nodes)[-2]
+    key = (id(rt), material.pack().tobytes(), options.bits(), precision, nodes)
+    cache = _LOBE_CACHES.pop(key, None)
+    if cache is None:
+        cache = material_kernel_args(material, options, rt, precision, luts,
+                                     lobe_cache_nodes=nodes)[-2]
+    _LOBE_CACHES[key] = cache          # most recently used last
+    while len(_LOBE_CACHES) > LOBE_CACHES_KEPT:
+        _LOBE_CACHES.pop(next(iter(_LOBE_CACHES)))
     dtype = precision_dtype(precision)
     top = device_layers(material, precision)[0]
     bits = options.bits()

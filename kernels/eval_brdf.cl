@@ -139,8 +139,9 @@ __kernel void eval_layered_cached_pairs(__global const real *restrict wi_x,
                                         const int n_nodes, __global real *restrict f,
                                         const int n)
 {
+    /* i: the work-item id itself (contiguous loads from the padded planar arrays, see
+     * eval_pairs.cl); the padding items store nothing */
     int i = (int)get_global_id(0);
-    i = i < n ? i : n - 1;
     real xi = wi_x[i], yi = wi_y[i], zi = wi_z[i], xo = wo_x[i], yo = wo_y[i], zo = wo_z[i];
     real hx = h_x[i], hy = h_y[i], hz = h_z[i];
     real mu_h = vfabs(xi * hx + yi * hy + zi * hz);
@@ -161,9 +162,11 @@ __kernel void eval_layered_cached_pairs(__global const real *restrict wi_x,
         cached_lobe_brdf(xi, yi, zi, xo, yo, zo, hx, hy, hz, a + k * LOBE_RECORD,
                          b + k * LOBE_RECORD, w, &fr, &fg, &fb);
     int above = (zi > R(0.0)) & (zo > R(0.0));
-    f[3 * i] = above ? fr : R(0.0);
-    f[3 * i + 1] = above ? fg : R(0.0);
-    f[3 * i + 2] = above ? fb : R(0.0);
+    if (i < n) {
+        f[3 * i] = above ? fr : R(0.0);
+        f[3 * i + 1] = above ? fg : R(0.0);
+        f[3 * i + 2] = above ? fb : R(0.0);
+    }
 }
 #endif
 

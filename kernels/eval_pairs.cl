@@ -7,8 +7,10 @@
  * (vsqrt, vfabs, ... of brdfgen_real.h), no float3, selects instead of branches,
  * structure-of-arrays loads, every helper inlined (docs/performance.md).  The layered
  * entry points are in eval_brdf.cl.  Every kernel's global size is n rounded up to whole
- * work-groups: the surplus items redo pair n − 1 and store its values again (an early
- * return would branch around the whole body).
+ * work-groups, and so are the planar arrays: the surplus items of load_pairs read pair
+ * n − 1 again (a clamped index: its loads are gathers anyway, the rows being AoS), those of
+ * the pair kernels compute on the padding and store nothing.  Indices stay the work-item
+ * id itself, so the planar loads are contiguous vector loads, not gathers.
  */
 #include "brdfgen_real.h"
 #include "microfacet_interface.h"
@@ -36,9 +38,9 @@ __kernel void NAME(__global const IN *restrict wi, const int stride_i,          
                    __global real *restrict h_z, __global uchar *restrict bad, const int n) \
 {                                                                                          \
     int i = (int)get_global_id(0);                                                         \
-    i = i < n ? i : n - 1;                                                                 \
-    W xi = wi[i * stride_i], yi = wi[i * stride_i + 1], zi = wi[i * stride_i + 2];        \
-    W xo = wo[i * stride_o], yo = wo[i * stride_o + 1], zo = wo[i * stride_o + 2];        \
+    int j = i < n ? i : n - 1;                                                             \
+    W xi = wi[j * stride_i], yi = wi[j * stride_i + 1], zi = wi[j * stride_i + 2];        \
+    W xo = wo[j * stride_o], yo = wo[j * stride_o + 1], zo = wo[j * stride_o + 2];        \
     W ni = xi * xi + yi * yi + zi * zi, no = xo * xo + yo * yo + zo * zo;                 \
     W x = xi + xo, y = yi + yo, z = zi + zo;                                              \
     W len2 = x * x + y * y + z * z;                                                       \
@@ -92,15 +94,16 @@ __kernel void NAME(__global const real *restrict wi_x, __global const real *rest
                    __global real *restrict f, const int n)                                 \
 {                                                                                          \
     int i = (int)get_global_id(0);                                                         \
-    i = i < n ? i : n - 1;                                                                 \
     real r, g, b;                                                                          \
     interface_reflection_rgb_xyz(wi_x[i], wi_y[i], wi_z[i], wo_x[i], wo_y[i], wo_z[i],     \
                                  h_x[i], h_y[i], h_z[i], alpha_x, alpha_y, cos_phi,        \
                                  sin_phi, eta_r, eta_g, eta_b, k_r, k_g, k_b, CASE,        \
                                  &r, &g, &b);                                              \
-    f[3 * i] = r;                                                                          \
-    f[3 * i + 1] = g;                                                                      \
-    f[3 * i + 2] = b;                                                                      \
+    if (i < n) {                                                                           \
+        f[3 * i] = r;                                                                      \
+        f[3 * i + 1] = g;                                                                  \
+        f[3 * i + 2] = b;                                                                  \
+    }                                                                                      \
 }
 
 EVAL_INTERFACE_PAIRS(eval_interface_pairs_dielectric, FRESNEL_CASE_DIELECTRIC)
