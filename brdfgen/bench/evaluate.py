@@ -189,13 +189,18 @@ def _best(rows: list[dict]) -> dict:
 
 
 def _first_call(root: Path, cold: bool) -> float:
+    """Seconds of a new process's first ``evaluate``, best of 2 (cold: each in an empty
+    PoCL kernel cache, so the kernels are compiled) or 3 (warm: the cache filled first)."""
     env = dict(os.environ)
-    with tempfile.TemporaryDirectory() as cache:
-        if cold:
-            env["POCL_CACHE_DIR"] = cache
-        else:
-            _run(_FIRST_CALL, root, env=env)      # fill the cache
-        return float(_run(_FIRST_CALL, root, env=env))
+    if not cold:
+        _run(_FIRST_CALL, root, env=env)          # fill the cache
+    best = float("inf")
+    for _ in range(2 if cold else 3):
+        with tempfile.TemporaryDirectory() as cache:
+            if cold:
+                env["POCL_CACHE_DIR"] = cache
+            best = min(best, float(_run(_FIRST_CALL, root, env=env)))
+    return best
 
 
 def _noop_bake(root: Path, tmp: Path) -> float:
