@@ -39,16 +39,18 @@ def bench_interface(n=1 << 20, device=None, repeat=5):
         # kernel alone: inputs already on the device, outputs left there.
         dtype = np.dtype(precision)
         mf = cl.mem_flags
+        h = wi + wo
+        h /= np.linalg.norm(h, axis=1)[:, None]
         ins = [cl.Buffer(rt.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
                          hostbuf=np.ascontiguousarray(a[:, j], dtype))
-               for a in (wi, wo) for j in range(3)]
-        layers = cl.Buffer(rt.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
-                           hostbuf=material.pack().astype(dtype).ravel())
-        outs = [cl.Buffer(rt.context, mf.WRITE_ONLY, n * dtype.itemsize) for _ in range(3)]
-        k = rt.kernel("eval_brdf.cl", "eval_single_interface", precision)
+               for a in (wi, wo, h) for j in range(3)]
+        p = material.pack()[0]
+        scalars = [dtype.type(x) for x in (p[7], p[8], p[9], p[10], *p[1:7])]
+        out = cl.Buffer(rt.context, mf.WRITE_ONLY, 3 * n * dtype.itemsize)
+        k = rt.kernel("eval_pairs.cl", "eval_interface_pairs_conductor", precision)
 
         def run_kernel():
-            k(rt.queue, (n,), None, *ins, layers, *outs, np.int32(n))
+            k(rt.queue, (n,), None, *ins, *scalars, out, np.int32(n))
             rt.queue.finish()
         run_kernel()
         t_k = _best_of(run_kernel, repeat)

@@ -44,12 +44,14 @@ def measure(n, device=None, repeat=3, options=None):
         ins = [cl.Buffer(rt.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
                          hostbuf=np.ascontiguousarray(a[:, j], dtype))
                for a in (wi, wo) for j in range(3)]
-        outs = [cl.Buffer(rt.context, mf.WRITE_ONLY, n * dtype.itemsize) for _ in range(3)]
+        # eval_material does not read the half vectors: any buffers of the size do
+        ins += [cl.Buffer(rt.context, mf.READ_ONLY, n * dtype.itemsize) for _ in range(3)]
+        out = cl.Buffer(rt.context, mf.WRITE_ONLY, 3 * n * dtype.itemsize)
         args = material_kernel_args(m, options, rt, precision)
         k = rt.kernel("eval_brdf.cl", "eval_material", precision)
 
         def run():
-            k(rt.queue, (n,), None, *ins, *args, *outs, np.int32(n))
+            k(rt.queue, (n,), None, *ins, *args, out, np.int32(n))
             rt.queue.finish()
         run()
         t = best_of(run, repeat)
