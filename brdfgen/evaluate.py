@@ -37,12 +37,7 @@ def check_direction_pairs(wi, wo) -> tuple[np.ndarray, np.ndarray, tuple]:
 
 def check_directions(w, name: str) -> np.ndarray:
     """Validate an array (..., 3) of unit vectors; returns it as float64."""
-    try:
-        a = np.asarray(w, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(name, "must be an array of shape (..., 3) of numbers") from None
-    if a.ndim == 0 or a.shape[-1] != 3:
-        raise InputError(name, f"must have shape (..., 3), got {a.shape}")
+    a = direction_array(w, name).astype(np.float64, copy=False)
     if not np.all(np.isfinite(a)):
         raise InputError(name, "contains NaN or infinity")
     with np.errstate(over="ignore"):      # |w| = inf for huge components: refused below
@@ -83,10 +78,12 @@ def _pair_rows(a: np.ndarray, shape: tuple) -> np.ndarray:
 
 
 def _raise_not_unit(arrays: dict):
+    """The callback for a row the kernels flagged as not a unit vector: re-checks that row
+    with :func:`check_directions`, whose InputError names the array and the value.  The
+    kernels test |w|² in the input's precision, so the two verdicts can differ only within
+    rounding at the tolerance's edge; check_directions' (the documented rule) wins."""
     def fail(name, index):
         check_directions(arrays[name][index], name)
-        # the kernel's |w|² test and the float64 one disagree only within rounding of the
-        # tolerance's edge; the float64 verdict (the documented rule) wins
     return fail
 
 
