@@ -1,37 +1,29 @@
 """The analytic layered model behind ``brdfgen.evaluate`` and ``brdfgen.lobes``.
 
 Kernel: ``kernels/layered.h`` (called through ``material_brdf`` in material.h); float64 twin:
-:mod:`brdfgen.reference.layered`.  Options: :class:`brdfgen.options.ModelOptions`.
+:mod:`brdfgen.reference.layered`.  Options: :class:`brdfgen.options.ModelOptions`; LUTs:
+:func:`brdfgen.lut.model_luts`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
+from .directions import check_directions
 from .errors import InputError
+from .lut.model import model_luts
 from .material import Material
+from .cl.launch import run_pairs_kernel
+from .cl.runtime import get_runtime
+from .model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, tabulate_lobe_cache, \
+    top_interface_args
 from .options import OPT_EXACT_TOP, OPT_HALF_VECTOR, ModelOptions
+from .reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
 
-__all__ = ["evaluate_layered", "evaluate_layered_pairs", "lobes", "Lobe", "model_luts"]
-
-
-@lru_cache(maxsize=None)
-def _packed_model_lut(name: str) -> np.ndarray:
-    # once per process: model_lut reads the on-disk cache (baking it the first time ever)
-    from .lut import model_lut, pack_for_device
-    packed = pack_for_device(model_lut(name))
-    packed.setflags(write=False)
-    return packed
-
-
-def model_luts(options: ModelOptions, material: Material | None = None) -> dict:
-    """Packed device/twin arrays of the LUTs the options need (name -> float64 array);
-    with ``material``, only those evaluating it needs (ModelOptions.luts_for)."""
-    names = options.needs_luts if material is None else options.luts_for(material)
-    return {name: _packed_model_lut(name) for name in names}
+__all__ = ["evaluate_layered", "evaluate_layered_pairs", "lobes", "Lobe",
+           "LOBE_CACHE_MIN_PAIRS"]
 
 
 def _dummy():
@@ -40,75 +32,65 @@ def _dummy():
 
 def evaluate_layered(material: Material, wi, wo, backend="opencl", precision="float64",
                      device=None, options: ModelOptions | None = None) -> np.ndarray:
-    """f(wi, wo) (N, 3) of any stack; wi, wo (N, 3) validated unit vectors."""
+    """f(wi, wo) (N, 3) of any stack through the layered recursion (per pair, exact);
+    wi, wo (N, 3) validated unit vectors."""
     options = options or ModelOptions()
     luts = model_luts(options)
     if backend == "numpy":
-        from .reference.layered import layered_brdf
         return layered_brdf(wi, wo, material.pack(), len(material.layers),
                             luts.get("fgd", _dummy()), luts.get("tir", _dummy()), options.bits())
-    from .cl.launch import run_pairs_kernel
-    from .cl.runtime import get_runtime
-    from .model import material_kernel_args
-    args = material_kernel_args(material, options, get_runtime(device), precision, luts)
-    return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision, device)
+    return device_brdf(material, wi, wo, options, precision, device, luts)
 
 
 #: Batches of at least this many pairs are evaluated from the lobe cache (layered.h: the
-#: lobes tabulated once over μ0 on TABLE_LOBE_CACHE_NODES nodes, ~4 ms, then per pair only
-#: the lobes' D G2); smaller ones run the recursion in every pair.  The interpolation error
-#: is the tables' (tests/test_lobe_cache.py bounds it; docs/performance.md).
+#: lobes tabulated once over μ0 on TABLE_LOBE_CACHE_NODES nodes, then per pair only the
+#: lobes' D G2); smaller ones run the recursion in every pair.  The interpolation error is
+#: the tables' (tests/test_lobe_cache.py bounds it; docs/performance.md).
 LOBE_CACHE_MIN_PAIRS = 1 << 15
-
-
-#: Lobe caches kept on the device for the materials evaluated last (a renderer evaluates
-#: one material many times; the cache costs 4096 recursions, ~4-40 ms here, to rebuild).
+#: Lobe caches kept on the device for the materials evaluated last: a renderer evaluates
+#: one material many times, and a cache costs 4096 recursions to rebuild.
 LOBE_CACHES_KEPT = 8
 _LOBE_CACHES: dict = {}
 
 
+def _lobe_cache(material, options, rt, precision, luts):
+    """The material's lobe cache on rt's device (MaterialArgs with it), built or reused."""
+    key = (id(rt), material.pack().tobytes(), options.bits(), precision)
+    args = _LOBE_CACHES.pop(key, None)
+    if args is None:
+        args = tabulate_lobe_cache(material_args(material, options, rt, precision, luts), rt,
+                                   precision, TABLE_LOBE_CACHE_NODES)
+    _LOBE_CACHES[key] = args           # most recently used last
+    while len(_LOBE_CACHES) > LOBE_CACHES_KEPT:
+        _LOBE_CACHES.pop(next(iter(_LOBE_CACHES)))
+    return args
+
+
 def evaluate_layered_pairs(material: Material, wi, wo, precision, device, options,
-                           unit_bounds, on_not_unit) -> np.ndarray:
-    """f(wi, wo) (N, 3) of a layered stack on the OpenCL device; wi, wo: (N, 3) or (1, 3)
-    direction rows read in place and validated as they are read (brdfgen.cl.launch)."""
-    from .cl.launch import run_pairs_kernel
-    from .cl.runtime import get_runtime, precision_dtype
-    from .material import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_K, \
-        LAYER_SIN_PHI
-    from .model import TABLE_LOBE_CACHE_NODES, material_kernel_args
-    from .precision import device_layers
-    from .reference.microfacet_interface import fresnel_case
+                           unit_bounds=None, on_not_unit=None) -> np.ndarray:
+    """f(wi, wo) (N, 3) of a layered stack on the OpenCL device by the pair kernels of
+    kernels/eval_brdf.cl: the recursion per pair below LOBE_CACHE_MIN_PAIRS pairs
+    (eval_layered_pairs), else the lobe cache (eval_layered_cached_pairs, vectorised).
+    wi, wo: (N, 3) or (1, 3) direction rows read in place and checked against unit_bounds
+    as they are read (brdfgen.cl.launch.run_pairs_kernel)."""
     rt = get_runtime(device)
     n = max(wi.shape[0], wo.shape[0])
     luts = model_luts(options, material)
     check = dict(unit_bounds=unit_bounds, on_not_unit=on_not_unit)
     if n < LOBE_CACHE_MIN_PAIRS:
-        args = material_kernel_args(material, options, rt, precision, luts)[:5]
-        return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs", args, wi, wo, precision,
-                                device, **check)
-    nodes = TABLE_LOBE_CACHE_NODES
-    key = (id(rt), material.pack().tobytes(), options.bits(), precision, nodes)
-    cache = _LOBE_CACHES.pop(key, None)
-    if cache is None:
-        cache = material_kernel_args(material, options, rt, precision, luts,
-                                     lobe_cache_nodes=nodes)[-2]
-    _LOBE_CACHES[key] = cache          # most recently used last
-    while len(_LOBE_CACHES) > LOBE_CACHES_KEPT:
-        _LOBE_CACHES.pop(next(iter(_LOBE_CACHES)))
-    dtype = precision_dtype(precision)
-    top = device_layers(material, precision)[0]
+        args = material_args(material, options, rt, precision, luts)
+        return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs", args.recursion_args(),
+                                wi, wo, precision, device, **check)
+    args = _lobe_cache(material, options, rt, precision, luts)
+    top, case = top_interface_args(material, precision)
     bits = options.bits()
-    exact_top = bool(bits & OPT_EXACT_TOP)
-    args = [dtype.type(x) for x in (top[LAYER_ALPHA_X], top[LAYER_ALPHA_Y], top[LAYER_COS_PHI],
-                                    top[LAYER_SIN_PHI], *top[LAYER_ETA:LAYER_ETA + 3],
-                                    *top[LAYER_K:LAYER_K + 3])]
-    args += [np.int32(bool(bits & OPT_HALF_VECTOR)), cache, np.int32(nodes)]
     defines = {"BRDFGEN_N_LOBES": len(material.interfaces),
-               "BRDFGEN_FIRST_LOBE": int(exact_top),
-               "BRDFGEN_FRESNEL_CASE": fresnel_case(top[LAYER_ETA:LAYER_ETA + 3],
-                                                    top[LAYER_K:LAYER_K + 3])}
-    return run_pairs_kernel("eval_brdf.cl", "eval_layered_cached_pairs", args, wi, wo,
-                            precision, device, defines=defines, **check)
+               "BRDFGEN_FIRST_LOBE": int(bool(bits & OPT_EXACT_TOP)),
+               "BRDFGEN_FRESNEL_CASE": case}
+    return run_pairs_kernel("eval_brdf.cl", "eval_layered_cached_pairs",
+                            top + [np.int32(bool(bits & OPT_HALF_VECTOR)), args.lobe_cache,
+                                   args.lobe_cache_nodes], wi, wo, precision, device,
+                            defines=defines, **check)
 
 
 @dataclass
@@ -137,8 +119,6 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     top first.  The numpy twin computes them (the kernel runs the same recursion inside
     every evaluation).
     """
-    from .evaluate import check_directions
-    from .reference.layered import layered_lobes, lobe_to_ggx
     material = Material.coerce(material)
     options = ModelOptions.coerce(options)
     w = check_directions(w, "w").reshape(-1, 3)

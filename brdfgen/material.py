@@ -12,7 +12,6 @@ Every invalid value raises :class:`brdfgen.errors.InputError` naming the paramet
 
 from __future__ import annotations
 
-import difflib
 import json
 import math
 import tomllib
@@ -23,18 +22,17 @@ from pathlib import Path
 import numpy as np
 
 from .conventions import ALPHA_MAX, ALPHA_MIN
-from .errors import InputError
+from .errors import InputError, did_you_mean
+# the packed layout of pack() and the interface limit: kernels/layer_layout.h, read there
+from .reference.layer_layout import (LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI,  # noqa: F401
+                                     LAYER_ETA, LAYER_HG_G, LAYER_K, LAYER_KIND,
+                                     LAYER_KIND_CONDUCTOR, LAYER_KIND_DIELECTRIC,
+                                     LAYER_KIND_MEDIUM, LAYER_SIGMA_A, LAYER_SIGMA_S,
+                                     LAYER_SIN_PHI, LAYER_STRIDE, LAYER_THICKNESS,
+                                     MAX_INTERFACES)
 
 __all__ = ["Interface", "Medium", "Material", "BrdfgenWarning", "LAYER_STRIDE"]
 
-# Packed layout of one layer; must equal kernels/layer_layout.h (tests/test_material.py).
-LAYER_KIND_DIELECTRIC, LAYER_KIND_CONDUCTOR, LAYER_KIND_MEDIUM = 0, 1, 2
-LAYER_KIND, LAYER_ETA, LAYER_K = 0, 1, 4
-LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_SIN_PHI = 7, 8, 9, 10
-LAYER_THICKNESS, LAYER_SIGMA_A, LAYER_SIGMA_S, LAYER_HG_G = 11, 12, 15, 16
-LAYER_STRIDE = 17
-#: Interfaces per stack the kernels accept (kernels/layered.h).
-MAX_INTERFACES = 8
 
 
 class BrdfgenWarning(UserWarning):
@@ -52,10 +50,9 @@ _MATERIAL_KEYS = ("layers", "description")
 def _reject_unknown(d: dict, valid, where: str):
     for key in d:
         if key not in valid:
-            near = difflib.get_close_matches(str(key), valid, n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
             raise InputError(f"{where}.{key}" if where else str(key),
-                             f"unknown key{hint}; valid keys: {', '.join(valid)}")
+                             f"unknown key{did_you_mean(key, valid)}; valid keys: "
+                             f"{', '.join(valid)}")
 
 
 def _real(value, name: str, lo=None, hi=None, lo_open=False) -> float:
@@ -163,7 +160,7 @@ def _parse_layer(d, where: str):
     kind = d.get("type")
     if kind not in _INTERFACE_KEYS:
         raise InputError(f"{where}.type", f"{kind!r} is not one of "
-                         f"{', '.join(_INTERFACE_KEYS)}")
+                         f"{', '.join(_INTERFACE_KEYS)}{did_you_mean(kind, _INTERFACE_KEYS)}")
     _reject_unknown(d, _INTERFACE_KEYS[kind], where)
     if kind == "medium":
         if "thickness" not in d:
@@ -245,7 +242,8 @@ class Material:
             raise InputError(str(path), f"malformed TOML: {exc}") from None
         mats = doc.get("materials", {})
         if name not in mats:
-            raise InputError(f"{path}: materials.{name}", "no such material; the file has: "
+            raise InputError(f"{path}: materials.{name}", "no such material"
+                             f"{did_you_mean(name, mats)}; the file has: "
                              + (", ".join(mats) or "none"))
         return cls.from_dict(mats[name], name=name)
 
@@ -256,7 +254,7 @@ class Material:
         n_interfaces = sum(isinstance(x, Interface) for x in self.layers)
         if n_interfaces > MAX_INTERFACES:
             raise InputError(where, f"{n_interfaces} interfaces; at most {MAX_INTERFACES} "
-                             "are supported (kernels/layered.h MAX_INTERFACES)")
+                             "are supported (kernels/layer_layout.h MAX_INTERFACES)")
         for i, layer in enumerate(self.layers):
             if isinstance(layer, Interface) and layer.is_conductor and i != len(self.layers) - 1:
                 raise InputError(f"{where}[{i}]", "a conductor must be the last layer "

@@ -57,14 +57,17 @@ BRDFGEN_INLINE void cached_lobe_brdf(real xi, real yi, real zi, real xo, real yo
                                      __global const real *rb, real w, real *f_r, real *f_g,
                                      real *f_b)
 {
-    real c = ra[5] + (rb[5] - ra[5]) * w, s = ra[6] + (rb[6] - ra[6]) * w;
+    /* lobe_cache.h lobe_mix, written out in scalars (no mix(), rsqrt() or real3) */
+#define LOBE_MIX(f) (ra[f] + (rb[f] - ra[f]) * w)
+    real c = LOBE_MIX(LOBE_COS_PSI), s = LOBE_MIX(LOBE_SIN_PSI);
     real n2 = c * c + s * s;
     int ok = n2 > R(0.0);
     real inv = R(1.0) / vsqrt(ok ? n2 : R(1.0));
-    lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, ra[0] + (rb[0] - ra[0]) * w,
-                  ra[1] + (rb[1] - ra[1]) * w, ra[2] + (rb[2] - ra[2]) * w,
-                  ra[3] + (rb[3] - ra[3]) * w, ra[4] + (rb[4] - ra[4]) * w,
-                  ok ? c * inv : R(1.0), ok ? s * inv : R(0.0), f_r, f_g, f_b);
+    lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, LOBE_MIX(LOBE_ENERGY),
+                  LOBE_MIX(LOBE_ENERGY + 1), LOBE_MIX(LOBE_ENERGY + 2), LOBE_MIX(LOBE_ALPHA_U),
+                  LOBE_MIX(LOBE_ALPHA_V), ok ? c * inv : R(1.0), ok ? s * inv : R(0.0),
+                  f_r, f_g, f_b);
+#undef LOBE_MIX
 }
 
 /* f(wi, wo) of a layered stack with the recursion run in every pair (layered.h
@@ -90,21 +93,20 @@ __kernel void eval_layered_pairs(__global const real *wi_x, __global const real 
         real mu0 = (options & OPT_HALF_VECTOR) ? fabs(xi * hx + yi * hy + zi * hz) : zo;
         layer_lobe lobes[MAX_INTERFACES];
         int n_lobes = layered_lobes(layers, n_layers, mu0, options, lut_fgd, lut_tir, lobes);
-        int first = 0;
-        if (options & OPT_EXACT_TOP) {
+        int first = first_statistical_lobe(options);
+        if (first) {
             real3 eta = layer_eta(layers), k = layer_k(layers);
             interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz,
                                          layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
                                          layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI],
                                          eta.x, eta.y, eta.z, k.x, k.y, k.z,
                                          fresnel_case(eta, k), &fr, &fg, &fb);
-            first = 1;
         }
         for (int k = first; k < n_lobes; ++k) {
-            real4 g = lobe_to_ggx(lobes[k].cov);
-            real3 e = lobes[k].energy;
-            lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, e.x, e.y, e.z, g.x, g.y, g.z,
-                          g.w, &fr, &fg, &fb);
+            ggx_lobe g = statistical_lobe(lobes[k]);
+            lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, g.energy.x, g.energy.y,
+                          g.energy.z, g.alpha_u, g.alpha_v, g.cos_psi, g.sin_psi,
+                          &fr, &fg, &fb);
         }
     }
     f[3 * i] = fr;

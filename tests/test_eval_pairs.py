@@ -10,12 +10,15 @@ import importlib
 from brdfgen.cl.launch import run_pairs_kernel
 from brdfgen.errors import InputError
 from brdfgen.layered import LOBE_CACHE_MIN_PAIRS
-from brdfgen.model import TABLE_LOBE_CACHE_NODES
+from brdfgen.lut.model import model_luts
+from brdfgen.material import MAX_INTERFACES
+from brdfgen.model import INTERFACE_PAIR_KERNELS, TABLE_LOBE_CACHE_NODES, top_interface_args
 from brdfgen.options import ModelOptions
 from brdfgen.reference import eval_brdf as EB
 from brdfgen.reference import layered as L
 from brdfgen.reference import microfacet_interface as mi
 from brdfgen.reference.frame import half_vector
+from brdfgen.reference.lobe_cache import LOBE_RECORD, top_interface_brdf
 from conftest import random_directions
 
 SCENE = "examples/scene.toml"
@@ -107,9 +110,8 @@ def test05_tolerance_edge_is_the_documented_rule(runtime):
 def test06_chunks_join_seamlessly(runtime, rng):
     m = brdfgen.Material.from_dict(CONDUCTOR)
     wi, wo = random_directions(rng, 2500), random_directions(rng, 2500)
-    p = m.pack()[0]
-    args = [np.float64(x) for x in (p[7], p[8], p[9], p[10], *p[1:4], *p[4:7])]
-    name = "eval_interface_pairs_conductor"
+    args, case = top_interface_args(m, "float64")
+    name = INTERFACE_PAIR_KERNELS[case]
     one = run_pairs_kernel("eval_pairs.cl", name, args, wi, wo, "float64")
     many = run_pairs_kernel("eval_pairs.cl", name, args, wi, wo, "float64", chunk=700)
     np.testing.assert_array_equal(one, many)
@@ -133,16 +135,15 @@ def test08_large_layered_batches_use_the_lobe_cache(runtime, rng, opts):
     its twin (layered_brdf_cached on the same records), and within the cache's bound
     (tests/test_lobe_cache.py) of the exact recursion."""
     import pyopencl as cl
-    from brdfgen.layered import model_luts
-    from brdfgen.model import material_kernel_args
+    from brdfgen.model import material_args, tabulate_lobe_cache
     m = brdfgen.Material.from_toml(SCENE, "double_coated_brushed_gold")
     n = LOBE_CACHE_MIN_PAIRS
     wi, wo = random_directions(rng, n, 0), random_directions(rng, n, 0)
     got = brdfgen.evaluate(m, wi, wo, options=opts)
-    args = material_kernel_args(m, opts, runtime, "float64", model_luts(opts, m),
-                                lobe_cache_nodes=TABLE_LOBE_CACHE_NODES)
-    rec = np.empty((TABLE_LOBE_CACHE_NODES, 8, L.LOBE_RECORD))
-    cl.enqueue_copy(runtime.queue, rec, args[-2])
+    args = tabulate_lobe_cache(material_args(m, opts, runtime, "float64"), runtime, "float64",
+                               TABLE_LOBE_CACHE_NODES)
+    rec = np.empty((TABLE_LOBE_CACHE_NODES, MAX_INTERFACES, LOBE_RECORD))
+    cl.enqueue_copy(runtime.queue, rec, args.lobe_cache)
     want = L.layered_brdf_cached(wi, wo, m.pack(), opts.bits(), rec)
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
     exact = brdfgen.evaluate(m, wi[:4000], wo[:4000], options=opts)
@@ -154,7 +155,6 @@ def test08_large_layered_batches_use_the_lobe_cache(runtime, rng, opts):
 def test09_cached_lobe_twin_sums_to_the_cached_brdf(runtime, rng):
     """layered_brdf_cached = exact top + Σ_k cached_lobe_brdf (the twin of the per-lobe
     step of eval_layered_cached_pairs)."""
-    from brdfgen.layered import model_luts
     m = brdfgen.Material.from_toml(SCENE, "car_paint")
     opts = ModelOptions()
     luts = model_luts(opts, m)
@@ -164,7 +164,7 @@ def test09_cached_lobe_twin_sums_to_the_cached_brdf(runtime, rng):
     wi, wo = random_directions(rng, 2000, 0), random_directions(rng, 2000, 0)
     t = np.clip(L.recursion_cosine(wi, wo, opts.bits()), 0, 1) * (nodes - 1)
     j = np.minimum(t.astype(int), nodes - 2)
-    f = L.top_interface_brdf(wi, wo, m.pack())
+    f = top_interface_brdf(wi, wo, m.pack())
     for k in range(1, len(m.interfaces)):
         f = f + EB.cached_lobe_brdf(*wi.T, *wo.T, *half_vector(wi, wo).T, rec[j, k],
                                     rec[j + 1, k], t - j)

@@ -23,7 +23,7 @@ def measure(n, device=None, repeat=3, options=None):
     from ..cl.runtime import get_runtime
     from ..layered import evaluate_layered
     from ..material import Material
-    from ..model import material_kernel_args
+    from ..model import material_args
     from ..options import ModelOptions
 
     options = options or ModelOptions()
@@ -47,7 +47,7 @@ def measure(n, device=None, repeat=3, options=None):
         # eval_material does not read the half vectors: any buffers of the size do
         ins += [cl.Buffer(rt.context, mf.READ_ONLY, n * dtype.itemsize) for _ in range(3)]
         out = cl.Buffer(rt.context, mf.WRITE_ONLY, 3 * n * dtype.itemsize)
-        args = material_kernel_args(m, options, rt, precision)
+        args = material_args(m, options, rt, precision).kernel_args()
         k = rt.kernel("eval_brdf.cl", "eval_material", precision)
 
         def run():

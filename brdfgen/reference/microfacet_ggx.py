@@ -18,6 +18,11 @@ __all__ = [
 ]
 
 
+def ggx_d_xyz(x, y, z, alpha_x, alpha_y):
+    """ggx_d of wm = (x, y, z) given by components."""
+    return ggx_d(np.stack(np.broadcast_arrays(x, y, z), -1), alpha_x, alpha_y)
+
+
 def ggx_d(wm, alpha_x, alpha_y):
     """D(wm) = 1 / (π αx αy (x²/αx² + y²/αy² + z²)²) in 1/sr; 0 for wm.z ≤ 0."""
     wm = np.asarray(wm, np.float64)
@@ -25,17 +30,6 @@ def ggx_d(wm, alpha_x, alpha_y):
     with np.errstate(divide="ignore"):
         d = 1.0 / (np.pi * alpha_x * alpha_y * t * t)
     return np.where(wm[..., 2] > 0.0, d, 0.0)
-
-
-def ggx_d_xyz(x, y, z, alpha_x, alpha_y):
-    """ggx_d of wm = (x, y, z) given by components."""
-    return ggx_d(np.stack(np.broadcast_arrays(x, y, z), -1), alpha_x, alpha_y)
-
-
-def smith_g2_over_cos_xyz(xi, yi, zi, xo, yo, zo, alpha_x, alpha_y):
-    """smith_g2_over_cos of wi = (xi, yi, zi), wo = (xo, yo, zo) given by components."""
-    return smith_g2_over_cos(np.stack(np.broadcast_arrays(xi, yi, zi), -1),
-                             np.stack(np.broadcast_arrays(xo, yo, zo), -1), alpha_x, alpha_y)
 
 
 def ggx_projected_q(w, alpha_x, alpha_y):
@@ -73,6 +67,12 @@ def smith_g2(wi, wo, alpha_x, alpha_y):
     denom = zo * si + zi * so
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(denom > 0.0, 2.0 * zi * zo / denom, 0.0)
+
+
+def smith_g2_over_cos_xyz(xi, yi, zi, xo, yo, zo, alpha_x, alpha_y):
+    """smith_g2_over_cos of wi = (xi, yi, zi), wo = (xo, yo, zo) given by components."""
+    return smith_g2_over_cos(np.stack(np.broadcast_arrays(xi, yi, zi), -1),
+                             np.stack(np.broadcast_arrays(xo, yo, zo), -1), alpha_x, alpha_y)
 
 
 def smith_g2_over_cos(wi, wo, alpha_x, alpha_y):
