@@ -33,7 +33,8 @@ inline real3 reflect(real3 w, real3 n)
 }
 
 /* Unit half vector of a reflection pair, on the side of +z; (0,0,0) when wi = -wo.
- * Branch-free (selects, vsqrt) so the per-pair loops that call it vectorise. */
+ * Branch-free (selects, vsqrt); the per-pair kernels form theirs from the caller's
+ * float64 directions instead (eval_pairs.cl load_pairs). */
 BRDFGEN_INLINE real3 half_vector(real3 wi, real3 wo)
 {
     real3 h = wi + wo;

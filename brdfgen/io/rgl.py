@@ -91,7 +91,7 @@ class RGLData(Dataset):
         (wi toward the light, wo toward the viewer: the renderer conditions on wo), as
         the renderer interpolates the file; 0 where a direction is at or below the
         horizon."""
-        from ..evaluate import check_direction_pairs
+        from ..directions import check_direction_pairs
         wi, wo, shape = check_direction_pairs(wi, wo)
         fc = self.lookup.eval(wo, wi)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -100,7 +100,7 @@ class RGLData(Dataset):
 
     def pdf(self, wi, wo) -> np.ndarray:
         """The renderer's sampling density (1/sr) of wi given wo (measured.cpp ``pdf``)."""
-        from ..evaluate import check_direction_pairs
+        from ..directions import check_direction_pairs
         wi, wo, shape = check_direction_pairs(wi, wo)
         return self.lookup.pdf(wo, wi).reshape(shape)
 
