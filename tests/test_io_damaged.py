@@ -9,6 +9,7 @@ import json
 import os
 import re
 import struct
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -272,6 +273,15 @@ def test08_merl_sidecars(valid, tmp_path):
     raw = p.read_bytes()
     p.write_bytes(struct.pack("<3i", 90, 90, 1 << 30) + raw[12:])
     _refused(p, "merl", "header")
+    # any bit pattern is a value: a signalling NaN (found by the slow fuzz) reads as NaN,
+    # with no floating-point warning
+    snan = bytearray(raw)
+    snan[100:108] = struct.pack("<Q", 0x7FF0000000000001)
+    p.write_bytes(snan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        warnings.simplefilter("ignore", UserWarning)      # the sidecar no longer matches
+        assert np.isnan(merl.read(p).data).sum() == 1
     # a sidecar that does not belong (or cannot be read) is ignored with a warning: MERL
     # files come from elsewhere too
     p.write_bytes(raw)
@@ -288,7 +298,10 @@ def test08b_rgl_tensor_files(valid, tmp_path):
     for (offset, fmt, value), pattern in (((14, "<I", 0xFFFFFFFF), ""),
                                           ((42, "<Q", 1 << 40), "runs past the end"),
                                           ((33, "<B", 99), "unknown dtype code 99"),
-                                          ((12, "<B", 2), "version 2.0")):
+                                          ((12, "<B", 2), "version 2.0"),
+                                          # the last field's ndim (found by the slow fuzz)
+                                          ((raw.index(b"\x07\x00brdfgen") + 9, "<H", 255),
+                                           "255 dimensions")):
         bad = bytearray(raw)
         set_field(bad, offset, fmt, value)
         p.write_bytes(bad)

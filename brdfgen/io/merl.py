@@ -108,9 +108,12 @@ def encode_plane(values, channel: int) -> np.ndarray:
 
 
 def decode_plane(stored, channel: int) -> np.ndarray:
-    """BRDF values (1/sr) of one stored channel plane: stored · scale; negative -> −1."""
+    """BRDF values (1/sr) of one stored channel plane: stored · scale; negative -> −1.
+    Non-finite stored values stay non-finite, without a floating-point warning (a file's
+    bytes may hold any pattern, signalling NaNs included)."""
     x = np.asarray(stored, np.float64)
-    return np.where(x < 0.0, INVALID, x * SCALE[channel])
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.where(x < 0.0, INVALID, x * SCALE[channel])
 
 
 def plane_offset(channel: int, start: int) -> int:

@@ -45,6 +45,9 @@ _CODE_OF = {np.dtype(v).newbyteorder("="): k for k, v in DTYPE_CODES.items()}
 _FIXED = struct.Struct("<12sBBI")
 #: Longest field table a reader parses (a .bsdf's is under 1 KiB; a name is at most 64 KiB).
 MAX_HEADER_BYTES = 1 << 20
+#: Most dimensions of a field a reader accepts (an RGL field has at most 5; numpy's
+#: arrays at most 64).
+MAX_NDIM = 32
 
 
 def _code(name: str, a: np.ndarray) -> int:
@@ -141,6 +144,9 @@ def read_tensor_file(path, fmt: str = "tensor_file") -> dict:
             raise damaged(path, fmt, reason) from None
         total, out = 0, {}
         for name, (dt, off, shape) in head.items():
+            if len(shape) > MAX_NDIM:
+                raise damaged(path, fmt, f"field {name!r} has {len(shape)} dimensions; at "
+                              f"most {MAX_NDIM} are read")
             nbytes = exact_product(shape) * dt.itemsize
             total += nbytes
             if off + nbytes > size or total > size:
