@@ -137,7 +137,8 @@ def main(argv=None) -> int:
     print("\nLUTs (default specs): name, kind, cells, samples, nodes, s, s/node, estimate, "
           "measured/estimate")
     for name, kind, cells, samples, nodes, sec, est in luts(args.repeat):
-        rate = LUT_RATES["seconds_per_node"].get(kind.removesuffix("_avg"), float("nan"))
+        rates = LUT_RATES["seconds_per_node"]
+        rate = rates.get(kind, rates.get(kind.removesuffix("_avg"), float("nan")))
         print(f"  {name:26s} {kind:16s} {cells:8d} {samples:2d} {nodes:.3g} {sec:7.3f} "
               f"{sec / nodes:.3g} ({rate:.3g})  {est:7.3f}  {sec / est:.2f}")
     print(f"LUT_RATES: {LUT_RATES}")

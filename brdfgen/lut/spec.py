@@ -53,9 +53,12 @@ MAX_NODES = 1 << 40
 #: dfg 0.30 s, dfg_multiscatter 0.26 s, fgd 2.05 s, kulla_conty 0.04 s,
 #: kulla_conty_dielectric 3.34 s, tir 2.41 s) divided by their node counts;
 #: scripts/calibrate_estimates.py re-measures them (on the shared machine under load it
-#: measures 3-6x slower).
+#: measures 1.5-3.6x slower).  dielectric_avg, which perf did not time, is 2.6 times
+#: dielectric's rate: their ratio in one calibrate_estimates run (side by side, so the
+#: load cancels).
 LUT_RATES = {"seconds_per_node": {"albedo": 5.4e-10, "dfg": 5.0e-10, "dfg_multiscatter": 4.4e-10,
-                                  "dielectric": 1.4e-9, "tir": 6.8e-10, "fgd": 2.1e-9},
+                                  "dielectric": 1.4e-9, "dielectric_avg": 3.7e-9,
+                                  "tir": 6.8e-10, "fgd": 2.1e-9},
              "fixed_seconds": 0.01}
 _DTYPE_BYTES = {"float16": 2, "float32": 4, "float64": 8}
 
@@ -150,8 +153,9 @@ class LUTSpec:
         """Exact cells, bytes and quadrature nodes of the bake and its estimated time
         (:data:`LUT_RATES`)."""
         nodes = self.quadrature_nodes()
-        kind = self.kind.removesuffix("_avg")
-        rate = LUT_RATES["seconds_per_node"].get(kind, max(LUT_RATES["seconds_per_node"].values()))
+        rates = LUT_RATES["seconds_per_node"]
+        kind = self.kind if self.kind in rates else self.kind.removesuffix("_avg")
+        rate = rates.get(kind, max(rates.values()))
         return BakeEstimate(self.cells, self.nbytes, nodes,
                             LUT_RATES["fixed_seconds"] + nodes * rate,
                             f"{nodes} quadrature nodes at LUT_RATES['seconds_per_node']"
