@@ -25,12 +25,17 @@ from .errors import InputError
 from .io.atomic import atomic_write_bytes
 
 __all__ = ["data_digest", "summary", "fingerprint", "compare_datasets", "compare_summaries",
-           "Diff", "load_manifest", "write_manifest", "default_tolerance", "MANIFEST_VERSION",
+           "Diff", "FingerprintStream", "block_spans", "load_manifest", "write_manifest", "default_tolerance", "MANIFEST_VERSION",
            "DEFAULT_TOLERANCE", "BLOCK_BYTES"]
 
 MANIFEST_VERSION = 1
 #: Largest block (bytes of the array's own dtype) hashed or compared at once.
 BLOCK_BYTES = 32 << 20
+#: Calls of :meth:`FingerprintStream.add` whose hash and summary may wait in its queue
+#: (each holds a copy of its cells: the memory bound).
+STREAM_BACKLOG = 1
+#: Cells interleaved and hashed at a time (a tile that stays in cache).
+HASH_TILE_CELLS = 1 << 15
 #: Tolerance (rtol, atol; atol in the data's unit, 1/sr for tables) where bit-identical
 #: output is not promised (another device or precision).  float32 kernels on different
 #: OpenCL devices differ by a few ulps per operation (FMA contraction, builtin accuracy),
@@ -65,10 +70,23 @@ def _blocks(data: np.ndarray, start: int = 0):
 
 
 def _preamble(ds, dtype) -> bytes:
-    pre = {"dtype": dtype.str, "shape": list(ds.data.shape), "channels": list(ds.channels),
+    return _preamble_of(ds.data.shape, ds.channels, ds.axes, dtype)
+
+
+def _preamble_of(shape, channels, axes, dtype) -> bytes:
+    pre = {"dtype": dtype.str, "shape": list(shape), "channels": list(channels),
            "axes": [{"name": a.name, "warp": a.warp, "sampling": a.sampling,
-                     "values": [float(v).hex() for v in a.values]} for a in ds.axes]}
+                     "values": [float(v).hex() for v in a.values]} for a in axes]}
     return json.dumps(pre, sort_keys=True).encode()
+
+
+def block_spans(shape, dtype):
+    """(flat element offset, element count) of the blocks :func:`_blocks` walks for an
+    array of ``shape`` and ``dtype``, without the array: the boundaries the summary's
+    per-block sums follow, which a streamed fingerprint must reproduce."""
+    dummy = np.broadcast_to(np.zeros((), dtype), tuple(shape))
+    for off, block in _blocks(dummy if dummy.ndim else dummy.reshape(1)):
+        yield off, block.size
 
 
 class _Stats:
@@ -87,16 +105,27 @@ class _Stats:
     def add(self, block: np.ndarray) -> None:
         flat = np.asarray(block, np.float64).reshape(-1, block.shape[-1])
         for c in range(flat.shape[1]):
-            x = flat[:, c]
-            fin = np.isfinite(x)
-            xf = x[fin]
-            self.non_finite[c] += int(x.size - xf.size)
-            if xf.size:
-                self.lo[c] = min(self.lo[c], float(xf.min()))
-                self.hi[c] = max(self.hi[c], float(xf.max()))
-                self.total[c] += float(xf.sum())
-                self.finite[c] += int(xf.size)
-                self.negative[c] += int((xf < 0).sum())
+            self.add_channel(c, np.ascontiguousarray(flat[:, c]))
+
+    def add_channel(self, c: int, x: np.ndarray) -> None:
+        """Channel ``c`` of one block: its values as a contiguous float64 array.  The
+        block's finite values are summed as one contiguous array (numpy's pairwise sum),
+        so the total is the same whichever way the values reached here."""
+        total = x.sum()
+        if np.isfinite(total):
+            # a finite sum means every value is finite (inf and nan propagate): x is
+            # the finite values already, no copy
+            xf = x
+        else:
+            xf = x[np.isfinite(x)]
+            total = xf.sum()
+        self.non_finite[c] += int(x.size - xf.size)
+        if xf.size:
+            self.lo[c] = min(self.lo[c], float(xf.min()))
+            self.hi[c] = max(self.hi[c], float(xf.max()))
+            self.total[c] += float(total)
+            self.finite[c] += int(xf.size)
+            self.negative[c] += int(np.count_nonzero(xf < 0))
 
     def result(self) -> dict:
         out = {}
@@ -119,6 +148,155 @@ def fingerprint(ds) -> tuple[str, dict]:
         h.update(memoryview(part).cast("B"))
         stats.add(block)
     return h.hexdigest(), stats.result()
+
+
+class FingerprintStream:
+    """:func:`fingerprint` of a dataset whose data arrives cell by cell in C order (a
+    table being baked, a file read in pieces): ``add(planes)`` takes the next cells, one
+    1-D array per channel; :meth:`result` gives (data hash, summary) — the values
+    :func:`fingerprint` gives for the whole dataset, bit for bit: the hash runs over the
+    same bytes, and the summary's per-block sums over the same blocks
+    (:func:`block_spans`), whatever the cuts between ``add`` calls.
+
+    shape: the dataset's data shape (axes sizes, then channels); dtype: its dtype;
+    channels, axes: its channel names and axes (what the reader returns: they enter the
+    hash's preamble).  raw_hashes: also SHA-256 the data bytes alone that many times
+    (:attr:`raw_digests`; the npy sidecar's hash).  threads: hash and summary run on two
+    worker threads, so they overlap with the caller's writes (SHA-256 and numpy release
+    the GIL); ``add`` returns once its input is copied, and keeps at most
+    :data:`STREAM_BACKLOG` calls' work queued (bounded memory).
+    """
+
+    def __init__(self, shape, dtype, channels, axes, raw_hashes: int = 0,
+                 threads: bool = True):
+        self.shape = tuple(int(n) for n in shape)
+        self.dtype = np.dtype(dtype).newbyteorder("=")
+        self.le = self.dtype.newbyteorder("<")
+        self.channels = tuple(channels)
+        self.cells = math.prod(self.shape[:-1])
+        self.fed = 0
+        self._hashes = [hashlib.sha256(_preamble_of(self.shape, self.channels, axes,
+                                                    self.le))]
+        self._hashes += [hashlib.sha256() for _ in range(raw_hashes)]
+        self._stats = _Stats(self.channels)
+        c = len(self.channels)
+        # the summary's blocks as cell ranges (a block never splits a cell)
+        self._spans = ((off // c, (off + n) // c) for off, n in block_spans(self.shape,
+                                                                           self.dtype))
+        self._block = None          # [start, end, cells filled] of the partial block
+        self._bufs = None           # its per-channel float64 values
+        self._pool = None
+        self._queued: list = []     # per call: its futures; _held: its copies
+        self._held: list = []
+        self._free: list = []
+        if threads:
+            from concurrent.futures import ThreadPoolExecutor
+            self._pool = (ThreadPoolExecutor(1, "brdfgen-hash"),
+                          ThreadPoolExecutor(1, "brdfgen-summary"))
+
+    def _hash(self, planes) -> None:
+        """Hash the cells of ``planes`` interleaved (C order: the channels innermost),
+        a tile at a time so the interleaved bytes are hashed while in cache."""
+        n = len(planes[0])
+        tile = np.empty((min(n, HASH_TILE_CELLS), len(planes)), self.le)
+        for off in range(0, n, HASH_TILE_CELLS):
+            k = min(HASH_TILE_CELLS, n - off)
+            for c, p in enumerate(planes):
+                tile[:k, c] = p[off:off + k]
+            view = memoryview(tile[:k]).cast("B")
+            for h in self._hashes:
+                h.update(view)
+
+    def _summarise(self, planes, pos: int) -> None:
+        """The summary's share of cells [pos, pos + n) (one array per channel): each
+        block's channels are converted into float64 buffers kept for the whole stream and
+        summed once the block is complete (on the summary thread, in call order, so the
+        partial block lives here alone)."""
+        n = len(planes[0])
+        at, end = pos, pos + n
+        while at < end:
+            if self._block is None:
+                s, e = next(self._spans)
+                if self._bufs is None or len(self._bufs[0]) < e - s:
+                    self._bufs = [np.empty(e - s, np.float64) for _ in planes]
+                self._block = [s, e, 0]
+            s, e, filled = self._block
+            take = min(end, e) - at
+            lo = at - pos
+            for b, p in zip(self._bufs, planes):
+                b[filled:filled + take] = p[lo:lo + take]
+            filled += take
+            if filled == e - s:
+                for c, b in enumerate(self._bufs):
+                    self._stats.add_channel(c, b[:filled])
+                self._block = None
+            else:
+                self._block[2] = filled
+            at += take
+
+    def _copies(self, planes) -> list:
+        """Contiguous copies of ``planes`` in the stream's dtype, in buffers reused from
+        calls whose work is done (fresh allocations would page-fault every time)."""
+        n = len(planes[0])
+        fit = [i for i, b in enumerate(self._free) if len(b[0]) >= n]
+        bufs = self._free.pop(fit[0]) if fit else [np.empty(n, self.dtype) for _ in planes]
+        for b, p in zip(bufs, planes):
+            b[:n] = p
+        self._held.append(bufs)
+        return [b[:n] for b in bufs]
+
+    def _retire(self) -> None:
+        """Wait for the oldest queued call and take its buffers back."""
+        for f in self._queued.pop(0):
+            f.result()
+        self._free.append(self._held.pop(0))
+
+    def add(self, planes) -> None:
+        """Feed the next ``len(planes[0])`` cells: ``planes[c]`` holds channel c's values
+        (any real dtype that converts exactly to the stream's).  The planes are copied
+        before this returns; they may be reused at once."""
+        n = len(planes[0])
+        if len(planes) != len(self.channels) or any(len(p) != n for p in planes):
+            raise ValueError("one plane of equal length per channel expected")
+        if self.fed + n > self.cells:
+            raise ValueError(f"{self.fed + n} cells fed to a stream of {self.cells}")
+        while len(self._queued) > STREAM_BACKLOG:
+            self._retire()
+        own = self._copies(planes)
+        if self._pool is None:
+            self._hash(own)
+            self._summarise(own, self.fed)
+            self._queued.append(())
+        else:
+            self._queued.append((self._pool[0].submit(self._hash, own),
+                                 self._pool[1].submit(self._summarise, own, self.fed)))
+        self.fed += n
+
+    def wait(self) -> None:
+        """Block until the work queued so far is done."""
+        while self._queued:
+            self._retire()
+
+    def result(self) -> tuple[str, dict]:
+        """(data hash, summary) once every cell is fed (ValueError before)."""
+        self.wait()
+        if self.fed != self.cells:
+            raise ValueError(f"fingerprint of {self.fed} of {self.cells} cells")
+        self.close()
+        return self._hashes[0].hexdigest(), self._stats.result()
+
+    @property
+    def raw_digests(self) -> list:
+        """SHA-256 (hex) of the data bytes alone, one per ``raw_hashes`` (after
+        :meth:`result`)."""
+        return [h.hexdigest() for h in self._hashes[1:]]
+
+    def close(self) -> None:
+        """Stop the worker threads (queued work is finished first)."""
+        if self._pool is not None:
+            for p in self._pool:
+                p.shutdown(wait=True)
+            self._pool = None
 
 
 def data_digest(ds) -> str:

@@ -214,14 +214,18 @@ out, budget, fmt = Path(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
 ext = {"merl4d": ".brdf4d", "npy": ".npy"}[fmt]
 # warm up with the same spec and chunking: PoCL compiles a kernel per launch geometry at
 # its first launch (tens of MB of LLVM memory on a cold cache), which is not the bake's
-spec = table_spec(m, (36, 72, 36, 72))
-bake_table(m, spec, out / ("warm" + ext), fmt, chunk_bytes=budget, progress=False)
-os.unlink(out / ("warm" + ext))
-open("/proc/self/clear_refs", "w").write("5")   # reset the peak RSS (Linux >= 4.0)
-before = status("VmRSS")
-r = bake_table(m, spec, out / ("big" + ext), fmt, chunk_bytes=budget, progress=False)
-print(json.dumps({"growth": status("VmHWM") - before, "table_bytes": spec.nbytes("float32"),
-                  "chunks": r.chunks, "size": os.path.getsize(out / ("big" + ext))}))
+res = []
+for size in ((36, 72, 36, 72), (36, 72, 72, 144)):
+    spec = table_spec(m, size)
+    bake_table(m, spec, out / ("warm" + ext), fmt, chunk_bytes=budget, progress=False)
+    os.unlink(out / ("warm" + ext))
+    open("/proc/self/clear_refs", "w").write("5")   # reset the peak RSS (Linux >= 4.0)
+    before = status("VmRSS")
+    r = bake_table(m, spec, out / ("big" + ext), fmt, chunk_bytes=budget, progress=False)
+    res.append({"growth": status("VmHWM") - before, "table_bytes": spec.nbytes("float32"),
+                "chunks": r.chunks, "size": os.path.getsize(out / ("big" + ext))})
+    os.unlink(out / ("big" + ext))
+print(json.dumps(res))
 """
 
 
@@ -234,16 +238,21 @@ def _env():
 @pytest.mark.skipif(not Path("/proc/self/clear_refs").exists(), reason="needs Linux /proc")
 @pytest.mark.parametrize("fmt", ["merl4d", "npy"])
 def test05_peak_memory_stays_within_the_chunk_budget(tmp_path, fmt):
-    """A 81 MB table baked with a 4 MiB budget: the process grows by about the budget."""
+    """Tables of 81 and 323 MB baked with a 4 MiB budget: the process grows by about the
+    budget plus the fingerprint's one summary block, the same for both sizes."""
+    from brdfgen.manifest import BLOCK_BYTES
     budget = 4 << 20
     out = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, str(tmp_path), str(budget), fmt],
                          capture_output=True, text=True, env=_env(), timeout=300)
     assert out.returncode == 0, out.stderr
-    r = json.loads(out.stdout.strip().splitlines()[-1])
-    assert r["table_bytes"] > 16 * budget and r["chunks"] > 10
-    assert r["size"] >= r["table_bytes"]
-    assert r["growth"] < budget + (6 << 20), r       # slack: Python objects, PoCL bookkeeping
-    assert r["growth"] < r["table_bytes"] / 8, r
+    small, large = json.loads(out.stdout.strip().splitlines()[-1])
+    for r in (small, large):
+        assert r["table_bytes"] > 16 * budget and r["chunks"] > 10
+        assert r["size"] >= r["table_bytes"]
+        # slack: Python objects, PoCL bookkeeping; the summary block as float64
+        assert r["growth"] < budget + 2 * BLOCK_BYTES + (6 << 20), r
+    assert large["table_bytes"] == 4 * small["table_bytes"]
+    assert large["growth"] < small["growth"] + (6 << 20), (small, large)
 
 
 class Boom(RuntimeError):
@@ -428,7 +437,7 @@ def test12_table_bake_driven_step_by_step_is_bake_table(tmp_path, runtime):
     ref = bake_table(ANISO, spec, tmp_path / "ref.brdf4d", "merl4d", progress=False)
     bake = tbake.TableBake(ANISO, spec, tmp_path / "t.brdf4d", "merl4d", options, "float32",
                            runtime.name, plan)
-    with pytest.raises(brdfgen.BrdfgenError, match="not committed"):
+    with pytest.raises(brdfgen.BrdfgenError, match="not finished"):
         bake.fingerprint()
     assert bake.open() == [] and bake.resumed == 0
     chunks = bake.chunks(500)

@@ -22,7 +22,11 @@ assembles the table in memory and is refused when that would exceed ``memory_lim
 
 Crash safety and resume (:mod:`brdfgen.tables.journal`): the output is written to a
 temporary file next to the final name, with a journal of the cell ranges written; it is
-renamed over the final name only when complete.  An interrupted bake (exception, Ctrl-C,
+renamed over the final name only when complete.  Its fingerprint (the data hash and
+summary a manifest records, :class:`brdfgen.manifest.FingerprintStream`) is computed
+while the chunks are written, in cell order, so it is known before the rename: chunks
+written out of order, by another process (:meth:`TableBake.record`) or by an interrupted
+bake being resumed are read back from the partial file when their turn comes.  An interrupted bake (exception, Ctrl-C,
 SIGKILL) leaves no file under the final name; with ``resume`` (default) the partial file
 is kept and the same bake — same material, options, spec, format, precision, device and
 code — continues from the ranges already written.
@@ -30,6 +34,7 @@ code — continues from the ranges already written.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import sys
@@ -46,8 +51,7 @@ from ..io import merl
 from ..material import Material
 from ..model import TABLE_LOBE_CACHE_NODES
 from ..options import ModelOptions
-from .fingerprint import fingerprint_file
-from .journal import missing_ranges
+from .journal import merge_ranges, missing_ranges
 from .kernel import TableKernel, row_chunk_cells, table_evaluation
 from .progress import Progress, format_count
 from .sinks import open_sink
@@ -55,17 +59,22 @@ from .spec import TableSpec, model_luts, table_spec, table_symmetries
 
 __all__ = ["bake_table", "check_bake", "check_request", "TableBake", "BakeResult",
            "BakePlan", "enqueue_chunk", "FORMATS", "DEFAULT_CHUNK_BYTES", "IN_MEMORY_LIMIT",
-           "table_file_meta"]
+           "table_file_meta", "disk_full", "DISK_FULL"]
 
 FORMATS = ("merl", "merl4d", "exr", "npy")
 #: Default budget of the chunk buffers (device and host, both slots, scratch).
 DEFAULT_CHUNK_BYTES = 256 << 20
 #: Default limit on what a bake may hold in memory at once (OpenEXR's whole table).
 IN_MEMORY_LIMIT = 1 << 30
-#: Buffers per cell in flight: 2 slots × (device + host copy).
-_BUFFERS_PER_CELL = 4
+#: Buffers per cell in flight: 2 slots × (device + host copy), and the fingerprint's
+#: copies of the chunk being hashed and the next (brdfgen.manifest.STREAM_BACKLOG + 1).
+_BUFFERS_PER_CELL = 6
 #: Temporaries per cell of MERL's conversion of one chunk (bytes; brdfgen.tables.sinks).
 _MERL_SCRATCH = 64
+#: Cells read back at a time to fingerprint ranges that did not pass through write().
+READBACK_CELLS = 1 << 20
+#: errno values that mean the disk is full: the partial file is removed, not kept.
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT)
 
 
 @dataclass
@@ -215,8 +224,9 @@ class TableBake:
 
     The steps, in order: :meth:`open`, :meth:`chunks`, :meth:`write` per chunk (or
     :meth:`record` for a chunk another process wrote into the :meth:`shared` partial
-    file), :meth:`commit`, :meth:`fingerprint`; :meth:`abandon` after a failure.
-    :meth:`compute` runs them all on one device.
+    file), :meth:`finish` (the file complete under its temporary name, its
+    :meth:`fingerprint` known), :meth:`publish` (the rename; :meth:`commit` is both);
+    :meth:`abandon` after a failure.  :meth:`compute` runs them all on one device.
     """
 
     def __init__(self, material: Material, spec: TableSpec, path, format: str,
@@ -239,8 +249,13 @@ class TableBake:
         self.cells = spec.n_cells
         #: cells taken from a resumed partial file, and cells written so far
         self.resumed = self.done = 0
-        self.committed = False
+        self.prepared = self.committed = False
         self._missing = [(0, self.cells)]
+        self._stream = None
+        self._fp = None
+        #: cells [0, _fp_at) are fingerprinted; _fp_later: ranges on disk beyond that
+        self._fp_at = 0
+        self._fp_later: list = []
 
     @property
     def resumable(self) -> bool:
@@ -249,10 +264,13 @@ class TableBake:
 
     def open(self) -> list:
         """Create the partial output (or, resuming, reopen it); returns the cell ranges
-        already written."""
+        already written (their fingerprint is rebuilt by reading them back)."""
         done = self.sink.open(self.cells)
         self.resumed = self.done = sum(e - s for s, e in done)
         self._missing = missing_ranges(done, self.cells)
+        self._stream = self.sink.stream()
+        self._fp_at, self._fp_later = 0, []
+        self._on_disk(done)
         return done
 
     def chunks(self, cells_per_chunk: int | None = None) -> list:
@@ -267,9 +285,32 @@ class TableBake:
 
     def write(self, start: int, planes) -> None:
         """Write one computed chunk — the channel planes of cells [start, start + n) —
-        at its place in the output and journal it."""
+        at its place in the output and journal it; fingerprint it now when it is the
+        next in cell order (else when its turn comes, read back)."""
         self.sink.write(start, planes)
-        self.done += len(planes[0])
+        n = len(planes[0])
+        self.done += n
+        if self._stream is None:
+            return
+        if start == self._fp_at:
+            self._stream.add(self.sink.values(planes))
+            self._fp_at += n
+            self._on_disk(())
+        else:
+            self._on_disk([(start, start + n)])
+
+    def _on_disk(self, ranges) -> None:
+        """Note ``ranges`` as written to the partial file and fingerprint, read back, the
+        ones that now continue the fingerprinted prefix."""
+        if self._stream is None:
+            return
+        self._fp_later = merge_ranges(list(self._fp_later) + list(ranges))
+        while self._fp_later and self._fp_later[0][0] <= self._fp_at:
+            _, end = self._fp_later.pop(0)
+            for at in range(self._fp_at, end, READBACK_CELLS):
+                k = min(READBACK_CELLS, end - at)
+                self._stream.add(self.sink.read_values(at, k))
+            self._fp_at = max(self._fp_at, end)
 
     def shared(self) -> dict | None:
         """What another process on the same file system needs to write chunks into the
@@ -283,40 +324,77 @@ class TableBake:
         """Journal cells [start, start + n) that another process wrote (:meth:`shared`)."""
         self.sink.record(start, start + n)
         self.done += n
+        self._on_disk([(start, start + n)])
 
     def sync(self) -> None:
         """Put the chunks written so far and their journal entries on disk now (a killed
         process resumes from here)."""
         self.sink.sync()
 
-    def commit(self) -> None:
-        """Finish the file: sidecars, then the rename over the final name (OpenEXR: the
-        table written whole, atomically)."""
-        self.sink.commit()
+    def finish(self) -> dict:
+        """Everything but the rename: the file complete, synced and sealed under its
+        temporary name (sidecars written: npy's hash comes from the stream), its
+        fingerprint known; returns the fingerprint (:meth:`fingerprint`).  A kill from
+        here until :meth:`publish` leaves a fully journalled partial file that the same
+        bake resumes with no cell to compute."""
+        if self._stream is not None:
+            digest, stats = self._stream.result()
+            self.sink.prepare(self._stream.raw_digests)
+            st = self._stream
+            shape, channels, dtype = list(st.shape), list(st.channels), st.dtype.name
+        else:
+            digest, stats, shape, channels, dtype = self.sink.prepare()
+        self._fp = {"data_hash": digest, "hash_of": "decoded data", "summary": stats,
+                    "shape": shape, "channels": channels, "dtype": dtype}
+        self.prepared = True
+        return self._fp
+
+    def staged_state(self) -> dict:
+        """{size, mtime_ns} of the finished file, which :meth:`publish` renames
+        unchanged over the final name (what the manifest's skip check records)."""
+        st = self.sink.staged.stat()
+        return {"size": st.st_size, "mtime_ns": st.st_mtime_ns}
+
+    def publish(self) -> None:
+        """Rename the finished file over the final name (after :meth:`finish`)."""
+        if not self.prepared:
+            raise BrdfgenError(f"{self.path}: publish of a table bake that is not finished")
+        self.sink.publish()
         self.committed = True
 
-    def fingerprint(self) -> dict:
-        """The committed output's fingerprint for the manifest
-        (:func:`brdfgen.tables.fingerprint.fingerprint_file`: data hash, summary, shape,
-        channels, dtype).  The file is read back after the commit; the hash runs over the
-        cells in order, so it can be fed by :meth:`write` chunk by chunk instead."""
-        if not self.committed:
-            raise BrdfgenError(f"{self.path}: fingerprint of a table bake that is not "
-                               "committed")
-        return fingerprint_file(self.path)
+    def commit(self) -> None:
+        """:meth:`finish`, then :meth:`publish`."""
+        self.finish()
+        self.publish()
 
-    def abandon(self, keep: bool | None = None) -> bool:
+    def fingerprint(self) -> dict:
+        """The finished output's fingerprint for the manifest — {data_hash, hash_of,
+        summary, shape, channels, dtype}, the values
+        :func:`brdfgen.tables.fingerprint.fingerprint_file` gives for the file — computed
+        while the chunks were written (OpenEXR: read back before the rename)."""
+        if not self.prepared:
+            raise BrdfgenError(f"{self.path}: fingerprint of a table bake that is not "
+                               "finished")
+        return self._fp
+
+    def abandon(self, keep: bool | None = None, error: BaseException | None = None) -> bool:
         """After a failure: keep the partial file and journal for a resume (default: when
-        resuming and the format is resumable) or remove both; returns whether kept."""
+        resuming and the format is resumable, unless ``error`` says the disk is full:
+        then the partial file is removed to give its space back) or remove both;
+        returns whether kept."""
         if keep is None:
-            keep = self.resume and self.resumable
+            keep = self.resume and self.resumable and not disk_full(error)
+        if self._stream is not None:
+            self._stream.close()
         self.sink.abandon(keep)
         return keep
 
     # -- on one device ----------------------------------------------------------------------
-    def compute(self, rt, progress: bool = True) -> BakeResult:
+    def compute(self, rt, progress: bool = True, publish: bool = True) -> BakeResult:
         """Open, compute every missing chunk on ``rt``'s device (two slots: chunk k + 1 runs
-        while chunk k is written), commit; abandon on any failure (Ctrl-C included)."""
+        while chunk k is written), finish and (``publish``) rename into place; abandon on
+        any failure (Ctrl-C included).  Without ``publish`` the caller publishes
+        (:meth:`publish`) or abandons."""
         t0 = time.perf_counter()
         table_kernel = TableKernel(rt, self.material, self.spec, self.options, self.precision,
                                    self.luts, self.lobe_cache_nodes, self.evaluation)
@@ -326,9 +404,11 @@ class TableBake:
         bar.update(self.done)
         try:
             self._compute_chunks(rt, table_kernel, chunks, lambda: bar.update(self.done))
-            self.commit()
-        except BaseException:
-            keep = self.abandon()
+            self.finish()
+            if publish:
+                self.publish()
+        except BaseException as exc:
+            keep = self.abandon(error=exc)
             bar.close()
             if keep and progress:
                 print(f"brdfgen: bake of {self.path.name} interrupted after "
@@ -371,6 +451,15 @@ class TableBake:
             q.finish()
 
 
+def disk_full(error: BaseException | None) -> bool:
+    """Whether ``error`` (or what it was raised from) is a full disk or quota."""
+    while error is not None:
+        if isinstance(error, OSError) and error.errno in DISK_FULL:
+            return True
+        error = error.__cause__ or error.__context__
+    return False
+
+
 class _Slot:
     """Device output buffers and host arrays of one in-flight chunk."""
 
@@ -403,6 +492,8 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     "float32" | "float64", the kernel's and the file's (MERL always stores float64).
     chunk_bytes: budget for the chunk buffers (device + host, both slots); peak memory is
     about this plus the process's fixed footprint (OpenEXR: plus the whole table).
+    Besides, the fingerprint holds one summary block of float64 values (at most
+    2 × brdfgen.manifest.BLOCK_BYTES, whatever the table size).
     progress: progress bar with ETA on stderr once a bake runs longer than 2 s.
     resume: keep an interrupted bake's partial file and continue it next time.
     luts: packed LUTs the options need (brdfgen.model.material_kernel_args); default: the

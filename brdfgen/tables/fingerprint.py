@@ -3,20 +3,51 @@
 (:func:`brdfgen.manifest.fingerprint`), or the SHA-256 of its bytes for a type
 brdfgen.io does not read (an engine header).
 
-Used by :meth:`brdfgen.tables.bake.TableBake.fingerprint` and by the scene pipeline for
-LUTs, copies, skip checks and verification.
+A table being baked is fingerprinted while it is written
+(:meth:`brdfgen.tables.bake.TableBake.fingerprint`); this module fingerprints files
+already on disk: LUTs and copies before they are renamed into place, skip checks and
+verification.  A merl4d file is read in pieces (bounded memory, no memory map whose pages
+would count in the process's resident set); the others through brdfgen.io.
+
+:func:`read_existing` and :func:`fingerprint_existing` are the one place the scene
+pipeline reads an output that is already on disk: whatever a reader raises for a
+damaged file becomes an :class:`UnreadableOutput` (an InputError), which the planner
+takes as "changed on disk" and ``brdfgen verify`` reports before going on.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
+import os
+import struct
 import warnings
 from pathlib import Path
 
-from ..io import formats, read
-from ..manifest import fingerprint
+import numpy as np
 
-__all__ = ["fingerprint_file", "read_quietly", "readable_by_io"]
+from ..errors import InputError
+from ..io import formats, merl, merl4d, npy, read
+from ..io.dataset import Axis, Dataset
+from ..manifest import FingerprintStream, fingerprint
+
+__all__ = ["fingerprint_file", "read_quietly", "readable_by_io", "read_existing",
+           "readable_shape",
+           "fingerprint_existing", "UnreadableOutput", "READ_ERRORS", "PIECE_BYTES"]
+
+#: Bytes of a merl4d file read at a time while it is fingerprinted.
+PIECE_BYTES = 16 << 20
+#: What the readers raise for a malformed file: InputError, and, where a reader does not
+#: check a case yet, the exceptions numpy, OpenEXR, json and struct raise for it (an empty
+#: or truncated EXR: RuntimeError; a truncated npy: EOFError or ValueError; a sidecar
+#: without a key: KeyError; an unknown dtype name: TypeError).
+READ_ERRORS = (InputError, OSError, ValueError, KeyError, TypeError, EOFError, RuntimeError,
+               IndexError, struct.error, UserWarning)
+
+
+class UnreadableOutput(InputError):
+    """An output on disk that cannot be read as what it claims to be (damaged, truncated,
+    edited): ``parameter`` is its path, the message what the reader said."""
 
 
 def read_quietly(path):
@@ -47,6 +78,37 @@ def _file_hash(path: Path) -> str:
     return h.hexdigest()
 
 
+def _merl4d_fingerprint(path: Path) -> tuple:
+    """(data hash, summary, dataset) of a merl4d file, its planes read in pieces of at
+    most PIECE_BYTES through the file (the values :func:`brdfgen.manifest.fingerprint`
+    gives for ``merl4d.read(path)``; the reader checks the header and size)."""
+    ds = merl4d.read(path, mmap=True)       # header and size checked; no page touched
+    dtype = ds.data.dtype
+    shape = ds.data.shape
+    c = shape[-1]
+    n = int(ds.data.size // c)
+    with open(path, "rb") as f:
+        h = merl4d.header_length(f.read(merl4d.FIXED.size))
+        stream = FingerprintStream(shape, dtype, ds.channels, ds.axes)
+        le = dtype.newbyteorder("<")
+        step = max(1, PIECE_BYTES // (c * le.itemsize))
+        try:
+            for start in range(0, n, step):
+                k = min(step, n - start)
+                planes = []
+                for ch in range(c):
+                    raw = os.pread(f.fileno(), k * le.itemsize,
+                                   h + (ch * n + start) * le.itemsize)
+                    if len(raw) != k * le.itemsize:
+                        raise InputError(str(path), "merl4d file shrank while it was read")
+                    planes.append(np.frombuffer(raw, le))
+                stream.add(planes)
+            digest, stats = stream.result()
+        finally:
+            stream.close()
+    return digest, stats, ds
+
+
 def fingerprint_file(path) -> dict:
     """{data_hash, hash_of, summary, shape, channels, dtype} of a file brdfgen wrote: the
     canonical hash of its decoded data, or the SHA-256 of its bytes for a type brdfgen.io
@@ -55,8 +117,109 @@ def fingerprint_file(path) -> dict:
     if not readable_by_io(path):
         return {"data_hash": _file_hash(path), "hash_of": "file bytes", "summary": None,
                 "shape": None, "channels": None, "dtype": None}
-    ds = read_quietly(path)
-    digest, stats = fingerprint(ds)
+    with open(path, "rb") as f:
+        head = f.read(16)
+    if merl4d.sniff(head):
+        digest, stats, ds = _merl4d_fingerprint(path)
+    else:
+        ds = read_quietly(path)
+        digest, stats = fingerprint(ds)
     return {"data_hash": digest, "hash_of": "decoded data", "summary": stats,
             "shape": list(ds.data.shape), "channels": list(ds.channels),
             "dtype": ds.data.dtype.name}
+
+
+def _unreadable(path, exc) -> UnreadableOutput:
+    """One line saying what the reader found wrong with ``path``."""
+    if isinstance(exc, InputError):
+        what = str(exc)
+        head = f"{path}: "
+        what = what[len(head):] if what.startswith(head) else what
+    elif isinstance(exc, OSError) and exc.strerror:
+        what = exc.strerror
+    else:
+        what = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+    return UnreadableOutput(str(path), what)
+
+
+def read_existing(path, mmap_merl4d: bool = False):
+    """The dataset of an output already on disk (brdfgen.io.read, warnings as errors;
+    merl4d memory-mapped with ``mmap_merl4d``: header and size checked, no page read);
+    :class:`UnreadableOutput` for whatever the reader raises for a damaged file."""
+    try:
+        if mmap_merl4d:
+            with open(path, "rb") as f:
+                head = f.read(16)
+            if merl4d.sniff(head):
+                return merl4d.read(path, mmap=True)
+        return read_quietly(path)
+    except READ_ERRORS as exc:
+        raise _unreadable(path, exc) from None
+
+
+def _sidecar_doc(path: Path) -> dict:
+    """The JSON object of the sidecar ``<path>.json`` (InputError when missing or not one)."""
+    side = Path(str(path) + ".json")
+    try:
+        doc = json.loads(side.read_bytes())
+    except FileNotFoundError:
+        raise InputError(str(path), f"missing metadata sidecar {side.name}") from None
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise InputError(str(path), f"sidecar {side.name} is not JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise InputError(str(path), f"sidecar {side.name} is not a JSON object")
+    return doc
+
+
+def _npy_shape(path: Path) -> tuple:
+    """The data shape of a brdfgen npy file: its header (and the file's size) checked
+    against the sidecar's layout, the data not read."""
+    arr = np.load(path, mmap_mode="r", allow_pickle=False)
+    doc = _sidecar_doc(path)
+    lay = doc["layout"]
+    axes = [Axis.from_json(a) for a in lay["axes"]]
+    Dataset(np.broadcast_to(np.zeros((), arr.dtype), arr.shape), axes, lay["channels"])
+    return tuple(arr.shape)
+
+
+def _merl_shape(path: Path) -> tuple:
+    """The data shape of a MERL file: its header and size, and its sidecar's dtype when it
+    has one, checked; the data not read."""
+    with open(path, "rb") as f:
+        head = f.read(merl.HEADER_BYTES)
+    if head != merl.HEADER or path.stat().st_size != merl.FILE_SIZE:
+        raise InputError(str(path), "not a MERL .binary of MERL's size (truncated?)")
+    if Path(str(path) + ".json").exists():
+        dtype = np.dtype(_sidecar_doc(path).get("dtype", "float64"))
+        if dtype not in (np.float32, np.float64):
+            raise InputError(str(path), f"MERL sidecar dtype {dtype} is not float32/float64")
+    return merl.SHAPE + (len(merl.CHANNELS),)
+
+
+def readable_shape(path) -> tuple:
+    """The data shape of an output on disk, after the checks that say it is readable
+    without reading its data — header, size and sidecar structure for merl4d, npy and
+    MERL (their data is what the size/mtime check and the data hash vouch for) — or a
+    full read for the others; :class:`UnreadableOutput` for a damaged file."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            head = f.read(16)
+        if merl4d.sniff(head):
+            return tuple(merl4d.read(path, mmap=True).data.shape)
+        if merl.sniff(head) and path.name.lower().endswith(merl.EXTENSIONS):
+            return _merl_shape(path)
+        if path.name.lower().endswith(npy.EXTENSIONS):
+            return _npy_shape(path)
+        return tuple(read_quietly(path).data.shape)
+    except READ_ERRORS as exc:
+        raise _unreadable(path, exc) from None
+
+
+def fingerprint_existing(path) -> dict:
+    """:func:`fingerprint_file` of an output already on disk; :class:`UnreadableOutput`
+    for whatever the reader raises for a damaged file."""
+    try:
+        return fingerprint_file(path)
+    except READ_ERRORS as exc:
+        raise _unreadable(path, exc) from None

@@ -173,11 +173,21 @@ class PartialFile:
 
     # -- finishing --------------------------------------------------------------------
     def commit(self) -> None:
-        """fsync, rename over the final name, remove the journal."""
+        """fsync, rename over the final name, remove the journal (:meth:`seal`, then
+        :meth:`publish`)."""
+        self.seal()
+        self.publish()
+
+    def seal(self) -> None:
+        """Journal what is pending, fsync and close the file: complete under its
+        temporary name (still resumable: a kill now leaves every range journalled)."""
         self.sync()
         os.fsync(self.fd)
         os.close(self.fd)
         self.fd = None
+
+    def publish(self) -> None:
+        """Rename the sealed file over the final name, remove the journal."""
         os.replace(self.tmp, self.path)
         _fsync_dir(self.path.parent)
         self._close_journal(remove=True)
