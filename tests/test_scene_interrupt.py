@@ -118,7 +118,8 @@ def test01_sigkill_mid_table_keeps_old_versions_and_the_rerun_resumes(tmp_path, 
     assert "outputs[0]: out/a.npy skipped, up to date" in out
     entry = json.loads((tmp_path / "scene.manifest.json").read_text())["outputs"]
     resumed = entry["out/b.brdf4d"]["local"]["resumed_cells"]
-    assert resumed >= 3 * 1000 and f"resumed {resumed}" in out
+    journalled = sum(int(e) - int(s) for s, e in (r.split() for r in ranges))
+    assert resumed == journalled and f"resumed {resumed}" in out
     assert _temps(tmp_path) == []
     # ... with the data of an uninterrupted bake
     ref = tmp_path / "ref"

@@ -123,8 +123,8 @@ def test03_dry_run_prints_the_plan_with_reasons_and_writes_nothing(tmp_path, cap
     assert "outputs[2] rough -> out/rough.npy: bake (not baked yet); npy, rusinkiewicz " \
            "6×6×12 (theta_h, theta_d, phi_d), float32 (rough is isotropic: phi_h dropped)" \
            in lines[2]
-    assert lines[-1] == ("plan: 3 to bake, 1 to copy, 0 up to date; manifest "
-                         "scene.manifest.json")
+    assert lines[-1] == ("plan: 3 to bake, 1 to copy, 0 up to date (about under 0.1 s); "
+                         "manifest scene.manifest.json")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]
 
 
@@ -342,16 +342,17 @@ path = "out/dfg.npy"
 
 
 def test10_a_second_bake_of_the_same_scene_is_refused(tmp_path, capsys):
-    import fcntl
+    """The scene lock (filelock, on .scene.toml.lock): a second bake is refused at once,
+    planning needs no lock, and a bake after the first released it runs."""
+    from filelock import FileLock
     scene = _scene(tmp_path)
-    with open(scene, "rb") as f:
-        fcntl.flock(f.fileno(), fcntl.LOCK_EX)       # as a running bake holds it
+    with FileLock(bscene.lock_path(scene)):          # as a running bake holds it
         assert main(["bake", str(scene), "--no-progress"]) == 2
         assert capsys.readouterr().err.endswith(
             f"brdfgen: error: {scene}: another brdfgen bake of this scene is running (it "
-            "holds a lock on the scene file)\n")
+            "holds the lock .scene.toml.lock)\n")
         assert main(["bake", str(scene), "--dry-run"]) == 0       # planning needs no lock
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".scene.toml.lock", "scene.toml"]
     assert main(["bake", str(scene), "--no-progress"]) == 0
 
 

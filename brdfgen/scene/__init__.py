@@ -41,8 +41,9 @@ A material's way from scene file to table file, one module per stage:
    a table's spec checked on the device and its :class:`brdfgen.tables.TableBake`, a
    LUT's bake: what the bake, verify and cluster stages share.
 4. :mod:`~brdfgen.scene.bake` — :func:`bake_scene`: runs the plan here or over a Dask
-   cluster (:mod:`~brdfgen.scene.distributed`), copies identical outputs, rewrites the
-   manifest atomically after every completed output.
+   cluster (:mod:`~brdfgen.scene.distributed`), copies identical outputs, journals each
+   completed output's manifest entry before its file is renamed into place
+   (:mod:`~brdfgen.scene.record`) and writes the manifest once at the end.
 5. :mod:`~brdfgen.scene.verify` — :func:`verify_manifest` (``brdfgen verify``): re-reads
    or re-bakes what a manifest lists and compares it: exact where device and precision
    promise bit-identical output, within the entry's tolerance otherwise.
@@ -51,14 +52,15 @@ Each stage imports only the ones above it (tests/test_architecture.py keeps it s
 """
 
 from ..tables.fingerprint import fingerprint_file
-from .bake import BakeReport, bake_scene, copy_output
-from .errors import SceneError
+from .bake import BakeReport, bake_scene, copy_output, orphans, remove_orphans
+from .errors import SceneError, WriteError
 from .jobs import ModelLuts, bake_lut_dataset, device_identity, verified_spec
 from .load import LUT_FORMATS, LUT_KEYS, SCENE_KEYS, TABLE_KEYS, TOLERANCE_KEYS, Scene, \
-    default_manifest_path, load_scene, plan_outputs, read_scene
+    default_manifest_path, load_scene, lock_path, plan_outputs, read_scene
 from .outputs import KINDS, PRECISIONS, LutOutput, TableOutput, code_identity, \
     content_hash, content_parts
-from .plan import Plan, Step, format_plan, plan_bake
+from .plan import Plan, Step, estimated_seconds, format_plan, plan_bake
+from .record import read_manifest
 from .verify import VerifyResult, output_from_recipe, verify_manifest
 
 __all__ = ["SceneError", "Scene", "TableOutput", "LutOutput", "Step", "Plan", "read_scene",
@@ -67,4 +69,5 @@ __all__ = ["SceneError", "Scene", "TableOutput", "LutOutput", "Step", "Plan", "r
            "content_parts", "verify_manifest", "VerifyResult", "default_manifest_path",
            "SCENE_KEYS", "TABLE_KEYS", "LUT_KEYS", "LUT_FORMATS", "BakeReport",
            "ModelLuts", "device_identity", "code_identity", "content_hash",
-           "output_from_recipe", "KINDS", "PRECISIONS", "TOLERANCE_KEYS"]
+           "output_from_recipe", "KINDS", "PRECISIONS", "TOLERANCE_KEYS", "WriteError",
+           "orphans", "remove_orphans", "lock_path", "read_manifest", "estimated_seconds"]

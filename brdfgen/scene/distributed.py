@@ -19,11 +19,14 @@ How the work is split:
   them at their offsets of the temporary file — when it sees that file, i.e. the file
   system is shared, as on one machine — or returns the arrays for the coordinator to
   write.  The coordinator journals each range once it is on disk (``TableBake.record`` or
-  ``write``) and commits the file when every range is, so a killed coordinator or worker
-  leaves no truncated file.
+  ``write``) and finishes the file when every range is, so a killed coordinator or worker
+  leaves no truncated file.  Chunks finish out of order and some never pass through the
+  coordinator's memory: the table's fingerprint still runs in cell order, reading back
+  from the partial file what it did not see (:class:`~brdfgen.tables.bake.TableBake`).
+  The finished file is published with its manifest entry (``on_done``).
 - LUT outputs are baked whole by a worker (each LUT is small) and the Dataset returned;
-  the coordinator writes it atomically.  Copies of identical outputs stay on the
-  coordinator (no kernel work).
+  the coordinator writes it under a temporary name and publishes it the same way.  Copies
+  of identical outputs stay on the coordinator (no kernel work).
 
 Every cell is computed from its index alone, so the data (and the manifest's data hashes)
 are those of a local bake on the same kind of device.
@@ -40,12 +43,10 @@ import numpy as np
 
 from ..cl.runtime import get_runtime
 from ..errors import DeviceError, InputError
-from ..io import write
 from ..tables.bake import enqueue_chunk
-from ..tables.fingerprint import fingerprint_file
 from ..tables.kernel import TableKernel
 from ..tables.progress import Progress
-from .jobs import bake_lut_dataset, device_identity, table_bake
+from .jobs import bake_lut_dataset, device_identity, stage_dataset, table_bake
 from .outputs import LutOutput
 
 __all__ = ["connect", "bake_steps", "compute_chunk", "worker_identity", "TASKS_PER_WORKER",
@@ -214,10 +215,11 @@ class _TableJob:
             self.bake.write(start, planes)
 
     def finish(self) -> dict:
-        """Commit the file; returns its fingerprint."""
-        self.bake.commit()
+        """Finish the file under its temporary name; returns its fingerprint (the caller
+        publishes it with its manifest entry)."""
+        fp = self.bake.finish()
         self.finished = True
-        return self.bake.fingerprint()
+        return fp
 
 
 def bake_steps(client, steps, luts, *, device=None, budget: tuple | None = None,
@@ -226,8 +228,9 @@ def bake_steps(client, steps, luts, *, device=None, budget: tuple | None = None,
     of ``client``; ``luts`` is the plan's shared model-LUT node
     (:class:`brdfgen.scene.jobs.ModelLuts`); budget: (chunk_bytes, memory_limit), None:
     the outputs' own (:func:`brdfgen.scene.jobs.table_bake`); ``on_done(step, seconds,
-    device, fingerprint, extra, detail)`` is called as each output completes (the
-    manifest update).
+    device, fingerprint, staged, extra, detail)`` is called as each output is finished
+    under its temporary name (``staged``: its TableBake or Staged file), to journal it in
+    the manifest and publish it.
     Returns {"tasks": {worker address: chunk tasks run}, "shared_writes": chunks the
     workers wrote straight into the shared temporary files}."""
     distributed = _require()
@@ -265,7 +268,7 @@ def bake_steps(client, steps, luts, *, device=None, budget: tuple | None = None,
             resumed = job.bake.resumed
             detail = f", {job.bake.cells} cells on the cluster" + (
                 f", resumed {resumed}" if resumed else "")
-            on_done(job.step, time.perf_counter() - job.t0, dev, fp,
+            on_done(job.step, time.perf_counter() - job.t0, dev, fp, job.bake,
                     {"resumed_cells": resumed}, detail)
 
         def refill():
@@ -285,8 +288,12 @@ def bake_steps(client, steps, luts, *, device=None, budget: tuple | None = None,
             res = f.result()
             f.release()
             if kind == "lut":
-                write(what.output.path, res, format=what.output.format)
-                on_done(what, time.perf_counter() - t0, dev, fingerprint_file(what.output.path))
+                staged = stage_dataset(what.output.path, res, what.output.format)
+                try:
+                    on_done(what, time.perf_counter() - t0, dev, staged.fingerprint(), staged)
+                except BaseException:
+                    staged.abandon()
+                    raise
                 continue
             state["in_flight"] -= 1
             start, n, planes, worker = res
@@ -299,11 +306,11 @@ def bake_steps(client, steps, luts, *, device=None, budget: tuple | None = None,
                 finish(what)
             refill()
         bar.close()
-    except BaseException:
+    except BaseException as exc:
         for f in list(owner):
             f.cancel()
         for job in tables:
-            if not job.finished:
-                job.bake.abandon()
+            if not job.bake.committed:
+                job.bake.abandon(error=exc)
         raise
     return {"tasks": dict(counts), "shared_writes": shared}

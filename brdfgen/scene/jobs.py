@@ -1,25 +1,32 @@
 """The work items the later stages share (beneath :mod:`~brdfgen.scene.bake`,
 :mod:`~brdfgen.scene.verify` and :mod:`~brdfgen.scene.distributed`): the device identity
 bit-identical output is promised for, the model LUTs computed once per run, a table
-output's spec checked on the device and its :class:`~brdfgen.tables.bake.TableBake`, and
-a LUT output's bake.
+output's spec checked on the device and its :class:`~brdfgen.tables.bake.TableBake`, a
+LUT output's bake, and :class:`Staged`: a finished output under temporary names, renamed
+into place when its manifest entry is journalled (:mod:`brdfgen.scene.record`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+import secrets
 from pathlib import Path
 
 from .. import lut
 from ..cl.runtime import get_runtime
 from ..errors import BrdfgenError
 from ..io import write
+from ..io.atomic import TEMP_PREFIX
+from ..tables.fingerprint import fingerprint_file
 from ..tables.bake import DEFAULT_CHUNK_BYTES, IN_MEMORY_LIMIT, TableBake, check_request
 from ..tables.spec import TableSpec, table_spec, verified_symmetries
 from .errors import SceneError
 from .outputs import LutOutput, TableOutput
 
 __all__ = ["device_identity", "runtime_identity", "check_precisions", "ModelLuts",
-           "verified_spec", "table_bake", "bake_lut_dataset", "write_lut"]
+           "verified_spec", "table_bake", "bake_lut_dataset", "write_lut", "Staged",
+           "staged_name", "stage_dataset"]
 
 
 def runtime_identity(rt) -> dict:
@@ -112,3 +119,65 @@ def bake_lut_dataset(out: LutOutput, device=None):
 def write_lut(out: LutOutput, path: Path, device=None) -> None:
     """Bake a LUT output and write it to ``path`` (atomically, brdfgen.io)."""
     write(path, bake_lut_dataset(out, device), format=out.format)
+
+
+def staged_name(path: Path) -> Path:
+    """A fresh temporary name beside ``path`` for its next version:
+    ``.brdfgen-tmp-NAME.<16 hex>.part<extension>`` (the extension kept: brdfgen.io picks
+    the reader by it)."""
+    path = Path(path)
+    return path.parent / f"{TEMP_PREFIX}{path.name}.{secrets.token_hex(8)}.part{path.suffix}"
+
+
+def _sidecar(path: Path) -> Path:
+    return Path(str(path) + ".json")
+
+
+class Staged:
+    """A finished output under a temporary name (:func:`staged_name`), with its sidecar
+    (``<tmp>.json``, npy and MERL) if it has one: :meth:`fingerprint` reads it back,
+    :meth:`publish` renames the sidecar, then the data file, into place."""
+
+    def __init__(self, tmp: Path, path: Path):
+        self.tmp, self.path = Path(tmp), Path(path)
+
+    def _renames(self) -> list:
+        side = _sidecar(self.tmp)
+        pairs = [(side, _sidecar(self.path))] if side.exists() else []
+        return pairs + [(self.tmp, self.path)]
+
+    def fingerprint(self) -> dict:
+        """The fingerprint the manifest records (the file as brdfgen.io reads it)."""
+        return fingerprint_file(self.tmp)
+
+    def staged_state(self) -> dict:
+        """{size, mtime_ns} of the data file, which the rename keeps."""
+        st = self.tmp.stat()
+        return {"size": st.st_size, "mtime_ns": st.st_mtime_ns}
+
+    def publish(self) -> None:
+        for src, dst in self._renames():
+            os.replace(src, dst)
+        with contextlib.suppress(OSError):
+            fd = os.open(self.path.parent, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+
+    def abandon(self) -> None:
+        for src, _ in self._renames():
+            with contextlib.suppress(FileNotFoundError):
+                src.unlink()
+
+
+def stage_dataset(path: Path, ds, fmt: str) -> Staged:
+    """``ds`` written (brdfgen.io, format ``fmt``) under a temporary name beside ``path``."""
+    staged = Staged(staged_name(path), path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        write(staged.tmp, ds, format=fmt)
+    except BaseException:
+        staged.abandon()
+        raise
+    return staged

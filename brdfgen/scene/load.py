@@ -22,6 +22,7 @@ from pathlib import Path
 from .. import lut
 from ..errors import InputError
 from ..io import formats
+from ..io.atomic import TEMP_PREFIX
 from ..material import Material
 from ..options import ModelOptions
 from ..tables.bake import DEFAULT_CHUNK_BYTES, FORMATS, IN_MEMORY_LIMIT, check_request
@@ -30,7 +31,7 @@ from .errors import SceneError, rekey
 from .outputs import KINDS, PRECISIONS, LutOutput, TableOutput
 
 __all__ = ["Scene", "load_scene", "plan_outputs", "read_scene", "default_manifest_path",
-           "existing_ancestor", "resolve_lut", "SCENE_KEYS", "TABLE_KEYS", "LUT_KEYS",
+           "existing_ancestor", "resolve_lut", "lock_path", "check_manifest_path", "SCENE_KEYS", "TABLE_KEYS", "LUT_KEYS",
            "LUT_FORMATS", "TOLERANCE_KEYS"]
 
 SCENE_KEYS = ("materials", "outputs")
@@ -70,6 +71,13 @@ def default_manifest_path(scene_path) -> Path:
     """``<scene name>.manifest.json`` beside the scene file."""
     p = Path(scene_path).resolve()
     return p.with_name(p.stem + ".manifest.json")
+
+
+def lock_path(scene_path) -> Path:
+    """The lock file of a scene's bakes (brdfgen.scene.bake.scene_lock): ``.NAME.lock``
+    beside the scene file ``NAME``."""
+    p = Path(scene_path).resolve()
+    return p.with_name(f".{p.name}.lock")
 
 
 _TOML_POS = re.compile(r"\(at line (\d+), column (\d+)\)")
@@ -350,13 +358,68 @@ def load_scene(path, *, out_dir=None, allow_outside: bool = False, manifest=None
         plan.append(out)
     manifest_path = Path(manifest).resolve() if manifest is not None else \
         default_manifest_path(path)
-    if manifest_path in seen:
-        raise SceneError(file, "--manifest", f"{manifest_path} is also the path of "
-                         f"outputs[{seen[manifest_path]}]")
-    _check_writable(file, manifest_path, "--manifest" if manifest is not None
-                    else "manifest", what="manifest")
+    key = "--manifest" if manifest is not None else "manifest"
+    check_manifest_path(file, manifest_path, path.resolve(), seen, key)
+    _check_writable(file, manifest_path, key, what="manifest")
     return Scene(file, path.resolve(), root, manifest_path, materials, plan, chunk_bytes,
                  memory_limit)
+
+
+#: Endings of the names of files brdfgen owns other than outputs: sidecars' JSON is
+#: checked against the outputs (and the files beside it), these never name a manifest.
+_OWNED_SUFFIXES = (".journal", ".lock", ".part", ".toml")
+
+
+def check_manifest_path(file, manifest_path: Path, scene_path: Path, outputs: dict,
+                        key: str = "--manifest") -> None:
+    """Refuse (SceneError naming ``key``) a manifest path that is not the manifest's to
+    take: the scene itself, an output (``outputs``: path -> index) or an output's
+    sidecar, a file brdfgen owns (a temporary, journal or lock file; a scene; a file of a
+    brdfgen.io format, by its extension or its content; the sidecar of such a file), so
+    that writing the manifest can never replace one of them."""
+    name = manifest_path.name
+
+    def refuse(what: str):
+        raise SceneError(file, key, f"{manifest_path} is {what}; the manifest must be a "
+                         "file of its own (e.g. SCENE.manifest.json beside the scene)")
+
+    if manifest_path == scene_path:
+        refuse("the scene file itself")
+    if manifest_path in outputs:
+        refuse(f"the path of outputs[{outputs[manifest_path]}]")
+    for out, i in outputs.items():
+        if manifest_path == Path(str(out) + ".json"):
+            refuse(f"the sidecar of outputs[{i}] ({out.name})")
+    if manifest_path == lock_path(scene_path):
+        refuse("the scene's lock file")
+    if name.startswith(TEMP_PREFIX):
+        refuse(f"named like brdfgen's temporary files ({TEMP_PREFIX}*)")
+    exts = [e for m in formats().values() for e in getattr(m, "EXTENSIONS", ())]
+    lower = name.lower()
+    for ext in exts + list(_OWNED_SUFFIXES):
+        if lower.endswith(ext):
+            refuse(f"named like a file brdfgen reads or writes (*{ext})")
+    if lower.endswith(".json"):
+        data_file = manifest_path.with_name(name[:-len(".json")])
+        if data_file.is_file() and _is_brdfgen_file(data_file):
+            refuse(f"the sidecar of {data_file.name}")
+    if manifest_path.is_file() and _is_brdfgen_file(manifest_path):
+        refuse("a table or LUT file")
+
+
+def _is_brdfgen_file(path: Path) -> bool:
+    """Whether ``path`` is a file of a brdfgen.io format (by extension or content)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(64)
+    except OSError:
+        return False
+    for module in formats().values():
+        sniff = getattr(module, "sniff", None)
+        if (sniff is not None and sniff(head)) or path.name.lower().endswith(
+                tuple(getattr(module, "EXTENSIONS", ()))):
+            return True
+    return False
 
 
 def plan_outputs(scene_path, chunk_bytes: int = DEFAULT_CHUNK_BYTES,

@@ -3,9 +3,12 @@
 Every output gets a content hash (:mod:`brdfgen.scene.outputs`); outputs with equal
 hashes are one bake, the others are copied from it.  An output whose hash matches its
 manifest entry and whose file is readable (and unchanged since, by size and mtime, or
-else by its data hash) is skipped.  Tables in the ``fgd`` / ``fgd_tir`` energy modes
-depend on the model's FGD/TIR LUTs, computed once per run for all of them.  The free
-disk space is checked against the outputs to write.  No kernel work happens here.
+else by its data hash) is skipped; a damaged one (any error its reader raises,
+:func:`brdfgen.tables.fingerprint.read_existing`) is "changed on disk" and baked again.
+Tables in the ``fgd`` / ``fgd_tir`` energy modes depend on the model's FGD/TIR LUTs,
+computed once per run for all of them.  The free disk space is checked against the
+outputs to write, and each bake's time is estimated (:func:`estimated_seconds`).  No
+kernel work happens here.
 """
 
 from __future__ import annotations
@@ -16,14 +19,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import InputError
-from ..io import merl4d
-from ..manifest import MANIFEST_VERSION, load_manifest
-from ..tables.fingerprint import fingerprint_file, read_quietly, readable_by_io
+from ..manifest import MANIFEST_VERSION
+from ..tables.fingerprint import UnreadableOutput, fingerprint_existing, readable_by_io, \
+    readable_shape
 from .errors import SceneError
 from .load import Scene, existing_ancestor
 from .outputs import TableOutput, content_hash, content_parts
+from .record import read_manifest
 
-__all__ = ["Step", "Plan", "plan_bake", "format_plan", "local_state", "format_size"]
+__all__ = ["Step", "Plan", "plan_bake", "format_plan", "local_state", "format_size",
+           "estimated_seconds", "format_seconds", "TABLE_CELLS_PER_SECOND",
+           "DISK_BYTES_PER_SECOND", "LUT_NODES_PER_SECOND"]
 
 
 @dataclass
@@ -56,33 +62,23 @@ class Plan:
     manifest: dict
     model_luts: dict
     force: bool = False
+    #: a journal of a killed bake was found (and applied to ``manifest``)
+    journal: bool = False
 
     def count(self, action: str) -> int:
         return sum(s.action == action for s in self.steps)
 
 
-def _load_existing_manifest(scene: Scene, force: bool) -> dict:
+def _load_existing_manifest(scene: Scene, force: bool) -> tuple[dict, bool]:
+    """(the manifest with a killed bake's journal applied, whether a journal was there)."""
     fresh = {"brdfgen_manifest": MANIFEST_VERSION, "outputs": {}}
-    if not scene.manifest_path.exists():
-        return fresh
     try:
-        return load_manifest(scene.manifest_path)
+        return read_manifest(scene.manifest_path)
     except InputError as exc:
         if force:
-            return fresh
+            return fresh, False
         raise SceneError(scene.manifest_path, None, f"{str(exc).split(': ', 1)[-1]}; move it "
                          "away or pass --force to rebuild it") from None
-
-
-def _open_for_check(path: Path):
-    """The file opened as the skip check needs it: fully decoded, except merl4d, which is
-    memory-mapped (its header parsed and its size checked against it — what "readable"
-    means for a streamed table that may be gigabytes)."""
-    with open(path, "rb") as f:
-        head = f.read(16)
-    if merl4d.sniff(head):
-        return merl4d.read(path, mmap=True)
-    return read_quietly(path)
 
 
 def local_state(path: Path) -> dict:
@@ -108,16 +104,19 @@ def _disk_state(out, entry, h: str, parts: dict):
     try:
         now = local_state(path)
         if readable_by_io(path):
-            ds = _open_for_check(path)
-            if entry.get("shape") is not None and list(ds.data.shape) != entry["shape"]:
-                return False, f"file on disk has shape {list(ds.data.shape)}, the manifest " \
+            # the one read of an existing output: a damaged file is "changed on disk"
+            shape = list(readable_shape(path))
+            if entry.get("shape") is not None and shape != entry["shape"]:
+                return False, f"file on disk has shape {shape}, the manifest " \
                               f"{entry['shape']}", None
         if now["size"] == local.get("size") and now["mtime_ns"] == local.get("mtime_ns"):
             return True, f"up to date (content hash {h[:12]} matches the manifest, file " \
                          "readable)", None
-        fp = fingerprint_file(path)
-    except (InputError, OSError, ValueError, UserWarning) as exc:
-        return False, f"file unreadable ({exc})", None
+        fp = fingerprint_existing(path)
+    except UnreadableOutput as exc:
+        return False, f"changed on disk: file unreadable ({exc})", None
+    except OSError as exc:
+        return False, f"changed on disk: file unreadable ({exc.strerror or exc})", None
     if fp["data_hash"] == entry.get("data_hash"):
         return True, f"up to date (content hash {h[:12]} matches; file touched, data " \
                      "unchanged)", now
@@ -131,7 +130,7 @@ def plan_bake(scene: Scene, *, force: bool = False, check_disk: bool = True) -> 
     check_disk: refuse (SceneError) when the files to write would not fit on disk.
     No kernel work; reads the manifest and the existing outputs' headers.
     """
-    manifest = _load_existing_manifest(scene, force)
+    manifest, journal = _load_existing_manifest(scene, force)
     entries = manifest.get("outputs", {})
     info = []
     for out in scene.outputs:
@@ -163,7 +162,7 @@ def plan_bake(scene: Scene, *, force: bool = False, check_disk: bool = True) -> 
     for s in ordered:
         for name in s.needs:
             model_luts.setdefault(name, []).append(s.output.label)
-    plan = Plan(scene, ordered, manifest, model_luts, force)
+    plan = Plan(scene, ordered, manifest, model_luts, force, journal)
     if check_disk:
         _check_disk(plan)
     return plan
@@ -175,6 +174,54 @@ def format_size(n: float) -> str:
         if n >= scale:
             return f"{n / scale:.1f} {unit}"
     return f"{int(n)} B"
+
+
+#: Rates of :func:`estimated_seconds`, measured on the reference machine (2-core PoCL CPU
+#: device; docs/performance.md): table cells per second per interface of the row or
+#: per-cell evaluation, end to end without the disk; the disk's sequential write rate;
+#: LUT quadrature nodes (cells × samples²) per second.
+TABLE_CELLS_PER_SECOND = {"rows": 1.0e8, "cells": 3.0e7}
+DISK_BYTES_PER_SECOND = 3.5e8
+LUT_NODES_PER_SECOND = 4.0e6
+
+
+def estimated_seconds(out) -> float:
+    """About how long baking ``out`` takes on the reference machine: for a table, its
+    cells at the rate of its evaluation path per interface plus its bytes at the disk's
+    rate; for a LUT, its quadrature nodes (cells × samples²).  A guide for the plan (a
+    factor of ~2 on other machines of that class), not a limit."""
+    if isinstance(out, TableOutput):
+        from ..model import TABLE_LOBE_CACHE_NODES
+        from ..tables.kernel import table_evaluation
+        ev = table_evaluation(out.material, out.spec, out.options, TABLE_LOBE_CACHE_NODES)
+        rate = TABLE_CELLS_PER_SECOND.get(ev, TABLE_CELLS_PER_SECOND["cells"])
+        interfaces = max(1, len(out.material.interfaces))
+        factor = 2.0 if out.precision == "float64" else 1.0
+        return out.spec.n_cells * interfaces * factor / rate + \
+            out.estimated_bytes() / DISK_BYTES_PER_SECOND
+    spec = out.spec
+    if spec is None:
+        return 0.0
+    cells = 1
+    for n in spec.resolution:
+        cells *= int(n)
+    return cells * int(spec.samples) ** 2 / LUT_NODES_PER_SECOND
+
+
+def format_seconds(s: float) -> str:
+    """A duration as printed: "under 0.1 s", "0.4 s", "12 s", "3.5 min", "2.1 h",
+    "4.0 days"."""
+    if s < 0.1:
+        return "under 0.1 s"
+    if s < 10:
+        return f"{s:.1f} s"
+    if s < 90:
+        return f"{s:.0f} s"
+    if s < 90 * 60:
+        return f"{s / 60:.1f} min"
+    if s < 48 * 3600:
+        return f"{s / 3600:.1f} h"
+    return f"{s / 86400:.1f} days"
 
 
 def _free_bytes(path: Path) -> int:
@@ -225,7 +272,8 @@ def format_plan(plan: Plan) -> list:
         if s.action == "bake":
             extra = f"; needs model LUT {', '.join(s.needs)}" if s.needs else ""
             lines.append(f"{head}: bake ({s.reason}); {what}, about "
-                         f"{format_size(out.estimated_bytes())}{extra}")
+                         f"{format_size(out.estimated_bytes())} and "
+                         f"{format_seconds(estimated_seconds(out))}{extra}")
         elif s.action == "copy":
             src = s.source
             same = f"material identical to {src.name!r}, same spec" if isinstance(
@@ -235,6 +283,9 @@ def format_plan(plan: Plan) -> list:
             lines.append(f"{head}: skip, {s.reason}")
     for name, labels in plan.model_luts.items():
         lines.append(f"model LUT {name}: computed once, in memory, for {', '.join(labels)}")
+    total = sum(estimated_seconds(s.output) for s in plan.steps if s.action == "bake")
     lines.append(f"plan: {plan.count('bake')} to bake, {plan.count('copy')} to copy, "
-                 f"{plan.count('skip')} up to date; manifest {scene.show(scene.manifest_path)}")
+                 f"{plan.count('skip')} up to date"
+                 + (f" (about {format_seconds(total)})" if plan.count("bake") else "")
+                 + f"; manifest {scene.show(scene.manifest_path)}")
     return lines

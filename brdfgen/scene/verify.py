@@ -18,15 +18,17 @@ from pathlib import Path
 
 from ..cl.runtime import get_runtime
 from ..errors import InputError
-from ..manifest import compare_datasets, compare_summaries, load_manifest
+from ..manifest import compare_datasets, compare_summaries
 from ..material import Material
 from ..options import ModelOptions
-from ..tables.fingerprint import fingerprint_file, read_quietly
+from ..tables.fingerprint import UnreadableOutput, fingerprint_existing, fingerprint_file, \
+    read_existing, read_quietly
 from ..tables.spec import table_spec
 from .errors import SceneError, rekey
 from .jobs import ModelLuts, device_identity, table_bake, write_lut
 from .load import resolve_lut
 from .outputs import KINDS, LutOutput, TableOutput
+from .record import read_manifest
 
 __all__ = ["verify_manifest", "VerifyResult", "output_from_recipe"]
 
@@ -100,10 +102,15 @@ def verify_manifest(manifest_path, *, rebake: bool = False, device=None, locate:
     ``rtol``/``atol``) against the file on disk when that still matches the manifest, or
     against the manifest's summary statistics when the file is gone (a CI job holding only
     the manifest).  ``keep``: folder for the re-baked files (default: a temporary folder,
-    removed afterwards).  Outputs of one content hash are re-baked once.
+    removed afterwards; InputError naming ``--keep`` when it is not a folder that can be
+    made).  Outputs of one content hash are re-baked once.  A damaged file (whatever its
+    reader raises) is reported as drift and the later outputs are still checked.  The
+    journal of a bake that was killed is applied first (:mod:`brdfgen.scene.record`).
     """
     manifest_path = Path(manifest_path)
-    doc = load_manifest(manifest_path)
+    if keep is not None:
+        _check_keep(Path(keep))
+    doc, _ = read_manifest(manifest_path, missing_ok=False)
     base = manifest_path.resolve().parent
     file = str(manifest_path)
     entries = sorted(doc["outputs"].items(),
@@ -141,6 +148,17 @@ def verify_manifest(manifest_path, *, rebake: bool = False, device=None, locate:
     return result
 
 
+def _check_keep(folder: Path) -> None:
+    """InputError naming --keep unless ``folder`` is a folder or can be made one."""
+    p = folder
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    if p.exists() and not p.is_dir():
+        what = "is a file" if p == folder else f"lies under the file {p}"
+        raise InputError("--keep", f"{folder} {what}, not a folder; give a folder for the "
+                         "re-baked files")
+
+
 def _verify_entry(entry, out, path, rebake, locate, here, rtol, atol, rebake_of, key):
     """(ok, lines) of one manifest entry (:func:`verify_manifest`)."""
     lines, ok = [], True
@@ -151,10 +169,10 @@ def _verify_entry(entry, out, path, rebake, locate, here, rtol, atol, rebake_of,
     on_disk = None
     if path.is_file():
         try:
-            on_disk = fingerprint_file(path)
-        except (InputError, OSError, ValueError, UserWarning) as exc:
+            on_disk = fingerprint_existing(path)
+        except UnreadableOutput as exc:
             ok = False
-            lines.append(f"file unreadable: {exc}")
+            lines.append(f"file changed on disk: unreadable ({exc})")
     elif not rebake:
         ok = False
         lines.append("file missing")
@@ -171,7 +189,7 @@ def _verify_entry(entry, out, path, rebake, locate, here, rtol, atol, rebake_of,
             ref = rebake_of(key)
             ref_fp = fingerprint_file(ref)
             same_ref = ref_fp["data_hash"] == expected
-            d = compare_datasets(read_quietly(ref), read_quietly(path),
+            d = compare_datasets(read_quietly(ref), read_existing(path),
                                  0.0 if same_ref else r_tol, 0.0 if same_ref else a_tol)
             what = "a re-bake (which reproduces the manifest)" if same_ref else \
                 "a re-bake on this device (which itself differs from the manifest)"
@@ -186,7 +204,7 @@ def _verify_entry(entry, out, path, rebake, locate, here, rtol, atol, rebake_of,
             ok = False
             why = "same device and precision: bit-identical output expected"
             if disk_ok:
-                d = compare_datasets(read_quietly(path), read_quietly(new))
+                d = compare_datasets(read_existing(path), read_quietly(new))
                 lines.append(f"re-bake differs ({why}): {d.message}")
             else:
                 lines.append(f"re-bake's data hash {new_fp['data_hash'][:16]}… differs "
@@ -197,7 +215,7 @@ def _verify_entry(entry, out, path, rebake, locate, here, rtol, atol, rebake_of,
         else:
             where = f"device {entry.get('device_id')!r} / {entry.get('precision')}"
             if disk_ok:
-                d = compare_datasets(read_quietly(path), read_quietly(new), r_tol, a_tol)
+                d = compare_datasets(read_existing(path), read_quietly(new), r_tol, a_tol)
                 lines.append(f"re-bake vs the file from {where}: {d.message}")
             else:
                 d = compare_summaries(entry.get("summary") or {}, new_fp["summary"],
