@@ -111,7 +111,8 @@ class _Stats:
         """Channel ``c`` of one block: its values as a contiguous float64 array.  The
         block's finite values are summed as one contiguous array (numpy's pairwise sum),
         so the total is the same whichever way the values reached here."""
-        total = x.sum()
+        with np.errstate(invalid="ignore", over="ignore"):     # inf - inf: a probe
+            total = x.sum()
         if np.isfinite(total):
             # a finite sum means every value is finite (inf and nan propagate): x is
             # the finite values already, no copy

@@ -7,8 +7,10 @@ previous implementation (the layered recursion re-run for every cell, i.e. no lo
 write-bandwidth kernel (GB/s), plus the disk's sequential write speed.
 
 Workloads: the 90×180×90×180 anisotropic 3-interface table (``--quick``: 45×90×45×90),
-the isotropic MERL table, each default LUT (when brdfgen.lut is installed), the Monte
-Carlo reference at a fixed sample count.  ``-o DIR`` also writes scaling plots (time
+the isotropic MERL table, the scene pipeline around that table (``brdfgen bake`` against
+the table alone, peak RSS, 250 against 1000 small outputs — 50 / 200 quick — and a no-op
+bake: :mod:`brdfgen.bench.bake`), each default LUT (when brdfgen.lut is installed), the
+Monte Carlo reference at a fixed sample count.  ``-o DIR`` also writes scaling plots (time
 against table size over 4 sizes spanning > 100×, and against the number of interfaces 1–4)
 and ``perf.md``.
 """
@@ -360,6 +362,11 @@ def run(args) -> int:
             m3, QUICK), rt, lines)
         iso = Material.from_toml(scene, "rough_gold")
         table_workload(iso, None, rt, tmp, limits, disk, lines, fmt="merl")
+        lines.append("")
+        # the scene pipeline around the table (brdfgen/bench/bake.py)
+        from .bake import pipeline_rows
+        pipeline_rows(lines, tmp, res, (50, 200) if quick else (250, 1000),
+                      repeat=max(1, min(getattr(args, "repeat", 3), 3)))
     lines.append("")
     lut_lines(lines)
     mc_lines(rt, lines)

@@ -1,0 +1,157 @@
+"""The scene pipeline's rows of ``brdfgen bench perf`` (issue 14, "bakes whose wall time is
+the table's"): each measured side by side in one run, in fresh processes, so the wall
+times include the Python start and the peak RSS is the kernel's ``ru_maxrss`` of the
+process — what ``/usr/bin/time -v`` reports as "Maximum resident set size", file-backed
+pages (a memory-mapped read-back) included.
+
+- ``brdfgen bake`` of the standard table (one merl4d output of the benchmark stack)
+  against :func:`brdfgen.tables.bake_table` of the same table alone: wall and peak RSS;
+- a scene of N small table outputs against one of 4 N (the manifest's cost per output);
+- a no-op ``brdfgen bake`` (everything up to date) of the example scene.
+
+Runs alternate between the variants and each is repeated; the report gives the best and
+the spread (max / min) of every variant.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["pipeline_rows", "run_measured", "standard_scene", "many_outputs_scene"]
+
+_EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "scene.toml"
+#: The benchmark stack of examples/scene.toml.
+STANDARD_MATERIAL = "double_coated_brushed_gold"
+
+_TABLE_ALONE = r"""
+import sys
+from brdfgen import Material
+from brdfgen.tables import bake_table, table_spec
+m = Material.from_toml(sys.argv[1], sys.argv[2])
+res = tuple(int(n) for n in sys.argv[3].split(","))
+bake_table(m, table_spec(m, res, format="merl4d"), sys.argv[4], "merl4d", progress=False,
+           resume=False)
+"""
+
+
+def run_measured(argv, cwd=None) -> tuple:
+    """Run ``argv``; (wall seconds, peak RSS MiB, return code).  The peak RSS is the
+    child's ru_maxrss from wait4 (kB on Linux), as /usr/bin/time -v reports it."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(argv, cwd=cwd, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    err = proc.stderr.read().decode(errors="replace")
+    proc.stderr.close()
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(map(str, argv))} exited {proc.returncode}: {err[-2000:]}")
+    return wall, usage.ru_maxrss / 1024, proc.returncode
+
+
+def _brdfgen(*args) -> list:
+    return [sys.executable, "-m", "brdfgen.cli", *map(str, args)]
+
+
+def standard_scene(folder: Path, resolution) -> Path:
+    """A scene with the materials of examples/scene.toml and one output: the benchmark
+    stack's merl4d table at ``resolution``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    text = _EXAMPLES.read_text().split("[[outputs]]", 1)[0]
+    res = ", ".join(str(n) for n in resolution)
+    text += (f'\n[[outputs]]\nmaterial = "{STANDARD_MATERIAL}"\nkind = "table"\n'
+             f'format = "merl4d"\nresolution = [{res}]\npath = "out/standard.brdf4d"\n')
+    scene = folder / "standard.toml"
+    scene.write_text(text)
+    return scene
+
+
+def many_outputs_scene(folder: Path, n: int) -> Path:
+    """A scene of ``n`` small table outputs (4×8×4×8 merl4d), each of its own material
+    (one anisotropic gold interface, α_x stepped), so each is a bake of its own."""
+    folder.mkdir(parents=True, exist_ok=True)
+    parts = []
+    for i in range(n):
+        ax = 0.2 + 0.5 * i / max(n, 1)
+        parts.append(f'[materials.m{i}]\nlayers = [{{ type = "conductor", ior = "Au", '
+                     f'alpha = [{ax:.6f}, 0.1] }}]\n')
+    for i in range(n):
+        parts.append(f'[[outputs]]\nmaterial = "m{i}"\nkind = "table"\nformat = "merl4d"\n'
+                     f'resolution = [4, 8, 4, 8]\npath = "out/t{i:05d}.brdf4d"\n')
+    scene = folder / f"many{n}.toml"
+    scene.write_text("\n".join(parts))
+    return scene
+
+
+def _spread(xs) -> str:
+    return f"{min(xs):.2f} s (spread {max(xs) / min(xs):.2f}×, {len(xs)} runs)"
+
+
+def pipeline_rows(lines, tmp: Path, resolution, outputs=(250, 1000), repeat: int = 3,
+                  noop_scene: Path | None = None) -> dict:
+    """Append the pipeline's rows to ``lines`` (Markdown) and return the numbers:
+    the standard table at ``resolution`` baked alone and by ``brdfgen bake``; scenes of
+    ``outputs`` = (N, M) small outputs; a no-op bake of ``noop_scene`` (default: a copy
+    of examples/scene.toml)."""
+    tmp = Path(tmp)
+    res = ",".join(str(n) for n in resolution)
+    scene = standard_scene(tmp / "standard", resolution)
+    alone_out = tmp / "standard" / "alone.brdf4d"
+    alone, bake = [], []
+    for _ in range(repeat):
+        alone.append(run_measured([sys.executable, "-c", _TABLE_ALONE, str(_EXAMPLES),
+                                   STANDARD_MATERIAL, res, str(alone_out)]))
+        alone_out.unlink()
+        bake.append(run_measured(_brdfgen("bake", scene, "--force", "--no-progress")))
+    shutil.rmtree(tmp / "standard")
+    t_alone = [w for w, _, _ in alone]
+    t_bake = [w for w, _, _ in bake]
+    rss_alone = max(r for _, r, _ in alone)
+    rss_bake = max(r for _, r, _ in bake)
+    d = {"alone_s": min(t_alone), "bake_s": min(t_bake), "ratio": min(t_bake) / min(t_alone),
+         "rss_alone_mib": rss_alone, "rss_bake_mib": rss_bake}
+
+    many = {}
+    for n in outputs:
+        times = []
+        for _ in range(max(1, repeat - 1)):
+            sc = many_outputs_scene(tmp / f"many{n}", n)
+            times.append(run_measured(_brdfgen("bake", sc, "--no-progress"))[0])
+            shutil.rmtree(tmp / f"many{n}")
+        many[n] = times
+    n0, n1 = outputs
+    d["many"] = {n: min(t) for n, t in many.items()}
+    d["many_ratio"] = min(many[n1]) / min(many[n0])
+
+    ex = tmp / "example"
+    ex.mkdir()
+    noop_file = ex / "scene.toml"
+    shutil.copy(_EXAMPLES if noop_scene is None else noop_scene, noop_file)
+    run_measured(_brdfgen("bake", noop_file, "--no-progress"))
+    noop = [run_measured(_brdfgen("bake", noop_file, "--no-progress"))[0]
+            for _ in range(repeat)]
+    shutil.rmtree(ex)
+    d["noop_s"] = min(noop)
+    noop_name = "examples/scene.toml" if noop_scene is None else Path(noop_scene).name
+
+    lines.append(f"### The scene pipeline (`brdfgen bake`, fresh processes, best of {repeat})")
+    lines.append("")
+    lines.append("| path | time | peak RSS | ratio |")
+    lines.append("|---|---|---|---|")
+    lines.append(f"| standard table {res.replace(',', '×')} merl4d, `bake_table` alone | "
+                 f"{_spread(t_alone)} | {rss_alone:.0f} MiB | 1 |")
+    lines.append(f"| the same table by `brdfgen bake --force` (plan, fingerprint, manifest) | "
+                 f"{_spread(t_bake)} | {rss_bake:.0f} MiB | {d['ratio']:.2f}× the table alone |")
+    lines.append(f"| scene of {n0} small outputs (4×8×4×8 merl4d) | {_spread(many[n0])} | | 1 |")
+    lines.append(f"| scene of {n1} small outputs | {_spread(many[n1])} | | "
+                 f"{d['many_ratio']:.2f}× ({n1 // n0}× the outputs) |")
+    lines.append(f"| no-op `brdfgen bake` of {noop_name} (everything up to date) | "
+                 f"{_spread(noop)} | | |")
+    lines.append("")
+    return d
