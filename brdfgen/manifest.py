@@ -122,11 +122,17 @@ class _Stats:
             total = xf.sum()
         self.non_finite[c] += int(x.size - xf.size)
         if xf.size:
-            self.lo[c] = min(self.lo[c], float(xf.min()))
-            self.hi[c] = max(self.hi[c], float(xf.max()))
-            self.total[c] += float(total)
-            self.finite[c] += int(xf.size)
-            self.negative[c] += int(np.count_nonzero(xf < 0))
+            self.add_finite(c, total, xf.min(), xf.max(), int(np.count_nonzero(xf < 0)),
+                            xf.size)
+
+    def add_finite(self, c: int, total, lo, hi, negative: int, n: int) -> None:
+        """Channel ``c`` of a block of ``n`` values, all finite: their sum (numpy's
+        pairwise sum of the float64 values), min, max and count of negative values."""
+        self.lo[c] = min(self.lo[c], float(lo))
+        self.hi[c] = max(self.hi[c], float(hi))
+        self.total[c] += float(total)
+        self.finite[c] += int(n)
+        self.negative[c] += int(negative)
 
     def result(self) -> dict:
         out = {}
@@ -212,7 +218,11 @@ class FingerprintStream:
         """The summary's share of cells [pos, pos + n) (one array per channel): each
         block's channels are converted into float64 buffers kept for the whole stream and
         summed once the block is complete (on the summary thread, in call order, so the
-        partial block lives here alone)."""
+        partial block lives here alone).  Min, max and the negative count are taken on
+        the pieces in their own dtype (the same values: the conversion is exact and
+        monotonic); a block with a non-finite value, or whose min or max is a zero (whose
+        sign a tie could pick either way), is summarised from its float64 values as
+        :meth:`_Stats.add` does."""
         n = len(planes[0])
         at, end = pos, pos + n
         while at < end:
@@ -220,16 +230,27 @@ class FingerprintStream:
                 s, e = next(self._spans)
                 if self._bufs is None or len(self._bufs[0]) < e - s:
                     self._bufs = [np.empty(e - s, np.float64) for _ in planes]
-                self._block = [s, e, 0]
-            s, e, filled = self._block
+                self._block = [s, e, 0, [[math.inf, -math.inf, 0] for _ in planes]]
+            s, e, filled, part = self._block
             take = min(end, e) - at
             lo = at - pos
-            for b, p in zip(self._bufs, planes):
-                b[filled:filled + take] = p[lo:lo + take]
+            with np.errstate(invalid="ignore"):
+                for b, p, acc in zip(self._bufs, planes, part):
+                    piece = p[lo:lo + take]
+                    b[filled:filled + take] = piece
+                    acc[0] = min(acc[0], piece.min())
+                    acc[1] = max(acc[1], piece.max())
+                    acc[2] += int(np.count_nonzero(piece < 0))
             filled += take
             if filled == e - s:
-                for c, b in enumerate(self._bufs):
-                    self._stats.add_channel(c, b[:filled])
+                for c, (b, (mn, mx, neg)) in enumerate(zip(self._bufs, part)):
+                    x = b[:filled]
+                    with np.errstate(invalid="ignore", over="ignore"):
+                        total = x.sum()
+                    if np.isfinite(total) and mn != 0 and mx != 0:
+                        self._stats.add_finite(c, total, mn, mx, neg, filled)
+                    else:
+                        self._stats.add_channel(c, x)
                 self._block = None
             else:
                 self._block[2] = filled

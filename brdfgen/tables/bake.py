@@ -221,6 +221,8 @@ class TableBake:
     the journal key.  luts: the packed LUTs the kernel gets (part of the journal key;
     None: the layered model's own).  resume: continue a partial file of the same bake.
     lobe_cache_nodes, evaluation: as :func:`bake_table`'s ("auto" resolved here).
+    fingerprint: compute :meth:`fingerprint` while writing (what a manifest needs;
+    :func:`bake_table` does without).
 
     The steps, in order: :meth:`open`, :meth:`chunks`, :meth:`write` per chunk (or
     :meth:`record` for a chunk another process wrote into the :meth:`shared` partial
@@ -232,8 +234,9 @@ class TableBake:
     def __init__(self, material: Material, spec: TableSpec, path, format: str,
                  options: ModelOptions, precision: str, device: str, plan: BakePlan, *,
                  luts=None, resume: bool = True, lobe_cache_nodes: int = TABLE_LOBE_CACHE_NODES,
-                 evaluation: str = "auto"):
+                 evaluation: str = "auto", fingerprint: bool = True):
         self.material, self.spec, self.path, self.format = material, spec, Path(path), format
+        self.fingerprinted = fingerprint
         self.options, self.precision, self.device, self.plan = options, precision, device, plan
         self.luts, self.resume, self.lobe_cache_nodes = luts, resume, lobe_cache_nodes
         self.evaluation = table_evaluation(material, spec, options, lobe_cache_nodes) \
@@ -268,7 +271,7 @@ class TableBake:
         done = self.sink.open(self.cells)
         self.resumed = self.done = sum(e - s for s, e in done)
         self._missing = missing_ranges(done, self.cells)
-        self._stream = self.sink.stream()
+        self._stream = self.sink.stream() if self.fingerprinted else None
         self._fp_at, self._fp_later = 0, []
         self._on_disk(done)
         return done
@@ -343,7 +346,11 @@ class TableBake:
             st = self._stream
             shape, channels, dtype = list(st.shape), list(st.channels), st.dtype.name
         else:
-            digest, stats, shape, channels, dtype = self.sink.prepare()
+            fp = self.sink.prepare(fingerprint=self.fingerprinted)
+            self.prepared = True
+            if fp is None:                  # not fingerprinted (bake_table)
+                return None
+            digest, stats, shape, channels, dtype = fp
         self._fp = {"data_hash": digest, "hash_of": "decoded data", "summary": stats,
                     "shape": shape, "channels": channels, "dtype": dtype}
         self.prepared = True
@@ -375,6 +382,8 @@ class TableBake:
         if not self.prepared:
             raise BrdfgenError(f"{self.path}: fingerprint of a table bake that is not "
                                "finished")
+        if self._fp is None:
+            raise BrdfgenError(f"{self.path}: a table bake made without fingerprint=True")
         return self._fp
 
     def abandon(self, keep: bool | None = None, error: BaseException | None = None) -> bool:
@@ -522,7 +531,7 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     rt = get_runtime(device)
     bake = TableBake(material, spec, path, format, options, precision, rt.name, plan,
                      luts=luts, resume=resume, lobe_cache_nodes=lobe_cache_nodes,
-                     evaluation=evaluation)
+                     evaluation=evaluation, fingerprint=False)
     result = bake.compute(rt, progress)
     result.seconds = time.perf_counter() - t0      # the whole call, the spec's check included
     return result

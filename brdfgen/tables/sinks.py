@@ -23,6 +23,7 @@ in memory anyway).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import io
 import json
 import os
@@ -33,7 +34,8 @@ import numpy as np
 from ..io import exr, merl, merl4d, npy
 from ..io.atomic import TEMP_PREFIX, atomic_write_bytes
 from ..io.dataset import Axis, Dataset
-from ..manifest import FingerprintStream, fingerprint
+from ..manifest import FingerprintStream
+from ..manifest import fingerprint as dataset_fingerprint
 from .journal import PartialFile
 
 __all__ = ["open_sink"]
@@ -85,7 +87,9 @@ class _FileSink:
     def sync(self) -> None:
         self.partial.sync()
 
-    def prepare(self, raw_digests=()) -> None:
+    def prepare(self, raw_digests=(), fingerprint: bool = False) -> None:
+        """Sidecars (``raw_digests``: the npy data's hash, from the stream), then seal;
+        the fingerprint, if any, came from the stream (None here)."""
         self.partial.sync()
         self.before_commit(self.partial, list(raw_digests))
         self.partial.seal()
@@ -128,15 +132,18 @@ class _MemorySink:
     def sync(self) -> None:
         """Nothing is on disk before the commit."""
 
-    def prepare(self, raw_digests=()) -> tuple:
+    def prepare(self, raw_digests=(), fingerprint: bool = True) -> tuple | None:
         """Write the table to the temporary file; returns (data hash, summary, dataset
-        shape, channels, dtype) of that file as brdfgen.io reads it."""
+        shape, channels, dtype) of that file as brdfgen.io reads it (None without
+        ``fingerprint``)."""
         ds = Dataset(self.data.reshape(self.spec.shape + (len(self.spec.channels),)),
                      list(self.spec.axes), self.spec.channels, self.meta)
         exr.write(self.staged, ds)
         self.data = ds = None
+        if not fingerprint:
+            return None
         back = exr.read(self.staged)
-        digest, stats = fingerprint(back)
+        digest, stats = dataset_fingerprint(back)
         return digest, stats, list(back.data.shape), list(back.channels), back.data.dtype.name
 
     def publish(self) -> None:
@@ -228,9 +235,16 @@ def _npy_sink(path, key, spec, dtype, meta, resume):
 
     def sidecar(partial, raw):
         # the same sidecar npy.write makes: layout, metadata, SHA-256 of the array bytes
-        # (hashed while the chunks were written: raw[0])
+        # (hashed while the chunks were written: raw[0]; else read back in small blocks)
+        if raw:
+            digest = raw[0]
+        else:
+            h = hashlib.sha256()
+            for off in range(len(header), size, 1 << 20):
+                h.update(partial.read_range(off, min(1 << 20, size - off)))
+            digest = h.hexdigest()
         doc = {"brdfgen_format": "npy", "format_version": 1, "layout": layout_doc,
-               "meta": meta, "sha256": raw[0]}
+               "meta": meta, "sha256": digest}
         atomic_write_bytes(npy.sidecar(path), json.dumps(doc, indent=1, sort_keys=True).encode())
 
     def read(partial, start, n):
