@@ -10,7 +10,9 @@ pages (a memory-mapped read-back) included.
 - a no-op ``brdfgen bake`` (everything up to date) of the example scene.
 
 Runs alternate between the variants and each is repeated; the report gives the best and
-the spread (max / min) of every variant.
+the spread (max / min) of every variant.  ``brdfgen bench bake`` runs these rows alone
+(``-n 262440000``: the full 90×180×90×180 table and 250 / 1000 outputs; less: 45×90×45×90
+and 50 / 200; ``--repeat`` runs, at most 3).
 """
 
 from __future__ import annotations
@@ -22,7 +24,11 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["pipeline_rows", "run_measured", "standard_scene", "many_outputs_scene"]
+__all__ = ["pipeline_rows", "run_measured", "standard_scene", "many_outputs_scene", "run"]
+
+WORKLOAD = "bake"
+FULL = (90, 180, 90, 180)
+QUICK = (45, 90, 45, 90)
 
 _EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "scene.toml"
 #: The benchmark stack of examples/scene.toml.
@@ -155,3 +161,22 @@ def pipeline_rows(lines, tmp: Path, resolution, outputs=(250, 1000), repeat: int
                  f"{_spread(noop)} | | |")
     lines.append("")
     return d
+
+
+def run(args) -> int:
+    """``brdfgen bench bake``: the pipeline rows alone (module docstring)."""
+    import tempfile
+    full = getattr(args, "n", 0) >= FULL[0] * FULL[1] * FULL[2] * FULL[3]
+    lines = ["# brdfgen bench bake", ""]
+    out_dir = Path(args.output) if getattr(args, "output", None) else None
+    if out_dir:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
+        pipeline_rows(lines, Path(tmp), FULL if full else QUICK,
+                      (250, 1000) if full else (50, 200),
+                      repeat=max(1, min(getattr(args, "repeat", 3), 3)))
+    text = "\n".join(lines)
+    print(text)
+    if out_dir:
+        (out_dir / "bake.md").write_text(text + "\n")
+    return 0
