@@ -21,13 +21,7 @@ PACKAGE = ROOT / "brdfgen"
 
 #: Circles known to be fixed on another branch; the lead removes each entry after merging
 #: that branch (the test then guards the whole package).
-KNOWN_CIRCLES = {
-    frozenset({"brdfgen.evaluate", "brdfgen.layered", "brdfgen.model"}):
-        "issue 17 item 3: branch arch-core (evaluate / layered / model, check_directions "
-        "in its own module, one model-LUT source in lut/)",
-    frozenset({"brdfgen.accuracy.benchmark", "brdfgen.accuracy.report"}):
-        "issue 17: branch arch-core (accuracy/benchmark.py <-> report.py)",
-}
+KNOWN_CIRCLES: dict = {}
 
 
 def module_name(path: Path) -> str:

@@ -323,7 +323,7 @@ def _bake_step(s: Step, device, luts, rt, ident, resume, budget, progress, done)
                 bake.abandon(error=exc)
             raise
     else:
-        staged = stage_dataset(out.path, bake_lut_dataset(out, device), out.format)
+        staged = stage_dataset(out.path, bake_lut_dataset(out, device, progress), out.format)
         try:
             done(s, time.perf_counter() - t, ident, staged.fingerprint(), staged)
         except BaseException:

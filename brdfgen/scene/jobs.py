@@ -110,15 +110,19 @@ def table_bake(out: TableOutput, device, model_luts: ModelLuts, device_name: str
                      resume=resume)
 
 
-def bake_lut_dataset(out: LutOutput, device=None):
+def bake_lut_dataset(out: LutOutput, device=None, progress: bool = False):
     """The Dataset of a LUT output: ``brdfgen.lut.bake_lut(name, resolution, samples,
-    device, **switches)``."""
-    return lut.bake_lut(out.name, **dict(out.params, device=device))
+    device, **switches)``; progress: a progress bar on stderr (brdfgen.progress)."""
+    if not progress:
+        return lut.bake_lut(out.name, **dict(out.params, device=device))
+    from ..progress import Progress
+    with Progress(None, f"baking {out.name}") as bar:
+        return lut.bake_lut(out.name, **dict(out.params, device=device), progress=bar)
 
 
-def write_lut(out: LutOutput, path: Path, device=None) -> None:
+def write_lut(out: LutOutput, path: Path, device=None, progress: bool = False) -> None:
     """Bake a LUT output and write it to ``path`` (atomically, brdfgen.io)."""
-    write(path, bake_lut_dataset(out, device), format=out.format)
+    write(path, bake_lut_dataset(out, device, progress), format=out.format)
 
 
 def staged_name(path: Path) -> Path:

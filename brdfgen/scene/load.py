@@ -10,7 +10,6 @@ the file and the key before anything is touched.  No OpenCL work happens here.
 from __future__ import annotations
 
 import contextlib
-import difflib
 import math
 import os
 import re
@@ -20,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import lut
-from ..errors import InputError
+from ..errors import InputError, did_you_mean
 from ..io import formats
 from ..io.atomic import TEMP_PREFIX
 from ..material import Material
@@ -114,9 +113,8 @@ def read_scene(path) -> dict:
 
 # -- values --------------------------------------------------------------------------------
 
-def _did_you_mean(value: str, valid) -> str:
-    near = difflib.get_close_matches(str(value), list(valid), n=1)
-    return f" (did you mean {near[0]!r}?)" if near else ""
+# one hint rule for scene files and materials alike (brdfgen.errors.did_you_mean)
+_did_you_mean = did_you_mean
 
 
 def _unknown(file, entry: dict, valid, where: str) -> None:
