@@ -203,7 +203,10 @@ MEMORY_SCRIPT = r"""
 import json, os, sys
 from pathlib import Path
 from brdfgen import Material
+from brdfgen.cl import get_runtime
+from brdfgen.options import ModelOptions
 from brdfgen.tables import table_spec, bake_table
+from brdfgen.tables.bake import TableBake, check_bake
 def status(field):
     for line in open("/proc/self/status"):
         if line.startswith(field + ":"):
@@ -221,7 +224,12 @@ for size in ((36, 72, 36, 72), (36, 72, 72, 144)):
     os.unlink(out / ("warm" + ext))
     open("/proc/self/clear_refs", "w").write("5")   # reset the peak RSS (Linux >= 4.0)
     before = status("VmRSS")
-    r = bake_table(m, spec, out / ("big" + ext), fmt, chunk_bytes=budget, progress=False)
+    # as brdfgen bake runs it: fingerprinted while written
+    plan = check_bake(m, spec, fmt, ModelOptions(), "float32", budget)
+    bake = TableBake(m, spec, out / ("big" + ext), fmt, ModelOptions(), "float32",
+                     get_runtime().name, plan)
+    r = bake.compute(get_runtime(), progress=False)
+    assert bake.fingerprint()["data_hash"]
     res.append({"growth": status("VmHWM") - before, "table_bytes": spec.nbytes("float32"),
                 "chunks": r.chunks, "size": os.path.getsize(out / ("big" + ext))})
     os.unlink(out / ("big" + ext))
@@ -238,7 +246,8 @@ def _env():
 @pytest.mark.skipif(not Path("/proc/self/clear_refs").exists(), reason="needs Linux /proc")
 @pytest.mark.parametrize("fmt", ["merl4d", "npy"])
 def test05_peak_memory_stays_within_the_chunk_budget(tmp_path, fmt):
-    """Tables of 81 and 323 MB baked with a 4 MiB budget: the process grows by about the
+    """Tables of 81 and 323 MB baked with a 4 MiB budget and fingerprinted while written
+    (as brdfgen bake does): the peak RSS (file-backed pages included) grows by about the
     budget plus the fingerprint's one summary block, the same for both sizes."""
     from brdfgen.manifest import BLOCK_BYTES
     budget = 4 << 20
