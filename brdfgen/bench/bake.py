@@ -7,7 +7,9 @@ pages (a memory-mapped read-back) included.
 - ``brdfgen bake`` of the standard table (one merl4d output of the benchmark stack)
   against :func:`brdfgen.tables.bake_table` of the same table alone: wall and peak RSS;
 - a scene of N small table outputs against one of 4 N (the manifest's cost per output);
-- a no-op ``brdfgen bake`` (everything up to date) of the example scene.
+- a no-op ``brdfgen bake`` (everything up to date) of the example scene;
+- the fingerprint's own cost (:class:`brdfgen.manifest.FingerprintStream`, hash and
+  summary apart): CPU seconds per GB, what the bake must hide behind its disk writes.
 
 Runs alternate between the variants and each is repeated; the report gives the best and
 the spread (max / min) of every variant.  ``brdfgen bench bake`` runs these rows alone
@@ -24,7 +26,8 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["pipeline_rows", "run_measured", "standard_scene", "many_outputs_scene", "run"]
+__all__ = ["pipeline_rows", "run_measured", "standard_scene", "many_outputs_scene", "run",
+           "fingerprint_cost"]
 
 WORKLOAD = "bake"
 FULL = (90, 180, 90, 180)
@@ -95,6 +98,42 @@ def many_outputs_scene(folder: Path, n: int) -> Path:
     return scene
 
 
+def fingerprint_cost(cells: int = 1 << 24, chunk: int = 1 << 22) -> dict:
+    """CPU seconds per GB of float32 RGB cells of FingerprintStream: the hash alone, the
+    summary alone, both (threads off, so the CPU time is the work's; random values, the
+    standard table's 4-D shape scaled to ``cells``)."""
+    import resource
+
+    import numpy as np
+
+    from ..io.dataset import Axis
+    from ..manifest import FingerprintStream
+    rng = np.random.default_rng(1)
+    planes = [rng.random(chunk, dtype=np.float32) - 0.1 for _ in range(3)]
+    shape = (cells // (180 * 90 * 180) or 1, 180, 90, 180)
+    shape = shape + (3,)
+    n = shape[0] * 180 * 90 * 180
+    axes = [Axis.regular(f"a{i}", 0.0, 1.0, k) for i, k in enumerate(shape[:-1])]
+
+    def cpu():
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return r.ru_utime + r.ru_stime
+    out = {}
+    for part in ("hash", "summary", "both"):
+        stream = FingerprintStream(shape, np.float32, "RGB", axes, threads=False)
+        if part == "hash":
+            stream._summarise = lambda own, pos: None
+        elif part == "summary":
+            stream._hash = lambda own: None
+        c0 = cpu()
+        for at in range(0, n, chunk):
+            k = min(chunk, n - at)
+            stream.add([p[:k] for p in planes])
+        stream.wait()
+        out[part] = (cpu() - c0) / (n * 12 / 1e9)
+    return out
+
+
 def _spread(xs) -> str:
     return f"{min(xs):.2f} s (spread {max(xs) / min(xs):.2f}×, {len(xs)} runs)"
 
@@ -159,6 +198,17 @@ def pipeline_rows(lines, tmp: Path, resolution, outputs=(250, 1000), repeat: int
                  f"{d['many_ratio']:.2f}× ({n1 // n0}× the outputs) |")
     lines.append(f"| no-op `brdfgen bake` of {noop_name} (everything up to date) | "
                  f"{_spread(noop)} | | |")
+    lines.append("")
+    cost = fingerprint_cost()
+    d["fingerprint_cpu_s_per_gb"] = cost
+    cells = 1
+    for k in resolution:
+        cells *= int(k)
+    gb = cells * 12 / 1e9
+    lines.append(f"- the fingerprint's work (one thread each, CPU seconds per GB of float32 "
+                 f"RGB cells): hash {cost['hash']:.2f}, summary {cost['summary']:.2f}, both "
+                 f"{cost['both']:.2f}; for this {gb:.2f} GB table {cost['both'] * gb:.1f} "
+                 f"CPU-s, which the bake overlaps with its writes on two threads")
     lines.append("")
     return d
 
