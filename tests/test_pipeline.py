@@ -157,6 +157,9 @@ def test02_a_bake_never_reads_back_its_outputs_and_hashes_as_today(tmp_path, mon
         digest, stats = todays_fingerprint(ds)
         assert (entry["data_hash"], entry["summary"]) == (digest, stats), key
         assert entry["shape"] == list(ds.data.shape) and entry["dtype"] == ds.data.dtype.name
+        # and what verify and the skip check compute (merl4d and npy read in pieces)
+        again = real_file(tmp_path / key)
+        assert (again["data_hash"], again["summary"]) == (digest, stats), key
 
 
 def _drive(bake, runtime, order, shared_every=0):
@@ -591,3 +594,17 @@ def test15_a_no_op_bake_imports_no_cluster_or_device_code(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "skipped 6" in proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == "MODULES:"
+
+
+def test16_an_npy_read_in_pieces_still_checks_its_sidecar_hash(tmp_path):
+    """fingerprint_file reads npy data in pieces (bounded memory) and, as npy.read does,
+    refuses data that its sidecar's SHA-256 does not match."""
+    from brdfgen.tables.fingerprint import UnreadableOutput, fingerprint_existing
+    scene = _scene(tmp_path)
+    assert main(["bake", str(scene), "--no-progress"]) == 0
+    path = tmp_path / "out" / "rough.npy"
+    raw = bytearray(path.read_bytes())
+    raw[-5] ^= 0x40
+    path.write_bytes(bytes(raw))
+    with pytest.raises(UnreadableOutput, match="does not match the data"):
+        fingerprint_existing(path)

@@ -6,8 +6,8 @@ brdfgen.io does not read (an engine header).
 A table being baked is fingerprinted while it is written
 (:meth:`brdfgen.tables.bake.TableBake.fingerprint`); this module fingerprints files
 already on disk: LUTs and copies before they are renamed into place, skip checks and
-verification.  A merl4d file is read in pieces (bounded memory, no memory map whose pages
-would count in the process's resident set); the others through brdfgen.io.
+verification.  A merl4d or npy file is read in pieces (bounded memory, no memory map
+whose pages would count in the process's resident set); the others through brdfgen.io.
 
 :func:`read_existing` and :func:`fingerprint_existing` are the one place the scene
 pipeline reads an output that is already on disk: whatever a reader raises for a
@@ -109,6 +109,47 @@ def _merl4d_fingerprint(path: Path) -> tuple:
     return digest, stats, ds
 
 
+def _npy_fingerprint(path: Path) -> tuple:
+    """(data hash, summary, dataset) of a brdfgen npy file, read in pieces of at most
+    PIECE_BYTES (the values :func:`brdfgen.manifest.fingerprint` gives for
+    ``npy.read(path)``): header and size checked by numpy's memory map (no page read),
+    the layout from the sidecar, and the sidecar's SHA-256 of the data checked as the
+    reader checks it."""
+    arr = np.load(path, mmap_mode="r", allow_pickle=False)
+    doc = _sidecar_doc(path)
+    lay = doc["layout"]
+    axes = [Axis.from_json(a) for a in lay["axes"]]
+    ds = Dataset(arr, axes, lay["channels"], doc.get("meta", {}))
+    arr_dtype = arr.dtype
+    dtype = arr.dtype.newbyteorder("=")
+    c = arr.shape[-1]
+    n = int(arr.size // c)
+    offset = arr.offset
+    del arr
+    le = dtype.newbyteorder("<")
+    stream = FingerprintStream(ds.data.shape, dtype, ds.channels, ds.axes)
+    data_sha = hashlib.sha256()          # of the bytes as stored, as npy.read hashes them
+    step = max(1, PIECE_BYTES // (c * le.itemsize))
+    try:
+        with open(path, "rb") as f:
+            for start in range(0, n, step):
+                k = min(step, n - start)
+                size = k * c * le.itemsize
+                raw = os.pread(f.fileno(), size, offset + start * c * le.itemsize)
+                if len(raw) != size:
+                    raise InputError(str(path), "npy file shrank while it was read")
+                data_sha.update(raw)
+                cells = np.frombuffer(raw, arr_dtype).reshape(k, c)
+                stream.add([cells[:, j] for j in range(c)])
+        digest, stats = stream.result()
+    finally:
+        stream.close()
+    if doc.get("sha256") != data_sha.hexdigest():
+        raise InputError(str(path), f"sidecar {path.name}.json does not match the data "
+                         "(interrupted write or edited file)")
+    return digest, stats, ds
+
+
 def fingerprint_file(path) -> dict:
     """{data_hash, hash_of, summary, shape, channels, dtype} of a file brdfgen wrote: the
     canonical hash of its decoded data, or the SHA-256 of its bytes for a type brdfgen.io
@@ -121,6 +162,8 @@ def fingerprint_file(path) -> dict:
         head = f.read(16)
     if merl4d.sniff(head):
         digest, stats, ds = _merl4d_fingerprint(path)
+    elif path.name.lower().endswith(npy.EXTENSIONS) and head.startswith(b"\x93NUMPY"):
+        digest, stats, ds = _npy_fingerprint(path)
     else:
         ds = read_quietly(path)
         digest, stats = fingerprint(ds)
