@@ -9,7 +9,6 @@ into place when its manifest entry is journalled (:mod:`brdfgen.scene.record`).
 from __future__ import annotations
 
 import contextlib
-import os
 import secrets
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from ..errors import BrdfgenError
 from ..io import write
 from ..io.atomic import TEMP_PREFIX
 from ..tables.fingerprint import fingerprint_file
+from ..tables.sinks import rename_into_place
 from ..tables.bake import DEFAULT_CHUNK_BYTES, IN_MEMORY_LIMIT, TableBake, check_request
 from ..tables.spec import TableSpec, table_spec, verified_symmetries
 from .errors import SceneError
@@ -161,13 +161,7 @@ class Staged:
 
     def publish(self) -> None:
         for src, dst in self._renames():
-            os.replace(src, dst)
-        with contextlib.suppress(OSError):
-            fd = os.open(self.path.parent, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
+            rename_into_place(src, dst)
 
     def abandon(self) -> None:
         for src, _ in self._renames():

@@ -27,7 +27,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..io.atomic import TEMP_PREFIX
 
-__all__ = ["PartialFile", "merge_ranges", "missing_ranges"]
+__all__ = ["PartialFile", "merge_ranges", "missing_ranges", "fsync_dir"]
 
 
 def merge_ranges(ranges) -> list:
@@ -53,7 +53,8 @@ def missing_ranges(done, total: int) -> list:
     return out
 
 
-def _fsync_dir(path: Path) -> None:
+def fsync_dir(path: Path) -> None:
+    """fsync a folder (a rename in it on disk); errors ignored."""
     with contextlib.suppress(OSError):
         fd = os.open(path, os.O_RDONLY)
         try:
@@ -189,7 +190,7 @@ class PartialFile:
     def publish(self) -> None:
         """Rename the sealed file over the final name, remove the journal."""
         os.replace(self.tmp, self.path)
-        _fsync_dir(self.path.parent)
+        fsync_dir(self.path.parent)
         self._close_journal(remove=True)
 
     def abandon(self, keep: bool) -> None:

@@ -36,9 +36,15 @@ from ..io.atomic import TEMP_PREFIX, atomic_write_bytes
 from ..io.dataset import Axis, Dataset
 from ..manifest import FingerprintStream
 from ..manifest import fingerprint as dataset_fingerprint
-from .journal import PartialFile
+from .journal import PartialFile, fsync_dir
 
-__all__ = ["open_sink"]
+__all__ = ["open_sink", "rename_into_place"]
+
+
+def rename_into_place(tmp, path) -> None:
+    """Rename the finished temporary file ``tmp`` over ``path`` and fsync the folder."""
+    os.replace(tmp, path)
+    fsync_dir(Path(path).parent)
 
 
 class _FileSink:
@@ -147,13 +153,7 @@ class _MemorySink:
         return digest, stats, list(back.data.shape), list(back.channels), back.data.dtype.name
 
     def publish(self) -> None:
-        os.replace(self.staged, self.path)
-        with contextlib.suppress(OSError):
-            fd = os.open(self.path.parent, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
+        rename_into_place(self.staged, self.path)
 
     def commit(self) -> None:
         self.prepare()
