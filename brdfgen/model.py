@@ -17,16 +17,20 @@ from .cl.launch import run_pairs_kernel
 from .cl.runtime import get_runtime
 from .errors import InputError
 from .lut.model import model_luts
-from .material import MAX_INTERFACES, Material
+from .material import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_K, \
+    LAYER_SIN_PHI, MAX_INTERFACES, Material
 from .options import ModelOptions
+from .precision import check_precision_range, device_layers
 from .reference.lobe_cache import LOBE_RECORD
+from .reference.microfacet_interface import FRESNEL_CASE_CONDUCTOR, \
+    FRESNEL_CASE_DIELECTRIC, FRESNEL_CASE_DIELECTRIC_RGB, fresnel_case
 
 #: Default lobe-cache size for tables (uniform in μ0; the interpolation error this gives is
 #: reported by the accuracy benchmark and bounded in tests/test_lobe_cache.py).
 TABLE_LOBE_CACHE_NODES = 4096
 
 __all__ = ["MaterialArgs", "material_args", "tabulate_lobe_cache", "device_brdf",
-           "TABLE_LOBE_CACHE_NODES"]
+           "device_interface_brdf", "top_interface_args", "TABLE_LOBE_CACHE_NODES"]
 
 
 def _cl():
@@ -89,7 +93,9 @@ def material_args(material: Material, options: ModelOptions | None, runtime, pre
         if name not in luts:
             raise InputError("luts", f"options {options.to_dict()} need the {name!r} LUT")
     dummy = np.zeros(1)
-    return MaterialArgs(buf(material.pack()), np.int32(len(material.layers)),
+    # float32: refuse what it cannot hold, rewrite what it can exactly (brdfgen.precision)
+    check_precision_range(material, precision)
+    return MaterialArgs(buf(device_layers(material, precision)), np.int32(len(material.layers)),
                         buf(luts.get("fgd", dummy)), buf(luts.get("tir", dummy)),
                         np.int32(options.bits()), buf(dummy), np.int32(0))
 
@@ -123,3 +129,33 @@ def device_brdf(material: Material, wi, wo, options: ModelOptions | None = None,
         args = material_args(material, options, get_runtime(device), precision, luts)
     return run_pairs_kernel("eval_brdf.cl", "eval_material", args.kernel_args(), wi, wo,
                             precision, device)
+
+
+#: kernels/eval_pairs.cl's single-interface pair kernel for each Fresnel case.
+INTERFACE_PAIR_KERNELS = {FRESNEL_CASE_DIELECTRIC: "eval_interface_pairs_dielectric",
+                          FRESNEL_CASE_CONDUCTOR: "eval_interface_pairs_conductor",
+                          FRESNEL_CASE_DIELECTRIC_RGB: "eval_interface_pairs_dielectric_rgb"}
+
+
+def top_interface_args(material: Material, precision: str) -> tuple[list, int]:
+    """The top interface as the pair kernels take it -- scalars α_x, α_y, cos φ, sin φ,
+    η (RGB), k (RGB) in the precision's dtype -- and its Fresnel case (FRESNEL_CASE_*)."""
+    check_precision_range(material, precision)
+    dtype = np.dtype(precision)
+    p = device_layers(material, precision)[0]
+    eta, k = p[LAYER_ETA:LAYER_ETA + 3], p[LAYER_K:LAYER_K + 3]
+    scalars = [dtype.type(x) for x in (p[LAYER_ALPHA_X], p[LAYER_ALPHA_Y], p[LAYER_COS_PHI],
+                                       p[LAYER_SIN_PHI], *eta, *k)]
+    return scalars, fresnel_case(eta, k)
+
+
+def device_interface_brdf(material: Material, wi, wo, precision: str = "float64",
+                          device: str | None = None, unit_bounds=None,
+                          on_not_unit=None) -> np.ndarray:
+    """f(wi, wo) (N, 3) of a single interface with the exact top lobe (what material_brdf
+    computes for it) by the vectorised pair kernel (kernels/eval_pairs.cl); wi, wo: (N, 3)
+    or (1, 3) direction rows, read in place and checked against unit_bounds as they are
+    read (brdfgen.cl.launch.run_pairs_kernel)."""
+    scalars, case = top_interface_args(material, precision)
+    return run_pairs_kernel("eval_pairs.cl", INTERFACE_PAIR_KERNELS[case], scalars, wi, wo,
+                            precision, device, unit_bounds=unit_bounds, on_not_unit=on_not_unit)

@@ -18,6 +18,9 @@ _WORKLOAD_ARGS = {
     "accuracy": ("the analytic model's error against the Monte Carlo reference, per option "
                  "set", "Monte Carlo walks per material and incident angle; the default "
                  "means the size's own count (2^20 full, 2^18 with --quick)", True, True),
+    "evaluate": ("brdfgen.evaluate end to end and its kernels against Mitsuba 3 and the "
+                 "sqrt/div bound; layered against the twin; NumPy memory; start-up",
+                 "direction pairs per timed run (the default means 2^21)", True, True),
     "interface": ("single-interface evaluations per second, OpenCL against the NumPy twin",
                   "single-interface evaluations per timed run", True, False),
     "layered": ("3-interface stack evaluations per second, OpenCL against the NumPy twin",
@@ -80,6 +83,10 @@ def register(sub):
                            metavar="DIR",
                            help="write the report into DIR; -o alone: "
                                 f"{default_report_dir(name)}")
+        if name == "evaluate":
+            w.add_argument("--before", default=None, metavar="DIR",
+                           help="another brdfgen checkout (e.g. the previous release) timed "
+                                "side by side, each variant in its own process")
         if name == "accuracy":
             w.add_argument("--quick", action="store_true",
                            help="the quick size (fewer materials, angles and walks)")

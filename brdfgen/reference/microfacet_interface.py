@@ -8,12 +8,37 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..cl.headers import header_defines
 from .frame import dot, half_vector, to_layer_frame
 from .fresnel import fresnel_conductor, fresnel_dielectric
 from .microfacet_ggx import ggx_d, smith_g2_over_cos
 
-__all__ = ["microfacet_reflection_dg", "microfacet_reflection_brdf", "dielectric_btdf",
-           "interface_fresnel_rgb", "interface_reflection_rgb"]
+__all__ = ["microfacet_reflection_dg_xyz", "microfacet_reflection_dg",
+           "microfacet_reflection_brdf", "dielectric_btdf", "fresnel_case",
+           "interface_fresnel_rgb_case", "interface_fresnel_rgb", "interface_reflection_rgb_xyz",
+           "interface_reflection_rgb", "FRESNEL_CASE_DIELECTRIC", "FRESNEL_CASE_CONDUCTOR",
+           "FRESNEL_CASE_DIELECTRIC_RGB"]
+
+_H = header_defines("microfacet_interface.h")
+#: The cases of interface_fresnel_rgb (microfacet_interface.h FRESNEL_CASE_*).
+FRESNEL_CASE_DIELECTRIC = _H["FRESNEL_CASE_DIELECTRIC"]
+FRESNEL_CASE_CONDUCTOR = _H["FRESNEL_CASE_CONDUCTOR"]
+FRESNEL_CASE_DIELECTRIC_RGB = _H["FRESNEL_CASE_DIELECTRIC_RGB"]
+
+
+def microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y,
+                                 cos_phi, sin_phi):
+    """D G2 / (4 cos θi cos θo) for directions and their unit half vector given by
+    components in a frame in which the GGX axes are turned by φ (cos_phi, sin_phi) about
+    z; 0 unless both directions and the half vector are above the horizon."""
+    wi = np.stack(np.broadcast_arrays(xi, yi, zi), -1).astype(np.float64)
+    wo = np.stack(np.broadcast_arrays(xo, yo, zo), -1).astype(np.float64)
+    wm = np.stack(np.broadcast_arrays(hx, hy, hz), -1).astype(np.float64)
+    ok = (wi[..., 2] > 0.0) & (wo[..., 2] > 0.0) & (wm[..., 2] > 0.0)
+    dg = 0.25 * ggx_d(to_layer_frame(wm, cos_phi, sin_phi), alpha_x, alpha_y) \
+        * smith_g2_over_cos(to_layer_frame(wi, cos_phi, sin_phi),
+                            to_layer_frame(wo, cos_phi, sin_phi), alpha_x, alpha_y)
+    return np.where(ok, dg, 0.0)
 
 
 def microfacet_reflection_dg(wi, wo, alpha_x, alpha_y):
@@ -67,6 +92,29 @@ def dielectric_btdf(wi, wo, alpha_x, alpha_y, eta):
     return np.where(ok, ft, 0.0)
 
 
+def fresnel_case(eta, k) -> int:
+    """Which FRESNEL_CASE_* an interface of relative IOR eta + i k (3,) each is."""
+    eta = np.asarray(eta, np.float64)
+    if np.any(np.asarray(k, np.float64) > 0.0):
+        return FRESNEL_CASE_CONDUCTOR
+    if eta[0] == eta[1] == eta[2]:
+        return FRESNEL_CASE_DIELECTRIC
+    return FRESNEL_CASE_DIELECTRIC_RGB
+
+
+def interface_fresnel_rgb_case(c, eta, k, fresnel_case_):
+    """RGB Fresnel reflectance (..., 3) at cos θd = c for one interface (eta, k (3,)) whose
+    FRESNEL_CASE_* is given: conductor Fresnel per channel, or dielectric (one IOR or one
+    per channel)."""
+    c = np.asarray(c, np.float64)[..., None]
+    eta = np.asarray(eta, np.float64)
+    if fresnel_case_ == FRESNEL_CASE_CONDUCTOR:
+        return fresnel_conductor(c, eta, np.asarray(k, np.float64))
+    if fresnel_case_ == FRESNEL_CASE_DIELECTRIC:
+        return np.repeat(fresnel_dielectric(c, eta[..., :1]), 3, axis=-1)
+    return fresnel_dielectric(c, eta)
+
+
 def interface_fresnel_rgb(c, eta, k):
     """RGB Fresnel reflectance (..., 3) at cos θd = c (..., ) to the microfacet normal;
     eta, k (..., 3) or (3,) relative to the medium above (all k = 0: dielectric)."""
@@ -75,6 +123,20 @@ def interface_fresnel_rgb(c, eta, k):
     k = np.asarray(k, np.float64)
     conductor = np.any(k > 0.0, axis=-1, keepdims=True)
     return np.where(conductor, fresnel_conductor(c, eta, k), fresnel_dielectric(c, eta))
+
+
+def interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y,
+                                 cos_phi, sin_phi, eta_r, eta_g, eta_b, k_r, k_g, k_b,
+                                 fresnel_case_):
+    """interface_reflection_rgb by components, the half vector given, with the Fresnel case
+    given (one case for every pair); returns ``(f_r, f_g, f_b)``."""
+    dg = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y,
+                                      cos_phi, sin_phi)
+    c = xi * hx + yi * hy + zi * hz
+    eta = np.stack(np.broadcast_arrays(eta_r, eta_g, eta_b, c)[:3], -1)
+    k = np.stack(np.broadcast_arrays(k_r, k_g, k_b, c)[:3], -1)
+    f = interface_fresnel_rgb_case(c, eta, k, fresnel_case_)
+    return tuple(np.where(dg > 0.0, f[..., j] * dg, 0.0) for j in range(3))
 
 
 def interface_reflection_rgb(wi, wo, alpha_x, alpha_y, cos_phi, sin_phi, eta, k):
