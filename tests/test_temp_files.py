@@ -209,3 +209,27 @@ def test07_nul_in_a_path_is_an_input_error(tmp_path, capsys):
     assert main(["bake", str(scene), "--dry-run"]) == 2
     assert "outputs[0].path: 'out/a\\x00.brdf4d' contains a NUL character" in \
         capsys.readouterr().err
+
+
+def test08_scene_bakes_with_long_names_and_finds_their_orphans(tmp_path, capsys):
+    """The scene pipeline's staged names (LUTs, OpenEXR tables, copies) fit the name limit
+    too, and the orphan clean-up recognises a shortened temporary name as this output's."""
+    from brdfgen.scene import load_scene, orphans
+    from brdfgen.scene.jobs import staged_name
+    table = "t" * 220 + ".exr"
+    lut = "l" * 220 + ".npy"
+    (tmp_path / "s.toml").write_text(SCENE.replace('format = "merl4d"', 'format = "exr"')
+                                     .replace('"out/paint.brdf4d"', f'"out/{table}"') +
+                                     f'\n[[outputs]]\nkind = "lut"\nlut = "dfg"\nformat = "npy"\n'
+                                     f'resolution = [8, 8]\nsamples = 4\npath = "out/{lut}"\n')
+    assert main(["bake", str(tmp_path / "s.toml"), "--no-progress"]) == 0, \
+        capsys.readouterr().err
+    out = tmp_path / "out"
+    assert read(out / table).data.shape == (6, 8, 6, 8, 3)
+    assert read(out / lut).data.shape[:2] == (8, 8)
+    assert not list(out.glob(TEMP_PREFIX + "*"))
+    limit = os.pathconf(out, "PC_NAME_MAX")
+    orphan = staged_name(out / table)
+    assert len(os.fsencode(orphan.name)) + len(".json") <= limit and "~" in orphan.name
+    orphan.write_bytes(b"left by a killed bake")
+    assert orphans(load_scene(tmp_path / "s.toml")) == [orphan]

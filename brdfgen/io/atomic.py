@@ -25,7 +25,8 @@ from pathlib import Path
 from ..errors import InputError, display_path
 
 __all__ = ["atomic_path", "atomic_write_bytes", "TEMP_PREFIX", "check_path", "temp_stem",
-           "name_limit", "publish", "is_private_file", "NAME_MAX_FALLBACK"]
+           "temp_name", "stands_for", "name_limit", "publish", "is_private_file",
+           "NAME_MAX_FALLBACK"]
 
 #: Prefix of in-progress files; anything named like this is safe to delete.
 TEMP_PREFIX = ".brdfgen-tmp-"
@@ -95,6 +96,29 @@ def temp_stem(name: str, reserve: int, limit: int = NAME_MAX_FALLBACK) -> str:
         keep.append(ch)
         used += n
     return TEMP_PREFIX + "".join(keep) + digest
+
+
+def temp_name(path, tail: str, reserve: int = 0) -> Path:
+    """The temporary name beside ``path`` made of :func:`temp_stem` and ``tail`` (e.g.
+    ``".<16 hex>.part.exr"``), leaving ``reserve`` more bytes (a ``.json`` sidecar's) within
+    the file system's name limit."""
+    path = Path(path)
+    stem = temp_stem(path.name, _fs_len(tail) + reserve, name_limit(path.parent))
+    return path.parent / (stem + tail)
+
+
+def stands_for(head: str, names) -> bool:
+    """Whether ``head`` -- a temporary name without TEMP_PREFIX and without its tail --
+    stands for one of the file names ``names``: it is the name, or :func:`temp_stem`'s
+    shortened form of it (a start of it, ``~`` and 16 hex digits of its SHA-256)."""
+    if head in names:
+        return True
+    if len(head) < _NAME_DIGEST + 1 or head[-_NAME_DIGEST - 1] != "~":
+        return False
+    start, digest = head[:-_NAME_DIGEST - 1], head[-_NAME_DIGEST:]
+    return any(n.startswith(start) and
+               hashlib.sha256(os.fsencode(n)).hexdigest()[:_NAME_DIGEST] == digest
+               for n in names)
 
 
 def is_private_file(st: os.stat_result) -> bool:

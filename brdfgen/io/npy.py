@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -89,39 +91,72 @@ def _array_header(f, path) -> tuple:
     return tuple(shape), fortran, dtype, f.tell()
 
 
-def read(path) -> Dataset:
-    """Read an ``.npy`` file and its sidecar.  A file or sidecar that is not valid, or a
-    sidecar that does not belong to the data, raises
-    :class:`~brdfgen.errors.DamagedFileError`."""
+@dataclass(frozen=True)
+class NpyLayout:
+    """What a checked ``.npy`` file and its sidecar say, before any data is read: the
+    array's shape, Fortran order, dtype and data offset, the sidecar's axes, channels,
+    metadata and SHA-256 of the data (:func:`read_layout`)."""
+
+    shape: tuple
+    fortran: bool
+    dtype: np.dtype
+    offset: int
+    axes: list
+    channels: tuple
+    meta: dict
+    sha256: object
+
+
+def read_layout(path, f=None) -> NpyLayout:
+    """The :class:`NpyLayout` of the ``.npy`` file ``path`` (open as ``f``, if given):
+    its array header checked and its stated size compared with the file's, its sidecar
+    read (size-limited) and checked against it; the data is not read.  A file that is
+    not valid raises :class:`~brdfgen.errors.DamagedFileError`."""
     path = Path(path)
-    f, size = open_regular(path, FORMAT)
+    if f is None:
+        f, _ = open_regular(path, FORMAT)
+        with f:
+            return read_layout(path, f)
+    size = os.fstat(f.fileno()).st_size
+    if size == 0:
+        raise damaged(path, FORMAT, "the file is empty")
+    shape, fortran, dtype, offset = _array_header(f, path)
+    n = exact_product(shape)
+    want = offset + n * dtype.itemsize
+    if size != want:
+        raise damaged(path, FORMAT, f"the array header says {offset} + {n} values x "
+                      f"{dtype.itemsize} bytes = {want} bytes, the file is {size} "
+                      "(truncated or corrupt)")
+    sc = sidecar(path)
+    if not sc.is_file():
+        raise damaged(path, FORMAT, f"missing metadata sidecar {sc.name}")
+    doc = read_json_file(sc, FORMAT, f"sidecar {sc.name}", owner=path)
+    try:
+        axes, channels, lay_shape = layout_from_json(doc.get("layout"))
+    except InputError as exc:
+        raise damaged(path, FORMAT, f"sidecar {sc.name}: {exc}") from None
+    if lay_shape != shape:
+        raise damaged(path, FORMAT, f"sidecar {sc.name} describes shape {list(lay_shape)}, "
+                      f"the array is {list(shape)}")
+    meta = doc.get("meta", {})
+    if not isinstance(meta, dict):
+        raise damaged(path, FORMAT, f"sidecar {sc.name}: 'meta' is not an object")
+    return NpyLayout(shape, fortran, dtype, offset, axes, channels, meta, doc.get("sha256"))
+
+
+def read(path) -> Dataset:
+    """Read an ``.npy`` file and its sidecar (:func:`read_layout`, then the data in
+    blocks).  A file or sidecar that is not valid, or a sidecar that does not belong to
+    the data, raises :class:`~brdfgen.errors.DamagedFileError`."""
+    path = Path(path)
+    f, _ = open_regular(path, FORMAT)
     with f:
-        shape, fortran, dtype, offset = _array_header(f, path)
-        n = exact_product(shape)
-        want = offset + n * dtype.itemsize
-        if size != want:
-            raise damaged(path, FORMAT, f"the array header says {offset} + {n} values x "
-                          f"{dtype.itemsize} bytes = {want} bytes, the file is {size} "
-                          "(truncated or corrupt)")
-        sc = sidecar(path)
-        if not sc.is_file():
-            raise damaged(path, FORMAT, f"missing metadata sidecar {sc.name}")
-        doc = read_json_file(sc, FORMAT, f"sidecar {sc.name}", owner=path)
-        try:
-            axes, channels, lay_shape = layout_from_json(doc.get("layout"))
-        except InputError as exc:
-            raise damaged(path, FORMAT, f"sidecar {sc.name}: {exc}") from None
-        if lay_shape != shape:
-            raise damaged(path, FORMAT, f"sidecar {sc.name} describes shape {list(lay_shape)}, "
-                          f"the array is {list(shape)}")
-        meta = doc.get("meta", {})
-        if not isinstance(meta, dict):
-            raise damaged(path, FORMAT, f"sidecar {sc.name}: 'meta' is not an object")
-        f.seek(offset)
-        flat = np.empty(n, dtype.newbyteorder("="))
-        read_into(f, flat, dtype, path, FORMAT)
-    data = flat.reshape(shape[::-1]).T if fortran else flat.reshape(shape)
-    if doc.get("sha256") != _digest(data):
-        raise damaged(path, FORMAT, f"sidecar {sc.name} does not match the data (interrupted "
-                      "write or edited file)")
-    return Dataset(data, axes, channels, meta)
+        lay = read_layout(path, f)
+        f.seek(lay.offset)
+        flat = np.empty(exact_product(lay.shape), lay.dtype.newbyteorder("="))
+        read_into(f, flat, lay.dtype, path, FORMAT)
+    data = flat.reshape(lay.shape[::-1]).T if lay.fortran else flat.reshape(lay.shape)
+    if lay.sha256 != _digest(data):
+        raise damaged(path, FORMAT, f"sidecar {sidecar(path).name} does not match the data "
+                      "(interrupted write or edited file)")
+    return Dataset(data, lay.axes, lay.channels, lay.meta)

@@ -39,7 +39,7 @@ from pathlib import Path
 from ..errors import InputError, display_path
 from ..io.atomic import check_path, is_private_file, name_limit, publish, temp_stem
 
-__all__ = ["PartialFile", "merge_ranges", "missing_ranges"]
+__all__ = ["PartialFile", "merge_ranges", "missing_ranges", "fsync_dir"]
 
 
 def merge_ranges(ranges) -> list:
@@ -63,6 +63,16 @@ def missing_ranges(done, total: int) -> list:
     if pos < total:
         out.append((pos, total))
     return out
+
+
+def fsync_dir(path: Path) -> None:
+    """fsync a folder (a rename in it on disk); errors ignored."""
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 #: The journal's name is the partial file's plus this.
@@ -147,6 +157,7 @@ class PartialFile:
         self.tmp, self.journal = partial_names(self.path, key)
         self.fd = None
         self.jf = None
+        self._ident = None
         self.done: list = []
         self._pending: list = []
         self._last_sync = time.monotonic()
@@ -266,14 +277,27 @@ class PartialFile:
 
     # -- finishing --------------------------------------------------------------------
     def commit(self) -> None:
-        """fsync, rename over the final name (only if the temporary name still holds
-        the file written: :func:`brdfgen.io.atomic.publish`), remove the journal."""
+        """fsync, rename over the final name, remove the journal (:meth:`seal`, then
+        :meth:`publish`)."""
+        self.seal()
+        self.publish()
+
+    def seal(self) -> None:
+        """Journal what is pending, fsync and close the file: complete under its
+        temporary name (still resumable: a kill now leaves every range journalled).
+        Records the file's (device, inode) for :meth:`publish`'s check."""
         self.sync()
         os.fsync(self.fd)
         st = os.fstat(self.fd)
+        self._ident = (st.st_dev, st.st_ino)
         os.close(self.fd)
         self.fd = None
-        publish(self.tmp, self.path, (st.st_dev, st.st_ino))
+
+    def publish(self) -> None:
+        """Rename the sealed file over the final name -- only if the temporary name still
+        holds the file written (:func:`brdfgen.io.atomic.publish`: never a link, never a
+        file swapped in) -- and remove the journal."""
+        publish(self.tmp, self.path, self._ident)
         self._close_journal(remove=True)
 
     def abandon(self, keep: bool) -> None:

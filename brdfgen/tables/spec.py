@@ -85,13 +85,13 @@ MAX_AXIS_SAMPLES = 1 << 16
 #: written per second, and a bake's fixed cost.  From docs/performance.md (`brdfgen bench
 #: perf` on the idle reference machine, PoCL 3.0 CPU device, 2 cores: row kernel 0.43 s
 #: for 2.6e8 cells x 3 interfaces, per-cell kernel 2.23e7 cells/s and recursion 1.2e6
-#: cells/s for 3 interfaces, 0.35 GB/s written with fsync); fixed cost and the float64
-#: factor of the per-cell kernel (1.12 measured) from scripts/calibrate_estimates.py,
-#: which re-measures all of them (on the shared machine under load it measures 2-8x
-#: slower: the load, not the model).
+#: cells/s for 3 interfaces, 0.35 GB/s written with fsync); the fixed cost (0.013-0.021 s
+#: fitted) and the float64 factor of the per-cell kernel (1.12) from
+#: scripts/calibrate_estimates.py, which re-measures all of them (under the shared
+#: machine's load its disk bakes took 0.57-0.98 of the estimates).
 TABLE_RATES = {"seconds_per_cell_interface": {"rows": 5.5e-10, "cells": 1.5e-8,
                                               "recursion": 2.8e-7},
-               "write_bytes_per_second": 3.5e8, "fixed_seconds": 0.05, "float64_factor": 1.2}
+               "write_bytes_per_second": 3.5e8, "fixed_seconds": 0.02, "float64_factor": 1.2}
 #: MERL's fixed layout (θh, θd, φd) (formats-and-luts.md §1.1).
 MERL_RESOLUTION = (90, 90, 180)
 #: Largest deviation |f(T x) − f(x)| / max(|f|) a verified symmetry may show
