@@ -2,12 +2,18 @@
 
     .venv/bin/python scripts/rgl_report.py            # agreement, pdf, sizes, recovery
     .venv/bin/python scripts/rgl_report.py --recovery  # only the RGB -> spectrum table
+    .venv/bin/python scripts/rgl_report.py --resolution 24,16,64 --horizon-power 0
+        # the files as brdfgen wrote them before the horizon support (no recovery table)
 
 Agreement: Mitsuba 3's ``measured`` eval (scalar_rgb; brdfgen's replica of it without
 Mitsuba) at 2000 direction pairs (half uniform, half near the mirror direction,
 brdfgen.tables.spec.symmetry_test_pairs, seed 5) against brdfgen.evaluate, relative error
-of the cos-weighted luminance; pdf: Mitsuba's bsdf.pdf integrated over the upper
-hemisphere; recovery: spectrum -> RGB round trip through Mitsuba's spectral observer.
+of the cos-weighted luminance.  Sampling: Mitsuba's bsdf.pdf integrated over the upper
+hemisphere at θo 17°, 57°, 80°, 85° (φo = 2.0 rad, which Mitsuba folds to -1.14 rad,
+across the rotated conductor's narrow roughness); the replica's least integral over 48
+azimuths at each θo; and the replica's relative variance of a one-sample estimate of
+∫ f cos dω with the file's own sampling, the largest over those azimuths.  Recovery:
+spectrum -> RGB round trip through Mitsuba's spectral observer.
 """
 
 from __future__ import annotations
@@ -66,11 +72,14 @@ def evaluate_file(mi, bsdf, ds, wi, wo):
     return np.array(out)
 
 
-def pdf_integral(mi, bsdf, theta, phi, k=200):
-    si, ctx = mi.SurfaceInteraction3f(), mi.BSDFContext()
-    wo = np.array([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi),
-                   math.cos(theta)])
-    si.wi = mi.Vector3f(*wo)
+def _direction(theta, phi):
+    return np.array([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi),
+                     math.cos(theta)])
+
+
+def hemisphere_quadrature(wo, k):
+    """Directions above the horizon and their solid angles: k × k nodes around the
+    mirror direction of wo, polar angle sqrt-warped."""
     r = np.array([-wo[0], -wo[1], wo[2]])
     t1 = np.cross(r, [0.0, 0.0, 1.0]) if abs(r[2]) < 0.999 else np.array([1.0, 0, 0])
     t1 /= np.linalg.norm(t1)
@@ -80,14 +89,43 @@ def pdf_integral(mi, bsdf, theta, phi, k=200):
     w = (np.cos(aa)[..., None] * r + np.sin(aa)[..., None]
          * (np.cos(bb)[..., None] * t1 + np.sin(bb)[..., None] * t2)).reshape(-1, 3)
     dw = (np.sin(aa) * 2.0 * np.pi * np.sqrt(aa / np.pi) / k * 2.0 * math.pi / k).ravel()
-    return sum(bsdf.pdf(ctx, si, mi.Vector3f(*x)) * d for x, d in zip(w, dw) if x[2] > 0)
+    up = w[:, 2] > 0
+    return w[up], dw[up]
 
 
-def agreement_report():
+def pdf_integral(mi, bsdf, theta, phi, k=200):
+    si, ctx = mi.SurfaceInteraction3f(), mi.BSDFContext()
+    wo = _direction(theta, phi)
+    si.wi = mi.Vector3f(*wo)
+    w, dw = hemisphere_quadrature(wo, k)
+    return sum(bsdf.pdf(ctx, si, mi.Vector3f(*x)) * d for x, d in zip(w, dw))
+
+
+def replica_sampling(ds, theta, k=200, n_phi=48):
+    """(least ∫ pdf dω, largest relative variance of a one-sample estimate of ∫ f cos dω
+    with the file's sampling) over n_phi azimuths of the incident direction."""
+    integrals, variances = [], []
+    for phi in np.linspace(-math.pi, math.pi, n_phi, endpoint=False) + 0.01:
+        wo = _direction(theta, phi)
+        w, dw = hemisphere_quadrature(wo, k)
+        wob = np.broadcast_to(wo, w.shape)
+        pdf = ds.pdf(w, wob)
+        g = ds.evaluate(w, wob) * w[:, 2:3] @ Y709
+        mean = np.sum(g * dw)
+        second = np.sum(np.where(pdf > 0, g * g / np.where(pdf > 0, pdf, 1.0), 0.0) * dw)
+        integrals.append(float(np.sum(pdf * dw)))
+        variances.append(second / mean ** 2 - 1.0)
+    return min(integrals), max(variances)
+
+
+THETA_O = (17, 57, 80, 85)
+
+
+def agreement_report(resolution=None):
     with tempfile.TemporaryDirectory() as tmp:
         for label, m in materials().items():
             path = Path(tmp) / f"{m.name}.bsdf"
-            ds = rgl.write_material(path, m)
+            ds = rgl.write_material(path, m, resolution=resolution)
             mi, bsdf = mitsuba_bsdf(path)
             wi, wo = symmetry_test_pairs(np.random.default_rng(5), 2000)
             want = brdfgen.evaluate(m, wi, wo) * wi[:, 2:3] @ Y709
@@ -96,12 +134,16 @@ def agreement_report():
             print(f"{label}: {'Mitsuba' if mi else 'replica'} median {np.median(rel):.4f}, "
                   f"p95 {np.percentile(rel, 95):.4f}; file {path.stat().st_size / 2**20:.1f} "
                   f"MiB, theta_i {res['theta_i']} x phi_i {res['phi_i']} x grid "
-                  f"{res['grid']}^2, ndf {ds.meta['parameterization']['ndf_method']}")
+                  f"{res['grid']}^2, ndf {ds.meta['parameterization']['ndf_method']}",
+                  flush=True)
             if mi is not None:
-                pdfs = [pdf_integral(mi, bsdf, t, p) for t, p in ((0.3, 0.5), (1.0, 2.0),
-                                                                  (1.4, -1.0))]
-                print("   pdf integral at theta_o 17, 57, 80 deg: "
-                      + ", ".join(f"{x:.4f}" for x in pdfs))
+                pdfs = [pdf_integral(mi, bsdf, math.radians(t), 2.0) for t in THETA_O]
+                print(f"   Mitsuba pdf integral at theta_o {', '.join(map(str, THETA_O))} "
+                      "deg (phi_o 2.0): " + ", ".join(f"{x:.4f}" for x in pdfs), flush=True)
+            rep = [replica_sampling(ds, math.radians(t)) for t in THETA_O]
+            print("   replica over 48 azimuths: least pdf integral "
+                  + ", ".join(f"{a:.4f}" for a, _ in rep) + "; largest relative variance "
+                  + ", ".join(f"{v:.3f}" for _, v in rep), flush=True)
 
 
 def recovery_report():
@@ -148,10 +190,20 @@ def recovery_report():
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--recovery", action="store_true", help="only the recovery table")
+    ap.add_argument("--resolution", help="theta_i,phi_i,grid of the files (default: "
+                    "brdfgen's); the recovery table is then left out")
+    ap.add_argument("--horizon-power", type=float, help="the sampling map's horizon "
+                    "taper exponent (brdfgen.adaptive.build.HORIZON_POWER; 0: none, the "
+                    "files before it); the recovery table is then left out")
     args = ap.parse_args()
+    resolution = [int(x) for x in args.resolution.split(",")] if args.resolution else None
+    if args.horizon_power is not None:
+        from brdfgen.adaptive import build
+        build.HORIZON_POWER = args.horizon_power
     if not args.recovery:
-        agreement_report()
-    recovery_report()
+        agreement_report(resolution)
+    if args.recovery or (resolution is None and args.horizon_power is None):
+        recovery_report()
 
 
 if __name__ == "__main__":

@@ -194,105 +194,96 @@ def test_file_agrees_with_evaluate_between_nodes(which, request):
     assert np.percentile(rel, 90) < 0.15
 
 
-def test_renderer_pdf_integrates_to_one(gold_file):
+def hemisphere_quadrature(wo, k=300):
+    """Directions (N, 3) above the horizon and their solid angles (N,): k × k nodes in a
+    frame around the mirror direction of ``wo``, polar angle sqrt-warped."""
+    r = np.array([-wo[0], -wo[1], wo[2]])
+    t1 = np.cross(r, [0.0, 0.0, 1.0]) if abs(r[2]) < 0.999 else np.array([1.0, 0.0, 0.0])
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(r, t1)
+    u = (np.arange(k) + 0.5) / k
+    aa, bb = np.meshgrid(np.square(u) * math.pi, u * 2.0 * math.pi, indexing="ij")
+    w = (np.cos(aa)[..., None] * r + np.sin(aa)[..., None]
+         * (np.cos(bb)[..., None] * t1 + np.sin(bb)[..., None] * t2)).reshape(-1, 3)
+    dw = (np.sin(aa) * 2.0 * np.pi * np.sqrt(aa / np.pi) / k * 2.0 * math.pi / k).ravel()
+    up = w[:, 2] > 0
+    return w[up], dw[up]
+
+
+def _direction(theta, phi):
+    return np.array([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi),
+                     math.cos(theta)])
+
+
+@pytest.fixture(scope="module")
+def rotated_sampling_file(tmp_path_factory):
+    """The rotated conductor with as many φ slices as θ slices, small sample tables."""
+    path = tmp_path_factory.mktemp("rgl") / "rotated_sampling.bsdf"
+    return rgl.write_material(path, ROTATED_GOLD, resolution=(12, 16, 32))
+
+
+def test_renderer_pdf_integrates_to_one(gold_file, rotated_sampling_file):
     """The sampling density of the file (luminance warp, then the normal warp) over the
-    upper hemisphere, by quadrature in a frame around the mirror direction."""
-    _, ds = gold_file
-    for th in (0.3, 1.1):
-        wo = np.array([math.sin(th), 0.0, math.cos(th)])
-        r = np.array([-wo[0], 0.0, wo[2]])
-        t1 = np.cross(r, [0.0, 1.0, 0.0])
-        t1 /= np.linalg.norm(t1)
-        t2 = np.cross(r, t1)
-        k = 400
-        u = (np.arange(k) + 0.5) / k
-        a = np.square(u) * math.pi                      # polar angle about r, sqrt-warped
-        b = u * 2.0 * math.pi
-        aa, bb = np.meshgrid(a, b, indexing="ij")
-        w = (np.cos(aa)[..., None] * r + np.sin(aa)[..., None]
-             * (np.cos(bb)[..., None] * t1 + np.sin(bb)[..., None] * t2)).reshape(-1, 3)
-        dw = (np.sin(aa) * 2.0 * np.pi * np.sqrt(aa / np.pi) / k * 2.0 * math.pi / k).ravel()
-        up = w[:, 2] > 0
-        total = np.sum(ds.pdf(w[up], np.broadcast_to(wo, w[up].shape)) * dw[up])
-        assert abs(total - 1.0) < 0.01, (th, total)
+    upper hemisphere is 1 ± 1 %, at grazing incidence too — there, before the horizon
+    support (brdfgen/adaptive/build.py), the rotated conductor's φ-slice blending lost
+    1.7-2.3 % beyond the horizon at 80° — and positive wherever the file's BRDF is (a
+    renderer sampling the BSDF alone stays unbiased)."""
+    _, iso = gold_file
+    for ds, directions in ((iso, [(0.3, 0.0), (1.1, 0.0), (math.radians(80), 0.0)]),
+                           (rotated_sampling_file,
+                            [(0.4, 0.7), (math.radians(80), 2.0), (math.radians(80), -1.0)])):
+        for th, ph in directions:
+            wo = _direction(th, ph)
+            w, dw = hemisphere_quadrature(wo)
+            wob = np.broadcast_to(wo, w.shape)
+            pdf = ds.pdf(w, wob)
+            assert abs(np.sum(pdf * dw) - 1.0) < 0.01, (ds.meta["material"]["name"], th, ph)
+            f = ds.evaluate(w, wob) @ Y709
+            assert np.all(pdf[f > 0] > 0)
 
 
-def test_read_back_and_info(gold_file, tmp_path):
-    path, ds = gold_file
-    back = brdfgen.io.read(path)
-    assert isinstance(back, rgl.RGLData)
-    assert back.channels == ("R", "G", "B")
-    assert [a.name for a in back.axes] == ["phi_i", "theta_i", "sample_y", "sample_x"]
-    assert np.array_equal(back.data, ds.data)
-    for k, v in ds.fields.items():
-        assert np.array_equal(back.fields[k], v), k
-    # io.write of a read file copies it field for field
-    copy = tmp_path / "copy.bsdf"
-    brdfgen.io.write(copy, back)
-    assert copy.read_bytes() == path.read_bytes()
-    from brdfgen.commands.info import describe
-    text = describe(path)
-    assert "format: rgl" in text and "sample_x" in text and "rough_gold" in text
+def test_horizon_support():
+    """v ∈ [0, 1] is, per slice and normal, the least over the slice's neighbouring cells
+    of the renderer's blend-weighted share of the cell's incident directions at which
+    the normal reflects above the horizon (brute force below); 1 for the macro normal,
+    strictly between 0 and 1 for normals whose reflection crosses the horizon nearby."""
+    from brdfgen.adaptive.build import horizon_support, reflects_above
+    theta_i = np.radians([0.0, 40.0, 70.0, 80.0, 85.0])
+    phi_i = np.radians([-180.0, -150.0, -120.0, -90.0])
+    rng = np.random.default_rng(4)
+    m = rng.normal(size=(400, 3))
+    m[:, 2] = np.abs(m[:, 2])
+    m[-1] = [0.0, 0.0, 1.0]
+    m /= np.linalg.norm(m, axis=1)[:, None]
+    t = np.linspace(0.0, 1.0, 5)
 
+    def brute(a, b, phis):
+        shares = []
+        for jt in (b - 1, b + 1):
+            for jp in ((a - 1, a + 1) if phis.size > 1 else (a,)):
+                if not (0 <= jt < theta_i.size and 0 <= jp < phis.size):
+                    continue
+                num, den = np.zeros(len(m)), 0.0
+                for x in t:
+                    for y in (t if phis.size > 1 else [0.0]):
+                        th = theta_i[b] + (theta_i[jt] - theta_i[b]) * x
+                        ph = phis[a] + (phis[jp] - phis[a]) * y
+                        wgt = (1.0 - x) * (1.0 - y)
+                        num += wgt * reflects_above(m, _direction(th, ph)[None, :])[0]
+                        den += wgt
+                shares.append(num / den)
+        return np.min(shares, axis=0)
 
-def test_io_write_dispatch(tmp_path):
-    p = tmp_path / "m.bsdf"
-    brdfgen.io.write(p, ROUGH_GOLD, resolution=(4, 8))
-    assert brdfgen.io.read(p).fields["rgb"].shape == (1, 4, 3, 8, 8)
-    with pytest.raises(InputError, match="material"):
-        brdfgen.io.write(tmp_path / "x.bsdf", brdfgen.io.Dataset(
-            np.zeros((2, 1)), [brdfgen.io.Axis("x", [0.0, 1.0])], ["R"]))
-    with pytest.raises(InputError, match="Dataset"):
-        brdfgen.io.write(tmp_path / "x.brdf4d", ROUGH_GOLD)
-
-
-@pytest.mark.parametrize("kwargs, param", [
-    ({"resolution": (4, 2, 8, 8)}, "resolution"),
-    ({"resolution": (1, 8)}, "resolution[0]"),
-    ({"resolution": (4, 2.5)}, "resolution[1]"),
-    ({"ndf": "fitted"}, "ndf"),
-    ({"ndf": "model", "material": LACQUERED}, "ndf"),
-    ({"reduction": 4, "material": ROTATED_GOLD}, "reduction"),
-    ({"spectral": "yes"}, "spectral"),
-    ({"spectral": True, "wavelength_step": 7}, "wavelength_step"),
-])
-def test_bad_input_names_the_parameter(tmp_path, kwargs, param):
-    kwargs = dict(kwargs)
-    material = kwargs.pop("material", ROUGH_GOLD)
-    p = tmp_path / "bad.bsdf"
-    with pytest.raises(InputError) as exc:
-        rgl.write_material(p, material, **kwargs)
-    assert exc.value.parameter == param
-    assert not p.exists()
-
-
-def test_layered_ndf_sources_are_normalised(tmp_path):
-    from brdfgen.adaptive import ndf as ndf_mod
-    from brdfgen.adaptive.warp import u_to_theta
-    cos_t = np.cos(u_to_theta(np.linspace(0.0, 1.0, 128)))
-    for d in (ndf_mod.lobe_ndf(LACQUERED, 128, 64), ndf_mod.retro_ndf(LACQUERED, 128, 64)):
-        total = np.sum(d * cos_t[None, :] * ndf_mod.quadrature_weights(128, 64))
-        assert abs(total - 1.0) < 1e-6
-        assert np.all(d > 0)
-    # the GGX projected area in closed form equals the quadrature of its D
-    iface = ROTATED_GOLD.interfaces[0]
-    d = ndf_mod.model_ndf(iface, 512, 512)
-    w = ndf_mod.node_directions(9, 9).reshape(-1, 3)
-    np.testing.assert_allclose(ndf_mod.projected_area(d, w),
-                               ndf_mod.ggx_projected_area(iface, w), rtol=5e-3)
-
-
-def test_power_iteration_recovers_a_single_interface_ndf():
-    """Dupuy et al. 2015: for one GGX interface the retro-reflection power iteration
-    returns (up to its G(ω, ω) = G1 assumption) the interface's own D."""
-    from brdfgen.adaptive import ndf as ndf_mod
-    iface = ROUGH_GOLD.interfaces[0]
-    got = ndf_mod.retro_ndf(ROUGH_GOLD, 64, 2)
-    want = ndf_mod.normalize_ndf(ndf_mod.model_ndf(iface, 64, 2))
-    # near the normal (θ < 45°) masking is mild and the two agree closely
-    theta = np.square(np.linspace(0.0, 1.0, 64)) * math.pi / 2
-    near = theta < math.radians(45)
-    np.testing.assert_allclose(got[:, near], want[:, near], rtol=0.05)
+    v = horizon_support(m, theta_i, phi_i, False, substeps=4)
+    assert v.shape == (4, 5, 400) and np.all((v >= 0) & (v <= 1))
+    for a, b in ((1, 3), (0, 4), (3, 2)):
+        np.testing.assert_allclose(v[a, b], brute(a, b, phi_i), rtol=1e-12)
+    assert np.all(v[:, :, -1] == 1.0)
+    assert np.any((v[1, 3] > 0.0) & (v[1, 3] < 1.0))
+    iso = horizon_support(m, theta_i, np.zeros(1), True, substeps=4)
+    assert iso.shape == (1, 5, 400)
+    np.testing.assert_allclose(iso[0, 3], brute(0, 3, np.zeros(1)), rtol=1e-12)
+    assert np.all(iso[0, :, -1] == 1.0)
 
 
 # -- spectral form --------------------------------------------------------------------

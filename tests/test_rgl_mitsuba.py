@@ -6,6 +6,7 @@ agreement the docs quote is the ``slow`` test at the end."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,6 +31,10 @@ LACQUERED = Material.from_dict({"layers": [
     {"type": "conductor", "ior": "Au", "alpha": [0.35, 0.08], "rotation_deg": 20}]},
     "lacquered_gold")
 MATERIALS = {"rough_gold": ROUGH_GOLD, "rotated_gold": ROTATED_GOLD, "lacquered": LACQUERED}
+#: The full-resolution check adds the example scene's car paint (a rotated anisotropic
+#: coat over rotated flakes: the hardest of the examples for the file's interpolation).
+SLOW_MATERIALS = {**MATERIALS, "car_paint": Material.from_toml(
+    Path(__file__).resolve().parent.parent / "examples" / "scene.toml", "car_paint")}
 
 
 def _variant(name):
@@ -86,30 +91,41 @@ def test_mitsuba_reads_the_file_as_brdfgen_does(files, name):
     assert np.percentile(rel, 90) < 0.2
 
 
-def test_mitsuba_sampling_pdf_integrates_to_one(files):
-    """∫ pdf dω over the upper hemisphere (quadrature around the mirror direction) is 1,
-    and bsdf.sample's pdf equals bsdf.pdf of the sampled direction."""
+def mitsuba_pdf_integral(bsdf, theta, phi, k=160):
+    """∫ bsdf.pdf dω over the upper hemisphere for si.wi at (θ, φ): k × k quadrature
+    around the mirror direction (polar angle sqrt-warped)."""
+    ctx = mi.BSDFContext()
+    si = mi.SurfaceInteraction3f()
+    wo = np.array([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi),
+                   math.cos(theta)])
+    si.wi = mi.Vector3f(*wo)
+    r = np.array([-wo[0], -wo[1], wo[2]])
+    t1 = np.cross(r, [0.0, 0.0, 1.0])
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(r, t1)
+    u = (np.arange(k) + 0.5) / k
+    aa, bb = np.meshgrid(np.square(u) * math.pi, u * 2.0 * math.pi, indexing="ij")
+    w = (np.cos(aa)[..., None] * r + np.sin(aa)[..., None]
+         * (np.cos(bb)[..., None] * t1 + np.sin(bb)[..., None] * t2)).reshape(-1, 3)
+    dw = (np.sin(aa) * 2.0 * np.pi * np.sqrt(aa / np.pi) / k * 2.0 * math.pi / k).ravel()
+    return sum(bsdf.pdf(ctx, si, mi.Vector3f(*x)) * d for x, d in zip(w, dw) if x[2] > 0)
+
+
+def test_mitsuba_sampling_pdf_integrates_to_one(tmp_path):
+    """∫ pdf dω over the upper hemisphere is 1 ± 1 %, at 80° too (before the horizon
+    support of brdfgen/adaptive/build.py: 0.978 at this file's worst azimuth), and
+    bsdf.sample's pdf equals bsdf.pdf of the sampled direction."""
     _variant("scalar_rgb")
-    path, _ = files["rotated_gold"]
+    path = tmp_path / "rotated_sampling.bsdf"
+    rgl.write_material(path, ROTATED_GOLD, resolution=(12, 16, 32))
     bsdf = _load(path)
     ctx = mi.BSDFContext()
     si = mi.SurfaceInteraction3f()
-    for th, ph in ((0.4, 0.7), (1.0, -2.0)):
-        wo = np.array([math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), math.cos(th)])
-        si.wi = mi.Vector3f(*wo)
-        r = np.array([-wo[0], -wo[1], wo[2]])
-        t1 = np.cross(r, [0.0, 0.0, 1.0])
-        t1 /= np.linalg.norm(t1)
-        t2 = np.cross(r, t1)
-        k = 160
-        u = (np.arange(k) + 0.5) / k
-        aa, bb = np.meshgrid(np.square(u) * math.pi, u * 2.0 * math.pi, indexing="ij")
-        w = (np.cos(aa)[..., None] * r + np.sin(aa)[..., None]
-             * (np.cos(bb)[..., None] * t1 + np.sin(bb)[..., None] * t2)).reshape(-1, 3)
-        dw = (np.sin(aa) * 2.0 * np.pi * np.sqrt(aa / np.pi) / k * 2.0 * math.pi / k).ravel()
-        total = sum(bsdf.pdf(ctx, si, mi.Vector3f(*x)) * d for x, d in zip(w, dw)
-                    if x[2] > 0)
-        assert abs(total - 1.0) < 0.01, (th, total)
+    for th, ph in ((0.4, 0.7), (1.0, -2.0), (math.radians(80), 2.0)):
+        total = mitsuba_pdf_integral(bsdf, th, ph)
+        assert abs(total - 1.0) < 0.01, (th, ph, total)
+        si.wi = mi.Vector3f(math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph),
+                            math.cos(th))
         rng = np.random.default_rng(1)
         for s1, s2 in rng.random((50, 2)):
             bs, _ = bsdf.sample(ctx, si, 0.5, mi.Point2f(s1, s2))
@@ -200,15 +216,21 @@ def test_mitsuba_sphere_matches_brdfgen_preview(files):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(MATERIALS))
+@pytest.mark.parametrize("name", list(SLOW_MATERIALS))
 def test_mitsuba_agreement_at_default_resolution(tmp_path, name):
     """The numbers docs/formats.md quotes: Mitsuba's eval at 2000 direction pairs (half
     uniform, half near the mirror direction) against brdfgen.evaluate, cos-weighted
-    luminance: ≤ 2 % median, ≤ 10 % at the 95th percentile."""
+    luminance: ≤ 2 % median, ≤ 10 % at the 95th percentile; ∫ pdf dω = 1 ± 1 % at 80°
+    and 85°."""
     _variant("scalar_rgb")
     path = tmp_path / f"{name}.bsdf"
-    rgl.write_material(path, MATERIALS[name])
-    rel, *_ = agreement(_load(path), MATERIALS[name], 2000)
+    rgl.write_material(path, SLOW_MATERIALS[name])
+    bsdf = _load(path)
+    rel, *_ = agreement(bsdf, SLOW_MATERIALS[name], 2000)
     print(f"{name}: median {np.median(rel):.4f}, p95 {np.percentile(rel, 95):.4f}")
     assert np.median(rel) <= 0.02
     assert np.percentile(rel, 95) <= 0.10
+    for th in (80, 85):
+        for ph in (2.0, -1.0):
+            total = mitsuba_pdf_integral(bsdf, math.radians(th), ph)
+            assert abs(total - 1.0) < 0.01, (th, ph, total)

@@ -33,8 +33,24 @@ The parameterisation, per incident slice (φ_c, θ_c) of the ``phi_i`` × ``thet
 3. ``luminance``: the renderer samples it first (a 2D warp in s), then T, then reflects;
    its density is then ∝ luminance × T's density / (4 ⟨ω_c·m⟩ dω_m/du), so the node
    values are Y(colour) · D/((1 − ε)D + ε/π) · ⟨ω_c·m⟩ (Rec.709 Y), which samples
-   ∝ Y(f cos θ_s), and 0 below the horizon, so samples land there only inside the cells
-   that straddle it.
+   ∝ Y(f cos θ_s), and 0 where ω_s is below the horizon.  The renderer normalises every
+   slice, blends the slices of the neighbouring incident directions and rejects a
+   sample whose reflected direction is below the horizon (measured.cpp ``sample``), so
+   its density integrates over the upper hemisphere to 1 minus the blended mass that
+   lies beyond *that* direction's horizon.  In an anisotropic file the normals are
+   absolute, so the horizon's boundary in m turns with φ_c, and a slice's mass next to
+   its own boundary lies beyond the boundary of the directions between it and its φ
+   neighbours: 2.9 % of the mass at 85° for a brushed conductor whose narrow roughness
+   lies in the plane of incidence, against ≤ 0.3 % at the slices themselves
+   (docs/formats.md); isotropic files (φ_m relative to φ_c) lose ≤ 0.2 %.  So each node
+   is scaled by its *horizon support* v ∈ [0, 1] (:func:`horizon_support`: over the
+   incident directions the renderer blends the slice at, the least blend-weighted share
+   at which m reflects above the horizon), as HORIZON_FLOOR + (1 − HORIZON_FLOOR) v^p.
+   A node whose reflection crosses the horizon close to its own slice, the part of
+   the slice that the neighbouring directions reject, keeps little; one that crosses
+   near the neighbour, where the slice's blend weight is small, keeps most.  The floor
+   keeps the density positive wherever f is (a renderer that samples the BSDF alone
+   stays unbiased).
 
 D and σ (``ndf``, ``sigma``) come from :mod:`brdfgen.adaptive.ndf`; they are looked up
 as bilinear interpolants of the float32 tables, exactly as the renderer does, so the
@@ -64,7 +80,8 @@ from . import ndf as ndf_mod
 from .warp import Marginal2D, ParamGrid, phi_to_u, theta_to_u, u_to_phi, u_to_theta
 
 __all__ = ["RGLResolution", "DEFAULT_RESOLUTION", "THETA_I_MAX", "build_fields",
-           "incident_grid", "check_resolution", "default_ndf_method"]
+           "incident_grid", "check_resolution", "default_ndf_method", "horizon_support",
+           "reflects_above"]
 
 #: Largest tabulated incident elevation; beyond it the renderer uses the last slice
 #: (its parameter interpolation clamps).  brdfgen.evaluate gives 0 at the horizon
@@ -73,6 +90,16 @@ THETA_I_MAX = math.radians(89.0)
 #: Share of the sample square given to a uniform NDF (1/π) in the warp: the tails of a
 #: peaked lobe get ~20 % of the samples instead of almost none (module docstring).
 DEFENSIVE_SHARE = 0.2
+#: The sampling map at a sample node is scaled by HORIZON_FLOOR + (1 − HORIZON_FLOOR) ·
+#: v^HORIZON_POWER, v the node's horizon support (:func:`horizon_support`; module
+#: docstring, 3.).  The power trades the mass the renderer rejects against the variance
+#: of its samples (docs/formats.md); the floor bounds the sample weights f/pdf it adds
+#: to 1/HORIZON_FLOOR of the untapered ones.
+HORIZON_POWER = 4
+HORIZON_FLOOR = 0.05
+#: Incident directions per neighbouring interval (slice to neighbour, endpoints
+#: included: HORIZON_SUBSTEPS + 1) at which :func:`horizon_support` tests the reflection.
+HORIZON_SUBSTEPS = 4
 
 
 @dataclass(frozen=True)
@@ -95,7 +122,7 @@ class RGLResolution:
 
 
 #: (theta_i, phi_i, grid) when none is given (docs/formats.md gives the measured errors).
-DEFAULT_RESOLUTION = (24, 16, 64)
+DEFAULT_RESOLUTION = (24, 24, 80)
 
 
 def check_resolution(resolution, isotropic: bool, name: str = "resolution") -> RGLResolution:
@@ -203,6 +230,52 @@ def sampling_correction(d_m) -> np.ndarray:
     return d_m / ((1.0 - DEFENSIVE_SHARE) * d_m + DEFENSIVE_SHARE / np.pi)
 
 
+def _sides(values, k: int, substeps: int):
+    """The intervals of parameter values whose lookups blend slice k — [values[k − 1],
+    values[k]] and [values[k], values[k + 1]] where they exist — each as (values, the
+    renderer's blend weight of slice k there: the tent 1 − |v − values[k]| / length),
+    ``substeps`` + 1 points, endpoints included.  One parameter value: ([v], [1])."""
+    if values.size == 1:
+        return [(values[k:k + 1], np.ones(1))]
+    t = np.linspace(0.0, 1.0, substeps + 1)
+    return [(values[k] + (values[j] - values[k]) * t, 1.0 - t)
+            for j in (k - 1, k + 1) if 0 <= j < values.size]
+
+
+def reflects_above(m, w_c) -> np.ndarray:
+    """Whether reflecting w_c (..., 3) about the unit normals m (N, 3) gives a direction
+    above the horizon: ⟨w_c·m⟩ > 0 and 2⟨w_c·m⟩ m_z − w_c,z > 0 (…, N)."""
+    # written out rather than ``w_c @ m.T``: a 3-long inner product gains nothing from
+    # BLAS, whose threads stall on a busy machine
+    d = w_c[..., 0:1] * m[:, 0] + w_c[..., 1:2] * m[:, 1] + w_c[..., 2:3] * m[:, 2]
+    return (d > 0.0) & (2.0 * d * m[:, 2] - w_c[..., 2:3] > 0.0)
+
+
+def horizon_support(m, theta_i, phi_i, iso: bool,
+                    substeps: int = HORIZON_SUBSTEPS) -> np.ndarray:
+    """(phi_i, theta_i, N) in [0, 1]: for each slice and sample normal m (N, 3; φ relative
+    to φ_c if ``iso``), the least over the cells of the incident grid next to the slice
+    (the renderer blends the slice inside each) of the blend-weighted share of the
+    cell's incident directions at which m reflects above the horizon (module docstring,
+    3.).  1 where it does everywhere around the slice; about the crossing's distance
+    from the slice, in cell widths, where the horizon crosses m inside a cell."""
+    theta_i = np.asarray(theta_i, np.float64)
+    phi_i = np.asarray(phi_i, np.float64)
+    out = np.empty((phi_i.size, theta_i.size, m.shape[0]))
+    for a in range(phi_i.size):
+        phi_sides = [(np.zeros(1), np.ones(1))] if iso else _sides(phi_i, a, substeps)
+        for b in range(theta_i.size):
+            share = np.ones(m.shape[0])
+            for thetas, wt in _sides(theta_i, b, substeps):
+                for phis, wp in phi_sides:
+                    w = _direction(thetas[:, None], phis[None, :]).reshape(-1, 3)
+                    h = (wt[:, None] * wp[None, :]).reshape(-1)
+                    ok = reflects_above(m, w)
+                    share = np.minimum(share, (h[:, None] * ok).sum(axis=0) / h.sum())
+            out[a, b] = share
+    return out
+
+
 def _stored_ratio(material, options, w_c, w_s, mask, ndf_lookup, sig_c, iso, device,
                   precision) -> np.ndarray:
     """f(w_s, w_c) cos θ_s · 4 σ(w_c) / D(m) (slices, n², 3) where ``mask`` (else 0), m
@@ -254,6 +327,10 @@ def build_fields(material: Material, options=None, *, resolution=None, ndf: str 
     if reduction == 2 and "half_turn" not in syms:
         raise InputError("reduction", f"2 folds by the half-turn symmetry, which "
                          f"{material.name!r} does not have numerically")
+    if resolution is None and not iso and reduction == 1:
+        # the default keeps its φ spacing over the full turn: the sampling map's loss
+        # beyond the horizon grows with it (module docstring, 3.)
+        res = RGLResolution(res.theta_i, 2 * res.phi_i - 1, res.grid)
     method = default_ndf_method(material, options) if ndf == "auto" else ndf
     if method not in ndf_mod.NDF_METHODS:
         raise InputError("ndf", f"{ndf!r} is not one of auto, {', '.join(ndf_mod.NDF_METHODS)}")
@@ -294,6 +371,10 @@ def build_fields(material: Material, options=None, *, resolution=None, ndf: str 
     d_m = ndf_lookup.eval(u_m)
     lum = ndf_mod.luminance(np.where(above[..., None], np.maximum(weight, 0.0), 0.0)) \
         * sampling_correction(d_m)[None, :] * np.maximum(cos_cm, 0.0)
+    # full weight only where every blended incident direction reflects above the
+    # horizon (module docstring, 3.): the renderer rejects what lands below it
+    support = horizon_support(m, theta_i, phi_i, iso, HORIZON_SUBSTEPS).reshape(n_sl, -1)
+    lum *= HORIZON_FLOOR + (1.0 - HORIZON_FLOOR) * support ** HORIZON_POWER
     # a slice that reflects nothing still needs a samplable luminance map
     empty = ~(lum.max(axis=1) > 0.0)
     lum[empty] = 1.0

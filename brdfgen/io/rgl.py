@@ -33,8 +33,8 @@ from ..errors import InputError
 from .dataset import Axis, Dataset
 from .tensor_file import read_tensor_file, sniff as _sniff, write_tensor_file
 
-__all__ = ["FORMAT", "EXTENSIONS", "RGLData", "write_material", "write", "read", "sniff",
-           "REQUIRED_FIELDS"]
+__all__ = ["FORMAT", "EXTENSIONS", "RGLData", "write_material", "material_fields",
+           "write_fields", "relabel", "write", "read", "sniff", "REQUIRED_FIELDS"]
 
 FORMAT = "rgl"
 EXTENSIONS = (".bsdf",)
@@ -154,12 +154,59 @@ def write_material(path, material, resolution=None, options=None, *, spectral: b
                    wavelength_step: int = 5, ndf: str = "auto", reduction: int | None = None,
                    device: str | None = None, precision: str = "float64",
                    verify: bool = True) -> RGLData:
-    """Write ``material`` as an RGL ``.bsdf`` file (atomically) and return it as read back.
+    """Write ``material`` as an RGL ``.bsdf`` file (atomically) and return it as read back
+    (:func:`material_fields`, then :func:`write_fields`).
+    """
+    fields = material_fields(material, resolution, options, spectral=spectral,
+                             wavelength_step=wavelength_step, ndf=ndf, reduction=reduction,
+                             device=device, precision=precision, verify=verify)
+    write_fields(path, fields)
+    return _as_data(fields)
+
+
+def write_fields(path, fields: dict) -> int:
+    """Write the fields of a ``.bsdf`` file (name → array, as :func:`material_fields`
+    makes them or ``RGLData.fields`` holds them) to ``path`` atomically; returns its size
+    in bytes."""
+    check_fields(fields)
+    return write_tensor_file(path, fields)
+
+
+def relabel(src, dst, material) -> None:
+    """Write ``dst`` (atomically) as the ``.bsdf`` file ``src`` with ``material``'s name
+    and description in its ``description`` text and brdfgen metadata: the file of an
+    identical material under another name, every other field byte for byte."""
+    from ..material import Material
+    material = Material.coerce(material)
+    fields = read_tensor_file(Path(src))
+    check_fields(fields)
+    fields["description"] = _description(material)
+    raw = fields.get(META_FIELD)
+    meta = {}
+    if raw is not None and raw.dtype == np.uint8 and raw.ndim == 1:
+        try:
+            meta = json.loads(bytes(raw).decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            meta = {}
+    if not isinstance(meta, dict):
+        meta = {}
+    meta["material"] = {"name": material.name, **material.to_dict()}
+    fields[META_FIELD] = _meta_field(meta)
+    write_tensor_file(dst, fields)
+
+
+def material_fields(material, resolution=None, options=None, *, spectral: bool = False,
+                    wavelength_step: int = 5, ndf: str = "auto", reduction: int | None = None,
+                    device: str | None = None, precision: str = "float64",
+                    verify: bool = True) -> dict:
+    """The fields of the RGL ``.bsdf`` file of ``material`` (name → array), in memory.
 
     resolution: [theta_i, phi_i, grid] — incident elevation slices over [0°, 89°],
     incident azimuth slices over the file's φ range (ignored for isotropic materials,
     which have one), and n of the n × n sample tables; default
-    :data:`brdfgen.adaptive.DEFAULT_RESOLUTION`.  options: ModelOptions (or a dict).
+    :data:`brdfgen.adaptive.DEFAULT_RESOLUTION` ([24, 24, 80]; with ``reduction=1`` its
+    φ count becomes 47, the same spacing over the full turn).  options: ModelOptions (or
+    a dict).
     spectral: write ``spectra`` + ``wavelengths`` (Mitsuba's spectral variants,
     pbrt-v4) instead of ``rgb`` (Mitsuba's RGB variants), by Mallett 2019's recovery
     every ``wavelength_step`` nm (5, 10 or 20; :mod:`brdfgen.spectral_recovery`).
@@ -199,10 +246,12 @@ def write_material(path, material, resolution=None, options=None, *, spectral: b
             "material": {"name": material.name, **material.to_dict()},
             "options": options.to_dict(), "brdfgen_version": __version__,
             "precision": precision, "colour": colour, "parameterization": info}
-    fields[META_FIELD] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"),
-                                       np.uint8).copy()
-    write_tensor_file(path, fields)
-    return _as_data(fields)
+    fields[META_FIELD] = _meta_field(meta)
+    return fields
+
+
+def _meta_field(meta: dict) -> np.ndarray:
+    return np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), np.uint8).copy()
 
 
 def _as_data(fields: dict) -> RGLData:
