@@ -154,7 +154,24 @@ def fingerprint(ds) -> tuple[str, dict]:
         part = np.ascontiguousarray(block, dtype=le)
         h.update(memoryview(part).cast("B"))
         stats.add(block)
+    _hash_fields(h, ds)
     return h.hexdigest(), stats.result()
+
+
+def _hash_fields(h, ds) -> None:
+    """The arrays a dataset holds besides its data (``ds.digest_fields()``, name → array:
+    an RGL file's sampling fields, brdfgen.io.rgl), hashed after the data in name order:
+    each a JSON preamble (name, dtype, shape), then its C-contiguous little-endian
+    bytes.  Datasets without them hash as before."""
+    fields = getattr(ds, "digest_fields", None)
+    if fields is None:
+        return
+    for name, arr in sorted(fields().items()):
+        a = np.asarray(arr)
+        le = a.dtype.newbyteorder("<")
+        h.update(json.dumps({"field": name, "dtype": le.str, "shape": list(a.shape)},
+                            sort_keys=True).encode())
+        h.update(memoryview(np.ascontiguousarray(a, dtype=le).reshape(-1)).cast("B"))
 
 
 class FingerprintStream:
@@ -324,12 +341,14 @@ class FingerprintStream:
 def data_digest(ds) -> str:
     """SHA-256 of the decoded data in canonical form: a JSON preamble (dtype, shape,
     channel names, axes with their sample coordinates as float64 hex) then the array as
-    C-contiguous little-endian bytes of its own dtype."""
+    C-contiguous little-endian bytes of its own dtype, then the dataset's other arrays
+    if it has any (an RGL file's sampling fields, :func:`_hash_fields`)."""
     data = ds.data
     le = data.dtype.newbyteorder("<")
     h = hashlib.sha256(_preamble(ds, le))
     for _, block in _blocks(data):
         h.update(memoryview(np.ascontiguousarray(block, dtype=le)).cast("B"))
+    _hash_fields(h, ds)
     return h.hexdigest()
 
 
@@ -397,6 +416,9 @@ def compare_datasets(expected, actual, rtol: float = 0.0, atol: float = 0.0) -> 
             if worst is None or dev[j] > worst[0]:
                 worst = (float(dev[j]), off + j, e[j], a[j], float(rel[j]))
     if not n_bad:
+        fields = _compare_fields(expected, actual, rtol, atol)
+        if fields is not None:
+            return fields
         return Diff(True, f"identical within tolerance (max |Δ| = {max_abs:.3g})", max_abs,
                     max_rel)
     dev, flat, e, a, rel = worst
@@ -405,6 +427,32 @@ def compare_datasets(expected, actual, rtol: float = 0.0, atol: float = 0.0) -> 
            f"worst at {_coords(expected, index)}: expected {e:.9g}, got {a:.9g} "
            f"(|Δ| = {dev:.3g}, rel {rel:.3g})")
     return Diff(False, msg, max_abs, max_rel)
+
+
+def _compare_fields(expected, actual, rtol: float, atol: float) -> Diff | None:
+    """The arrays two datasets hold besides their data (``digest_fields()``, an RGL
+    file's sampling fields; :func:`_hash_fields`) compared as the data are: a Diff
+    naming the first field that is off, or None when they agree (or there are none)."""
+    fe, fa = getattr(expected, "digest_fields", None), getattr(actual, "digest_fields", None)
+    if fe is None or fa is None:
+        return None
+    fe, fa = fe(), fa()
+    if sorted(fe) != sorted(fa):
+        return Diff(False, f"fields {sorted(fa)} differ from {sorted(fe)}")
+    for name in sorted(fe):
+        e = np.asarray(fe[name], np.float64)
+        a = np.asarray(fa[name], np.float64)
+        if e.shape != a.shape:
+            return Diff(False, f"field {name}: shape {a.shape} differs from {e.shape}")
+        dev = np.abs(a - e)
+        bad = ~(a == e) if rtol == 0 and atol == 0 else dev > atol + rtol * np.abs(e)
+        n = int(np.count_nonzero(bad))
+        if n:
+            j = np.unravel_index(int(np.argmax(np.where(bad, dev, -1.0))), e.shape)
+            return Diff(False, f"field {name}: {n} of {e.size} values differ (tolerance "
+                        f"rtol={rtol:g}, atol={atol:g}); worst at index {list(map(int, j))}: "
+                        f"expected {e[j]:.9g}, got {a[j]:.9g}", float(dev[j]))
+    return None
 
 
 def compare_summaries(expected: dict, actual: dict, rtol: float = 0.0,

@@ -4,6 +4,8 @@
     .venv/bin/python scripts/rgl_report.py --recovery  # only the RGB -> spectrum table
     .venv/bin/python scripts/rgl_report.py --resolution 24,16,64 --horizon-power 0
         # the files as brdfgen wrote them before the horizon support (no recovery table)
+    .venv/bin/python scripts/rgl_report.py --material rotated --resolution 24,24,80 \
+        --horizon-power 0       # one material, another resolution, no horizon taper
 
 Agreement: Mitsuba 3's ``measured`` eval (scalar_rgb; brdfgen's replica of it without
 Mitsuba) at 2000 direction pairs (half uniform, half near the mirror direction,
@@ -121,11 +123,13 @@ def replica_sampling(ds, theta, k=200, n_phi=48):
 THETA_O = (17, 57, 80, 85)
 
 
-def agreement_report(resolution=None):
+def agreement_report(resolution=None, only=None, ndf="auto"):
     with tempfile.TemporaryDirectory() as tmp:
         for label, m in materials().items():
+            if only and only not in label:
+                continue
             path = Path(tmp) / f"{m.name}.bsdf"
-            ds = rgl.write_material(path, m, resolution=resolution)
+            ds = rgl.write_material(path, m, resolution=resolution, ndf=ndf)
             mi, bsdf = mitsuba_bsdf(path)
             wi, wo = symmetry_test_pairs(np.random.default_rng(5), 2000)
             want = brdfgen.evaluate(m, wi, wo) * wi[:, 2:3] @ Y709
@@ -136,6 +140,11 @@ def agreement_report(resolution=None):
                   f"MiB, theta_i {res['theta_i']} x phi_i {res['phi_i']} x grid "
                   f"{res['grid']}^2, ndf {ds.meta['parameterization']['ndf_method']}",
                   flush=True)
+            steep = np.degrees(np.arccos(np.minimum(wi[:, 2], wo[:, 2])))
+            print(f"   pairs with both directions within 80 deg of the normal: p95 "
+                  f"{np.percentile(rel[steep < 80], 95):.4f}; with one beyond 85 deg: "
+                  f"median {np.median(rel[steep > 85]):.4f} ({int(np.sum(steep > 85))} "
+                  "pairs)", flush=True)
             if mi is not None:
                 pdfs = [pdf_integral(mi, bsdf, math.radians(t), 2.0) for t in THETA_O]
                 print(f"   Mitsuba pdf integral at theta_o {', '.join(map(str, THETA_O))} "
@@ -195,14 +204,19 @@ def main():
     ap.add_argument("--horizon-power", type=float, help="the sampling map's horizon "
                     "taper exponent (brdfgen.adaptive.build.HORIZON_POWER; 0: none, the "
                     "files before it); the recovery table is then left out")
+    ap.add_argument("--material", help="only the materials whose label contains this "
+                    "text (e.g. rotated)")
+    ap.add_argument("--ndf", default="auto", help="the files' NDF source (auto, model, "
+                    "retro, lobes); the recovery table is then left out")
     args = ap.parse_args()
     resolution = [int(x) for x in args.resolution.split(",")] if args.resolution else None
     if args.horizon_power is not None:
         from brdfgen.adaptive import build
         build.HORIZON_POWER = args.horizon_power
     if not args.recovery:
-        agreement_report(resolution)
-    if args.recovery or (resolution is None and args.horizon_power is None):
+        agreement_report(resolution, args.material, args.ndf)
+    if args.recovery or (resolution is None and args.horizon_power is None
+                          and args.material is None and args.ndf == "auto"):
         recovery_report()
 
 

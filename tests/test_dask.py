@@ -43,8 +43,10 @@ def test01_cluster_bake_equals_local_bake(tmp_path, cluster, capsys):
     out, err = capsys.readouterr()
     assert out.count("cells on the cluster") == 3 and "copied from outputs[0]" in out
     assert "outputs[4]: LUT kulla_conty -> out/kc.exr baked" in out
+    # an RGL file is made whole by a worker, like a LUT, and written by the coordinator
+    assert "outputs[5]: brushed -> out/brushed.bsdf baked (rgl" in out
     a, b = _manifest(local), _manifest(dist)
-    assert sorted(a) == sorted(b) and len(a) == 5
+    assert sorted(a) == sorted(b) and len(a) == 6
     for key in a:
         for field in ("data_hash", "spec_hash", "summary", "shape", "device_id", "precision"):
             assert a[key][field] == b[key][field], (key, field)
@@ -65,7 +67,7 @@ def test01_cluster_bake_equals_local_bake(tmp_path, cluster, capsys):
     # an unchanged re-run on the cluster does nothing
     assert main(["bake", str(dist / "scene.toml"), "--no-progress",
                  "--scheduler", cluster.scheduler_address]) == 0
-    assert "baked 0, copied 0, skipped 5" in capsys.readouterr().err
+    assert "baked 0, copied 0, skipped 6" in capsys.readouterr().err
 
 
 def test02_cluster_resumes_a_local_partial_file(tmp_path, cluster, capsys, monkeypatch):
@@ -98,7 +100,7 @@ def test02_cluster_resumes_a_local_partial_file(tmp_path, cluster, capsys, monke
     assert main(["bake", str(ref / "scene.toml"), "--no-progress"]) == 0
     a, b = _manifest(tmp_path), _manifest(ref)
     assert {k: e["data_hash"] for k, e in a.items()} == {k: e["data_hash"] for k, e in b.items()}
-    assert len(a) == 5
+    assert len(a) == 6
 
 
 def test03_unreachable_scheduler_is_bad_input(tmp_path, capsys):

@@ -234,3 +234,31 @@ def test_mitsuba_agreement_at_default_resolution(tmp_path, name):
         for ph in (2.0, -1.0):
             total = mitsuba_pdf_integral(bsdf, math.radians(th), ph)
             assert abs(total - 1.0) < 0.01, (th, ph, total)
+
+
+def test_readme_renders_a_scene_baked_file(tmp_path, monkeypatch):
+    """README's five lines, as written, render the .bsdf a scene bake wrote
+    (examples/out/brushed_gold.bsdf; here the example's brushed gold at a small
+    resolution, in a scene of its own)."""
+    import re
+
+    from brdfgen.cli import main
+    root = Path(__file__).resolve().parent.parent
+    blocks = re.findall(r"```python\n(.*?)```", (root / "README.md").read_text(), re.S)
+    snippet = next(b for b in blocks if "mi.set_variant" in b and "measured" in b)
+    assert len(snippet.strip().splitlines()) == 5
+    text = (root / "examples" / "scene.toml").read_text()
+    material = re.search(r"\[materials\.brushed_gold\].*?\n\]\n", text, re.S).group(0)
+    rgl_entry = next(e for e in text.split("[[outputs]]") if 'format = "rgl"' in e)
+    assert 'path = "out/brushed_gold.bsdf"' in rgl_entry
+    scene = tmp_path / "examples" / "scene.toml"
+    scene.parent.mkdir()
+    scene.write_text(material + '\n[[outputs]]\nmaterial = "brushed_gold"\nkind = "table"\n'
+                     'format = "rgl"\nresolution = [8, 8, 24]\n'
+                     'path = "out/brushed_gold.bsdf"\n')
+    assert main(["bake", str(scene), "--no-progress"]) == 0
+    monkeypatch.chdir(tmp_path)
+    exec(compile(snippet, "README.md", "exec"), {})
+    img = mi.Bitmap(str(tmp_path / "gold.png"))
+    pixels = np.array(img, np.float64)
+    assert pixels.shape[:2] == (128, 128) and pixels.max() > 0

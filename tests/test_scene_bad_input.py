@@ -106,7 +106,7 @@ CASES = {
                       r"outputs\[2\]\.material: no material 'brushd' in the scene \(did you "
                       r"mean 'brushed'\?\) \(it has: brushed, coated\)"),
     "format-name": (MATERIALS + GOOD + _out(format='"merl4"'),
-                    r"outputs\[2\]\.format: 'merl4' is not one of merl, merl4d, exr, npy "
+                    r"outputs\[2\]\.format: 'merl4' is not one of merl, merl4d, exr, npy, rgl "
                     r"\(did you mean 'merl4d'\?\)"),
     # wrong types
     "type-ior": (MATERIALS.replace("ior = 1.5", 'ior = "1.5"') + GOOD,

@@ -88,7 +88,7 @@ BAD = [
     ('material = "nope"\nkind = "table"\nformat = "merl4d"\npath = "a.brdf4d"',
      r"outputs\[0\]\.material: no material 'nope' in the scene \(it has: brushed, rough"),
     ('material = "brushed"\nkind = "table"\nformat = "tiff"\npath = "a.tiff"',
-     r"outputs\[0\]\.format: 'tiff' is not one of merl, merl4d, exr, npy"),
+     r"outputs\[0\]\.format: 'tiff' is not one of merl, merl4d, exr, npy, rgl"),
     ('material = "brushed"\nkind = "picture"\nformat = "merl4d"\npath = "a"',
      r"outputs\[0\]\.kind: 'picture' is not one of table, lut"),
     ('material = "brushed"\nkind = "table"\nformat = "merl4d"\npath = "a.brdf4d"\n'

@@ -81,7 +81,7 @@ from .warp import Marginal2D, ParamGrid, phi_to_u, theta_to_u, u_to_phi, u_to_th
 
 __all__ = ["RGLResolution", "DEFAULT_RESOLUTION", "THETA_I_MAX", "build_fields",
            "incident_grid", "check_resolution", "default_ndf_method", "horizon_support",
-           "reflects_above"]
+           "reflects_above", "RGLLayout", "plan_layout", "request_layout"]
 
 #: Largest tabulated incident elevation; beyond it the renderer uses the last slice
 #: (its parameter interpolation clamps).  brdfgen.evaluate gives 0 at the horizon
@@ -121,6 +121,11 @@ class RGLResolution:
                 "ndf": list(self.ndf), "sigma": list(self.sigma)}
 
 
+#: Work memory of :func:`build_fields` per sample node of the φ row it holds (bytes):
+#: directions, ratios, the evaluation's inputs and outputs in float64.  Writing the
+#: default rotated-conductor file raised the peak RSS by 211 MiB: 71 MiB of fields and
+#: ~0.95 kB per node of its 24 × 80² row; 1.5 kB leaves margin.
+ROW_BYTES_PER_NODE = 1536
 #: (theta_i, phi_i, grid) when none is given (docs/formats.md gives the measured errors).
 DEFAULT_RESOLUTION = (24, 24, 80)
 
@@ -193,10 +198,6 @@ def _symmetries(material, options, device, verify):
 def _ndf_table(material, options, method, shape, device):
     n_theta, n_phi = shape
     if method == "model":
-        if options.runs_recursion(material):
-            raise InputError("ndf", f"'model' is the NDF of a single interface; "
-                             f"{material.name!r} runs the layered recursion: use 'lobes' or "
-                             "'retro'")
         return ndf_mod.model_ndf(material.interfaces[0], n_theta, n_phi)
     if method == "retro":
         return ndf_mod.retro_ndf(material, n_theta, n_phi, options, device)
@@ -251,9 +252,10 @@ def reflects_above(m, w_c) -> np.ndarray:
     return (d > 0.0) & (2.0 * d * m[:, 2] - w_c[..., 2:3] > 0.0)
 
 
-def horizon_support(m, theta_i, phi_i, iso: bool,
-                    substeps: int = HORIZON_SUBSTEPS) -> np.ndarray:
-    """(phi_i, theta_i, N) in [0, 1]: for each slice and sample normal m (N, 3; φ relative
+def horizon_support(m, theta_i, phi_i, iso: bool, substeps: int = HORIZON_SUBSTEPS,
+                    rows=None) -> np.ndarray:
+    """(phi_i, theta_i, N) in [0, 1] (only the φ rows ``rows``, indices, when given):
+    for each slice and sample normal m (N, 3; φ relative
     to φ_c if ``iso``), the least over the cells of the incident grid next to the slice
     (the renderer blends the slice inside each) of the blend-weighted share of the
     cell's incident directions at which m reflects above the horizon (module docstring,
@@ -261,8 +263,9 @@ def horizon_support(m, theta_i, phi_i, iso: bool,
     from the slice, in cell widths, where the horizon crosses m inside a cell."""
     theta_i = np.asarray(theta_i, np.float64)
     phi_i = np.asarray(phi_i, np.float64)
-    out = np.empty((phi_i.size, theta_i.size, m.shape[0]))
-    for a in range(phi_i.size):
+    rows = range(phi_i.size) if rows is None else list(rows)
+    out = np.empty((len(rows), theta_i.size, m.shape[0]))
+    for r, a in enumerate(rows):
         phi_sides = [(np.zeros(1), np.ones(1))] if iso else _sides(phi_i, a, substeps)
         for b in range(theta_i.size):
             share = np.ones(m.shape[0])
@@ -272,7 +275,7 @@ def horizon_support(m, theta_i, phi_i, iso: bool,
                     h = (wt[:, None] * wp[None, :]).reshape(-1)
                     ok = reflects_above(m, w)
                     share = np.minimum(share, (h[:, None] * ok).sum(axis=0) / h.sum())
-            out[a, b] = share
+            out[r, b] = share
     return out
 
 
@@ -301,6 +304,86 @@ def _stored_ratio(material, options, w_c, w_s, mask, ndf_lookup, sig_c, iso, dev
     return out
 
 
+@dataclass(frozen=True)
+class RGLLayout:
+    """What a file's shape follows from: the resolution (isotropic: one φ slice, 2-node
+    φ tables), whether the material is written as isotropic, the φ reduction (1 or 2)
+    and the NDF source."""
+
+    resolution: RGLResolution
+    isotropic: bool
+    reduction: int
+    ndf_method: str
+
+    def to_json(self) -> dict:
+        return {"resolution": self.resolution.to_json(), "isotropic": self.isotropic,
+                "reduction": self.reduction, "ndf_method": self.ndf_method}
+
+    @property
+    def nodes(self) -> int:
+        """Sample nodes of the 4D fields: phi_i × theta_i × grid²."""
+        r = self.resolution
+        return r.theta_i * r.phi_i * r.grid * r.grid
+
+    def memory_bytes(self, n_channels: int = 3) -> int:
+        """Peak memory of :func:`build_fields` (bytes, about): the float32 fields whole
+        plus the work arrays of one φ row of slices (:data:`ROW_BYTES_PER_NODE`)."""
+        r = self.resolution
+        return self.file_bytes(n_channels) + \
+            ROW_BYTES_PER_NODE * r.theta_i * r.grid * r.grid + (16 << 20)
+
+    def file_bytes(self, n_channels: int = 3) -> int:
+        """Size of the file (bytes, to within the description and metadata text, 64 KiB
+        allowed): its float32 fields plus the container's headers and alignment."""
+        r = self.resolution
+        floats = (r.theta_i + r.phi_i + math.prod(r.ndf) + math.prod(r.sigma)
+                  + self.nodes * (2 + n_channels) + (n_channels if n_channels != 3 else 0))
+        return 4 * floats + 64 * 12 + (64 << 10)
+
+
+def plan_layout(material: Material, options: ModelOptions, symmetries, resolution=None,
+                ndf: str = "auto", reduction: int | None = None) -> RGLLayout:
+    """The :class:`RGLLayout` of a request for a material with ``symmetries`` (names of
+    brdfgen.tables.spec.SYMMETRIES); InputError naming ``resolution``, ``reduction`` or
+    ``ndf`` for a request that cannot be written."""
+    iso = "isotropy" in symmetries
+    res = check_resolution(resolution, iso)
+    if iso:
+        res = RGLResolution(res.theta_i, 1, res.grid, (res.ndf[0], 2), (res.sigma[0], 2))
+    if reduction is None:
+        reduction = 1 if iso or "half_turn" not in symmetries else 2
+    if isinstance(reduction, bool) or reduction not in (1, 2):
+        raise InputError("reduction", f"{reduction!r} is not one of 1, 2 (4 needs mirror "
+                         "symmetries brdfgen does not claim)")
+    if reduction == 2 and "half_turn" not in symmetries:
+        raise InputError("reduction", f"2 folds by the half-turn symmetry, which "
+                         f"{material.name!r} does not have numerically")
+    if resolution is None and not iso and reduction == 1:
+        # the default keeps its φ spacing over the full turn: the sampling map's loss
+        # beyond the horizon grows with it (module docstring, 3.)
+        res = RGLResolution(res.theta_i, 2 * res.phi_i - 1, res.grid)
+    method = default_ndf_method(material, options) if ndf == "auto" else ndf
+    if method not in ndf_mod.NDF_METHODS:
+        raise InputError("ndf", f"{ndf!r} is not one of auto, {', '.join(ndf_mod.NDF_METHODS)}")
+    if method == "model" and options.runs_recursion(material):
+        raise InputError("ndf", f"'model' is the NDF of a single interface; "
+                         f"{material.name!r} runs the layered recursion: use 'lobes' or "
+                         "'retro'")
+    return RGLLayout(res, iso, 1 if iso else reduction, method)
+
+
+def request_layout(material, options=None, resolution=None, ndf: str = "auto",
+                   reduction: int | None = None) -> RGLLayout:
+    """:func:`plan_layout` with the symmetries the material claims by construction
+    (brdfgen.tables.spec.table_symmetries; no device work): the layout of its file when
+    they hold numerically, as they do for every stack of GGX interfaces brdfgen models."""
+    from ..tables.spec import table_symmetries
+    material = Material.coerce(material)
+    options = ModelOptions.coerce(options)
+    return plan_layout(material, options, table_symmetries(material, options), resolution,
+                       ndf, reduction)
+
+
 def build_fields(material: Material, options=None, *, resolution=None, ndf: str = "auto",
                  reduction: int | None = None, device=None, verify: bool = True,
                  precision: str = "float64") -> dict:
@@ -315,25 +398,9 @@ def build_fields(material: Material, options=None, *, resolution=None, ndf: str 
     material = Material.coerce(material)
     options = ModelOptions.coerce(options)
     syms = _symmetries(material, options, device, verify)
-    iso = "isotropy" in syms
-    res = check_resolution(resolution, iso)
-    if iso:
-        res = RGLResolution(res.theta_i, 1, res.grid, (res.ndf[0], 2), (res.sigma[0], 2))
-    if reduction is None:
-        reduction = 1 if iso or "half_turn" not in syms else 2
-    if reduction not in (1, 2):
-        raise InputError("reduction", f"{reduction!r} is not one of 1, 2 (4 needs mirror "
-                         "symmetries brdfgen does not claim)")
-    if reduction == 2 and "half_turn" not in syms:
-        raise InputError("reduction", f"2 folds by the half-turn symmetry, which "
-                         f"{material.name!r} does not have numerically")
-    if resolution is None and not iso and reduction == 1:
-        # the default keeps its φ spacing over the full turn: the sampling map's loss
-        # beyond the horizon grows with it (module docstring, 3.)
-        res = RGLResolution(res.theta_i, 2 * res.phi_i - 1, res.grid)
-    method = default_ndf_method(material, options) if ndf == "auto" else ndf
-    if method not in ndf_mod.NDF_METHODS:
-        raise InputError("ndf", f"{ndf!r} is not one of auto, {', '.join(ndf_mod.NDF_METHODS)}")
+    layout = plan_layout(material, options, syms, resolution, ndf, reduction)
+    res, iso, reduction, method = layout.resolution, layout.isotropic, layout.reduction, \
+        layout.ndf_method
 
     ndf_t = _ndf_table(material, options, method, res.ndf, device).astype(np.float32)
     sigma_t = _sigma_table(material, options, method, ndf_t.astype(np.float64),
@@ -345,41 +412,43 @@ def build_fields(material: Material, options=None, *, resolution=None, ndf: str 
     n = res.grid
     un = np.linspace(0.0, 1.0, n)
     u_grid = np.stack(np.meshgrid(un, un), -1).reshape(-1, 2)      # (x = u_θ, y = u_φ)
-    n_sl = phi_i.size * theta_i.size
     warp_nodes = sample_density(ndf_lookup.eval(u_grid), u_grid[:, 0]).astype(np.float32)
     # one warp for every slice (see the module docstring): the sample nodes s of the
     # colour tables are the same grid, mapped to u by the renderer's inverse CDF
     u_m = Marginal2D(warp_nodes.reshape(n, n)).sample(u_grid)[0]
     m = _direction(u_to_theta(u_m[:, 0]), u_to_phi(u_m[:, 1]))       # φ relative if iso
-    w_c = np.zeros((n_sl, 3))
-    sig_c = np.zeros(n_sl)
-    for a, phi in enumerate(phi_i.astype(np.float64)):
-        for b, theta in enumerate(theta_i.astype(np.float64)):
-            k = a * theta_i.size + b
-            # isotropic: the slice's ω_c at φ = 0, so relative and absolute φ_m agree
-            w_c[k] = _direction(theta, phi)
-            sig_c[k] = sigma_lookup.eval(np.array([[theta_to_u(theta), phi_to_u(phi)]]))[0]
-    cos_cm = w_c @ m.T                                                # (slices, n²)
-    w_s = 2.0 * cos_cm[..., None] * m[None] - w_c[:, None, :]
-    w_s /= np.linalg.norm(w_s, axis=-1, keepdims=True)
-    above = (cos_cm > 0.0) & (w_c[:, None, 2] > 0.0) & (w_s[..., 2] > 0.0)
-    # nodes whose ω_s is below the horizon hold 0: the ratio vanishes there with G2
-    # (an odd continuation across the horizon measured worse: it leaks negative values
-    # into the cells that the renderer's slice blending mixes)
-    weight = _stored_ratio(material, options, w_c, w_s, above, ndf_lookup, sig_c, iso,
-                           device, precision)
     d_m = ndf_lookup.eval(u_m)
-    lum = ndf_mod.luminance(np.where(above[..., None], np.maximum(weight, 0.0), 0.0)) \
-        * sampling_correction(d_m)[None, :] * np.maximum(cos_cm, 0.0)
-    # full weight only where every blended incident direction reflects above the
-    # horizon (module docstring, 3.): the renderer rejects what lands below it
-    support = horizon_support(m, theta_i, phi_i, iso, HORIZON_SUBSTEPS).reshape(n_sl, -1)
-    lum *= HORIZON_FLOOR + (1.0 - HORIZON_FLOOR) * support ** HORIZON_POWER
-    # a slice that reflects nothing still needs a samplable luminance map
-    empty = ~(lum.max(axis=1) > 0.0)
-    lum[empty] = 1.0
+    correction = sampling_correction(d_m)
+    theta64 = theta_i.astype(np.float64)
+    u_theta = theta_to_u(theta64)
+    lum = np.empty((phi_i.size, theta_i.size, n * n), np.float32)
+    rgb = np.empty((phi_i.size, theta_i.size, 3, n * n), np.float32)
+    # one φ row of slices at a time: the work arrays stay ~200 B per node of one row
+    for a, phi in enumerate(phi_i.astype(np.float64)):
+        # isotropic: the slice's ω_c at φ = 0, so relative and absolute φ_m agree
+        w_c = _direction(theta64, phi)                                # (theta_i, 3)
+        sig_c = sigma_lookup.eval(np.stack([u_theta, np.full_like(u_theta, phi_to_u(phi))],
+                                           -1))
+        cos_cm = w_c @ m.T                                            # (theta_i, n²)
+        w_s = 2.0 * cos_cm[..., None] * m[None] - w_c[:, None, :]
+        w_s /= np.linalg.norm(w_s, axis=-1, keepdims=True)
+        above = (cos_cm > 0.0) & (w_c[:, None, 2] > 0.0) & (w_s[..., 2] > 0.0)
+        # nodes whose ω_s is below the horizon hold 0: the ratio vanishes there with G2
+        # (an odd continuation across the horizon measured worse: it leaks negative
+        # values into the cells that the renderer's slice blending mixes)
+        weight = _stored_ratio(material, options, w_c, w_s, above, ndf_lookup, sig_c, iso,
+                               device, precision)
+        row = ndf_mod.luminance(np.where(above[..., None], np.maximum(weight, 0.0), 0.0)) \
+            * correction[None, :] * np.maximum(cos_cm, 0.0)
+        # full weight only where every blended incident direction reflects above the
+        # horizon (module docstring, 3.): the renderer rejects what lands below it
+        support = horizon_support(m, theta_i, phi_i, iso, HORIZON_SUBSTEPS, rows=[a])[0]
+        row *= HORIZON_FLOOR + (1.0 - HORIZON_FLOOR) * support ** HORIZON_POWER
+        # a slice that reflects nothing still needs a samplable luminance map
+        row[~(row.max(axis=1) > 0.0)] = 1.0
+        lum[a] = row
+        rgb[a] = np.moveaxis(weight, -1, 1)
     shape4 = (phi_i.size, theta_i.size, n, n)
-    rgb = np.moveaxis(weight.reshape(shape4 + (3,)), -1, 2)
     info = {"symmetries": list(syms), "isotropic": iso,
             "reduction": 1 if iso else reduction, "ndf_method": method,
             "resolution": res.to_json(), "theta_i_max_deg": math.degrees(THETA_I_MAX),
@@ -389,6 +458,5 @@ def build_fields(material: Material, options=None, *, resolution=None, ndf: str 
                       "(jacobian = 1)"}
     vndf = np.broadcast_to(warp_nodes.reshape(1, 1, n, n), shape4)
     return {"theta_i": theta_i, "phi_i": phi_i, "ndf": ndf_t, "sigma": sigma_t,
-            "vndf": np.ascontiguousarray(vndf),
-            "luminance": lum.reshape(shape4).astype(np.float32),
-            "rgb": np.ascontiguousarray(rgb, np.float32), "info": info}
+            "vndf": np.ascontiguousarray(vndf), "luminance": lum.reshape(shape4),
+            "rgb": rgb.reshape(phi_i.size, theta_i.size, 3, n, n), "info": info}

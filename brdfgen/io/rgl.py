@@ -31,10 +31,12 @@ import numpy as np
 from .._version import __version__
 from ..errors import InputError
 from .dataset import Axis, Dataset
-from .tensor_file import read_tensor_file, sniff as _sniff, write_tensor_file
+from .tensor_file import read_tensor_file, read_tensor_header, sniff as _sniff, \
+    write_tensor_file
 
 __all__ = ["FORMAT", "EXTENSIONS", "RGLData", "write_material", "material_fields",
-           "write_fields", "relabel", "write", "read", "sniff", "REQUIRED_FIELDS"]
+           "write_fields", "relabel", "write", "read", "sniff", "data_shape",
+           "REQUIRED_FIELDS"]
 
 FORMAT = "rgl"
 EXTENSIONS = (".bsdf",)
@@ -78,6 +80,14 @@ class RGLData(Dataset):
         super().__init__(data, axes, channels, meta)
         self.fields = fields
         self._lookup = None
+
+    def digest_fields(self) -> dict:
+        """The file's arrays besides the colour field (``data``) and its text (the
+        description, brdfgen's metadata): what brdfgen.manifest hashes after the data,
+        so a file's data hash covers everything the renderer reads."""
+        colour = "spectra" if "wavelengths" in self.fields else "rgb"
+        return {k: v for k, v in self.fields.items()
+                if k not in (colour, "description", META_FIELD)}
 
     @property
     def lookup(self):
@@ -298,3 +308,27 @@ def read(path) -> RGLData:
 
 def sniff(head: bytes) -> bool:
     return _sniff(head)
+
+
+#: Bytes read for a header by :func:`data_shape` (a file brdfgen writes has ~12 fields,
+#: ~600 header bytes).
+HEADER_PROBE_BYTES = 1 << 16
+
+
+def data_shape(path) -> tuple:
+    """The shape of :attr:`RGLData.data` (phi_i, theta_i, n, n, channels) of the file at
+    ``path`` from its header alone: the fields' structure checked as
+    :func:`check_fields` does and the file's size against every field's end; no field
+    is read (InputError otherwise)."""
+    path = Path(path)
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        head = read_tensor_header(f.read(HEADER_PROBE_BYTES))
+    for name, (dt, off, shape) in head.items():
+        if off + int(np.prod(shape, dtype=np.int64)) * dt.itemsize > size:
+            raise InputError(str(path), f"field {name!r} runs past the end of the file "
+                             "(truncated)")
+    fields = {k: np.broadcast_to(np.zeros((), dt), shape) for k, (dt, _, shape) in head.items()}
+    check_fields(fields)
+    colour = fields["spectra" if "wavelengths" in fields else "rgb"].shape
+    return (colour[0], colour[1], colour[3], colour[4], colour[2])

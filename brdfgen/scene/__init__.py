@@ -6,7 +6,7 @@ A scene is a TOML file of ``[materials.NAME]`` tables and ``[[outputs]]`` entrie
     [[outputs]]
     material = "brushed_gold"        # a [materials.NAME] of the same file
     kind = "table"
-    format = "merl4d"                # merl (isotropic, MERL's fixed layout) | merl4d | exr | npy
+    format = "merl4d"                # merl (isotropic, MERL's fixed layout) | merl4d | exr | npy | rgl
     resolution = [90, 180, 90, 180]  # optional; axes in the parameterisation's order
     path = "out/gold.brdf4d"         # relative to the scene file (or --out-dir)
     parameterization = "rusinkiewicz"  # optional: rusinkiewicz | spherical
@@ -14,6 +14,22 @@ A scene is a TOML file of ``[materials.NAME]`` tables and ``[[outputs]]`` entrie
     options = { cosine = "half" }    # optional ModelOptions
     allow_inexact_fold = false       # optional: write MERL for a non-reciprocal material
     tolerance = { rtol = 1e-3, atol = 1e-6 }   # optional: verify's tolerance across devices
+
+A renderer's tabulated BSDF (Mitsuba 3 / pbrt-v4 ``measured``) is a table entry with
+``format = "rgl"`` and its own keys (brdfgen.io.rgl, docs/formats.md)::
+
+    [[outputs]]
+    material = "brushed_gold"
+    kind = "table"
+    format = "rgl"
+    path = "out/gold.bsdf"
+    resolution = [24, 24, 80]        # optional: theta_i, phi_i slices, grid (isotropic: [theta_i, grid])
+    spectral = false                 # optional: spectra + wavelengths (spectral renderers)
+    wavelength_step = 5              # optional: 5 | 10 | 20 nm (spectral form)
+    ndf = "auto"                     # optional: auto | model | retro | lobes
+    reduction = 2                    # optional: 1 (full φ range, pbrt-v4) | 2
+    precision = "float64"            # optional: of the evaluation (the file is float32)
+    options = { energy = "fgd" }     # optional ModelOptions
 
 LUT entries::
 
@@ -32,9 +48,10 @@ and written with ``brdfgen.io.write``.
 A material's way from scene file to table file, one module per stage:
 
 1. :mod:`~brdfgen.scene.load` — :func:`load_scene`: TOML → a validated :class:`Scene` of
-   :class:`TableOutput` / :class:`LutOutput` (:mod:`~brdfgen.scene.outputs`), each table
-   request checked and sized once; :class:`SceneError` (:mod:`~brdfgen.scene.errors`)
-   names the file and the key.  No OpenCL work.
+   :class:`TableOutput` / :class:`RGLOutput` / :class:`LutOutput`
+   (:mod:`~brdfgen.scene.outputs`), each table request checked and sized once;
+   :class:`SceneError` (:mod:`~brdfgen.scene.errors`) names the file and the key.  No
+   OpenCL work.
 2. :mod:`~brdfgen.scene.plan` — :func:`plan_bake`: content hashes, bake / copy / skip and
    why, the model LUTs the tables share, the disk space.  No kernel work.
 3. :mod:`~brdfgen.scene.jobs` — the device identity, the model LUTs computed once per run,
@@ -55,15 +72,16 @@ from ..tables.fingerprint import fingerprint_file
 from .bake import BakeReport, bake_scene, copy_output, orphans, remove_orphans
 from .errors import SceneError, WriteError
 from .jobs import ModelLuts, bake_lut_dataset, device_identity, verified_spec
-from .load import LUT_FORMATS, LUT_KEYS, SCENE_KEYS, TABLE_KEYS, TOLERANCE_KEYS, Scene, \
-    default_manifest_path, load_scene, lock_path, plan_outputs, read_scene
-from .outputs import KINDS, PRECISIONS, LutOutput, TableOutput, code_identity, \
+from .load import LUT_FORMATS, LUT_KEYS, RGL_KEYS, SCENE_KEYS, TABLE_KEYS, TOLERANCE_KEYS, \
+    Scene, default_manifest_path, load_scene, lock_path, plan_outputs, read_scene
+from .outputs import KINDS, PRECISIONS, LutOutput, RGLOutput, TableOutput, code_identity, \
     content_hash, content_parts
 from .plan import Plan, Step, estimated_seconds, format_plan, plan_bake
 from .record import read_manifest
 from .verify import VerifyResult, output_from_recipe, verify_manifest
 
-__all__ = ["SceneError", "Scene", "TableOutput", "LutOutput", "Step", "Plan", "read_scene",
+__all__ = ["SceneError", "Scene", "TableOutput", "RGLOutput", "LutOutput", "RGL_KEYS",
+           "Step", "Plan", "read_scene",
            "bake_lut_dataset", "copy_output", "fingerprint_file", "verified_spec",
            "load_scene", "plan_outputs", "plan_bake", "format_plan", "bake_scene",
            "content_parts", "verify_manifest", "VerifyResult", "default_manifest_path",

@@ -3,7 +3,8 @@
 Outputs to bake go through their job (:mod:`brdfgen.scene.jobs`): a table through its
 :class:`~brdfgen.tables.bake.TableBake` — here, or over a Dask cluster
 (:mod:`brdfgen.scene.distributed`) — whose journal lets an interrupted bake resume from
-its completed chunks; a LUT through ``brdfgen.lut.bake_lut``.  Outputs with the content of
+its completed chunks; a LUT through ``brdfgen.lut.bake_lut``; an RGL ``.bsdf`` through
+``brdfgen.io.rgl.material_fields``.  Outputs with the content of
 another are copied from it without kernel work (:func:`copy_output`).
 
 Every output is finished under a temporary name with its fingerprint known, and its
@@ -31,17 +32,17 @@ from pathlib import Path
 from .._version import __version__
 from ..cl.runtime import get_runtime, kernels_digest
 from ..errors import BrdfgenError, InputError
-from ..io import exr, merl, merl4d, npy
+from ..io import exr, merl, merl4d, npy, rgl
 from ..io.atomic import TEMP_PREFIX, atomic_path, atomic_write_bytes
 from ..manifest import MANIFEST_VERSION, default_tolerance, manifest_bytes
 from ..material import Material
 from ..tables.bake import disk_full
 from ..tables.fingerprint import read_quietly
 from .errors import SceneError, WriteError
-from .jobs import ModelLuts, Staged, bake_lut_dataset, check_precisions, runtime_identity, \
-    stage_dataset, staged_name, table_bake
+from .jobs import ModelLuts, Staged, bake_lut_dataset, check_precisions, rgl_fields, \
+    runtime_identity, stage_dataset, stage_rgl, staged_name, table_bake
 from .load import Scene, lock_path
-from .outputs import PRECISIONS, TableOutput
+from .outputs import PRECISIONS, RGLOutput, TableOutput
 from .plan import Plan, Step
 from .record import ManifestLog, compact, same_file
 
@@ -78,7 +79,9 @@ def copy_output(src: Path, dst: Path, fmt: str | None, material: Material | None
     work.  For a table the copy's metadata names its own ``material`` (name and
     description), so the two files differ only there: merl4d gets a new header before
     the same data bytes, npy and MERL the same data file with their own sidecar, OpenEXR
-    is rewritten from the decoded table.  Other files are copied with their sidecar."""
+    is rewritten from the decoded table, an RGL .bsdf gets its own description and
+    metadata fields (brdfgen.io.rgl.relabel).  Other files are copied with their
+    sidecar."""
     stage_copy(src, dst, fmt, material).publish()
 
 
@@ -104,6 +107,8 @@ def _copy_into(src: Path, dst: Path, fmt: str | None, material: Material | None)
         doc["meta"] = dict(doc.get("meta", {}), material=new_material)
         _copy_bytes(src, dst)
         atomic_write_bytes(sidecar(dst), json.dumps(doc, indent=1, sort_keys=True).encode())
+    elif fmt == "rgl":
+        rgl.relabel(src, dst, material)
     elif fmt == "exr":
         ds = read_quietly(src)
         ds.meta = dict(ds.meta, material=new_material)
@@ -323,7 +328,8 @@ def _bake_step(s: Step, device, luts, rt, ident, resume, budget, progress, done)
                 bake.abandon(error=exc)
             raise
     else:
-        staged = stage_dataset(out.path, bake_lut_dataset(out, device, progress), out.format)
+        staged = stage_rgl(out.path, rgl_fields(out, device)) if isinstance(out, RGLOutput) \
+            else stage_dataset(out.path, bake_lut_dataset(out, device, progress), out.format)
         try:
             done(s, time.perf_counter() - t, ident, staged.fingerprint(), staged)
         except BaseException:
@@ -337,7 +343,7 @@ def _copy_step(s: Step, scene: Scene, writer: _ManifestWriter, result: BakeRepor
     t = time.perf_counter()
     out, src = s.output, s.source
     staged = stage_copy(src.path, out.path, out.format,
-                        out.material if isinstance(out, TableOutput) else None)
+                        out.material if isinstance(out, (TableOutput, RGLOutput)) else None)
     try:
         src_entry = writer.doc["outputs"].get(scene.manifest_key(src.path), {})
         fp = staged.fingerprint()

@@ -25,8 +25,9 @@ How the work is split:
   from the partial file what it did not see (:class:`~brdfgen.tables.bake.TableBake`).
   The finished file is published with its manifest entry (``on_done``).
 - LUT outputs are baked whole by a worker (each LUT is small) and the Dataset returned;
-  the coordinator writes it under a temporary name and publishes it the same way.  Copies
-  of identical outputs stay on the coordinator (no kernel work).
+  the coordinator writes it under a temporary name and publishes it the same way.  An
+  RGL output likewise: a worker makes its fields (tens of MB), the coordinator writes
+  them.  Copies of identical outputs stay on the coordinator (no kernel work).
 
 Every cell is computed from its index alone, so the data (and the manifest's data hashes)
 are those of a local bake on the same kind of device.
@@ -46,8 +47,9 @@ from ..errors import DeviceError, InputError
 from ..tables.bake import enqueue_chunk
 from ..tables.kernel import TableKernel
 from ..tables.progress import Progress
-from .jobs import bake_lut_dataset, device_identity, stage_dataset, table_bake
-from .outputs import LutOutput
+from .jobs import bake_lut_dataset, device_identity, rgl_fields, stage_dataset, \
+    stage_rgl, table_bake
+from .outputs import LutOutput, RGLOutput
 
 __all__ = ["connect", "bake_steps", "compute_chunk", "worker_identity", "TASKS_PER_WORKER",
            "MIN_TASK_CELLS"]
@@ -180,6 +182,12 @@ def compute_chunk(payload: dict, start: int, n: int):
     return start, n, host, _worker_address()
 
 
+def bake_rgl_task(out, device=None) -> dict:
+    """Worker task: the fields of an RGL output's file
+    (:func:`brdfgen.scene.jobs.rgl_fields`); the coordinator writes them."""
+    return rgl_fields(out, device)
+
+
 def bake_lut_task(out, device=None):
     """Worker task: the Dataset of a LUT output (:func:`brdfgen.scene.jobs.bake_lut_dataset`);
     the coordinator writes it."""
@@ -249,8 +257,10 @@ def bake_steps(client, steps, luts, *, device=None, budget: tuple | None = None,
     try:
         for s in steps:
             out = s.output
-            if isinstance(out, LutOutput):
-                f = client.submit(bake_lut_task, out, device, pure=False)
+            if isinstance(out, (LutOutput, RGLOutput)):
+                # a whole-output task: the worker returns the dataset or the fields
+                task = bake_rgl_task if isinstance(out, RGLOutput) else bake_lut_task
+                f = client.submit(task, out, device, pure=False)
                 owner[f] = ("lut", s, time.perf_counter())
                 ac.add(f)
                 continue
@@ -288,7 +298,9 @@ def bake_steps(client, steps, luts, *, device=None, budget: tuple | None = None,
             res = f.result()
             f.release()
             if kind == "lut":
-                staged = stage_dataset(what.output.path, res, what.output.format)
+                staged = stage_rgl(what.output.path, res) \
+                    if isinstance(what.output, RGLOutput) else \
+                    stage_dataset(what.output.path, res, what.output.format)
                 try:
                     on_done(what, time.perf_counter() - t0, dev, staged.fingerprint(), staged)
                 except BaseException:

@@ -2,8 +2,9 @@
 :mod:`~brdfgen.scene.verify` and :mod:`~brdfgen.scene.distributed`): the device identity
 bit-identical output is promised for, the model LUTs computed once per run, a table
 output's spec checked on the device and its :class:`~brdfgen.tables.bake.TableBake`, a
-LUT output's bake, and :class:`Staged`: a finished output under temporary names, renamed
-into place when its manifest entry is journalled (:mod:`brdfgen.scene.record`).
+LUT output's bake, an RGL output's fields (:func:`rgl_fields`), and :class:`Staged`: a
+finished output under temporary names, renamed into place when its manifest entry is
+journalled (:mod:`brdfgen.scene.record`).
 """
 
 from __future__ import annotations
@@ -22,11 +23,11 @@ from ..tables.sinks import rename_into_place
 from ..tables.bake import DEFAULT_CHUNK_BYTES, IN_MEMORY_LIMIT, TableBake, check_request
 from ..tables.spec import TableSpec, table_spec, verified_symmetries
 from .errors import SceneError
-from .outputs import LutOutput, TableOutput
+from .outputs import LutOutput, RGLOutput, TableOutput
 
 __all__ = ["device_identity", "runtime_identity", "check_precisions", "ModelLuts",
            "verified_spec", "table_bake", "bake_lut_dataset", "write_lut", "Staged",
-           "staged_name", "stage_dataset"]
+           "staged_name", "stage_dataset", "rgl_fields", "write_rgl", "stage_rgl"]
 
 
 def runtime_identity(rt) -> dict:
@@ -44,10 +45,10 @@ def device_identity(device=None) -> dict:
 
 
 def check_precisions(rt, outputs, file) -> None:
-    """Refuse, before any work, a table output whose precision the device lacks
+    """Refuse, before any work, a table (or RGL) output whose precision the device lacks
     (float64 without cl_khr_fp64): SceneError naming its ``precision`` key."""
     for out in outputs:
-        if isinstance(out, TableOutput):
+        if isinstance(out, (TableOutput, RGLOutput)):
             try:
                 rt.check_precision(out.precision)
             except BrdfgenError as exc:
@@ -175,6 +176,36 @@ def stage_dataset(path: Path, ds, fmt: str) -> Staged:
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         write(staged.tmp, ds, format=fmt)
+    except BaseException:
+        staged.abandon()
+        raise
+    return staged
+
+
+def rgl_fields(out: RGLOutput, device=None) -> dict:
+    """The fields of an RGL output's ``.bsdf`` file, in memory
+    (:func:`brdfgen.io.rgl.material_fields` with the output's request; the symmetries
+    are checked on ``device`` before the file folds by them)."""
+    from ..io import rgl
+    return rgl.material_fields(out.material, out.resolution, out.options,
+                               spectral=out.spectral, wavelength_step=out.wavelength_step,
+                               ndf=out.ndf, reduction=out.reduction, device=device,
+                               precision=out.precision)
+
+
+def write_rgl(out: RGLOutput, path: Path, device=None) -> None:
+    """Make an RGL output's file and write it to ``path`` (atomically)."""
+    from ..io import rgl
+    rgl.write_fields(path, rgl_fields(out, device))
+
+
+def stage_rgl(path: Path, fields: dict) -> Staged:
+    """The fields of an RGL file written under a temporary name beside ``path``."""
+    from ..io import rgl
+    staged = Staged(staged_name(path), path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        rgl.write_fields(staged.tmp, fields)
     except BaseException:
         staged.abandon()
         raise

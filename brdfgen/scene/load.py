@@ -27,16 +27,22 @@ from ..options import ModelOptions
 from ..tables.bake import DEFAULT_CHUNK_BYTES, FORMATS, IN_MEMORY_LIMIT, check_request
 from ..tables.spec import PARAMETERIZATIONS, table_spec
 from .errors import SceneError, rekey
-from .outputs import KINDS, PRECISIONS, LutOutput, TableOutput
+from .outputs import KINDS, PRECISIONS, LutOutput, RGLOutput, TableOutput
 
 __all__ = ["Scene", "load_scene", "plan_outputs", "read_scene", "default_manifest_path",
-           "existing_ancestor", "resolve_lut", "lock_path", "check_manifest_path", "SCENE_KEYS", "TABLE_KEYS", "LUT_KEYS",
+           "existing_ancestor", "resolve_lut", "lock_path", "check_manifest_path", "SCENE_KEYS",
+           "TABLE_KEYS", "LUT_KEYS", "RGL_KEYS", "TABLE_FORMATS",
            "LUT_FORMATS", "TOLERANCE_KEYS"]
 
 SCENE_KEYS = ("materials", "outputs")
 TABLE_KEYS = ("material", "kind", "format", "resolution", "path", "parameterization",
               "precision", "options", "allow_inexact_fold", "tolerance")
 LUT_KEYS = ("kind", "lut", "format", "resolution", "samples", "path", "tolerance")
+#: Keys of a table output with ``format = "rgl"`` (an RGL .bsdf file; brdfgen.io.rgl).
+RGL_KEYS = ("material", "kind", "format", "resolution", "path", "precision", "options",
+            "spectral", "wavelength_step", "ndf", "reduction", "tolerance")
+#: Formats of a table output: the dense tables' and the renderers' RGL .bsdf.
+TABLE_FORMATS = FORMATS + ("rgl",)
 #: Formats a LUT can be written in (brdfgen.io; MERL's layout holds tables only).
 LUT_FORMATS = ("exr", "npy", "merl4d")
 TOLERANCE_KEYS = ("rtol", "atol")
@@ -240,16 +246,22 @@ def _materials(file, doc) -> dict:
     return out
 
 
-def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, memory_limit):
-    where = f"outputs[{i}]"
-    _unknown(file, entry, TABLE_KEYS, where)
+def _material_of(file, materials, entry, where):
     name = _string(file, entry, "material", where)
     if name not in materials:
         have = ", ".join(materials) or "none"
         raise SceneError(file, f"{where}.material", f"no material {name!r} in the scene"
                          f"{_did_you_mean(name, materials)} (it has: {have})")
-    material = materials[name]
-    fmt = _string(file, entry, "format", where, choices=FORMATS)
+    return materials[name]
+
+
+def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, memory_limit):
+    where = f"outputs[{i}]"
+    if entry.get("format") == "rgl":
+        return _rgl_output(file, materials, entry, i, root, allow_outside, memory_limit)
+    _unknown(file, entry, TABLE_KEYS, where)
+    material = _material_of(file, materials, entry, where)
+    fmt = _string(file, entry, "format", where, choices=TABLE_FORMATS)
     rel = _string(file, entry, "path", where)
     param = _string(file, entry, "parameterization", where, required=False,
                     choices=PARAMETERIZATIONS) or "rusinkiewicz"
@@ -283,6 +295,58 @@ def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, m
     return TableOutput(i, material, spec, fmt, path, options, precision, param,
                        list(resolution) if resolution is not None else None, inexact,
                        tolerance, plan, (chunk_bytes, memory_limit))
+
+
+def _rgl_output(file, materials, entry, i, root, allow_outside, memory_limit):
+    """A table output with ``format = "rgl"``: an RGL ``.bsdf`` file of the material
+    (:class:`RGLOutput`; keys :data:`RGL_KEYS`)."""
+    from ..adaptive.build import request_layout
+    from ..adaptive.ndf import NDF_METHODS
+    where = f"outputs[{i}]"
+    _unknown(file, entry, RGL_KEYS, where)
+    material = _material_of(file, materials, entry, where)
+    rel = _string(file, entry, "path", where)
+    precision = _string(file, entry, "precision", where, required=False,
+                        choices=PRECISIONS) or "float64"
+    ndf = _string(file, entry, "ndf", where, required=False,
+                  choices=("auto",) + NDF_METHODS) or "auto"
+    opts = entry.get("options", {})
+    if not isinstance(opts, dict):
+        raise SceneError(file, f"{where}.options", f"expected a table of model options "
+                         f"(energy, s_mode, cosine, exact_top), got {opts!r}")
+    spectral = entry.get("spectral", False)
+    if not isinstance(spectral, bool):
+        raise SceneError(file, f"{where}.spectral", f"expected true or false, got "
+                         f"{spectral!r}")
+    step = entry.get("wavelength_step", 5)
+    reduction = entry.get("reduction")
+    for key, v in (("wavelength_step", step), ("reduction", reduction)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int)):
+            raise SceneError(file, f"{where}.{key}", f"expected an integer, got {v!r}")
+    resolution = entry.get("resolution")
+    if resolution is not None and not isinstance(resolution, list):
+        raise SceneError(file, f"{where}.resolution", "expected a list of sample counts "
+                         f"[theta_i, phi_i, grid], got {resolution!r}")
+    tolerance = _tolerance(file, entry, where)
+    try:
+        options = ModelOptions.from_dict(opts)
+        if spectral:
+            from ..spectral_recovery import recovery_wavelengths
+            recovery_wavelengths(step)          # InputError naming wavelength_step
+        layout = request_layout(material, options, resolution, ndf, reduction)
+    except InputError as exc:
+        raise rekey(file, where, exc) from None
+    out = RGLOutput(i, material, None, options, layout, precision,
+                    list(resolution) if resolution is not None else None, spectral, step,
+                    ndf, reduction, tolerance)
+    need = out.memory_bytes()
+    if need > memory_limit:
+        raise SceneError(file, f"{where}.resolution", f"an RGL file of {out.describe()} "
+                         f"needs about {need / 1e9:.2f} GB in memory while it is made, over "
+                         f"the {memory_limit / 1e9:.2f} GB limit; lower the resolution or "
+                         "raise --memory-limit-mb")
+    out.path = _output_path(file, rel, "rgl", root, allow_outside, where)
+    return out
 
 
 def _lut_output(file, entry, i, root, allow_outside):

@@ -1,6 +1,7 @@
-"""The two output kinds of a scene — :class:`TableOutput` (a material's dense table) and
-:class:`LutOutput` (a catalogue LUT) — validated, and their *content hash*: a hash over
-what determines an output's data (docs/design.md §5-6).
+"""The output kinds of a scene — :class:`TableOutput` (a material's dense table),
+:class:`RGLOutput` (a material's RGL ``.bsdf`` file for renderers: a table output with
+``format = "rgl"``) and :class:`LutOutput` (a catalogue LUT) — validated, and their
+*content hash*: a hash over what determines an output's data (docs/design.md §5-6).
 
 Material names and descriptions are not part of the hash, so outputs with equal hashes
 are one bake; the code part (:func:`code_identity`) makes a new kernel or LUT code
@@ -25,8 +26,8 @@ from ..options import ModelOptions
 from ..tables.bake import BakePlan
 from ..tables.spec import TableSpec
 
-__all__ = ["TableOutput", "LutOutput", "content_parts", "content_hash", "code_identity",
-           "KINDS", "PRECISIONS"]
+__all__ = ["TableOutput", "RGLOutput", "LutOutput", "content_parts", "content_hash",
+           "code_identity", "rgl_code_digest", "KINDS", "PRECISIONS", "RGL_TOLERANCE"]
 
 KINDS = ("table", "lut")
 PRECISIONS = ("float32", "float64")
@@ -47,6 +48,21 @@ def _lut_code_digest() -> str:
     h = hashlib.sha256()
     files = sorted((_PACKAGE / "lut").rglob("*.py")) + \
         sorted((_PACKAGE / "reference").glob("lut_*.py"))
+    for p in files:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def rgl_code_digest() -> str:
+    """SHA-256 of the Python sources that make an RGL ``.bsdf`` file from a material
+    (brdfgen/adaptive/, the file writer and the RGB → spectrum recovery): their work is
+    not in kernels_digest()."""
+    h = hashlib.sha256()
+    files = sorted((_PACKAGE / "adaptive").glob("*.py")) + [
+        _PACKAGE / "io" / "rgl.py", _PACKAGE / "io" / "tensor_file.py",
+        _PACKAGE / "spectral_recovery.py"]
     for p in files:
         h.update(p.name.encode())
         h.update(p.read_bytes())
@@ -134,6 +150,101 @@ class TableOutput(_Output):
         return whole + chunk_bytes
 
 
+#: verify's tolerance for RGL files baked elsewhere (rtol, atol; atol in the colour
+#: field's unit, f cos θ · 4σ/D): float64 evaluations agree to ~1e-12 across devices and
+#: the file rounds them to float32, so a value may move by an ulp or two (1.2e-7 each);
+#: float32 evaluations differ as float32 tables do (brdfgen.manifest.DEFAULT_TOLERANCE).
+RGL_TOLERANCE = {"float64": {"rtol": 1e-6, "atol": 1e-9},
+                 "float32": {"rtol": 1e-3, "atol": 1e-6}}
+
+
+@dataclass
+class RGLOutput(_Output):
+    """One validated RGL ``.bsdf`` output (a table output with ``format = "rgl"``):
+    ``brdfgen.io.rgl.material_fields(material, resolution, options, spectral=…,
+    wavelength_step=…, ndf=…, reduction=…, precision=…)`` written to ``path``.
+    ``resolution`` is as written in the scene ([theta_i, phi_i, grid] or, isotropic,
+    [theta_i, grid]; None: the default), ``layout`` what it resolves to for the material
+    (:func:`brdfgen.adaptive.build.request_layout`).  ``precision`` is the evaluation's
+    (the file stores float32 either way)."""
+
+    index: int
+    material: Material
+    path: Path
+    options: ModelOptions
+    layout: object
+    precision: str = "float64"
+    resolution: list | None = None
+    spectral: bool = False
+    wavelength_step: int = 5
+    ndf: str = "auto"
+    reduction: int | None = None
+    tolerance: dict | None = None
+    kind: str = field(default="table", init=False)
+    format: str = field(default="rgl", init=False)
+
+    def __post_init__(self):
+        if self.tolerance is None:
+            self.tolerance = dict(RGL_TOLERANCE.get(self.precision, RGL_TOLERANCE["float32"]))
+
+    @property
+    def name(self) -> str:
+        return self.material.name
+
+    @property
+    def title(self) -> str:
+        return self.material.name
+
+    @property
+    def n_channels(self) -> int:
+        if not self.spectral:
+            return 3
+        from ..spectral_recovery import recovery_wavelengths
+        return len(recovery_wavelengths(self.wavelength_step))
+
+    def recipe(self) -> dict:
+        """Everything needed to bake this output again (stored in the manifest)."""
+        return {"kind": "table", "material": {"name": self.material.name,
+                                              **self.material.to_dict()},
+                "format": "rgl", "resolution": self.resolution, "precision": self.precision,
+                "options": self.options.to_dict(), "spectral": self.spectral,
+                "wavelength_step": self.wavelength_step, "ndf": self.ndf,
+                "reduction": self.reduction}
+
+    def describe(self) -> str:
+        r = self.layout.resolution
+        slices = f"{r.theta_i} theta_i" if self.layout.isotropic else \
+            f"{r.theta_i} theta_i × {r.phi_i} phi_i"
+        colour = f"spectral every {self.wavelength_step} nm" if self.spectral else "RGB"
+        text = f"rgl, {slices} × {r.grid}² samples, {colour}, ndf {self.layout.ndf_method}"
+        if self.layout.isotropic:
+            text += f" ({self.name} is isotropic: one phi_i slice)"
+        else:
+            text += f", reduction {self.layout.reduction}"
+        return text + f", {self.precision} evaluation"
+
+    def estimated_bytes(self) -> int:
+        """Size of the file on disk, bytes."""
+        return self.layout.file_bytes(self.n_channels)
+
+    def memory_bytes(self) -> int:
+        """About the most the bake holds in memory, bytes."""
+        return self.layout.memory_bytes(self.n_channels)
+
+    def estimated_seconds(self) -> float:
+        """About how long the bake takes on the reference machine (2-core PoCL CPU
+        device): its sample nodes at :data:`RGL_NODES_PER_SECOND` per interface."""
+        interfaces = max(1, len(self.material.interfaces))
+        return self.layout.nodes * interfaces / RGL_NODES_PER_SECOND
+
+
+#: Sample nodes of an RGL file made per second per interface of the material, end to end
+#: (evaluation, warps, horizon support) on the reference machine: the default files of
+#: the rotated conductor (1 interface) and of lacquered_brushed_gold (2) took 21 s and
+#: 43 s for 3.7·10⁶ nodes each on a busy 2-core machine.
+RGL_NODES_PER_SECOND = 1.7e5
+
+
 @dataclass
 class LutOutput(_Output):
     """One validated LUT output: ``brdfgen.lut.bake_lut(name, **params)`` written to
@@ -191,6 +302,8 @@ def content_parts(out) -> dict:
                 "options": _sha(out.options.to_dict()),
                 "precision": out.precision,
                 "code": _sha(code_identity(bool(out.options.luts_for(out.material))))}
+    if isinstance(out, RGLOutput):
+        return _rgl_parts(out)
     lut = out.spec.to_json() if out.spec is not None else {"name": out.name,
                                                               "params": out.params}
     return {"lut": _sha({"lut": lut, "format": out.format}),
@@ -199,3 +312,21 @@ def content_parts(out) -> dict:
 
 def content_hash(parts: dict) -> str:
     return _sha(parts)
+
+
+def _rgl_parts(out: RGLOutput) -> dict:
+    """The content parts of an RGL output: the material, the resolved resolution
+    ([theta_i, phi_i, grid] as the layout gives it, with the NDF source and the φ
+    reduction), the model options, the colour form, the evaluation's precision and the
+    code (kernels, the writer's Python, the model LUT code when the options use LUTs)."""
+    m = out.material
+    spectral = {"spectral": out.spectral,
+                "wavelength_step": out.wavelength_step if out.spectral else None}
+    code = dict(code_identity(bool(out.options.luts_for(m))), rgl_code=rgl_code_digest())
+    return {"material": _sha({"layers": m.to_dict()["layers"],
+                              "packed": m.pack().tobytes().hex()}),
+            "resolution": _sha({"format": "rgl", **out.layout.to_json()}),
+            "options": _sha(out.options.to_dict()),
+            "spectral": _sha(spectral),
+            "precision": out.precision,
+            "code": _sha(code)}

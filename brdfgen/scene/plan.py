@@ -24,7 +24,7 @@ from ..tables.fingerprint import UnreadableOutput, fingerprint_existing, readabl
     readable_shape
 from .errors import SceneError
 from .load import Scene, existing_ancestor
-from .outputs import TableOutput, content_hash, content_parts
+from .outputs import RGLOutput, TableOutput, content_hash, content_parts
 from .record import read_manifest
 
 __all__ = ["Step", "Plan", "plan_bake", "format_plan", "local_state", "format_size",
@@ -190,6 +190,8 @@ def estimated_seconds(out) -> float:
     cells at the rate of its evaluation path per interface plus its bytes at the disk's
     rate; for a LUT, its quadrature nodes (cells × samples²).  A guide for the plan (a
     factor of ~2 on other machines of that class), not a limit."""
+    if isinstance(out, RGLOutput):
+        return out.estimated_seconds()
     if isinstance(out, TableOutput):
         from ..model import TABLE_LOBE_CACHE_NODES
         from ..tables.kernel import table_evaluation
@@ -244,8 +246,8 @@ def _check_disk(plan: Plan) -> None:
         free = _free_bytes(fs["anchor"])
         for n, out in sorted(fs["items"], key=lambda t: -t[0]):
             if n > free:
-                key = f"{out.label}.resolution" if isinstance(out, TableOutput) else \
-                    f"{out.label}.path"
+                sized = isinstance(out, (TableOutput, RGLOutput))
+                key = f"{out.label}.resolution" if sized else f"{out.label}.path"
                 what = out.describe()
                 raise SceneError(scene.file, key, f"the output {scene.show(out.path)} ({what}) "
                                  f"would take about {format_size(n)} on disk, more than the "
@@ -277,7 +279,7 @@ def format_plan(plan: Plan) -> list:
         elif s.action == "copy":
             src = s.source
             same = f"material identical to {src.name!r}, same spec" if isinstance(
-                out, TableOutput) and src.name != out.name else "same content"
+                out, (TableOutput, RGLOutput)) and src.name != out.name else "same content"
             lines.append(f"{head}: copy from {src.label} ({s.reason}; {same}); no kernel work")
         else:
             lines.append(f"{head}: skip, {s.reason}")

@@ -25,9 +25,9 @@ from ..tables.fingerprint import UnreadableOutput, fingerprint_existing, fingerp
     read_existing, read_quietly
 from ..tables.spec import table_spec
 from .errors import SceneError, rekey
-from .jobs import ModelLuts, device_identity, table_bake, write_lut
+from .jobs import ModelLuts, device_identity, table_bake, write_lut, write_rgl
 from .load import resolve_lut
-from .outputs import KINDS, LutOutput, TableOutput
+from .outputs import KINDS, LutOutput, RGLOutput, TableOutput
 from .record import read_manifest
 
 __all__ = ["verify_manifest", "VerifyResult", "output_from_recipe"]
@@ -42,7 +42,8 @@ class VerifyResult:
 
 
 def output_from_recipe(entry: dict, path: Path, file: str):
-    """A validated TableOutput / LutOutput rebuilt from a manifest entry's recipe."""
+    """A validated TableOutput / RGLOutput / LutOutput rebuilt from a manifest entry's
+    recipe."""
     recipe = entry.get("recipe")
     key = entry.get("output", "outputs[?]")
     index = int(re.sub(r"\D", "", key) or 0)
@@ -56,6 +57,8 @@ def output_from_recipe(entry: dict, path: Path, file: str):
             raise rekey(file, f"{key}.recipe", exc) from None
         return LutOutput(index, recipe["lut"], path, recipe.get("format", "exr"), params,
                          entry.get("tolerance"), spec)
+    if recipe.get("format") == "rgl":
+        return _rgl_from_recipe(recipe, entry, index, path, file, key)
     try:
         mat = dict(recipe["material"])
         name = mat.pop("name", "material")
@@ -77,10 +80,30 @@ def output_from_recipe(entry: dict, path: Path, file: str):
                        entry.get("tolerance"))
 
 
+def _rgl_from_recipe(recipe, entry, index, path, file, key) -> RGLOutput:
+    from ..adaptive.build import request_layout
+    try:
+        mat = dict(recipe["material"])
+        name = mat.pop("name", "material")
+        material = Material.from_dict(mat, name=name)
+        options = ModelOptions.from_dict(recipe.get("options"))
+        layout = request_layout(material, options, recipe.get("resolution"),
+                                recipe.get("ndf", "auto"), recipe.get("reduction"))
+        return RGLOutput(index, material, path, options, layout,
+                         recipe.get("precision", "float64"), recipe.get("resolution"),
+                         bool(recipe.get("spectral", False)),
+                         recipe.get("wavelength_step", 5), recipe.get("ndf", "auto"),
+                         recipe.get("reduction"), entry.get("tolerance"))
+    except (InputError, KeyError, TypeError) as exc:
+        raise SceneError(file, f"{key}.recipe", f"cannot rebuild the output: {exc}") from None
+
+
 def _rebake(out, folder: Path, device, luts: ModelLuts, progress: bool) -> Path:
     """Bake ``out`` again into ``folder`` as ``<index>-<file name>``; returns the path."""
     path = folder / f"{out.index}-{out.path.name}"
-    if isinstance(out, TableOutput):
+    if isinstance(out, RGLOutput):
+        write_rgl(out, path, device)
+    elif isinstance(out, TableOutput):
         rt = get_runtime(device)
         table_bake(out, device, luts, rt.name, path=path, resume=False).compute(rt, progress)
     else:

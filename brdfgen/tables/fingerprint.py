@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io import formats, merl, merl4d, npy, read
+from ..io import formats, merl, merl4d, npy, read, rgl
 from ..io.dataset import Axis, Dataset
 from ..manifest import FingerprintStream, fingerprint
 
@@ -242,8 +242,9 @@ def _merl_shape(path: Path) -> tuple:
 def readable_shape(path) -> tuple:
     """The data shape of an output on disk, after the checks that say it is readable
     without reading its data — header, size and sidecar structure for merl4d, npy and
-    MERL (their data is what the size/mtime check and the data hash vouch for) — or a
-    full read for the others; :class:`UnreadableOutput` for a damaged file."""
+    MERL, header, field structure and size for an RGL .bsdf (their data is what the
+    size/mtime check and the data hash vouch for) — or a full read for the others;
+    :class:`UnreadableOutput` for a damaged file."""
     path = Path(path)
     try:
         with open(path, "rb") as f:
@@ -254,6 +255,8 @@ def readable_shape(path) -> tuple:
             return _merl_shape(path)
         if path.name.lower().endswith(npy.EXTENSIONS):
             return _npy_shape(path)
+        if rgl.sniff(head) and path.name.lower().endswith(rgl.EXTENSIONS):
+            return rgl.data_shape(path)
         return tuple(read_quietly(path).data.shape)
     except READ_ERRORS as exc:
         raise _unreadable(path, exc) from None
