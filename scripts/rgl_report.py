@@ -4,7 +4,7 @@
     .venv/bin/python scripts/rgl_report.py --recovery  # only the RGB -> spectrum table
     .venv/bin/python scripts/rgl_report.py --resolution 24,16,64 --horizon-power 0
         # the files as brdfgen wrote them before the horizon support (no recovery table)
-    .venv/bin/python scripts/rgl_report.py --material rotated --resolution 24,24,80 \
+    .venv/bin/python scripts/rgl_report.py --material "rotated gold" --resolution 24,24,80 \
         --horizon-power 0       # one material, another resolution, no horizon taper
 
 Agreement: Mitsuba 3's ``measured`` eval (scalar_rgb; brdfgen's replica of it without
@@ -103,11 +103,14 @@ def pdf_integral(mi, bsdf, theta, phi, k=200):
     return sum(bsdf.pdf(ctx, si, mi.Vector3f(*x)) * d for x, d in zip(w, dw))
 
 
-def replica_sampling(ds, theta, k=200, n_phi=48):
+def replica_sampling(ds, theta, k=200, n_phi=48, azimuths=None):
     """(least ∫ pdf dω, largest relative variance of a one-sample estimate of ∫ f cos dω
-    with the file's sampling) over n_phi azimuths of the incident direction."""
+    with the file's sampling) over n_phi azimuths of the incident direction (or the
+    given ``azimuths``)."""
     integrals, variances = [], []
-    for phi in np.linspace(-math.pi, math.pi, n_phi, endpoint=False) + 0.01:
+    if azimuths is None:
+        azimuths = np.linspace(-math.pi, math.pi, n_phi, endpoint=False) + 0.01
+    for phi in azimuths:
         wo = _direction(theta, phi)
         w, dw = hemisphere_quadrature(wo, k)
         wob = np.broadcast_to(wo, w.shape)
@@ -153,6 +156,13 @@ def agreement_report(resolution=None, only=None, ndf="auto"):
             print("   replica over 48 azimuths: least pdf integral "
                   + ", ".join(f"{a:.4f}" for a, _ in rep) + "; largest relative variance "
                   + ", ".join(f"{v:.3f}" for _, v in rep), flush=True)
+            phi_i = ds.fields["phi_i"].astype(np.float64)
+            if phi_i.size > 1:
+                at = [replica_sampling(ds, math.radians(t), azimuths=phi_i)[0]
+                      for t in THETA_O[2:]]
+                print(f"   replica at the file's own phi_i slices: least pdf integral at "
+                      f"{', '.join(map(str, THETA_O[2:]))} deg: "
+                      + ", ".join(f"{a:.4f}" for a in at), flush=True)
 
 
 def recovery_report():

@@ -156,6 +156,26 @@ def test_anisotropic_file_folds_by_the_half_turn(rotated_file, tmp_path):
     assert full.meta["rgl"]["reduction"] == 1
 
 
+def test_layout_of_a_request_without_device_work():
+    """What a request resolves to (brdfgen.adaptive.build.request_layout): the default
+    resolution, one φ slice for an isotropic material, the default's φ spacing kept over
+    the full turn of reduction 1, the layered stack's NDF source; the file size it
+    predicts is the written file's to within its text fields."""
+    from brdfgen.adaptive.build import DEFAULT_RESOLUTION, request_layout
+    lay = request_layout(ROTATED_GOLD)
+    r = lay.resolution
+    assert (r.theta_i, r.phi_i, r.grid) == DEFAULT_RESOLUTION == (24, 24, 80)
+    assert lay.reduction == 2 and lay.ndf_method == "model" and not lay.isotropic
+    assert request_layout(ROTATED_GOLD, reduction=1).resolution.phi_i == 47
+    assert request_layout(ROTATED_GOLD, resolution=(6, 5, 8), reduction=1).resolution.phi_i == 5
+    iso = request_layout(ROUGH_GOLD, resolution=(6, 16))
+    assert iso.isotropic and iso.resolution.phi_i == 1 and iso.resolution.ndf == (512, 2)
+    assert request_layout(LACQUERED).ndf_method == "lobes"
+    with pytest.raises(InputError) as exc:
+        request_layout(LACQUERED, ndf="model")
+    assert exc.value.parameter == "ndf"
+
+
 def test_file_is_exact_at_its_sample_nodes(gold_file):
     """At the directions of the sample nodes the renderer's lookup returns f cos θ
     exactly (up to float32 storage)."""

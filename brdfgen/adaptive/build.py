@@ -40,9 +40,9 @@ The parameterisation, per incident slice (φ_c, θ_c) of the ``phi_i`` × ``thet
    lies beyond *that* direction's horizon.  In an anisotropic file the normals are
    absolute, so the horizon's boundary in m turns with φ_c, and a slice's mass next to
    its own boundary lies beyond the boundary of the directions between it and its φ
-   neighbours: 2.9 % of the mass at 85° for a brushed conductor whose narrow roughness
-   lies in the plane of incidence, against ≤ 0.3 % at the slices themselves
-   (docs/formats.md); isotropic files (φ_m relative to φ_c) lose ≤ 0.2 %.  So each node
+   neighbours: 3.1 % of the mass at 85° for a brushed conductor whose narrow roughness
+   lies in the plane of incidence, against 0.3 % at the slices themselves
+   (docs/formats.md); isotropic files (φ_m relative to φ_c) lose ~0.1 %.  So each node
    is scaled by its *horizon support* v ∈ [0, 1] (:func:`horizon_support`: over the
    incident directions the renderer blends the slice at, the least blend-weighted share
    at which m reflects above the horizon), as HORIZON_FLOOR + (1 − HORIZON_FLOOR) v^p.

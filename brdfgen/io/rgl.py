@@ -9,8 +9,12 @@ points::
     brdfgen.io.rgl.write_material("gold.bsdf", material)           # RGB (Mitsuba RGB variants)
     brdfgen.io.rgl.write_material("gold.bsdf", material, spectral=True)   # spectral variants, pbrt-v4
     brdfgen.io.write("gold.bsdf", material)                         # the same, by extension
+    fields = brdfgen.io.rgl.material_fields(material)               # in memory (name → array)
     ds = brdfgen.io.read("gold.bsdf")                               # an RGLData (a Dataset)
     f = ds.evaluate(wi, wo)                                         # f in 1/sr, as Mitsuba reads it
+
+In a scene file the same file is a table output with ``format = "rgl"``
+(:class:`brdfgen.scene.RGLOutput`, docs/scenes.md).
 
 Fields (container: :mod:`brdfgen.io.tensor_file`; layout and semantics in
 docs/formats.md): ``description`` (uint8 text), ``jacobian`` (uint8 [1] = 1),
