@@ -9,6 +9,10 @@ Every function here walks the data in blocks of at most :data:`BLOCK_BYTES` alon
 leading axes, so a memory-mapped multi-GB table is hashed, summarised and compared in
 bounded memory; the results do not depend on the block size except for the last bits of
 the summary means.
+
+Why one module of ~600 lines: hashing, summarising and comparing must walk the data in
+the same blocks and canonical form, or a manifest would not compare with the data it
+describes; they stay together so that form has one definition.
 """
 
 from __future__ import annotations

@@ -27,9 +27,9 @@ import numpy as np
 from .cl.runtime import precision_dtype
 from .directions import check_direction_pairs, check_directions
 from .errors import InputError
-from .material import (LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_K,
-                       LAYER_SIN_PHI, Material)
+from .material import Material
 from .reference import mc_layered as twin
+from .reference.lobe_cache import top_interface_brdf
 from .reference.mc_rng import MC_TAG_EVAL, MC_TAG_FORWARD, mc_rng_init, seed_key
 
 __all__ = ["mc_evaluate", "mc_albedo", "mc_lobe", "BLOCK", "RECORD_BLOCK", "BATCHES"]
@@ -308,17 +308,10 @@ def mc_evaluate(material, wi, wo, samples: int = 1024, seed: int = 0, backend: s
     sums, sq = _eval_blocks(stack, wi, wo, samples, seed, backend, precision, device, BLOCK,
                             chunk, max_depth=max_depth, progress=progress)
     mean, se = _mean_se(sums.sum(axis=1), sq.sum(axis=1), float(samples))
-    f = _top_reflection(material, wi, wo) + mean
+    # the top interface's own reflection, exact (lobe 0 of every stack), is added
+    # analytically: the walks estimate only what lies below it
+    f = top_interface_brdf(wi, wo, material.pack()) + mean
     return f.reshape(shape + (3,)), se.reshape(shape + (3,))
-
-
-def _top_reflection(material: Material, wi, wo):
-    """The top interface's own reflection, exact (float64 twin): lobe 0 of every stack."""
-    from .reference.microfacet_interface import interface_reflection_rgb
-    p = material.pack()[0]
-    return interface_reflection_rgb(wi, wo, p[LAYER_ALPHA_X], p[LAYER_ALPHA_Y],
-                                    p[LAYER_COS_PHI], p[LAYER_SIN_PHI],
-                                    p[LAYER_ETA:LAYER_ETA + 3], p[LAYER_K:LAYER_K + 3])
 
 
 def _forward(material, wi, samples, seed, backend, precision, device, chunk, max_depth,

@@ -32,6 +32,8 @@
  * radiance-form f, so a transmission weight carries (η_viewer/η_light)² in the first mode
  * and no η factor in the second (microfacet_interface.h; Veach 1997 §5.2).
  * Twin: brdfgen/reference/mc_layered.py (same names; vectorised over samples).
+ * Why one header of ~600 lines: both walks share the vertex sampling, the BSDF evaluation
+ * in the two transport modes and the free flights; the walk is one concept (and one twin).
  */
 #ifndef BRDFGEN_MC_LAYERED_H
 #define BRDFGEN_MC_LAYERED_H

@@ -98,3 +98,17 @@ def test08_descending_axis_samples_correctly():
     ds = Dataset(np.array([[4.0], [3.0], [2.0], [1.0]]), [ax], ("E",))
     assert ds.sample(alpha=0.75)[0] == pytest.approx(3.0)
     assert ds.sample(alpha=0.625)[0] == pytest.approx(2.5)
+
+
+def test09_sample_skips_cells_without_a_value():
+    """skip_negative (the table lookups' mode): a negative cell ("no value") is left out
+    and the other corners' weights renormalised; without it the lookup is plain
+    multilinear; no valid corner, or a nearest cell without a value, gives 0."""
+    ax = Axis("alpha", np.array([0.0, 1.0, 2.0, 3.0]), "linear", "nodes", (0.0, 3.0))
+    ds = Dataset(np.array([[2.0], [-1.0], [4.0], [-1.0]]), [ax], ("f",))
+    assert ds.sample(alpha=0.25)[0] == pytest.approx(0.75 * 2.0 - 0.25)
+    assert ds.sample(alpha=0.25, skip_negative=True)[0] == pytest.approx(2.0)
+    assert ds.sample(alpha=1.5, skip_negative=True)[0] == pytest.approx(4.0)
+    assert ds.sample(alpha=3.0, skip_negative=True)[0] == 0.0
+    assert ds.sample("nearest", alpha=1.1, skip_negative=True)[0] == 0.0
+    assert ds.sample("nearest", alpha=1.1)[0] == -1.0

@@ -196,16 +196,23 @@ class Dataset:
         return {"axes": [a.to_json() for a in self.axes], "channels": list(self.channels),
                 "dtype": str(self.data.dtype), "shape": list(self.data.shape)}
 
-    def sample(self, method: str = "linear", **coords) -> np.ndarray:
+    def sample(self, method: str = "linear", *, skip_negative: bool = False,
+               **coords) -> np.ndarray:
         """Interpolate at coordinates given per axis name (arrays broadcast together);
         returns (..., n_channels).  method: "linear" (multilinear in the warped
-        coordinates) or "nearest"."""
+        coordinates) or "nearest".  skip_negative: cells whose first channel is negative
+        (a table's "no value", MERL's convention) are left out -- of a linear lookup with
+        the other corners' weights renormalised, so a lookup near the horizon is not
+        dragged toward −1; a lookup with no valid corner, or a nearest cell without a
+        value, gives 0."""
         names = [a.name for a in self.axes]
         missing = [n for n in names if n not in coords]
         extra = [n for n in coords if n not in names]
         if missing or extra:
             raise InputError("coords", f"need exactly the axes {names}; missing {missing}, "
                              f"unknown {extra}")
+        if method not in ("linear", "nearest"):
+            raise InputError("method", f"{method!r} is not one of linear, nearest")
         xs = np.broadcast_arrays(*[np.asarray(coords[n], np.float64) for n in names])
         shape = xs[0].shape
         idx = [a.continuous_index(x.ravel()) for a, x in zip(self.axes, xs)]
@@ -216,18 +223,20 @@ class Dataset:
                 n = a.values.size
                 k = np.rint(t).astype(np.int64)
                 ii.append(np.mod(k, n) if a.periodic else np.clip(k, 0, n - 1))
-            return data[tuple(ii)].reshape(shape + (data.shape[-1],)).astype(np.float64)
-        if method != "linear":
-            raise InputError("method", f"{method!r} is not one of linear, nearest")
+            v = np.asarray(data[tuple(ii)], np.float64)
+            if skip_negative:
+                v = np.where(v[:, :1] >= 0.0, v, 0.0)
+            return v.reshape(shape + (data.shape[-1],))
         lo, frac = [], []
-        for a, t in zip(self.axes, idx):
-            n = a.values.size
+        for t in idx:
             f = np.floor(t)
             lo.append(f.astype(np.int64))
             frac.append(t - f)
-        out = np.zeros((len(idx[0]), data.shape[-1]), np.float64)
+        m = len(idx[0])
+        out = np.zeros((m, data.shape[-1]), np.float64)
+        wsum = np.zeros(m)
         for corner in range(1 << len(self.axes)):
-            w = np.ones(len(idx[0]))
+            w = np.ones(m)
             sel = []
             for d, a in enumerate(self.axes):
                 n = a.values.size
@@ -236,7 +245,15 @@ class Dataset:
                 k = np.mod(k, n) if a.periodic else np.clip(k, 0, n - 1)
                 w = w * (frac[d] if bit else 1.0 - frac[d])
                 sel.append(k)
-            out += w[:, None] * data[tuple(sel)]
+            v = np.asarray(data[tuple(sel)], np.float64)
+            if skip_negative:
+                w = np.where(v[:, 0] >= 0.0, w, 0.0)
+                wsum += w
+            out += w[:, None] * v
+        if skip_negative:
+            ok = wsum > 0.0
+            out[ok] /= wsum[ok, None]
+            out[~ok] = 0.0
         return out.reshape(shape + (data.shape[-1],))
 
 

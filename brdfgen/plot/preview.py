@@ -33,6 +33,11 @@ Scene (the camera frame: x right, y up, z toward the viewer; all directions in i
 Radiance is linear RGB (DESIGN.md §1 primaries), in the units of E and of the environment.
 Output: PNG (exposure, clip, sRGB) or, for ``.exr``, the linear radiance with an alpha
 channel (1 on the object).
+
+Why one module of ~700 lines: the scene geometry, the sample sets, the multi-sample
+estimator and the image output above are one renderer whose parts share the per-pixel
+frames and sample budgets; split, each piece would take the others' arrays as arguments
+without being usable alone.
 """
 
 from __future__ import annotations

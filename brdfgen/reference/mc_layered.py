@@ -10,6 +10,9 @@ sample counts; :mod:`brdfgen.montecarlo` is the user-facing API.
 Directions are (n, 3) arrays in the surface frame; ``iface`` arguments are mc_stack rows,
 one per lane (n, MC_STRIDE) or one shared (MC_STRIDE,).  See the kernel header for the
 physics and the references.
+
+Why one module of ~650 lines: a twin mirrors its header function for function
+(kernels/mc_layered.h is one concept, the walk), so it is as long as the header.
 """
 
 from __future__ import annotations

@@ -56,8 +56,9 @@ def check_precisions(rt, outputs, file) -> None:
 
 
 class ModelLuts:
-    """The FGD/TIR LUTs of the energy modes, computed once per run (the shared node of the
-    dependency graph) and kept as the packed arrays the kernels take."""
+    """The model LUTs the outputs' options need (:func:`brdfgen.lut.packed_model_lut`, the
+    one model-LUT source), fetched once per run: the shared node of the dependency graph,
+    kept as the packed arrays the kernels take."""
 
     def __init__(self):
         self.packed: dict = {}
@@ -68,7 +69,7 @@ class ModelLuts:
             return None
         for n in names:
             if n not in self.packed:
-                self.packed[n] = lut.pack_for_device(lut.model_lut(n))
+                self.packed[n] = lut.packed_model_lut(n)
         return {n: self.packed[n] for n in names}
 
 

@@ -4,11 +4,10 @@
 half/difference angles or the two directions' spherical angles, the NumPy twin of
 kernels/table_param.h), applies the table's folds (module docstring of
 :mod:`brdfgen.tables.spec`) and interpolates multilinearly in the axes' warped
-coordinates (:meth:`brdfgen.io.Axis.continuous_index`: θh's sqrt warp inverted, periodic
-axes wrapped, others clamped to the end samples).  Cells without a value (negative,
-below the horizon) are left out of the interpolation and the weights of the others
-renormalised, so a lookup near the horizon is not dragged toward −1; a pair with a
-direction at or below the horizon gives 0.
+coordinates by :meth:`brdfgen.io.Dataset.sample` with ``skip_negative=True`` (θh's sqrt
+warp inverted, periodic axes wrapped, others clamped to the end samples; cells without a
+value -- negative, below the horizon -- left out and the others' weights renormalised);
+a pair with a direction at or below the horizon gives 0.
 """
 
 from __future__ import annotations
@@ -93,45 +92,6 @@ def table_coordinates(ds: Dataset, wi, wo) -> dict:
     return {"theta_i": ti, "phi_i": pi, "theta_o": to, "phi_o": po}
 
 
-def _interpolate(ds: Dataset, coords: dict, method: str) -> np.ndarray:
-    """Multilinear (or nearest) lookup leaving out cells without a value."""
-    data = ds.data
-    idx = [a.continuous_index(coords[a.name]) for a in ds.axes]
-    m = idx[0].shape[0]
-    if method == "nearest":
-        sel = []
-        for a, t in zip(ds.axes, idx):
-            n = a.values.size
-            k = np.rint(t).astype(np.int64)
-            sel.append(np.mod(k, n) if a.periodic else np.clip(k, 0, n - 1))
-        v = np.asarray(data[tuple(sel)], np.float64)
-        return np.where(v[:, :1] >= 0.0, v, 0.0)
-    lo, frac = [], []
-    for t in idx:
-        f = np.floor(t)
-        lo.append(f.astype(np.int64))
-        frac.append(t - f)
-    acc = np.zeros((m, data.shape[-1]))
-    wsum = np.zeros(m)
-    for corner in range(1 << len(ds.axes)):
-        w = np.ones(m)
-        sel = []
-        for d, a in enumerate(ds.axes):
-            n = a.values.size
-            bit = (corner >> d) & 1
-            k = lo[d] + bit
-            sel.append(np.mod(k, n) if a.periodic else np.clip(k, 0, n - 1))
-            w = w * (frac[d] if bit else 1.0 - frac[d])
-        v = np.asarray(data[tuple(sel)], np.float64)
-        w = np.where(v[:, 0] >= 0.0, w, 0.0)
-        acc += w[:, None] * v
-        wsum += w
-    out = np.zeros_like(acc)
-    ok = wsum > 0.0
-    out[ok] = acc[ok] / wsum[ok, None]
-    return out
-
-
 def sample_table(dataset: Dataset, wi, wo, method: str = "linear") -> np.ndarray:
     """f (..., n_channels) of a baked table at direction pairs wi, wo (unit vectors
     (..., 3) in the surface frame, broadcast together), in the table's units (1/sr).
@@ -153,5 +113,5 @@ def sample_table(dataset: Dataset, wi, wo, method: str = "linear") -> np.ndarray
         if not above.any():
             continue
         coords = table_coordinates(dataset, a[above], b[above])
-        out[s:s + _BLOCK][above] = _interpolate(dataset, coords, method)
+        out[s:s + _BLOCK][above] = dataset.sample(method, skip_negative=True, **coords)
     return out.reshape(shape + (dataset.data.shape[-1],))
