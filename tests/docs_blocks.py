@@ -6,8 +6,13 @@ A directive is an HTML comment right before a fenced block (invisible when rende
 - ``<!-- docs-test: skip REASON -->``: not run; the reason is required and listed.
 - ``<!-- docs-test: replace "OLD" "NEW" -->`` (repeatable): text substitutions applied to
   the next block before it runs — the short sizes a test can afford.
-- ``<!-- docs-test: setup ... -->`` whose body after ``setup`` is Python: run in the
-  file's shared namespace before the next Python block (names a snippet takes as given).
+- ``<!-- docs-test: setup ... -->`` whose body after ``setup`` is Python: before a
+  Python block, run in the file's shared namespace first (names a snippet takes as
+  given); before a shell block, run in a fresh interpreter in the scratch folder before
+  the block's first command (the files its commands take as given).
+- ``<!-- docs-test: status N -->``: the exit status every command of the next shell block
+  must return (default 0), for a block that shows a command refusing bad input or
+  reporting drift.
 
 Languages: ``python`` blocks of one file run in order in one shared namespace;
 ``bash``/``sh`` lines and ``console`` lines starting with ``$ `` are shell commands;
@@ -35,6 +40,7 @@ class Block:
     skip: str | None = None
     replace: list = field(default_factory=list)
     setup: list = field(default_factory=list)
+    status: int = 0
 
     @property
     def where(self) -> str:
@@ -90,6 +96,11 @@ def blocks(path: Path) -> list:
                     b.replace.append(tuple(pair))
                 elif kind == "setup":
                     b.setup.append(rest.strip("\n"))
+                elif kind == "status":
+                    if not rest.strip().isdigit():
+                        raise AssertionError(f"{b.where}: status takes an exit status, got "
+                                             f"{rest.strip()!r}")
+                    b.status = int(rest.strip())
                 else:
                     raise AssertionError(f"{b.where}: unknown docs-test directive {kind!r}")
         out.append(b)

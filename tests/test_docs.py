@@ -80,6 +80,15 @@ def test03_python_snippets_run(path, scratch):
 
 @pytest.mark.parametrize("block,k,cmd", SHELL, ids=[f"{b.where}#{k}" for b, k, _ in SHELL])
 def test04_shell_commands_run(block, k, cmd, scratch):
+    """Each command exits with the block's status (0 unless a directive says otherwise);
+    the block's setup directives run in the scratch folder before its first command."""
+    if k == 0:
+        for s in block.setup:
+            code = f"exec(compile({s!r}, {block.where + ' (setup)'!r}, 'exec'), {{}})"
+            r = subprocess.run([sys.executable, "-c", code], cwd=scratch, env=_env(),
+                               capture_output=True, text=True, timeout=TIMEOUT)
+            assert r.returncode == 0, f"{block.where} (setup):\n{r.stderr[-4000:]}"
     r = subprocess.run(["bash", "-c", cmd], cwd=scratch, env=_env(), capture_output=True,
                        text=True, timeout=TIMEOUT)
-    assert r.returncode == 0, f"{block.where}: {cmd}\n{r.stdout[-3000:]}\n{r.stderr[-4000:]}"
+    assert r.returncode == block.status, \
+        f"{block.where}: {cmd}\n{r.stdout[-3000:]}\n{r.stderr[-4000:]}"
