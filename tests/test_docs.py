@@ -3,7 +3,9 @@ directives give, tests/docs_blocks.py), so the documentation stays true.
 
 Commands and snippets run in a scratch folder holding a copy of examples/ (so outputs do
 not land in the checkout), with the virtual environment's ``bin`` first on PATH and
-``.venv`` linked to it; the blocks of one file run in order and share that folder.
+``.venv`` linked to it. Every file's blocks share that folder: a file's Python blocks run
+in order (test03), then every file's shell commands in order (test04), so a Python block
+cannot count on a file a shell command of its page writes (a setup directive writes it).
 """
 
 from __future__ import annotations
