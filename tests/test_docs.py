@@ -56,6 +56,26 @@ def test01_directives_and_fences_parse():
     assert len(skipped) <= len(ALL) // 3, skipped
 
 
+def test01b_directive_language(tmp_path):
+    """Each directive binds to the next fence, blank lines aside; a bad one is refused."""
+    page = tmp_path / "page.md"
+    page.write_text(
+        '<!-- docs-test: setup\nx = 1\n-->\n<!-- docs-test: replace "64" "4" -->\n\n'
+        "```python\nprint(64)\n```\n\n"
+        "<!-- docs-test: status 2 -->\ntext between\n```bash\ntrue\n```\n\n"
+        "<!-- docs-test: status 2 -->\n```console\n$ brdfgen info \\\n  x.brdf4d\n"
+        "brdfgen: error: …\n```\n", encoding="utf-8")
+    py, sh, con = blocks(page)
+    assert py.setup == ["x = 1"] and py.runnable_text() == "print(4)" and py.status == 0
+    assert sh.status == 0                 # the text line in between unbinds the directive
+    assert con.status == 2 and shell_commands(con) == ["brdfgen info    x.brdf4d"]
+    for bad in ("<!-- docs-test: status two -->", "<!-- docs-test: skip -->",
+                "<!-- docs-test: unknown -->"):
+        page.write_text(bad + "\n```bash\ntrue\n```\n", encoding="utf-8")
+        with pytest.raises(AssertionError):
+            blocks(page)
+
+
 @pytest.mark.parametrize("block", TOML, ids=[b.where for b in TOML])
 def test02_toml_blocks_parse(block):
     tomllib.loads(block.runnable_text())
