@@ -221,13 +221,11 @@ def _packed(ndim, value):
 def test07_fgd_tables_share_one_model_lut_bake(tmp_path, capsys, monkeypatch):
     calls = []
 
-    def model_lut(name):
+    def packed_model_lut(name):
         calls.append(name)
-        return name
+        return _packed(4 if name == "fgd" else 3, 0.9)
 
-    monkeypatch.setattr(jobs.lut, "model_lut", model_lut)
-    monkeypatch.setattr(jobs.lut, "pack_for_device",
-                        lambda n: _packed(4 if n == "fgd" else 3, 0.9))
+    monkeypatch.setattr(jobs, "packed_model_lut", packed_model_lut)
     text = MATERIALS + materials("coated_cu") + """
 [[outputs]]
 material = "coated_cu"

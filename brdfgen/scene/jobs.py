@@ -18,6 +18,7 @@ from ..cl.runtime import get_runtime
 from ..errors import BrdfgenError
 from ..io import write
 from ..io.atomic import temp_name
+from ..lut.model import packed_model_lut
 from ..tables.fingerprint import fingerprint_file
 from ..tables.sinks import rename_into_place
 from ..tables.bake import DEFAULT_CHUNK_BYTES, IN_MEMORY_LIMIT, TableBake, check_request
@@ -56,7 +57,7 @@ def check_precisions(rt, outputs, file) -> None:
 
 
 class ModelLuts:
-    """The model LUTs the outputs' options need (:func:`brdfgen.lut.packed_model_lut`, the
+    """The model LUTs the outputs' options need (:func:`brdfgen.lut.model.packed_model_lut`, the
     one model-LUT source), fetched once per run: the shared node of the dependency graph,
     kept as the packed arrays the kernels take."""
 
@@ -69,7 +70,7 @@ class ModelLuts:
             return None
         for n in names:
             if n not in self.packed:
-                self.packed[n] = lut.packed_model_lut(n)
+                self.packed[n] = packed_model_lut(n)
         return {n: self.packed[n] for n in names}
 
 
