@@ -608,3 +608,32 @@ def test16_an_npy_read_in_pieces_still_checks_its_sidecar_hash(tmp_path):
     path.write_bytes(bytes(raw))
     with pytest.raises(UnreadableOutput, match="does not match the data"):
         fingerprint_existing(path)
+
+
+def test17_a_skipped_output_keeps_its_label_current(tmp_path):
+    """An output inserted before others moves them down the list: the skipped outputs'
+    manifest entries name their new place (verify reports by it), not the old one."""
+    first = MATERIALS + """
+[[outputs]]
+material = "rough"
+kind = "table"
+format = "npy"
+resolution = [6, 6, 12]
+path = "out/rough.npy"
+"""
+    scene = _scene(tmp_path, first)
+    assert main(["bake", str(scene), "--no-progress"]) == 0
+    assert _manifest(scene)["out/rough.npy"]["output"] == "outputs[0]"
+    scene.write_text(MATERIALS + """
+[[outputs]]
+kind = "lut"
+lut = "dfg"
+format = "npy"
+resolution = [8, 8]
+samples = 16
+path = "out/dfg.npy"
+""" + first[len(MATERIALS):])
+    assert main(["bake", str(scene), "--no-progress"]) == 0
+    doc = _manifest(scene)
+    assert doc["out/dfg.npy"]["output"] == "outputs[0]"
+    assert doc["out/rough.npy"]["output"] == "outputs[1]"

@@ -161,6 +161,13 @@ class _ManifestWriter:
         if key in self.doc["outputs"]:
             self.doc["outputs"][key] = dict(self.doc["outputs"][key], local=local)
 
+    def relabel(self, key: str, label: str) -> None:
+        """A skipped output's entry names its current place in the scene ("outputs[i]"):
+        outputs inserted or removed before it move it (verify reports by the label)."""
+        entry = self.doc["outputs"].get(key)
+        if isinstance(entry, dict) and entry.get("output") != label:
+            self.doc["outputs"][key] = dict(entry, output=label)
+
     def finish(self) -> None:
         """Write the manifest if its content changed, then remove the journal.  After a
         failure inside :meth:`publish` the output it was publishing is entered when its
@@ -269,6 +276,7 @@ def _bake_scene(plan, device, chunk_bytes, memory_limit, progress, resume, clien
             result.skipped.append(s.output.label)
             if s.refresh:
                 writer.refresh(scene.manifest_key(s.output.path), s.refresh)
+            writer.relabel(scene.manifest_key(s.output.path), s.output.label)
             report(f"{s.output.label}: {scene.show(s.output.path)} skipped, {s.reason}")
     bakes = [s for s in plan.steps if s.action == "bake"]
     copies = [s for s in plan.steps if s.action == "copy"]
