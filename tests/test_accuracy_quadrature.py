@@ -76,3 +76,39 @@ def test_normal_incidence_albedo_against_a_one_dimensional_integral():
     f = evaluate(m, x, w, backend="numpy")
     ref = np.sum(2 * np.pi * f * (np.cos(th) * np.sin(th) * np.diff(edges))[:, None], axis=0)
     assert np.allclose(q.integral(g), ref, rtol=5e-3)
+
+
+@pytest.mark.parametrize("alpha,rotation,theta", [((0.2, 0.01), 0.0, 80.0),
+                                                  ((0.5, 0.01), 0.0, 80.0),
+                                                  ((0.2, 0.01), 30.0, 65.0)])
+def test_anisotropic_stripes_integrate_with_a_lobe_component(alpha, rotation, theta):
+    """A sharp anisotropic lobe reflects into a stripe the (θ, φ) grid cannot resolve away
+    from the peak (its albedo came out 35-39 % low); with the lobe as a component the
+    albedo matches the visible-normal integral (a 600² lattice) within 0.2 %, and the bins
+    a 3× denser lattice with a 4× denser grid within 3 % (rRMSE)."""
+    from brdfgen.accuracy.roughness import single_lobe_moments
+    from brdfgen.reference.fresnel import fresnel_dielectric
+    m = Material.from_dict({"layers": [{"type": "dielectric", "ior": 1.5, "alpha": list(alpha),
+                                        "rotation_deg": rotation}]})
+    w = incident_direction(theta)
+    exact, _, _ = single_lobe_moments(w, *alpha, rotation, grid=600,
+                                      fresnel=lambda c: fresnel_dielectric(c, 1.5))
+    comp = [(alpha[0], alpha[1], np.radians(rotation))]
+    vals = []
+    for refine, grid in ((1.0, 128), (4.0, 384)):
+        q = lobe_quadrature(w, min(alpha), refine=refine, lobes=comp, lobe_grid=grid)
+        g = evaluate(m, q.directions, w, backend="numpy") * q.directions[:, 2:3]
+        vals.append((q.bin_average(g), q.integral(g)[0], q.solid_angle))
+    (a, alb, om), (b, _, _) = vals
+    assert alb == pytest.approx(exact, rel=2e-3)
+    om = om[..., None]
+    assert np.sqrt(np.sum(om * (a - b) ** 2) / np.sum(om * b ** 2)) < 0.03
+    plain = lobe_quadrature(w, min(alpha))
+    g = evaluate(m, plain.directions, w, backend="numpy") * plain.directions[:, 2:3]
+    assert abs(plain.integral(g)[0] / exact - 1.0) > 0.02   # why the component is needed
+
+
+def test_lobe_components_only_for_sharp_anisotropic_lobes():
+    from brdfgen.accuracy.quadrature import needs_lobe_component
+    assert needs_lobe_component(0.2, 0.01) and needs_lobe_component(0.01, 0.05)
+    assert not needs_lobe_component(0.01, 0.01) and not needs_lobe_component(0.3, 0.15)

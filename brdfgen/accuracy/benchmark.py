@@ -39,7 +39,7 @@ from .metrics import MIN_LOBE_FRACTION, lobe_energy_errors, lobe_rrmse, \
     orientation_error_deg, relative_l1, roughness_error
 from .optionsets import all_option_sets, energy_availability
 from .pareto import pareto_front, pick_tradeoff, tradeoff_candidates
-from .quadrature import lobe_quadrature
+from .quadrature import lobe_quadrature, needs_lobe_component
 from .roughness import incident_direction, lobe_roughness, tabulate_disc_variance
 
 __all__ = ["AccuracyConfig", "run_accuracy", "PRESETS", "aggregate", "choose_defaults"]
@@ -136,6 +136,29 @@ def _narrowest_alpha(material, model_lobes) -> float:
     for lobes in model_lobes:
         a += [lb.alpha_v for lb in lobes if np.sum(lb.energy) > 0]
     return max(min(a), 1e-4)
+
+
+#: Options whose lobes size the quadrature (the paper's statistical lobes, both s modes):
+#: every model is integrated on the same points.
+PROBE_OPTIONS = ({"energy": "fgd", "s_mode": "normal", "cosine": "half"},
+                 {"energy": "fgd", "s_mode": "angular", "cosine": "half"})
+
+
+def case_quadrature(material, w, cfg):
+    """The bin quadrature of one case (:func:`.quadrature.lobe_quadrature`): the grid
+    refined for the narrowest lobe at the specular peak, plus a lobe component for the
+    top interface's exact lobe and each probe lobe that is sharp and anisotropic."""
+    from .. import lobes
+    probe = [lobes(material, w, o) for o in PROBE_OPTIONS]
+    top = material.interfaces[0]
+    sharp = [(top.alpha_x, top.alpha_y, np.radians(top.rotation_deg))]
+    for lb in probe:
+        sharp += [(x.alpha_u, x.alpha_v, np.radians(x.orientation_deg)) for x in lb[1:]
+                  if np.sum(x.energy) > 0]
+    sharp = list(dict.fromkeys((round(a, 6), round(b, 6), round(p, 6)) for a, b, p in sharp
+                               if needs_lobe_component(a, b)))
+    return lobe_quadrature(w, _narrowest_alpha(material, probe), cfg.n_theta, cfg.n_phi,
+                           cfg.refine, lobes=sharp)
 
 
 def _mc_case(material, w, cfg, seed):
@@ -253,9 +276,7 @@ def evaluate_material(case: Case, cfg: AccuracyConfig, option_sets, table, mc_ca
             r["roughness"] = _mc_roughness(r, w, table, material)
             mc_cache[ck] = r
         r = mc_cache[ck]
-        probe = [lobes(material, w, ModelOptions(s_mode=s)) for s in ("normal", "angular")]
-        q = lobe_quadrature(w, _narrowest_alpha(material, probe), cfg.n_theta, cfg.n_phi,
-                            cfg.refine)
+        q = case_quadrature(material, w, cfg)
         g_top = evaluate(top, q.directions, w, backend="numpy") * q.directions[:, 2:3]
         top_albedo = q.integral(g_top)
         res = {"case": case.name, "class": case.klass, "group": case.group,
@@ -466,9 +487,7 @@ def table_resolution_axis(cases_by_class, option_set, cfg, mc_cache, log=print) 
                 for theta in cfg.angles_deg:
                     r = mc_cache[(key, float(theta), cfg.samples, cfg.n_theta, cfg.n_phi)]
                     w = incident_direction(theta)
-                    lb = lobes(m, w, option_set.options)
-                    q = lobe_quadrature(w, _narrowest_alpha(m, [lb]), cfg.n_theta, cfg.n_phi,
-                                        cfg.refine)
+                    q = case_quadrature(m, w, cfg)
                     f = sample_table(ds, q.directions, np.broadcast_to(w, q.directions.shape))
                     b = q.bin_average(np.asarray(f, np.float64) * q.directions[:, 2:3])
                     errs.append(lobe_rrmse(b, r["values"], r["stderr"],
@@ -514,8 +533,7 @@ def lut_resolution_axis(cases_by_class, option_sets, cfg, mc_cache, log=print) -
                     energy, _ = layered_lobes(m.pack(), np.array([w[2]]), s.options.bits(),
                                               luts["fgd"], luts["tir"])
                     energy = energy[0]
-                    q = lobe_quadrature(w, _narrowest_alpha(m, [lobes(m, w)]), cfg.n_theta,
-                                        cfg.n_phi, cfg.refine)
+                    q = case_quadrature(m, w, cfg)
                     f = run(q.directions, np.ascontiguousarray(
                         np.broadcast_to(w, q.directions.shape))).astype(np.float64)
                     b = q.bin_average(f * q.directions[:, 2:3])

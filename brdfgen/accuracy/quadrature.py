@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["BinQuadrature", "bin_edges", "lobe_quadrature", "lobe_fwhm"]
+__all__ = ["BinQuadrature", "bin_edges", "lobe_quadrature", "lobe_fwhm", "LOBE_GRID",
+           "LOBE_GRID_BIAS", "needs_lobe_component"]
 
 #: Sub-cells per bin axis: at least 2 (a bin is never a single sample), at most 48.
 N_SUB_MIN, N_SUB_MAX = 2, 48
@@ -29,6 +30,23 @@ D_STEP = 0.125
 #: Sub-cell size at the peak per FWHM of the narrowest lobe (midpoint rule: 1.7 % low on
 #: the pole bin of an α = 0.01 lobe at 1/4, 0.4 % at 1/8).
 PEAK_STEP = 0.125
+#: Visible-normal lattice per lobe component (G × G points) and the factor by which the
+#: grid's density is counted in the MIS weight: with G = 128 and K = 4 the stripe of a
+#: (0.2, 0.01) lobe at 80° integrates to 0.06 % (albedo) and 1 % (bins, rRMSE against
+#: G = 384 with a 4× denser grid), a (0.5, 0.01) lobe to 0.03 % and 2 %.
+LOBE_GRID = 128
+LOBE_GRID_BIAS = 4.0
+#: A lobe needs its own component when it is anisotropic (α_u/α_v above this) with a
+#: narrow axis (α_v below LOBE_NARROW): isotropic lobes are resolved by the grid's peak
+#: refinement, and broad lobes gain nothing (their lattice points would only add the
+#: lattice's own bin-boundary error, 3-6 % measured for α = 0.3).
+LOBE_ANISOTROPY, LOBE_NARROW = 1.5, 0.1
+
+
+def needs_lobe_component(alpha_u, alpha_v) -> bool:
+    """Whether a reflection lobe of (α_u, α_v) needs a lobe component of its own."""
+    lo, hi = min(alpha_u, alpha_v), max(alpha_u, alpha_v)
+    return lo < LOBE_NARROW and hi > LOBE_ANISOTROPY * lo
 
 
 def bin_edges(n_theta: int, n_phi: int):
@@ -51,9 +69,11 @@ def lobe_fwhm(alpha, cos_theta):
 
 @dataclass
 class BinQuadrature:
-    """Sub-cell midpoints ``directions`` (P, 3) of the bins, each with its ``weight``
-    (its share of its bin's solid angle, so the weights of one bin sum to 1) and its flat
-    ``bin`` index (θ-major, like mc_lobe's ``values``)."""
+    """Points ``directions`` (P, 3) of the bins, each with its ``weight`` and its flat
+    ``bin`` index (θ-major, like mc_lobe's ``values``): a bin's average of g is
+    Σ weight · g over its points.  On the sub-cell grid alone a weight is the sub-cell's
+    share of its bin's solid angle (the weights of one bin sum to 1); with lobe
+    components it is the point's MIS weight over its density and the bin's solid angle."""
 
     n_theta: int
     n_phi: int
@@ -89,12 +109,15 @@ def _angle_to(theta, phi, peak):
 
 
 def lobe_quadrature(w, alpha_min: float, n_theta: int = 32, n_phi: int = 64,
-                    refine: float = 1.0) -> BinQuadrature:
+                    refine: float = 1.0, lobes=(), lobe_grid: int = LOBE_GRID
+                    ) -> BinQuadrature:
     """Quadrature points for bin averages of a lobe around the mirror direction of w.
 
     w: unit vector (3,) above the horizon (the fixed direction of the lobe); alpha_min:
     the narrowest GGX α among the lobes (≥ 1e-4); refine: scales the number of sub-cells
-    per axis (1 = the default density, 2 = twice as many per axis)."""
+    per axis (1 = the default density, 2 = twice as many per axis); lobes: sharp
+    anisotropic reflection lobes lit from w as (α_u, α_v, orientation in radians from x),
+    each added as a lobe component of lobe_grid² visible normals (module docstring)."""
     w = np.asarray(w, np.float64)
     peak = np.array([-w[0], -w[1], w[2]])
     theta, phi, solid = bin_edges(n_theta, n_phi)
@@ -128,5 +151,69 @@ def lobe_quadrature(w, alpha_min: float, n_theta: int = 32, n_phi: int = 64,
         dirs.append(np.stack([s * np.cos(F), s * np.sin(F), M], -1).reshape(-1, 3))
         wts.append(np.repeat(share / b, b))
         bins.append(np.full(a * b, i * n_phi + j, np.int64))
-    return BinQuadrature(n_theta, n_phi, theta, phi, solid, np.concatenate(dirs),
-                         np.concatenate(wts), np.concatenate(bins))
+    q = BinQuadrature(n_theta, n_phi, theta, phi, solid, np.concatenate(dirs),
+                      np.concatenate(wts), np.concatenate(bins))
+    if len(lobes):
+        q = _with_lobe_components(q, w, nt, nphi, lobes, lobe_grid)
+    return q
+
+
+def _grid_density(q, x, nt, nphi):
+    """Points per steradian of the sub-cell grid at directions x (M, 3) -- 1/Ω of the
+    sub-cell holding x -- and the flat bin index of x."""
+    th = np.arccos(np.clip(x[:, 2], -1.0, 1.0))
+    ph = np.mod(np.arctan2(x[:, 1], x[:, 0]), 2.0 * np.pi)
+    dt, dp = q.theta_edges[1] - q.theta_edges[0], q.phi_edges[1] - q.phi_edges[0]
+    i = np.clip((th / dt).astype(np.int64), 0, q.n_theta - 1)
+    j = np.clip((ph / dp).astype(np.int64), 0, q.n_phi - 1)
+    a, b = nt[i, j], nphi[i, j]
+    k = np.clip(((th - q.theta_edges[i]) / dt * a).astype(np.int64), 0, a - 1)
+    t0 = q.theta_edges[i] + k / a * dt
+    return b / ((np.cos(t0) - np.cos(t0 + dt / a)) * dp), i * q.n_phi + j
+
+
+def _lobe_points(w, alpha_u, alpha_v, psi, grid):
+    """Reflections of a grid × grid midpoint lattice of visible normals of the lobe lit
+    from w (only those above the horizon) and the lattice's density there (points/sr):
+    grid² · D_w(h) / (4 w·h) (Heitz 2014 eq. 2 with the reflection Jacobian)."""
+    from ..reference.frame import from_layer_frame, reflect, to_layer_frame
+    from ..reference.microfacet_ggx import sample_ggx_vndf
+    c, s = np.cos(psi), np.sin(psi)
+    t = (np.arange(grid) + 0.5) / grid
+    u1, u2 = (a.ravel() for a in np.meshgrid(t, t, indexing="ij"))
+    wl = to_layer_frame(np.asarray(w, np.float64), c, s)
+    x = reflect(wl, sample_ggx_vndf(np.broadcast_to(wl, (u1.size, 3)), alpha_u, alpha_v,
+                                    u1, u2))
+    x = from_layer_frame(x[x[:, 2] > 1e-7], c, s)
+    return x / np.linalg.norm(x, axis=1)[:, None]
+
+
+def _lobe_density(w, alpha_u, alpha_v, psi, grid, x):
+    from ..reference.frame import dot, half_vector, to_layer_frame
+    from ..reference.microfacet_ggx import ggx_vndf_pdf
+    c, s = np.cos(psi), np.sin(psi)
+    wl = np.broadcast_to(to_layer_frame(np.asarray(w, np.float64), c, s), x.shape)
+    xl = to_layer_frame(x, c, s)
+    hm = half_vector(wl, xl)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = ggx_vndf_pdf(wl, hm, alpha_u, alpha_v) / (4.0 * dot(wl, hm))
+    return grid * grid * np.where(np.isfinite(p) & (p > 0.0), p, 0.0)
+
+
+def _with_lobe_components(q, w, nt, nphi, lobes, grid):
+    """q with the lobe components of ``lobes`` added (module docstring): every point
+    weighted by its power-heuristic share over its own density, per bin solid angle."""
+    pts = [q.directions] + [_lobe_points(w, au, av, psi, grid) for au, av, psi in lobes]
+    x = np.concatenate(pts)
+    source = np.concatenate([np.full(len(p), k) for k, p in enumerate(pts)])
+    d_grid, bins = _grid_density(q, x, nt, nphi)
+    dens = np.stack([d_grid] + [_lobe_density(w, au, av, psi, grid, x)
+                                for au, av, psi in lobes])
+    biased = dens.copy()
+    biased[0] *= LOBE_GRID_BIAS
+    own = np.arange(x.shape[0])
+    share = biased[source, own] ** 2 / np.sum(biased ** 2, axis=0)
+    wt = share / dens[source, own] / q.solid_angle.ravel()[bins]
+    keep = wt > 0.0
+    return BinQuadrature(q.n_theta, q.n_phi, q.theta_edges, q.phi_edges, q.solid_angle,
+                         x[keep], wt[keep], bins[keep])
