@@ -15,11 +15,15 @@ from .directions import check_directions
 from .errors import InputError
 from .lut.model import model_luts
 from .material import Material
-from .model import device_brdf
-from .options import ModelOptions
+from .cl.launch import run_pairs_kernel
+from .cl.runtime import get_runtime
+from .model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, tabulate_lobe_cache, \
+    top_interface_args
+from .options import OPT_EXACT_TOP, OPT_HALF_VECTOR, ModelOptions
 from .reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
 
-__all__ = ["evaluate_layered", "lobes", "Lobe"]
+__all__ = ["evaluate_layered", "evaluate_layered_pairs", "lobes", "Lobe",
+           "LOBE_CACHE_MIN_PAIRS"]
 
 
 def _dummy():
@@ -36,6 +40,57 @@ def evaluate_layered(material: Material, wi, wo, backend="opencl", precision="fl
         return layered_brdf(wi, wo, material.pack(), len(material.layers),
                             luts.get("fgd", _dummy()), luts.get("tir", _dummy()), options.bits())
     return device_brdf(material, wi, wo, options, precision, device, luts)
+
+
+#: Batches of at least this many pairs are evaluated from the lobe cache (layered.h: the
+#: lobes tabulated once over μ0 on TABLE_LOBE_CACHE_NODES nodes, then per pair only the
+#: lobes' D G2); smaller ones run the recursion in every pair.  The interpolation error is
+#: the tables' (tests/test_lobe_cache.py bounds it; docs/performance.md).
+LOBE_CACHE_MIN_PAIRS = 1 << 15
+#: Lobe caches kept on the device for the materials evaluated last: a renderer evaluates
+#: one material many times, and a cache costs 4096 recursions to rebuild.
+LOBE_CACHES_KEPT = 8
+_LOBE_CACHES: dict = {}
+
+
+def _lobe_cache(material, options, rt, precision, luts):
+    """The material's lobe cache on rt's device (MaterialArgs with it), built or reused."""
+    key = (id(rt), material.pack().tobytes(), options.bits(), precision)
+    args = _LOBE_CACHES.pop(key, None)
+    if args is None:
+        args = tabulate_lobe_cache(material_args(material, options, rt, precision, luts), rt,
+                                   precision, TABLE_LOBE_CACHE_NODES)
+    _LOBE_CACHES[key] = args           # most recently used last
+    while len(_LOBE_CACHES) > LOBE_CACHES_KEPT:
+        _LOBE_CACHES.pop(next(iter(_LOBE_CACHES)))
+    return args
+
+
+def evaluate_layered_pairs(material: Material, wi, wo, precision, device, options,
+                           unit_bounds=None, on_not_unit=None) -> np.ndarray:
+    """f(wi, wo) (N, 3) of a layered stack on the OpenCL device by the pair kernels of
+    kernels/eval_brdf.cl: the recursion per pair below LOBE_CACHE_MIN_PAIRS pairs
+    (eval_layered_pairs), else the lobe cache (eval_layered_cached_pairs, vectorised).
+    wi, wo: (N, 3) or (1, 3) direction rows read in place and checked against unit_bounds
+    as they are read (brdfgen.cl.launch.run_pairs_kernel)."""
+    rt = get_runtime(device)
+    n = max(wi.shape[0], wo.shape[0])
+    luts = model_luts(options, material)
+    check = dict(unit_bounds=unit_bounds, on_not_unit=on_not_unit)
+    if n < LOBE_CACHE_MIN_PAIRS:
+        args = material_args(material, options, rt, precision, luts)
+        return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs", args.recursion_args(),
+                                wi, wo, precision, device, **check)
+    args = _lobe_cache(material, options, rt, precision, luts)
+    top, case = top_interface_args(material, precision)
+    bits = options.bits()
+    defines = {"BRDFGEN_N_LOBES": len(material.interfaces),
+               "BRDFGEN_FIRST_LOBE": int(bool(bits & OPT_EXACT_TOP)),
+               "BRDFGEN_FRESNEL_CASE": case}
+    return run_pairs_kernel("eval_brdf.cl", "eval_layered_cached_pairs",
+                            top + [np.int32(bool(bits & OPT_HALF_VECTOR)), args.lobe_cache,
+                                   args.lobe_cache_nodes], wi, wo, precision, device,
+                            defines=defines, **check)
 
 
 @dataclass

@@ -1,50 +1,176 @@
 /* eval_brdf.cl -- entry points that evaluate a material's BRDF at arrays of direction
- * pairs.  Work item i reads wi[i], wo[i] (structure-of-arrays: PoCL does not vectorise
- * float4 loads, toolchain.md §1) and writes f(wi, wo) as three planar RGB arrays.
- * Inputs: unit directions in the surface frame; layer: the packed stack (layer_layout.h).
+ * pairs, and the lobe-cache tables they read.  Work item i reads wi[i], wo[i]
+ * (structure-of-arrays: PoCL does not vectorise float4 loads, docs/performance.md) and
+ * writes f(wi, wo) as row i of RGB.  Inputs: unit directions in the surface frame and
+ * their half vectors, as kernels/eval_pairs.cl load_pairs writes them; layers: the packed stack
+ * (layer_layout.h).  The single interface's per-pair kernel is in eval_pairs.cl.
  */
 #include "brdfgen_real.h"
 #include "layer_layout.h"
 #include "material.h"
 
-/* A material of one interface (dielectric or conductor) under air. */
-__kernel void eval_single_interface(__global const real *wi_x, __global const real *wi_y,
-                                    __global const real *wi_z, __global const real *wo_x,
-                                    __global const real *wo_y, __global const real *wo_z,
-                                    __constant real *layer,
-                                    __global real *f_r, __global real *f_g, __global real *f_b,
-                                    const int n)
-{
-    int i = get_global_id(0);
-    if (i >= n) return;
-    real3 wi = (real3)(wi_x[i], wi_y[i], wi_z[i]);
-    real3 wo = (real3)(wo_x[i], wo_y[i], wo_z[i]);
-    real3 eta = (real3)(layer[LAYER_ETA], layer[LAYER_ETA + 1], layer[LAYER_ETA + 2]);
-    real3 k = (real3)(layer[LAYER_K], layer[LAYER_K + 1], layer[LAYER_K + 2]);
-    real3 f = interface_reflection_rgb(wi, wo, layer[LAYER_ALPHA_X], layer[LAYER_ALPHA_Y],
-                                       layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI], eta, k);
-    f_r[i] = f.x;
-    f_g[i] = f.y;
-    f_b[i] = f.z;
-}
-
-/* Any material stack (material.h): the entry point brdfgen.evaluate uses. */
+/* Any material stack (material.h): the exact per-pair path (the recursion in every pair)
+ * for brdfgen.evaluate's small batches and the spherical tables' checks.  Writes f as n
+ * rows of RGB (f[3 i .. 3 i + 2]), the layout of the caller's (n, 3) result; h (the half
+ * vectors load_pairs writes) is not read: material_brdf forms its own. */
 __kernel void eval_material(__global const real *wi_x, __global const real *wi_y,
                             __global const real *wi_z, __global const real *wo_x,
                             __global const real *wo_y, __global const real *wo_z,
-                            MATERIAL_PARAMS,
-                            __global real *f_r, __global real *f_g, __global real *f_b,
+                            __global const real *h_x, __global const real *h_y,
+                            __global const real *h_z, MATERIAL_PARAMS, __global real *f,
                             const int n)
 {
     int i = get_global_id(0);
     if (i >= n) return;
     real3 wi = (real3)(wi_x[i], wi_y[i], wi_z[i]);
     real3 wo = (real3)(wo_x[i], wo_y[i], wo_z[i]);
-    real3 f = material_brdf(wi, wo, MATERIAL_ARGS);
-    f_r[i] = f.x;
-    f_g[i] = f.y;
-    f_b[i] = f.z;
+    real3 v = material_brdf(wi, wo, MATERIAL_ARGS);
+    f[3 * i] = v.x;
+    f[3 * i + 1] = v.y;
+    f[3 * i + 2] = v.z;
 }
+
+/* One statistical lobe, added to (*f_r, *f_g, *f_b): energy e (RGB) times the GGX
+ * D G2 / (4 cos θi cos θo) of roughness (α_u, α_v) along axes turned by ψ (cos_psi,
+ * sin_psi) from the surface tangent, for surface-frame wi = (xi, yi, zi), wo = (xo, yo,
+ * zo) and their half vector (hx, hy, hz) (DESIGN.md §2's e_k D_k G2_k / (4 cos θi
+ * cos θo)).  The per-lobe step of the layered pair kernels: it takes only the lobe's own
+ * parameters, so a model with other lobes changes only where they come from.  Scalar and
+ * branch-free (microfacet_ggx.h ggx_d: why); a lobe without energy adds 0. */
+BRDFGEN_INLINE void lobe_brdf_xyz(real xi, real yi, real zi, real xo, real yo, real zo,
+                                  real hx, real hy, real hz, real e_r, real e_g, real e_b,
+                                  real alpha_u, real alpha_v, real cos_psi, real sin_psi,
+                                  real *f_r, real *f_g, real *f_b)
+{
+    real dg = microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_u,
+                                           alpha_v, cos_psi, sin_psi);
+    *f_r += e_r * dg;
+    *f_g += e_g * dg;
+    *f_b += e_b * dg;
+}
+
+/* One lobe of the lobe cache (layered.h) added as lobe_brdf_xyz: the records ra, rb of
+ * the nodes either side of μ0 mixed with weight w, the unit orientation vector mixed and
+ * renormalised (as layered_brdf_cached). */
+BRDFGEN_INLINE void cached_lobe_brdf(real xi, real yi, real zi, real xo, real yo, real zo,
+                                     real hx, real hy, real hz, __global const real *ra,
+                                     __global const real *rb, real w, real *f_r, real *f_g,
+                                     real *f_b)
+{
+    /* lobe_cache.h lobe_mix, written out in scalars (no mix(), rsqrt() or real3) */
+#define LOBE_MIX(f) (ra[f] + (rb[f] - ra[f]) * w)
+    real c = LOBE_MIX(LOBE_COS_PSI), s = LOBE_MIX(LOBE_SIN_PSI);
+    real n2 = c * c + s * s;
+    int ok = n2 > R(0.0);
+    real inv = R(1.0) / vsqrt(ok ? n2 : R(1.0));
+    lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, LOBE_MIX(LOBE_ENERGY),
+                  LOBE_MIX(LOBE_ENERGY + 1), LOBE_MIX(LOBE_ENERGY + 2), LOBE_MIX(LOBE_ALPHA_U),
+                  LOBE_MIX(LOBE_ALPHA_V), ok ? c * inv : R(1.0), ok ? s * inv : R(0.0),
+                  f_r, f_g, f_b);
+#undef LOBE_MIX
+}
+
+/* f(wi, wo) of a layered stack with the recursion run in every pair (layered.h
+ * layered_brdf, the same values; what brdfgen.evaluate runs below LOBE_CACHE_MIN_PAIRS),
+ * from planar wi, wo and h as load_pairs writes them: the lobes rendered by lobe_brdf_xyz
+ * with the half vector formed from the caller's float64 directions (see load_pairs).
+ * Material arguments as MATERIAL_PARAMS without the cache. */
+__kernel void eval_layered_pairs(__global const real *wi_x, __global const real *wi_y,
+                                 __global const real *wi_z, __global const real *wo_x,
+                                 __global const real *wo_y, __global const real *wo_z,
+                                 __global const real *h_x, __global const real *h_y,
+                                 __global const real *h_z, __global const real *layers,
+                                 const int n_layers, __global const real *lut_fgd,
+                                 __global const real *lut_tir, const int options,
+                                 __global real *f, const int n)
+{
+    int i = get_global_id(0);
+    if (i >= n) return;
+    real xi = wi_x[i], yi = wi_y[i], zi = wi_z[i], xo = wo_x[i], yo = wo_y[i], zo = wo_z[i];
+    real hx = h_x[i], hy = h_y[i], hz = h_z[i];
+    real fr = R(0.0), fg = R(0.0), fb = R(0.0);
+    if (zi > R(0.0) && zo > R(0.0)) {
+        real mu0 = (options & OPT_HALF_VECTOR) ? fabs(xi * hx + yi * hy + zi * hz) : zo;
+        layer_lobe lobes[MAX_INTERFACES];
+        int n_lobes = layered_lobes(layers, n_layers, mu0, options, lut_fgd, lut_tir, lobes);
+        int first = first_statistical_lobe(options);
+        if (first) {
+            real3 eta = layer_eta(layers), k = layer_k(layers);
+            interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz,
+                                         layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
+                                         layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI],
+                                         eta.x, eta.y, eta.z, k.x, k.y, k.z,
+                                         fresnel_case(eta, k), &fr, &fg, &fb);
+        }
+        for (int k = first; k < n_lobes; ++k) {
+            ggx_lobe g = statistical_lobe(lobes[k]);
+            lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, g.energy.x, g.energy.y,
+                          g.energy.z, g.alpha_u, g.alpha_v, g.cos_psi, g.sin_psi,
+                          &fr, &fg, &fb);
+        }
+    }
+    f[3 * i] = fr;
+    f[3 * i + 1] = fg;
+    f[3 * i + 2] = fb;
+}
+
+/* f(wi, wo) of a layered stack from its lobe cache (layered.h layered_brdf_cached, the
+ * same values) at n pairs given as planar arrays; f: n rows of RGB.  The build defines
+ * BRDFGEN_N_LOBES (the stack's interfaces: every lobe of the cache is rendered, so the
+ * lobe loop has a fixed trip count and unrolls), BRDFGEN_FIRST_LOBE (1 with the exact top
+ * lobe, rendered from the top interface's parameters given as scalars, else 0) and
+ * BRDFGEN_FRESNEL_CASE (the top interface's, microfacet_interface.h); half_vector_mu0:
+ * drive μ0 by |wi·h| (OPT_HALF_VECTOR), else by cos θo.  Vectorised across pairs like
+ * eval_interface_pairs (eval_pairs.cl): scalar code, no builtin calls, selects. */
+#ifdef BRDFGEN_N_LOBES
+__kernel void eval_layered_cached_pairs(__global const real *restrict wi_x,
+                                        __global const real *restrict wi_y,
+                                        __global const real *restrict wi_z,
+                                        __global const real *restrict wo_x,
+                                        __global const real *restrict wo_y,
+                                        __global const real *restrict wo_z,
+                                        __global const real *restrict h_x,
+                                        __global const real *restrict h_y,
+                                        __global const real *restrict h_z,
+                                        const real alpha_x, const real alpha_y,
+                                        const real cos_phi, const real sin_phi,
+                                        const real eta_r, const real eta_g, const real eta_b,
+                                        const real k_r, const real k_g, const real k_b,
+                                        const int half_vector_mu0,
+                                        __global const real *restrict cache,
+                                        const int n_nodes, __global real *restrict f,
+                                        const int n)
+{
+    /* i: the work-item id itself (contiguous loads from the padded planar arrays, see
+     * eval_pairs.cl); the padding items store nothing */
+    int i = (int)get_global_id(0);
+    real xi = wi_x[i], yi = wi_y[i], zi = wi_z[i], xo = wo_x[i], yo = wo_y[i], zo = wo_z[i];
+    real hx = h_x[i], hy = h_y[i], hz = h_z[i];
+    real mu_h = vfabs(xi * hx + yi * hy + zi * hz);
+    real t = clamp01(half_vector_mu0 ? mu_h : zo) * (real)(n_nodes - 1);
+    int j = (int)t;
+    j = j < n_nodes - 2 ? j : n_nodes - 2;
+    real w = t - (real)j;
+    __global const real *a = cache + j * (MAX_INTERFACES * LOBE_RECORD);
+    __global const real *b = a + MAX_INTERFACES * LOBE_RECORD;
+    real fr = R(0.0), fg = R(0.0), fb = R(0.0);
+#if BRDFGEN_FIRST_LOBE
+    interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y,
+                                 cos_phi, sin_phi, eta_r, eta_g, eta_b, k_r, k_g, k_b,
+                                 BRDFGEN_FRESNEL_CASE, &fr, &fg, &fb);
+#endif
+#pragma unroll
+    for (int k = BRDFGEN_FIRST_LOBE; k < BRDFGEN_N_LOBES; ++k)
+        cached_lobe_brdf(xi, yi, zi, xo, yo, zo, hx, hy, hz, a + k * LOBE_RECORD,
+                         b + k * LOBE_RECORD, w, &fr, &fg, &fb);
+    int above = (zi > R(0.0)) & (zo > R(0.0));
+    if (i < n) {
+        f[3 * i] = above ? fr : R(0.0);
+        f[3 * i + 1] = above ? fg : R(0.0);
+        f[3 * i + 2] = above ? fb : R(0.0);
+    }
+}
+#endif
 
 /* Lobe cache of layered.h: records of every lobe at μ0_j = j/(n_nodes − 1). */
 __kernel void layered_lobe_table(__global const real *layers, const int n_layers,

@@ -22,7 +22,7 @@ HEADERS = sorted(p.name for p in kernels_dir().glob("*.h") if p.name not in NOT_
 
 def _device_functions(header: str) -> list:
     text = re.sub(r"/\*.*?\*/", " ", (kernels_dir() / header).read_text(), flags=re.S)
-    return re.findall(r"^inline\s+[\w\s\*]+?\b(\w+)\s*\(", text, flags=re.M)
+    return re.findall(r"^(?:inline|BRDFGEN_INLINE)\s+[\w\s\*]+?\b(\w+)\s*\(", text, flags=re.M)
 
 
 def _module_functions(module) -> list:

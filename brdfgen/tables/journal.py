@@ -27,7 +27,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..io.atomic import TEMP_PREFIX
 
-__all__ = ["PartialFile", "merge_ranges", "missing_ranges"]
+__all__ = ["PartialFile", "merge_ranges", "missing_ranges", "fsync_dir"]
 
 
 def merge_ranges(ranges) -> list:
@@ -53,7 +53,8 @@ def missing_ranges(done, total: int) -> list:
     return out
 
 
-def _fsync_dir(path: Path) -> None:
+def fsync_dir(path: Path) -> None:
+    """fsync a folder (a rename in it on disk); errors ignored."""
     with contextlib.suppress(OSError):
         fd = os.open(path, os.O_RDONLY)
         try:
@@ -173,13 +174,23 @@ class PartialFile:
 
     # -- finishing --------------------------------------------------------------------
     def commit(self) -> None:
-        """fsync, rename over the final name, remove the journal."""
+        """fsync, rename over the final name, remove the journal (:meth:`seal`, then
+        :meth:`publish`)."""
+        self.seal()
+        self.publish()
+
+    def seal(self) -> None:
+        """Journal what is pending, fsync and close the file: complete under its
+        temporary name (still resumable: a kill now leaves every range journalled)."""
         self.sync()
         os.fsync(self.fd)
         os.close(self.fd)
         self.fd = None
+
+    def publish(self) -> None:
+        """Rename the sealed file over the final name, remove the journal."""
         os.replace(self.tmp, self.path)
-        _fsync_dir(self.path.parent)
+        fsync_dir(self.path.parent)
         self._close_journal(remove=True)
 
     def abandon(self, keep: bool) -> None:
