@@ -20,6 +20,7 @@ from .cl.runtime import get_runtime
 from .model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, tabulate_lobe_cache, \
     top_interface_args
 from .options import OPT_EXACT_TOP, OPT_HALF_VECTOR, ModelOptions
+from .refracted import refracted_tables
 from .reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
 
 __all__ = ["evaluate_layered", "evaluate_layered_pairs", "lobes", "Lobe",
@@ -32,10 +33,16 @@ def _dummy():
 
 def evaluate_layered(material: Material, wi, wo, backend="opencl", precision="float64",
                      device=None, options: ModelOptions | None = None) -> np.ndarray:
-    """f(wi, wo) (N, 3) of any stack through the layered recursion (per pair, exact);
-    wi, wo (N, 3) validated unit vectors."""
+    """f(wi, wo) (N, 3) of any stack through the layered model (statistical lobes: the
+    recursion per pair, exact; refracted lobes: from the material's tables); wi, wo (N, 3)
+    validated unit vectors."""
     options = options or ModelOptions()
     luts = model_luts(options)
+    if backend == "numpy" and options.lobes == "refracted":
+        from .reference.refracted import refracted_brdf
+        cache, ms = refracted_tables(material, options, luts)
+        return refracted_brdf(wi, wo, material.pack(), len(material.layers), cache,
+                              cache.shape[0], ms, options.bits())
     if backend == "numpy":
         return layered_brdf(wi, wo, material.pack(), len(material.layers),
                             luts.get("fgd", _dummy()), luts.get("tir", _dummy()), options.bits())
@@ -69,14 +76,22 @@ def _lobe_cache(material, options, rt, precision, luts):
 def evaluate_layered_pairs(material: Material, wi, wo, precision, device, options,
                            unit_bounds=None, on_not_unit=None) -> np.ndarray:
     """f(wi, wo) (N, 3) of a layered stack on the OpenCL device by the pair kernels of
-    kernels/eval_brdf.cl: the recursion per pair below LOBE_CACHE_MIN_PAIRS pairs
-    (eval_layered_pairs), else the lobe cache (eval_layered_cached_pairs, vectorised).
+    kernels/eval_brdf.cl: the refracted lobes by eval_refracted_pairs from the material's
+    tables; the statistical lobes with the recursion per pair below LOBE_CACHE_MIN_PAIRS
+    pairs (eval_layered_pairs), else from the lobe cache (eval_layered_cached_pairs,
+    vectorised).
     wi, wo: (N, 3) or (1, 3) direction rows read in place and checked against unit_bounds
     as they are read (brdfgen.cl.launch.run_pairs_kernel)."""
     rt = get_runtime(device)
     n = max(wi.shape[0], wo.shape[0])
     luts = model_luts(options, material)
     check = dict(unit_bounds=unit_bounds, on_not_unit=on_not_unit)
+    if options.lobes == "refracted":
+        # the exact top lobe from the float64 half vector plus the deeper lobes from the
+        # material's refracted-lobe tables (eval_refracted_pairs)
+        args = material_args(material, options, rt, precision, luts)
+        return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs", args.kernel_args(),
+                                wi, wo, precision, device, **check)
     if n < LOBE_CACHE_MIN_PAIRS:
         args = material_args(material, options, rt, precision, luts)
         return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs", args.recursion_args(),
@@ -98,7 +113,11 @@ class Lobe:
     """One output lobe of the layered model: paths that reach ``interface`` and go no
     deeper.  energy: RGB albedo of the lobe; alpha_u, alpha_v: GGX roughness along its
     principal axes; orientation_deg: angle of the u axis from the surface tangent x
-    (toward y), in [−90, 90); covariance: (a, b, c) of [[a, b], [b, c]] in h-space."""
+    (toward y), in [−90, 90); covariance: (a, b, c) of [[a, b], [b, c]] in h-space; ior:
+    the IOR of the medium the lobe lives in -- 1 for the statistical lobes (GGX lobes of
+    the outside), the medium above the interface for the refracted lobes (GGX lobes at the
+    refracted directions).  With the refracted lobes, energy is the lobe's directional
+    albedo for w and (α_u, α_v) its roughness at the specular configuration."""
 
     interface: int
     energy: np.ndarray
@@ -106,18 +125,19 @@ class Lobe:
     alpha_v: float
     orientation_deg: float
     covariance: np.ndarray
+    ior: float = 1.0
 
 
 def lobes(material, w, options: ModelOptions | dict | None = None, backend: str = "numpy",
           lut_names=None) -> list:
     """The lobes of ``material`` for the direction that drives the recursion.
 
-    w: a unit vector (3,) in the surface frame whose cosine μ0 = w·n starts the recursion:
-    in the default "half" mode μ0 = |wi·h| (= cos θd), so pass any w with w·n = cos θd
-    (for the specular configuration h = n, w = wo); in "view" mode pass the viewer
-    direction wo.  Returns one :class:`Lobe` per interface,
-    top first.  The numpy twin computes them (the kernel runs the same recursion inside
-    every evaluation).
+    w: a unit vector (3,) in the surface frame.  Refracted lobes (the default): the
+    incident direction; each lobe's energy is its directional albedo for w.  Statistical
+    lobes: the direction whose cosine μ0 = w·n starts the recursion -- in "half" mode
+    μ0 = |wi·h| (= cos θd), so pass any w with w·n = cos θd (for the specular configuration
+    h = n, w = wo); in "view" mode pass the viewer direction wo.  Returns one
+    :class:`Lobe` per interface, top first.  The numpy twin computes them.
     """
     material = Material.coerce(material)
     options = ModelOptions.coerce(options)
@@ -129,13 +149,21 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     if backend != "numpy":
         raise InputError("backend", "lobes are computed by the numpy twin; use 'numpy'")
     luts = model_luts(options)
-    energy, cov = layered_lobes(material.pack(), w[:, 2], options.bits(),
-                                luts.get("fgd", _dummy()), luts.get("tir", _dummy()))
+    iors = np.ones(len(material.interfaces))
+    if options.lobes == "refracted":
+        from .reference.refracted import refracted_lobe_energies
+        cache, ms = refracted_tables(material, options, luts)
+        e, cv, iors = refracted_lobe_energies(material.pack(), len(material.layers), cache, ms,
+                                              options.bits(), w[0])
+        energy, cov = e[None], cv[None]
+    else:
+        energy, cov = layered_lobes(material.pack(), w[:, 2], options.bits(),
+                                    luts.get("fgd", _dummy()), luts.get("tir", _dummy()))
     au, av, c, s = lobe_to_ggx(cov)
     out = []
     for k in range(energy.shape[1]):
         psi = np.degrees(np.arctan2(s[0, k], c[0, k]))
         psi = (psi + 90.0) % 180.0 - 90.0   # a lobe axis is a line: fold to [-90, 90)
         out.append(Lobe(k, energy[0, k].copy(), float(au[0, k]), float(av[0, k]), float(psi),
-                        cov[0, k].copy()))
+                        cov[0, k].copy(), float(iors[k])))
     return out

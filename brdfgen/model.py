@@ -19,8 +19,9 @@ from .errors import InputError
 from .lut.model import model_luts
 from .material import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_K, \
     LAYER_SIN_PHI, MAX_INTERFACES, Material
-from .options import ModelOptions
+from .options import OPT_REFRACTED, ModelOptions
 from .precision import check_precision_range, device_layers
+from .refracted import refracted_tables
 from .reference.lobe_cache import LOBE_RECORD
 from .reference.microfacet_interface import FRESNEL_CASE_CONDUCTOR, \
     FRESNEL_CASE_DIELECTRIC, FRESNEL_CASE_DIELECTRIC_RGB, fresnel_case
@@ -47,7 +48,10 @@ class MaterialArgs:
     layers: the packed stack (layer_layout.h), n_layers its rows; lut_fgd, lut_tir: packed
     LUTs (1-element dummies when unused); options: the option bits (model_options.h);
     lobe_cache, lobe_cache_nodes: the tabulated lobes (a dummy and 0: the recursion runs
-    per pair).  Buffers are pyopencl Buffers, scalars numpy int32."""
+    per pair), or with the refracted lobes (OPT_REFRACTED) their direction cache
+    (refracted.h, always present); lobe_weights: the refracted lobes' weight table (a
+    dummy for the statistical lobes).  Buffers are pyopencl Buffers, scalars numpy
+    int32."""
 
     layers: object
     n_layers: np.int32
@@ -56,11 +60,12 @@ class MaterialArgs:
     options: np.int32
     lobe_cache: object
     lobe_cache_nodes: np.int32
+    lobe_weights: object
 
     def kernel_args(self) -> tuple:
         """MATERIAL_PARAMS in order, to splice into a kernel call."""
         return (self.layers, self.n_layers, self.lut_fgd, self.lut_tir, self.options,
-                self.lobe_cache, self.lobe_cache_nodes)
+                self.lobe_cache, self.lobe_cache_nodes, self.lobe_weights)
 
     def recursion_args(self) -> tuple:
         """(layers, n_layers, lut_fgd, lut_tir, options): what the kernels that run the
@@ -95,9 +100,13 @@ def material_args(material: Material, options: ModelOptions | None, runtime, pre
     dummy = np.zeros(1)
     # float32: refuse what it cannot hold, rewrite what it can exactly (brdfgen.precision)
     check_precision_range(material, precision)
+    cache, nodes, weights = dummy, 0, dummy
+    if options.lobes == "refracted" and options.runs_recursion(material):
+        cache, weights = refracted_tables(material, options, luts)
+        nodes = cache.shape[0]
     return MaterialArgs(buf(device_layers(material, precision)), np.int32(len(material.layers)),
                         buf(luts.get("fgd", dummy)), buf(luts.get("tir", dummy)),
-                        np.int32(options.bits()), buf(dummy), np.int32(0))
+                        np.int32(options.bits()), buf(cache), np.int32(nodes), buf(weights))
 
 
 def tabulate_lobe_cache(args: MaterialArgs, runtime, precision: str,
@@ -108,6 +117,8 @@ def tabulate_lobe_cache(args: MaterialArgs, runtime, precision: str,
     (:meth:`ModelOptions.runs_recursion`)."""
     if nodes < 2:
         raise InputError("lobe_cache_nodes", f"must be 0 or >= 2, got {nodes}")
+    if int(args.options) & OPT_REFRACTED:
+        return args          # the refracted lobes' direction cache is always there
     cl = _cl()
     dtype = runtime.check_precision(precision)
     cache = cl.Buffer(runtime.context, cl.mem_flags.READ_WRITE,

@@ -11,11 +11,14 @@ from dataclasses import asdict, dataclass
 from .cl.headers import header_defines
 from .errors import InputError
 
-__all__ = ["ModelOptions", "ENERGY_MODES", "S_MODES", "COSINE_MODES"]
+__all__ = ["ModelOptions", "LOBE_MODELS", "ENERGY_MODES", "S_MODES", "COSINE_MODES",
+           "TRAPPED_MODES", "PAPER_DEFAULTS"]
 
+LOBE_MODELS = ("refracted", "statistical")
 ENERGY_MODES = ("fresnel", "fgd", "fgd_tir")
-S_MODES = ("normal", "angular")
+S_MODES = ("normal", "angular", "measured")
 COSINE_MODES = ("view", "half")
+TRAPPED_MODES = ("recycled", "none")
 
 # The bits, read from kernels/model_options.h (their one definition).
 _H = header_defines("model_options.h")
@@ -26,6 +29,9 @@ OPT_ENERGY_FGD_TIR = _H["OPT_ENERGY_FGD_TIR"]
 OPT_S_ANGULAR = _H["OPT_S_ANGULAR"]
 OPT_HALF_VECTOR = _H["OPT_HALF_VECTOR"]
 OPT_EXACT_TOP = _H["OPT_EXACT_TOP"]
+OPT_REFRACTED = _H["OPT_REFRACTED"]
+OPT_S_MEASURED = _H["OPT_S_MEASURED"]
+OPT_TRAPPED = _H["OPT_TRAPPED"]
 #: energy mode -> its back-end code in the OPT_ENERGY_MASK bits
 _ENERGY_BITS = {"fresnel": OPT_ENERGY_FRESNEL, "fgd": OPT_ENERGY_FGD,
                 "fgd_tir": OPT_ENERGY_FGD_TIR}
@@ -33,30 +39,59 @@ _ENERGY_BITS = {"fresnel": OPT_ENERGY_FRESNEL, "fgd": OPT_ENERGY_FGD,
 
 @dataclass(frozen=True)
 class ModelOptions:
-    """energy: interface energies from exact Fresnel at the propagated mean cosine
-    ("fresnel"), the FGD LUT ("fgd") or FGD plus the TIR LUT ("fgd_tir").
-    s_mode: transmitted-roughness scale at normal incidence ("normal", Belcour's reference
-    code) or angle-dependent ("angular", the paper / HDRP).
-    cosine: recursion driven by the view cosine ("view", Yamaguchi / HDRP) or by |wi·h|
-    ("half", reciprocal).  exact_top: the top lobe as the exact microfacet BRDF with
-    Fresnel at the half vector instead of a statistical lobe."""
+    """lobes: how the deeper interfaces are rendered -- "refracted" (each as its own
+    microfacet reflection at the directions refracted into the medium above it, weighted
+    by the transmittance along both directions: kernels/refracted.h, docs/accuracy.md) or
+    "statistical" (Belcour 2018's lobes with Yamaguchi et al. 2019's covariances, as GGX
+    lobes of the outside: kernels/layered.h).
+    energy: interface energies from exact Fresnel at the propagated mean cosine
+    ("fresnel"), the LUTs of the rough interfaces ("fgd": FGD, and for the refracted lobes
+    the fgt LUT's transmitted energy) or, statistical only, FGD plus the TIR LUT
+    ("fgd_tir").
+    s_mode: the spread a rough coat adds to the light it transmits -- Belcour's
+    transmitted-roughness scale s at normal incidence ("normal", his reference code) or
+    angle-dependent ("angular", the paper / HDRP), or, refracted only, the measured spread
+    of the spread LUT along and across the plane of incidence ("measured").
+    cosine (statistical only): recursion driven by the view cosine ("view", Yamaguchi /
+    HDRP) or by |wi·h| ("half", reciprocal); the refracted lobes are reciprocal anyway.
+    exact_top: the top lobe as the exact microfacet BRDF with Fresnel at the half vector
+    instead of a statistical lobe (the refracted lobes need it).
+    trapped (refracted only): "recycled" re-emits the light the coat totally reflects
+    after the first bounce as a wider lobe; "none" drops it."""
 
-    # Defaults: the accuracy benchmark's overall pick (docs/accuracy.md, issue 6): lobe
-    # rRMSE 10.2 % and albedo error 7.6 % against the Monte Carlo reference, vs 13.6 % /
-    # 11.5 % for fresnel/normal/view, at the same cost per table cell (lobe cache).
+    # Defaults: the accuracy benchmark's pick (docs/accuracy.md, issue 13).  The previous
+    # defaults, the statistical lobes of PAPER_DEFAULTS, are the benchmark's anchor.
+    lobes: str = "refracted"
     energy: str = "fgd"
-    s_mode: str = "angular"
+    s_mode: str = "measured"
     cosine: str = "half"
     exact_top: bool = True
+    trapped: str = "recycled"
 
     def __post_init__(self):
-        for name, allowed in (("energy", ENERGY_MODES), ("s_mode", S_MODES),
-                              ("cosine", COSINE_MODES)):
+        for name, allowed in (("lobes", LOBE_MODELS), ("energy", ENERGY_MODES),
+                              ("s_mode", S_MODES), ("cosine", COSINE_MODES),
+                              ("trapped", TRAPPED_MODES)):
             v = getattr(self, name)
             if v not in allowed:
                 raise InputError(f"options.{name}", f"{v!r} is not one of {', '.join(allowed)}")
         if not isinstance(self.exact_top, bool):
             raise InputError("options.exact_top", f"must be true or false, got {self.exact_top!r}")
+        if self.lobes == "statistical":
+            if self.s_mode == "measured":
+                raise InputError("options.s_mode", "'measured' is an option of lobes = "
+                                 "'refracted'; the statistical lobes take 'normal' or "
+                                 "'angular'")
+            # the trapped light is a term of the refracted lobes only
+            object.__setattr__(self, "trapped", "none")
+        else:
+            if self.energy == "fgd_tir":
+                raise InputError("options.energy", "'fgd_tir' is an option of lobes = "
+                                 "'statistical' (the refracted lobes trap light by "
+                                 "themselves); use 'fgd' or 'fresnel'")
+            if not self.exact_top:
+                raise InputError("options.exact_top", "lobes = 'refracted' renders the top "
+                                 "interface exactly; exact_top must be true")
 
     @classmethod
     def coerce(cls, options) -> "ModelOptions":
@@ -73,7 +108,7 @@ class ModelOptions:
     @classmethod
     def from_dict(cls, d: dict | None) -> "ModelOptions":
         d = dict(d or {})
-        valid = ("energy", "s_mode", "cosine", "exact_top")
+        valid = ("lobes", "energy", "s_mode", "cosine", "exact_top", "trapped")
         for k in d:
             if k not in valid:
                 raise InputError(f"options.{k}", f"unknown option; valid: {', '.join(valid)}")
@@ -86,6 +121,12 @@ class ModelOptions:
         b = _ENERGY_BITS[self.energy]
         if self.s_mode == "angular":
             b |= OPT_S_ANGULAR
+        if self.s_mode == "measured":
+            b |= OPT_S_MEASURED
+        if self.lobes == "refracted":
+            b |= OPT_REFRACTED
+            if self.trapped == "recycled":
+                b |= OPT_TRAPPED
         if self.cosine == "half":
             b |= OPT_HALF_VECTOR
         if self.exact_top:
@@ -94,6 +135,9 @@ class ModelOptions:
 
     @property
     def needs_luts(self) -> tuple[str, ...]:
+        if self.lobes == "refracted":
+            luts = ("fgd", "fgt") if self.energy == "fgd" else ()
+            return luts + (("spread",) if self.s_mode == "measured" else ())
         return {"fresnel": (), "fgd": ("fgd",), "fgd_tir": ("fgd", "tir")}[self.energy]
 
     def runs_recursion(self, material) -> bool:
@@ -110,4 +154,11 @@ class ModelOptions:
     @property
     def reciprocal(self) -> bool:
         """Whether f(wi, wo) = f(wo, wi) holds for every stack under these options."""
-        return self.cosine == "half"
+        return self.lobes == "refracted" or self.cosine == "half"
+
+
+#: The defaults before issue 13: Belcour 2018's statistical lobes with Yamaguchi et al.
+#: 2019's covariances, FGD energies, angle-dependent s, the reciprocal half-vector
+#: recursion, exact top lobe -- the accuracy benchmark's anchor ("v1 defaults").
+PAPER_DEFAULTS = ModelOptions(lobes="statistical", energy="fgd", s_mode="angular",
+                              cosine="half", exact_top=True)

@@ -114,6 +114,41 @@ __kernel void eval_layered_pairs(__global const real *wi_x, __global const real 
     f[3 * i + 2] = fb;
 }
 
+/* f(wi, wo) of the refracted-lobe model (refracted.h) at n pairs given as planar arrays
+ * with their half vector from the caller's float64 directions: the exact top lobe from
+ * that half vector (as eval_layered_pairs renders it: float32 at grazing light keeps the
+ * tilt of h, tests/test_float32_horizon.py) plus refracted_deeper_brdf.  f: n rows of
+ * RGB. */
+__kernel void eval_refracted_pairs(__global const real *wi_x, __global const real *wi_y,
+                                   __global const real *wi_z, __global const real *wo_x,
+                                   __global const real *wo_y, __global const real *wo_z,
+                                   __global const real *h_x, __global const real *h_y,
+                                   __global const real *h_z, MATERIAL_PARAMS,
+                                   __global real *f, const int n)
+{
+    int i = get_global_id(0);
+    if (i >= n) return;
+    real xi = wi_x[i], yi = wi_y[i], zi = wi_z[i], xo = wo_x[i], yo = wo_y[i], zo = wo_z[i];
+    real fr = R(0.0), fg = R(0.0), fb = R(0.0);
+    if (zi > R(0.0) && zo > R(0.0)) {
+        real3 eta = layer_eta(layers), k = layer_k(layers);
+        interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, h_x[i], h_y[i], h_z[i],
+                                     layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
+                                     layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI],
+                                     eta.x, eta.y, eta.z, k.x, k.y, k.z,
+                                     fresnel_case(eta, k), &fr, &fg, &fb);
+        real3 d = refracted_deeper_brdf((real3)(xi, yi, zi), (real3)(xo, yo, zo), layers,
+                                        n_layers, lobe_cache, lobe_cache_nodes, lobe_weights,
+                                        options);
+        fr += d.x;
+        fg += d.y;
+        fb += d.z;
+    }
+    f[3 * i] = fr;
+    f[3 * i + 1] = fg;
+    f[3 * i + 2] = fb;
+}
+
 /* f(wi, wo) of a layered stack from its lobe cache (layered.h layered_brdf_cached, the
  * same values) at n pairs given as planar arrays; f: n rows of RGB.  The build defines
  * BRDFGEN_N_LOBES (the stack's interfaces: every lobe of the cache is rendered, so the

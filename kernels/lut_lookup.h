@@ -84,6 +84,16 @@ inline int lut_upper(int i, int n)
     return min(i + 1, n - 1);
 }
 
+/* Channel c of a LUT packed one channel after the other, each as above (a multi-channel
+ * model LUT: brdfgen.lut.model.packed_model_lut); channel 0 is the array itself. */
+inline __global const real *lut_channel(__global const real *lut, int c)
+{
+    int size = lut_data_offset(lut);
+    int cells = 1;
+    for (int d = 0; d < (int)lut[0]; ++d) cells *= lut_axis_size(lut, d);
+    return lut + c * (size + cells);
+}
+
 /* Trilinear lookup of a 3D LUT (ndim must be 3), coordinates in axis order. */
 inline real lut_lookup3(__global const real *lut, real x0, real x1, real x2)
 {

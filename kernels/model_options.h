@@ -13,5 +13,12 @@
 #define OPT_HALF_VECTOR 8          /* drive the recursion with |wi·h| (reciprocal variant)
                                       instead of the view cosine */
 #define OPT_EXACT_TOP 16           /* top lobe as the exact microfacet BRDF (Fresnel at h) */
+#define OPT_REFRACTED 32           /* deeper lobes as each interface's own microfacet lobe at
+                                      the refracted directions (refracted.h) instead of
+                                      statistical lobes (layered.h) */
+#define OPT_S_MEASURED 64          /* transmitted spread from the spread LUT (2×2: in and
+                                      across the plane of incidence) instead of s; refracted */
+#define OPT_TRAPPED 128            /* re-emit the light the coat totally reflects after the
+                                      first bounce as a wider lobe; refracted */
 
 #endif

@@ -117,8 +117,10 @@ def test_report_choice_is_a_candidate_within_the_margins(small_report):
     ch = res["choice"]["overall"]
     assert ch["set"] in ch["candidates"]
     keys = [s["key"] for s in res["option_sets"]]
-    n_energy = sum(why is None for why in res["availability"].values())
-    assert len(keys) == 8 * n_energy         # float32 only: s × cosine × exact top per energy
+    from brdfgen.accuracy.optionsets import REFRACTED_SETS
+    ran = [e for e, why in res["availability"].items() if why is None]
+    # float32 only: the statistical s × cosine × exact top per energy, the refracted sets
+    assert len(keys) == 8 * len(ran) + sum(e in ran for e, _, _ in REFRACTED_SETS)
     errs = np.array([ch["errors"][k] for k in keys])
     times = np.array([ch["times"][k] for k in keys])
     assert ch["error"] <= np.nanmin(errs) * 1.05 + 1e-12

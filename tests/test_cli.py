@@ -84,15 +84,18 @@ def test05_eval_takes_model_options(capsys):
         return np.array(rows), out
 
     plain, _ = values([])
-    fgd, out = values(["--option", "energy=fgd", "--option", "exact_top=false"])
-    assert "# options: energy=fgd" in out and "exact_top=False" in out
+    fgd, out = values(["--option", "lobes=statistical", "--option", "s_mode=angular",
+                       "--option", "energy=fgd", "--option", "exact_top=false"])
+    assert "# options: lobes=statistical" in out and "energy=fgd" in out
+    assert "exact_top=False" in out
     assert not np.allclose(plain[:, 4:], fgd[:, 4:], rtol=1e-6)
     import brdfgen
     m = brdfgen.Material.from_toml(EXAMPLES / "scene.toml", "car_paint")
     from brdfgen.conventions import spherical_to_direction
     wi = spherical_to_direction(np.radians(30.0), 0.0)
     wo = spherical_to_direction(np.radians(60.0), np.radians(180.0))
-    want = brdfgen.evaluate(m, wi, wo, options={"energy": "fgd", "exact_top": False})
+    want = brdfgen.evaluate(m, wi, wo, options={"lobes": "statistical", "s_mode": "angular",
+                                                "energy": "fgd", "exact_top": False})
     np.testing.assert_allclose(fgd[1, 4:], want, rtol=1e-5)
 
 

@@ -13,7 +13,7 @@ from brdfgen.layered import LOBE_CACHE_MIN_PAIRS
 from brdfgen.lut.model import model_luts
 from brdfgen.material import MAX_INTERFACES
 from brdfgen.model import INTERFACE_PAIR_KERNELS, TABLE_LOBE_CACHE_NODES, top_interface_args
-from brdfgen.options import ModelOptions
+from brdfgen.options import PAPER_DEFAULTS, ModelOptions
 from brdfgen.reference import eval_brdf as EB
 from brdfgen.reference import layered as L
 from brdfgen.reference import microfacet_interface as mi
@@ -125,11 +125,12 @@ def test07_numpy_backend_in_chunks(monkeypatch, rng):
     np.testing.assert_array_equal(brdfgen.evaluate(m, wi, wo, backend="numpy"), whole)
 
 
-@pytest.mark.parametrize("opts", [ModelOptions(),
-                                  ModelOptions(energy="fresnel", s_mode="normal",
-                                               cosine="view"),
-                                  ModelOptions(energy="fresnel", exact_top=False)],
-                         ids=["default", "view", "statistical-top"])
+@pytest.mark.parametrize("opts", [PAPER_DEFAULTS,
+                                  ModelOptions(lobes="statistical", energy="fresnel",
+                                               s_mode="normal", cosine="view"),
+                                  ModelOptions(lobes="statistical", s_mode="angular",
+                                               energy="fresnel", exact_top=False)],
+                         ids=["statistical", "view", "statistical-top"])
 def test08_large_layered_batches_use_the_lobe_cache(runtime, rng, opts):
     """From LOBE_CACHE_MIN_PAIRS pairs on, evaluate renders the lobe cache: the values of
     its twin (layered_brdf_cached on the same records), and within the cache's bound
@@ -156,7 +157,7 @@ def test09_cached_lobe_twin_sums_to_the_cached_brdf(runtime, rng):
     """layered_brdf_cached = exact top + Σ_k cached_lobe_brdf (the twin of the per-lobe
     step of eval_layered_cached_pairs)."""
     m = brdfgen.Material.from_toml(SCENE, "car_paint")
-    opts = ModelOptions()
+    opts = PAPER_DEFAULTS
     luts = model_luts(opts, m)
     nodes = 64
     rec = L.layered_lobe_records(m.pack(), np.arange(nodes) / (nodes - 1), opts.bits(),

@@ -8,7 +8,7 @@ import pytest
 import brdfgen
 from brdfgen.conventions import spherical_to_direction
 from brdfgen.material import Material
-from brdfgen.options import ModelOptions
+from brdfgen.options import PAPER_DEFAULTS as PAPER, ModelOptions
 from brdfgen.reference import layered as L
 from brdfgen.lut import model_luts
 from brdfgen.reference.covariance import roughness_to_variance
@@ -22,11 +22,12 @@ COATED_GOLD = {"layers": [
 ]}
 
 #: the view-driven model of Yamaguchi / HDRP with exact Fresnel energies (not the default)
-VIEW = ModelOptions(energy="fresnel", s_mode="normal", cosine="view")
-FRESNEL_OPTIONS = [ModelOptions(energy="fresnel", s_mode=s, cosine=c, exact_top=e)
+VIEW = ModelOptions(lobes="statistical", energy="fresnel", s_mode="normal", cosine="view")
+FRESNEL_OPTIONS = [ModelOptions(lobes="statistical", energy="fresnel", s_mode=s, cosine=c,
+                                exact_top=e)
                    for s, c, e in itertools.product(("normal", "angular"), ("view", "half"),
                                                     (True, False))]
-ALL_OPTIONS = [ModelOptions(energy=en, s_mode=s, cosine=c, exact_top=e)
+ALL_OPTIONS = [ModelOptions(lobes="statistical", energy=en, s_mode=s, cosine=c, exact_top=e)
                for en, s, c, e in itertools.product(("fresnel", "fgd", "fgd_tir"),
                                                     ("normal", "angular"), ("view", "half"),
                                                     (True, False))]
@@ -96,7 +97,8 @@ def test04_index_matched_coat_vanishes(options, rng):
     coated = Material.from_dict({"layers": [
         {"type": "dielectric", "ior": 1.0, "alpha": [0.2, 0.05], "rotation_deg": -10}, base]})
     alone = Material.from_dict({"layers": [base]})
-    stat = ModelOptions(energy=options.energy, s_mode=options.s_mode, cosine=options.cosine,
+    stat = ModelOptions(lobes="statistical", energy=options.energy, s_mode=options.s_mode,
+                        cosine=options.cosine,
                         exact_top=False)
     wi, wo = random_directions(rng, 3000), random_directions(rng, 3000)
     a = brdfgen.evaluate(coated, wi, wo, backend="numpy", options=options)
@@ -118,7 +120,8 @@ def test05_opaque_medium_leaves_the_coat(rng):
         {"type": "conductor", "ior": "Au", "alpha": 0.2}]})
     top = Material.from_dict({"layers": [coat]})
     wi, wo = random_directions(rng, 3000), random_directions(rng, 3000)
-    for opts in (ModelOptions(), ModelOptions(exact_top=False, cosine="half")):
+    for opts in (ModelOptions(), PAPER, ModelOptions(lobes="statistical", s_mode="angular",
+                                                     exact_top=False, cosine="half")):
         a = brdfgen.evaluate(m, wi, wo, backend="numpy", options=opts)
         b = brdfgen.evaluate(top, wi, wo, backend="numpy", options=opts)
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-300)
@@ -207,7 +210,7 @@ def test09_energy_conservation_of_the_lobes():
         assert np.all(e >= 0)
         if i % 10 == 0:   # the LUT back-ends (FGD ≤ 1, TIR ∈ [0, 1]) conserve energy too
             for en in ("fgd", "fgd_tir"):
-                opts = ModelOptions(energy=en)
+                opts = ModelOptions(lobes="statistical", s_mode="angular", energy=en)
                 luts = model_luts(opts)
                 e, _ = L.layered_lobes(m.pack(), mu, opts.bits(), luts.get("fgd"), luts.get("tir"))
                 assert np.all(e.sum(axis=1) <= 1 + 1e-6) and np.all(e >= 0), en
@@ -225,9 +228,11 @@ def _albedo_over_wi(m, wo, options, n=128):
     return (f * wi[:, 2:3]).sum(axis=0) * (1 / n) * (2 * np.pi / n)
 
 
-@pytest.mark.parametrize("options", [VIEW, ModelOptions(energy="fresnel", exact_top=False,
+@pytest.mark.parametrize("options", [VIEW, ModelOptions(lobes="statistical", s_mode="angular",
+                                                       energy="fresnel", exact_top=False,
                                                        cosine="view"),
-                                     ModelOptions(energy="fresnel", s_mode="angular",
+                                     ModelOptions(lobes="statistical", energy="fresnel",
+                                                  s_mode="angular",
                                                   cosine="view"),
                                      ModelOptions()],
                          ids=["view", "statistical-top", "angular-s", "default"])
@@ -254,7 +259,8 @@ def test10b_half_vector_variant_energy_is_bounded_not_conserved(runtime):
     (measured 1.049 for lossless stacks, α ≥ 0.2, θo = 89°).  This pins that known
     weakness (README) so a change that worsens it is noticed."""
     rng = np.random.default_rng(1)
-    opts = ModelOptions(energy="fresnel", s_mode="normal", cosine="half", exact_top=False)
+    opts = ModelOptions(lobes="statistical", energy="fresnel", s_mode="normal", cosine="half",
+                        exact_top=False)
     worst = 0.0
     for _ in range(30):
         m = random_stack(rng, 3, lossless=True, min_alpha=0.2)
@@ -266,7 +272,8 @@ def test10b_half_vector_variant_energy_is_bounded_not_conserved(runtime):
 
 
 def test11_half_vector_variant_is_reciprocal(rng):
-    opts = ModelOptions(energy="fresnel", s_mode="normal", cosine="half", exact_top=False)
+    opts = ModelOptions(lobes="statistical", energy="fresnel", s_mode="normal", cosine="half",
+                        exact_top=False)
     for _ in range(10):
         m = random_stack(rng, 4)
         wi, wo = random_directions(rng, 1000), random_directions(rng, 1000)
@@ -300,8 +307,16 @@ def test13_lobes_api():
     # an anisotropic, rotated base gives an oriented lobe along its own tangent
     d = {"layers": [{"type": "dielectric", "ior": 1.5, "alpha": 0.01},
                     {"type": "conductor", "ior": "Au", "alpha": [0.4, 0.05], "rotation_deg": 60}]}
-    lb = brdfgen.lobes(d, [0.0, 0.0, 1.0])[1]
+    lb = brdfgen.lobes(d, [0.0, 0.0, 1.0], options=PAPER)[1]
     assert lb.orientation_deg == pytest.approx(60.0, abs=1e-6) and lb.alpha_u > lb.alpha_v
     assert lb.alpha_u > 0.4   # leaving the denser coat spreads the base lobe (J0i = η)
     assert roughness_to_variance(lb.alpha_u) == pytest.approx(lb.covariance[0] + lb.covariance[2]
                                                               - roughness_to_variance(lb.alpha_v))
+    assert lb.ior == 1.0
+    # the refracted lobes (default) live in the coat: the base's own roughness (the smooth
+    # coat adds almost no spread), its own axis, and the energy it renders at w
+    top, base = brdfgen.lobes(d, [0.0, 0.0, 1.0])
+    assert base.ior == 1.5 and base.orientation_deg == pytest.approx(60.0, abs=1e-6)
+    assert base.alpha_u == pytest.approx(0.4, rel=2e-2) and base.alpha_v == pytest.approx(0.05, rel=0.1)
+    assert top.energy == pytest.approx([0.04] * 3, rel=1e-3)
+    assert 0.5 < base.energy[0] < 0.96 - 0.04 and base.energy[2] < base.energy[0]

@@ -13,7 +13,7 @@ from brdfgen.lut import model_luts
 from brdfgen.material import MAX_INTERFACES
 from brdfgen.model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, \
     tabulate_lobe_cache
-from brdfgen.options import ModelOptions
+from brdfgen.options import PAPER_DEFAULTS, ModelOptions
 from brdfgen.reference import layered as L
 from brdfgen.reference import lobe_cache as C
 from conftest import random_directions
@@ -29,13 +29,17 @@ def _cached(m, opts, rt, wi, wo, nodes, precision="float64"):
 
 
 #: the view-driven model of Yamaguchi / HDRP with exact Fresnel energies
-VIEW = ModelOptions(energy="fresnel", s_mode="normal", cosine="view")
+VIEW = ModelOptions(lobes="statistical", energy="fresnel", s_mode="normal", cosine="view")
+#: the statistical lobes of the previous defaults (the lobe cache is theirs)
+STAT = PAPER_DEFAULTS
 
 
 @pytest.mark.parametrize("name", ["car_paint", "lacquered_brushed_gold", "red_lacquer_on_ceramic"])
-@pytest.mark.parametrize("opts", [ModelOptions(), VIEW,
-                                  ModelOptions(energy="fresnel", cosine="half", exact_top=False),
-                                  ModelOptions(energy="fresnel", s_mode="angular", cosine="view")],
+@pytest.mark.parametrize("opts", [STAT, VIEW,
+                                  ModelOptions(lobes="statistical", s_mode="angular",
+                                               energy="fresnel", cosine="half", exact_top=False),
+                                  ModelOptions(lobes="statistical", energy="fresnel",
+                                               s_mode="angular", cosine="view")],
                          ids=["default", "view", "half", "angular"])
 def test01_default_cache_is_accurate(runtime, name, opts, rng):
     m = brdfgen.Material.from_toml("examples/scene.toml", name)
@@ -62,7 +66,8 @@ def test02_exact_on_the_nodes(runtime):
 
 def test03_error_falls_with_nodes(runtime, rng):
     m = brdfgen.Material.from_toml("examples/scene.toml", "car_paint")
-    opts = ModelOptions(energy="fresnel", cosine="half", exact_top=False)
+    opts = ModelOptions(lobes="statistical", s_mode="angular", energy="fresnel", cosine="half",
+                        exact_top=False)
     wi, wo = random_directions(rng, 20000, 0), random_directions(rng, 20000, 0)
     exact = brdfgen.evaluate(m, wi, wo, options=opts)
     errs = [np.sqrt(np.mean((_cached(m, opts, runtime, wi, wo, n) - exact) ** 2))
@@ -85,7 +90,7 @@ def _device_records(runtime, m, opts, nodes):
     return rec
 
 
-@pytest.mark.parametrize("opts", [ModelOptions(), VIEW], ids=["default", "view"])
+@pytest.mark.parametrize("opts", [STAT, VIEW], ids=["default", "view"])
 def test05_records_kernel_matches_twin(runtime, opts):
     """layered_lobe_records on the device (the cache's nodes) against its twin."""
     m = brdfgen.Material.from_toml("examples/scene.toml", "car_paint")
@@ -97,8 +102,9 @@ def test05_records_kernel_matches_twin(runtime, opts):
                                atol=1e-13)
 
 
-@pytest.mark.parametrize("opts", [ModelOptions(), VIEW,
-                                  ModelOptions(energy="fresnel", exact_top=False)],
+@pytest.mark.parametrize("opts", [STAT, VIEW,
+                                  ModelOptions(lobes="statistical", s_mode="angular",
+                                               energy="fresnel", exact_top=False)],
                          ids=["default", "view", "statistical-top"])
 def test06_cached_brdf_kernel_matches_twin(runtime, opts, rng):
     """layered_brdf_cached on the device against its twin on the same records."""
@@ -153,7 +159,7 @@ def test08_sum_lobes_matches_twin(runtime, precision, rng, exact_top):
     n, k = 5000, 3
     node = _random_records(rng, n, k)
     wi, wo = random_directions(rng, n, 0), random_directions(rng, n, 0)
-    bits = ModelOptions(exact_top=exact_top).bits()
+    bits = ModelOptions(lobes="statistical", s_mode="angular", exact_top=exact_top).bits()
     body = ("ggx_lobe g[MAX_INTERFACES]; int cnt = lobe_count(node); "
             "for (int j = 0; j < cnt; ++j) g[j] = lobe_read(node + j * LOBE_RECORD); "
             "f = sum_lobes(wi, wo, layers, (int)opt, g, cnt);")

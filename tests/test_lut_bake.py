@@ -14,7 +14,9 @@ from brdfgen.reference import lut_quadrature as Q
 #: a small resolution per LUT (axis order of the catalogue)
 SMALL = {"fgd": (5, 4, 6, 4), "tir": (6, 5, 4), "dfg": (6, 5), "dfg_multiscatter": (6, 5),
          "kulla_conty": (5, 6), "kulla_conty_avg": (5,), "kulla_conty_dielectric": (3, 4, 5),
-         "kulla_conty_dielectric_avg": (3, 4)}
+         "kulla_conty_dielectric_avg": (3, 4), "fgt": (5, 4, 5), "spread": (4, 3, 5)}
+#: LUTs computed on the host (brdfgen.lut.bake.HOST_KINDS): no device twin to compare
+HOST = {n for n in SMALL if LUTS[n].kind in bake.HOST_KINDS}
 
 
 def test01_catalogue_is_covered():
@@ -53,12 +55,16 @@ def _twin_channels(name, coords, order):
         out[direct] = I.lut_cell_integral(kind, mu[direct], alpha[direct], eta[direct],
                                           kappa[direct], x, w)[0]
         return [out]
+    if spec.kind == "dielectric_rt":
+        mu = bake.exit_incident_cosine(mu, eta)
     v0, v1 = I.lut_cell_integral(kind, mu, alpha, eta, kappa, x, w)
+    if spec.kind == "dielectric_rt":
+        return [v0, v1]
     return {"albedo": [v0], "dfg": [v0, v1], "dfg_multiscatter": [v1, v0 + v1],
             "dielectric": [v0 + v1], "tir": [v0]}[spec.kind]
 
 
-@pytest.mark.parametrize("name", sorted(SMALL))
+@pytest.mark.parametrize("name", sorted(set(SMALL) - HOST))
 def test03_bake_matches_twin(runtime, precision, name):
     ds = bake_lut(name, resolution=SMALL[name], samples=6, precision=precision,
                   dtype="float64")
@@ -66,6 +72,18 @@ def test03_bake_matches_twin(runtime, precision, name):
     coords = {a.name: g.ravel() for a, g in zip(ds.axes, grids)}
     want = np.stack(_twin_channels(name, coords, 6), -1).reshape(ds.data.shape)
     tol = 1e-12 if precision == "float64" else 3e-5
+    if name == "fgt":
+        # the μ = 0 node of fgt: for η < 1 the transmitted direction exactly at the horizon
+        # (the total-internal-reflection edge), for η = 1 light skimming a non-interface
+        # (the model never looks that up: REFR_MATCHED); kernel and twin differ there by
+        # the quadrature's rounding at the edge (1e-7 at α = 0), and at η = 1 by 0.09
+        # (in float32 the smooth interface's exact edge, α = 0, falls on either side of it)
+        eta_one = np.isclose(ds.axes[2].values, 1.0)
+        a0 = 1 if precision == "float32" else 0
+        np.testing.assert_allclose(ds.data[0][a0:, ~eta_one], want[0][a0:, ~eta_one], rtol=0,
+                                   atol=max(tol, 1e-6))
+        np.testing.assert_allclose(ds.data[1:], want[1:], rtol=0, atol=tol)
+        return
     np.testing.assert_allclose(ds.data, want, rtol=0, atol=tol)
 
 

@@ -8,6 +8,8 @@ from brdfgen.io.dataset import AXIS_NAMES, SAMPLINGS, WARPS
 from brdfgen.lut import LUTS, MODEL_LUTS, bake_lut, model_lut, resolve
 
 CHANNELS = {"scale", "bias", "E", "E_avg", "fgd", "tir"}     # DESIGN.md §4
+#: the refracted lobes' model LUTs (docs/accuracy.md): fgt's energies, spread's ratios
+CHANNELS |= {"reflected", "transmitted", "kappa_par", "kappa_perp"}
 
 
 @pytest.mark.parametrize("name", sorted(LUTS))
@@ -27,8 +29,10 @@ def test01_every_lut_is_fully_declared(name):
 
 
 def test02_model_luts():
-    assert MODEL_LUTS == ("fgd", "tir")
+    assert MODEL_LUTS == ("fgd", "tir", "fgt", "spread")
     assert LUTS["fgd"].channels == ("fgd",) and LUTS["tir"].channels == ("tir",)
+    assert LUTS["fgt"].channels == ("reflected", "transmitted")
+    assert LUTS["spread"].channels == ("kappa_par", "kappa_perp")
 
 
 def test03_hash_follows_the_spec():

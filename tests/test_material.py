@@ -16,6 +16,7 @@ from brdfgen.model import device_brdf, material_args, tabulate_lobe_cache
 from brdfgen.options import ModelOptions
 from brdfgen.reference.layered import layered_lobe_records
 from brdfgen.reference.material import material_brdf
+from brdfgen.refracted import refracted_tables
 from conftest import random_directions
 
 GOOD = {"layers": [
@@ -115,10 +116,15 @@ def test07_explicit_conductor_and_scalar_rgb():
     assert m.layers[0].eta == (0.2, 0.2, 0.2) and m.layers[0].k == (3.0, 3.0, 3.0)
 
 
+_STAT = {"lobes": "statistical", "s_mode": "angular"}
+
+
 @pytest.mark.parametrize("name,options,nodes", [
-    ("rough_gold", {}, 0), ("car_paint", {}, 0), ("car_paint", {"cosine": "view"}, 64),
-    ("lacquered_brushed_gold", {"exact_top": False, "energy": "fresnel"}, 64)],
-    ids=["single-interface", "layered", "layered-cached", "statistical-top-cached"])
+    ("rough_gold", {}, 0), ("car_paint", {}, 0), ("car_paint", _STAT, 0),
+    ("car_paint", {**_STAT, "cosine": "view"}, 64),
+    ("lacquered_brushed_gold", {**_STAT, "exact_top": False, "energy": "fresnel"}, 64)],
+    ids=["single-interface", "refracted", "statistical", "statistical-cached",
+         "statistical-top-cached"])
 def test08_material_brdf_kernel_matches_twin(runtime, rng, name, options, nodes):
     """material_brdf (material.h, through eval_material) against its twin
     brdfgen/reference/material.py on each of its three paths."""
@@ -133,6 +139,11 @@ def test08_material_brdf_kernel_matches_twin(runtime, rng, name, options, nodes)
         args = tabulate_lobe_cache(args, runtime, "float64", nodes)
         cache = layered_lobe_records(m.pack(), np.arange(nodes) / (nodes - 1), opts.bits(),
                                      fgd, tir)
+    weights = np.zeros(1)
+    if opts.lobes == "refracted" and opts.runs_recursion(m):
+        cache, weights = refracted_tables(m, opts)
+        nodes = cache.shape[0]
     got = device_brdf(m, wi, wo, opts, args=args)
-    want = material_brdf(wi, wo, m.pack(), len(m.layers), fgd, tir, opts.bits(), cache, nodes)
+    want = material_brdf(wi, wo, m.pack(), len(m.layers), fgd, tir, opts.bits(), cache, nodes,
+                         weights)
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)

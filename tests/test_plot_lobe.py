@@ -140,7 +140,7 @@ def test08_plot_rejects_before_rendering(tmp_path):
 #: A smooth clear coat over a rough base (the README's car_paint kind): a mirror-like spike
 #: hundreds of times brighter than the base lobe.
 SPIKE = brdfgen.Material.from_dict({"layers": [
-    {"type": "dielectric", "ior": 1.5, "alpha": 0.02},
+    {"type": "dielectric", "ior": 1.5, "alpha": 0.01},
     {"type": "conductor", "ior": "Al", "alpha": [0.3, 0.15], "rotation_deg": 30}]},
     name="spike")
 ROUGH = brdfgen.Material.from_dict({"layers": [

@@ -80,8 +80,11 @@ def directions(draw, n):
     return np.stack([s * np.cos(phi), s * np.sin(phi), z], -1)
 
 
-OPTION_SETS = [ModelOptions(), ModelOptions(energy="fresnel", cosine="view"),
-               ModelOptions(energy="fresnel", cosine="half", exact_top=False)]
+OPTION_SETS = [ModelOptions(),
+               ModelOptions(lobes="statistical", s_mode="angular", energy="fresnel",
+                            cosine="view"),
+               ModelOptions(lobes="statistical", s_mode="angular", energy="fresnel",
+                            cosine="half", exact_top=False)]
 
 
 def check_case(layers, wi, wo, worst=None):

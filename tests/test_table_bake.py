@@ -15,6 +15,7 @@ import pytest
 
 import brdfgen
 from brdfgen import Material
+from brdfgen.options import PAPER_DEFAULTS
 from brdfgen.errors import InputError
 from brdfgen.io import read
 from brdfgen.io.atomic import TEMP_PREFIX
@@ -80,7 +81,7 @@ def test01b_default_lobe_cache_stays_close(tmp_path):
     """View-driven tables use the lobe cache (layered.h): within 1e-4 relative of the exact
     recursion for a layered stack, and the file records the node count."""
     material = COATED
-    view = brdfgen.ModelOptions(cosine="view")
+    view = brdfgen.ModelOptions(lobes="statistical", s_mode="angular", cosine="view")
     spec = table_spec(material, (10, 12, 10, 12), options=view)
     bake_table(material, spec, tmp_path / "c.brdf4d", "merl4d", view, precision="float64",
                progress=False)
@@ -96,17 +97,17 @@ def test01b_default_lobe_cache_stays_close(tmp_path):
 
 @pytest.mark.parametrize("material", [COATED, ANISO, ISO, GLASS], ids=lambda m: m.name)
 def test01c_row_evaluation_is_the_exact_recursion(tmp_path, precision, material):
-    """Rusinkiewicz tables with the default (half-vector) options are baked a row at a time
-    (kernels/table_rows.h) with the lobes at the table's own cos θd: the same values as the
-    exact recursion in every cell, to rounding.  Chunks of 7 cells (not whole rows) and
-    isotropic tables included."""
+    """Rusinkiewicz tables with the statistical half-vector options (PAPER_DEFAULTS) are
+    baked a row at a time (kernels/table_rows.h) with the lobes at the table's own cos θd:
+    the same values as the exact recursion in every cell, to rounding.  Chunks of 7 cells
+    (not whole rows) and isotropic tables included."""
     res = (5, 7, 11) if material.is_isotropic else (5, 6, 7, 11)
-    spec = table_spec(material, res)
-    r = bake_table(material, spec, tmp_path / "r.brdf4d", "merl4d", precision=precision,
-                   progress=False,
+    spec = table_spec(material, res, options=PAPER_DEFAULTS)
+    r = bake_table(material, spec, tmp_path / "r.brdf4d", "merl4d", PAPER_DEFAULTS,
+                   precision=precision, progress=False,
                    chunk_bytes=7 * tbake._BUFFERS_PER_CELL * 3 * np.dtype(precision).itemsize)
-    bake_table(material, spec, tmp_path / "e.brdf4d", "merl4d", precision=precision,
-               progress=False, lobe_cache_nodes=0)
+    bake_table(material, spec, tmp_path / "e.brdf4d", "merl4d", PAPER_DEFAULTS,
+               precision=precision, progress=False, lobe_cache_nodes=0)
     rows, exact = read(tmp_path / "r.brdf4d"), read(tmp_path / "e.brdf4d")
     assert rows.meta["evaluation"] == "rows" and exact.meta["evaluation"] == "cells"
     assert r.chunks > spec.n_cells // 11

@@ -100,7 +100,7 @@ BAD = [
     ('material = "brushed"\nkind = "table"\nformat = "merl"\npath = "a.binary"',
      r"outputs\[0\]\.format: merl holds isotropic tables only"),
     ('material = "coated"\nkind = "table"\nformat = "merl"\npath = "a.binary"\n'
-     'options = { cosine = "view" }',
+     'options = { lobes = "statistical", s_mode = "angular", cosine = "view" }',
      r"outputs\[0\]\.format: 'coated' with these options is not reciprocal"),
     ('material = "rough"\nkind = "table"\nformat = "merl"\npath = "a.binary"\n'
      'resolution = [90, 90, 90]', r"outputs\[0\]\.resolution: MERL's layout is fixed"),

@@ -10,7 +10,7 @@ import brdfgen
 from brdfgen import Material
 from brdfgen.cl.device_call import call_device
 from brdfgen.lut import model_luts
-from brdfgen.options import ModelOptions
+from brdfgen.options import PAPER_DEFAULTS, ModelOptions
 from brdfgen.reference import table_rows as tr
 from brdfgen.reference.layer_layout import layer_eta, layer_k
 from brdfgen.reference.layered import layered_brdf, layered_lobe_records
@@ -68,7 +68,7 @@ def test01_row_half_vector_kernel_matches_twin(runtime, precision, rng):
 def test02_twin_row_is_the_per_cell_model(material, rng):
     """The row decomposition (D and Fresnel per row, lobes at μ0 = cos θd, G2 per cell)
     gives what the per-cell twin gives at the row's direction pairs, half-vector options."""
-    options = ModelOptions()
+    options = PAPER_DEFAULTS
     n = 64
     pd = (np.arange(n) + 0.5) / n * 2 * math.pi
     cos_pd, sin_pd = np.cos(pd), np.sin(pd)
@@ -87,7 +87,9 @@ def test02_twin_row_is_the_per_cell_model(material, rng):
         np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-13)
 
 
-@pytest.mark.parametrize("options", [ModelOptions(), ModelOptions(exact_top=False)],
+@pytest.mark.parametrize("options", [PAPER_DEFAULTS, ModelOptions(lobes="statistical",
+                                                                  s_mode="angular",
+                                                                  exact_top=False)],
                          ids=["exact-top", "statistical-top"])
 @pytest.mark.parametrize("material", [SINGLE, COATED, ISO_COATED], ids=lambda m: m.name)
 def test03_kernel_rows_match_the_twin(runtime, precision, material, options):
@@ -142,16 +144,17 @@ def test05_row_tables_equal_direct_evaluation(tmp_path):
     from brdfgen.io import read
     from brdfgen.reference.table_param import table_cell_directions
     from brdfgen.tables import bake_table
-    spec = table_spec(COATED, (5, 6, 5, 8))
+    spec = table_spec(COATED, (5, 6, 5, 8), options=PAPER_DEFAULTS)
     bake_table(COATED, spec, tmp_path / "t.brdf4d", "merl4d", precision="float64",
-               progress=False)
+               progress=False, options=PAPER_DEFAULTS)
     ds = read(tmp_path / "t.brdf4d")
     assert ds.meta["evaluation"] == "rows"
     cells = np.arange(spec.n_cells)
     wi, wo = table_cell_directions(cells, spec.param_code, *spec.logical_sizes(), spec.trig())
     above = (wi[:, 2] > 0) & (wo[:, 2] > 0)
     f = np.zeros((spec.n_cells, 3))
-    f[above] = brdfgen.evaluate(COATED, wi[above], wo[above], backend="numpy")
+    f[above] = brdfgen.evaluate(COATED, wi[above], wo[above], backend="numpy",
+                                options=PAPER_DEFAULTS)
     want = table_value(f, wi, wo).reshape(ds.data.shape)
     np.testing.assert_allclose(ds.data, want, rtol=1e-11, atol=1e-13)
 
@@ -162,7 +165,7 @@ def test06_per_theta_d_side_tables_match_the_twins(runtime):
     import pyopencl as cl
     from brdfgen.material import MAX_INTERFACES
     from brdfgen.reference.lobe_cache import LOBE_RECORD
-    options = ModelOptions()
+    options = PAPER_DEFAULTS
     spec = table_spec(COATED, (4, 5, 9, 6), verify=False)
     tk = TableKernel(runtime, COATED, spec, options, "float64", lobe_cache_nodes=4096)
     n0, n1, n2, _ = (int(x) for x in spec.logical_sizes())

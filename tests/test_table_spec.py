@@ -27,7 +27,7 @@ def _m(name, *layers):
 
 GOLD = {"type": "conductor", "ior": "Au"}
 #: the view-driven model with exact Fresnel energies (not reciprocal; not the default)
-VIEW = ModelOptions(energy="fresnel", s_mode="normal", cosine="view")
+VIEW = ModelOptions(lobes="statistical", energy="fresnel", s_mode="normal", cosine="view")
 
 SINGLE = {
     "brushed_rotated": _m("brushed_rotated", {**GOLD, "alpha": [0.4, 0.08], "rotation_deg": 30}),
@@ -82,8 +82,9 @@ def test02_claims_per_material_and_options():
     # a single interface as a statistical lobe is not claimed reciprocal either
     # (view-driven), and is in half mode
     assert "reciprocity" not in table_symmetries(SINGLE["glass"], ModelOptions(
-        energy="fresnel", cosine="view", exact_top=False))
-    assert "reciprocity" in table_symmetries(SINGLE["glass"], ModelOptions(exact_top=False))
+        lobes="statistical", s_mode="angular", energy="fresnel", cosine="view", exact_top=False))
+    assert "reciprocity" in table_symmetries(SINGLE["glass"], ModelOptions(
+        lobes="statistical", s_mode="angular", exact_top=False))
     spec = table_spec(COATED, (8, 16, 8, 16), options=VIEW, verify=False)
     assert spec.axes[3].range == (0.0, 2 * math.pi) and spec.folds == ("half_turn",)
     iso = table_spec(COATED_ISO, (8, 8, 16), options=VIEW, verify=False)
@@ -199,7 +200,7 @@ def test07_layered_claims_hold_numerically(cosine, rng):
     hold, and the view-driven recursion really is not reciprocal (why MERL is refused)."""
     pytest.importorskip("brdfgen.layered", reason="the analytic layered model is not in "
                         "this checkout")
-    options = ModelOptions(energy="fresnel", s_mode="normal", cosine=cosine)
+    options = ModelOptions(lobes="statistical", energy="fresnel", s_mode="normal", cosine=cosine)
     wi, wo = tspec.symmetry_test_pairs(rng, 400)
     for m in (COATED_ISO, COATED):
         claims = table_symmetries(m, options)

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import ModelOptions, evaluate, lobes
+from ..options import PAPER_DEFAULTS
 from ..bench import random_hemisphere
 from ..cl.runtime import get_runtime
 from ..io import read
@@ -49,7 +50,7 @@ from .aggregate import aggregate, case_rows
 from .materials import CLASSES, Case, material_matrix
 from .metrics import MIN_LOBE_FRACTION, lobe_energy_errors, lobe_rrmse, \
     orientation_error_deg, relative_l1, roughness_error
-from .optionsets import all_option_sets, energy_availability
+from .optionsets import OptionSet, all_option_sets, energy_availability
 from .pareto import pareto_front, pick_tradeoff, tradeoff_candidates
 from .quadrature import lobe_quadrature, needs_lobe_component
 from .report import write_report
@@ -152,8 +153,8 @@ def _narrowest_alpha(material, model_lobes) -> float:
 
 #: Options whose lobes size the quadrature (the paper's statistical lobes, both s modes):
 #: every model is integrated on the same points.
-PROBE_OPTIONS = ({"energy": "fgd", "s_mode": "normal", "cosine": "half"},
-                 {"energy": "fgd", "s_mode": "angular", "cosine": "half"})
+PROBE_OPTIONS = ({"lobes": "statistical", "energy": "fgd", "s_mode": "normal", "cosine": "half"},
+                 {"lobes": "statistical", "energy": "fgd", "s_mode": "angular", "cosine": "half"})
 
 
 def case_quadrature(material, w, cfg):
@@ -421,7 +422,8 @@ def choose_defaults(per_class, times, classes, keys, metric="corrected") -> dict
 def table_resolution_axis(cases_by_class, option_set, cfg, mc_cache, log=print) -> list:
     """Lobe errors of dense tables baked at each of cfg.table_resolutions (Rusinkiewicz,
     the table package's defaults otherwise) for one material per class, sampled at the
-    quadrature points, against the same MC lobes."""
+    quadrature points, against the same MC lobes; each row names the option set
+    ("set")."""
     rows = []
     with tempfile.TemporaryDirectory(prefix="brdfgen_accuracy_") as tmp:
         for klass, case in cases_by_class.items():
@@ -446,7 +448,8 @@ def table_resolution_axis(cases_by_class, option_set, cfg, mc_cache, log=print) 
                                            q.solid_angle)["corrected"])
                     alb.append(relative_l1(np.sum(b * q.solid_angle[..., None], axis=(0, 1)),
                                            r["albedo"]))
-                rows.append({"class": klass, "case": case.name, "resolution": list(res),
+                rows.append({"set": option_set.key, "class": klass, "case": case.name,
+                             "resolution": list(res),
                              "cells": spec.n_cells, "shape": list(spec.shape),
                              "bake_seconds": bake_s, "corrected": float(np.mean(errs)),
                              "albedo_err": float(np.mean(alb)),
@@ -512,7 +515,9 @@ def _best_per_energy(choice, option_sets, energies):
     out = []
     ov = choice["overall"]
     for e in energies:
-        sets = [s for s in option_sets if s.options.energy == e]
+        # the LUT axis re-bakes the FGD / TIR LUTs of the statistical lobes
+        sets = [s for s in option_sets if s.options.energy == e
+                and s.options.lobes == "statistical"]
         if sets:
             i = pick_tradeoff([ov["times"][s.key] for s in sets],
                               [ov["errors"][s.key] for s in sets],
@@ -575,7 +580,11 @@ def run_accuracy(cfg: AccuracyConfig, output, log=print) -> dict:
     tables = []
     if cfg.table_resolutions:
         best = next(s for s in option_sets if s.key == choice["overall"]["set"])
-        tables = table_resolution_axis(representative, best, cfg, mc_cache, log)
+        # and the paper's model (the previous defaults) at the same precision: the bake
+        # time per table of both on the Pareto's other axis
+        paper = OptionSet(PAPER_DEFAULTS, best.precision)
+        for s in [best] + ([paper] if paper.key != best.key and paper.key in keys else []):
+            tables += table_resolution_axis(representative, s, cfg, mc_cache, log)
     out = {
         "config": cfg.to_json(), "device": rt.name, "availability": availability,
         "option_sets": [{"key": s.key, "model": s.model_key, **s.options.to_dict(),

@@ -55,11 +55,32 @@ def _current_default_key(out) -> str | None:
     return k if any(s["key"] == k for s in out["option_sets"]) else None
 
 
+def _paper_defaults_key(out) -> str | None:
+    """Key of PAPER_DEFAULTS (the previous defaults, the benchmark's anchor) at float64."""
+    from ..options import PAPER_DEFAULTS
+    k = OptionSet(PAPER_DEFAULTS, "float64").key
+    return k if any(s["key"] == k for s in out["option_sets"]) else None
+
+
+def _options_call(o: dict) -> str:
+    """The ModelOptions(...) call of an option-set record of out["option_sets"]."""
+    if o["lobes"] == "refracted":
+        names = ("lobes", "energy", "s_mode", "trapped")
+    else:
+        names = ("lobes", "energy", "s_mode", "cosine", "exact_top")
+    return "ModelOptions(" + ", ".join(
+        f"{n}={o[n]!r}" if isinstance(o[n], str) else f"{n}={o[n]}" for n in names) + ")"
+
+
 def _set_style(key):
     """(colour, marker, filled) of an option set in the scatter plots: colour = energy,
     marker = s mode × cosine, filled = exact top; float64 drawn larger."""
     energy, s, c, top, prec = key.split("/")
     colour = {"fresnel": "tab:blue", "fgd": "tab:orange", "fgd_tir": "tab:green"}[energy]
+    if c.startswith("refr"):
+        # the refracted lobes: stars (measured spread), pentagons/crosses (Belcour's s)
+        marker = {"measured": "*", "angular": "p", "normal": "P"}[s]
+        return colour, marker, c == "refr", 140 if prec == "f64" else 80
     marker = {("normal", "view"): "o", ("angular", "view"): "s", ("normal", "half"): "^",
               ("angular", "half"): "D"}[(s, c)]
     return colour, marker, top == "top", 70 if prec == "f64" else 35
@@ -98,7 +119,8 @@ def plot_error_vs_time(out, path):
         ax.legend(fontsize=7, loc="best")
     fig.suptitle("One point per option set — colour: energy (blue fresnel, orange fgd, green "
                  "fgd_tir); marker: s mode/cosine (○ normal/view, □ angular/view, △ normal/"
-                 "half, ◇ angular/half); filled: exact top; large: float64", fontsize=9)
+                 "half, ◇ angular/half; refracted lobes ★ measured, ⬟ angular, ✚ normal, hollow: "
+                 "no trapped light); filled: exact top; large: float64", fontsize=9)
     _save(fig, path)
 
 
@@ -280,7 +302,7 @@ def plot_tables(out, path) -> bool:
     key = out["choice"]["overall"]["set"]
     direct = aggregate(out["rows"], [key], ("case",))[key]
     for i, c in enumerate(out["classes"]):
-        rows = [t for t in out["tables"] if t["class"] == c]
+        rows = [t for t in out["tables"] if t["class"] == c and t.get("set", key) == key]
         if not rows:
             continue
         line, = ax.plot([t["cells"] for t in rows], [t["corrected"] * 100 for t in rows], "o-",
@@ -371,8 +393,9 @@ HEADLINE_HEADER = ["material class", "materials", "best option set", "lobe rRMSE
 
 
 RANK_METRICS = ("corrected", "albedo_err", "lobe_energy_err", "width_err")
-#: The option axes of an option-set key ("energy/s_mode/cosine/top/precision").
-OPTION_AXES = ("energy", "s_mode", "cosine", "exact_top", "precision")
+#: The option axes of an option-set key ("energy/s_mode/cosine/top/precision"; the third
+#: is "refr" / "refr-notrap" for the refracted lobes, see .optionsets).
+OPTION_AXES = ("energy", "s_mode", "cosine or lobes", "exact_top", "precision")
 
 
 def option_effect_rows(out):
@@ -514,19 +537,20 @@ def write_report(out, folder) -> list:
           "(median relative standard error in brackets).", ""]
     L += _table(HEADLINE_HEADER, headline_rows(out)) + [""]
     L += ["## Recommended defaults", ""]
-    o = best.split("/")
-    precision = "float32" if o[4] == "f32" else "float64"
-    L += [f"Overall best trade-off: **energy={o[0]}, s_mode={o[1]}, cosine={o[2]}, "
-          f"exact_top={o[3] == 'top'}, {precision}** — "
+    o = next(x for x in out["option_sets"] if x["key"] == best)
+    L += [f"Overall best trade-off: **`{best}`** — "
           f"mean lobe rRMSE {_pct(ch['error'])} over the classes at "
           f"{_us(ch['seconds_per_eval'])} per evaluation, i.e. "
-          f"`ModelOptions(energy=\"{o[0]}\", s_mode=\"{o[1]}\", cosine=\"{o[2]}\", "
-          f"exact_top={o[3] == 'top'})` with precision=\"{precision}\".",
-          ""]
+          f"`{_options_call(o)}` with precision=\"{o['precision']}\".", ""]
     if current:
         L += [f"Today's defaults (`ModelOptions()`, evaluate's float64): `{current}` — lobe "
               f"rRMSE {_pct(ch['errors'][current])}, {_us(ch['times'][current])} per "
               "evaluation.", ""]
+    anchor = _paper_defaults_key(out)
+    if anchor:
+        L += [f"The paper's model as the previous defaults (`PAPER_DEFAULTS`, float64): "
+              f"`{anchor}` — lobe rRMSE {_pct(ch['errors'][anchor])}, "
+              f"{_us(ch['times'][anchor])} per evaluation.", ""]
     L += ["Pareto front (overall): " + ", ".join(f"`{k}`" for k in ch["front"]), ""]
     L += ["Equally good within the margins (5 % error, 15 % time) overall: "
           + ", ".join(f"`{k}`" for k in ch["candidates"]), ""]
@@ -602,14 +626,17 @@ def write_report(out, folder) -> list:
           ""]
     L += ["## Table resolution", ""]
     if out["tables"]:
-        direct = aggregate(out["rows"], [best], ("case",))[best]
-        L += [f"Dense Rusinkiewicz tables baked with `{best}` (`brdfgen.tables.bake_table`, "
-              "npy) and looked up with `sample_table` at the same quadrature points:", ""]
-        L += _table(["class", "material", "table", "cells", "bake time", "lobe rRMSE (table)",
-                     "lobe rRMSE (direct)", "albedo err (table)"],
-                    [[t["class"], t["case"], "×".join(map(str, t["shape"])), t["cells"],
+        sets = list(dict.fromkeys(t.get("set", best) for t in out["tables"]))
+        direct = aggregate(out["rows"], sets, ("case",))
+        L += ["Dense Rusinkiewicz tables baked with " + " and ".join(f"`{k}`" for k in sets)
+              + " (`brdfgen.tables.bake_table`, npy) and looked up with `sample_table` at the "
+              "same quadrature points:", ""]
+        L += _table(["set", "class", "material", "table", "cells", "bake time",
+                     "lobe rRMSE (table)", "lobe rRMSE (direct)", "albedo err (table)"],
+                    [[f"`{t.get('set', best)}`", t["class"], t["case"],
+                      "×".join(map(str, t["shape"])), t["cells"],
                       f"{t['bake_seconds']:.1f} s", _pct(t["corrected"]),
-                      _pct(direct.get((t["case"],), {}).get("corrected")),
+                      _pct(direct[t.get("set", best)].get((t["case"],), {}).get("corrected")),
                       _pct(t["albedo_err"])] for t in out["tables"]]) + [""]
     else:
         L += ["Not run (no table resolutions configured).", ""]

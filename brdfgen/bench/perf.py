@@ -124,16 +124,17 @@ def disk_write_speed(folder: Path, nbytes=1 << 29) -> float:
 
 
 def kernel_only_rate(material, spec, rt, lobe_cache_nodes, cells=1 << 23, fast_math=False,
-                     precision="float32", evaluation="auto"):
+                     precision="float32", evaluation="auto", options=None):
     """Cells/s of the table kernel on the device alone (no host copies, no disk), and the
     values of the first cells.  evaluation: brdfgen.tables.kernel ("auto", "rows",
-    "cells")."""
+    "cells"); options: the model options (None: the defaults)."""
     import pyopencl as cl
     from ..options import ModelOptions
     from ..tables.bake import enqueue_chunk
     from ..tables.kernel import TableKernel
     dtype = np.dtype(precision)
-    tk = TableKernel(rt, material, spec, ModelOptions(), precision, None, lobe_cache_nodes,
+    tk = TableKernel(rt, material, spec, ModelOptions.coerce(options), precision, None,
+                     lobe_cache_nodes,
                      evaluation, fast_math=fast_math)
     n = tk.chunk_cells(min(cells, spec.n_cells))
     outs = [cl.Buffer(rt.context, cl.mem_flags.WRITE_ONLY, tk.capacity(n) * dtype.itemsize)
@@ -149,18 +150,19 @@ def kernel_only_rate(material, spec, rt, lobe_cache_nodes, cells=1 << 23, fast_m
     return n / t, np.stack(host, -1)
 
 
-def numpy_rate(material, spec, cells=1 << 14):
-    """Cells/s of the float64 NumPy twin on random cells of the spec, and those values."""
+def numpy_rate(material, spec, cells=1 << 14, options=None):
+    """Cells/s of the float64 NumPy twin on random cells of the spec, and those values
+    (options: the model options, None: the defaults)."""
     from ..evaluate import evaluate
     from ..reference.table_param import table_cell_directions, table_value
     rng = np.random.default_rng(9)
     idx = np.sort(rng.choice(spec.n_cells, min(cells, spec.n_cells), replace=False))
     wi, wo = table_cell_directions(idx, spec.param_code, *spec.logical_sizes(), spec.trig())
-    evaluate(material, wi[:64], wo[:64], backend="numpy")      # LUTs loaded, warm
+    evaluate(material, wi[:64], wo[:64], backend="numpy", options=options)   # LUTs, warm
     out = {}
 
     def twin():
-        out["f"] = evaluate(material, wi, wo, backend="numpy")
+        out["f"] = evaluate(material, wi, wo, backend="numpy", options=options)
     dt = best_of(twin, 2)
     return len(idx) / dt, idx, table_value(out["f"], wi, wo)
 
@@ -170,20 +172,23 @@ def _rel_err(got, ref):
     return float(np.max(np.abs(got[ok] - ref[ok]) / np.maximum(np.abs(ref[ok]), 1e-2)))
 
 
-def table_workload(material, resolution, rt, tmp: Path, limits, disk_gbs, lines, fmt="merl4d"):
-    """Bake one table end to end and put it against the twin, the previous evaluations
-    and the limits; appends report lines, returns a dict of the numbers."""
+def table_workload(material, resolution, rt, tmp: Path, limits, disk_gbs, lines, fmt="merl4d",
+                   options=None, label="defaults"):
+    """Bake one table end to end under ``options`` (None: the defaults; ``label`` names
+    them in the report) and put it against the twin, the previous evaluations and the
+    limits; appends report lines, returns a dict of the numbers."""
     from ..model import TABLE_LOBE_CACHE_NODES
     from ..options import ModelOptions
     from ..tables import bake_table, table_spec
     from ..tables.kernel import table_evaluation
-    spec = table_spec(material, resolution, format=fmt)
+    options = ModelOptions.coerce(options)
+    spec = table_spec(material, resolution, options=options, format=fmt)
     n_if = len(material.interfaces)
-    evaluation = table_evaluation(material, spec, ModelOptions(), TABLE_LOBE_CACHE_NODES)
+    evaluation = table_evaluation(material, spec, options, TABLE_LOBE_CACHE_NODES)
     _rss_peak_reset()
     t0 = time.perf_counter()
-    r = bake_table(material, spec, tmp / f"t.{fmt}", fmt, precision="float32", progress=False,
-                   resume=False)
+    r = bake_table(material, spec, tmp / f"t.{fmt}", fmt, options, precision="float32",
+                   progress=False, resume=False)
     t_bake = time.perf_counter() - t0
     peak = _rss_peak_mib()
     os.unlink(tmp / f"t.{fmt}")
@@ -191,11 +196,11 @@ def table_workload(material, resolution, rt, tmp: Path, limits, disk_gbs, lines,
     if evaluation == "rows":
         # the previous implementation end to end: every cell through material_brdf
         t0 = time.perf_counter()
-        bake_table(material, spec, tmp / f"c.{fmt}", fmt, precision="float32", progress=False,
-                   resume=False, evaluation="cells")
+        bake_table(material, spec, tmp / f"c.{fmt}", fmt, options, precision="float32",
+                   progress=False, resume=False, evaluation="cells")
         t_cells = time.perf_counter() - t0
         os.unlink(tmp / f"c.{fmt}")
-    np_rate, idx, ref = numpy_rate(material, spec)
+    np_rate, idx, ref = numpy_rate(material, spec, options=options)
     rates, vals = {}, None
     for name, ev, nodes, cells in (("rows", "rows", TABLE_LOBE_CACHE_NODES, 1 << 24),
                                    ("cells, lobe cache", "cells", TABLE_LOBE_CACHE_NODES,
@@ -203,8 +208,10 @@ def table_workload(material, resolution, rt, tmp: Path, limits, disk_gbs, lines,
                                    ("cells, recursion per cell", "cells", 0, 1 << 20)):
         if ev == "rows" and evaluation != "rows":
             continue
+        if options.lobes == "refracted" and nodes == 0:
+            continue     # the refracted lobes always read their direction cache
         rates[name], v = kernel_only_rate(material, spec, rt, nodes, cells=cells,
-                                          evaluation=ev)
+                                          evaluation=ev, options=options)
         vals = v if vals is None else vals
     rate_k = next(iter(rates.values()))
     sub = idx[idx < len(vals)]
@@ -213,7 +220,7 @@ def table_workload(material, resolution, rt, tmp: Path, limits, disk_gbs, lines,
     bytes_out = cells * 3 * 4
     flop = flop_per_cell(n_if, evaluation)
     limit = limits["simd_gflops"] if evaluation == "rows" else limits["scalar_gflops"]
-    d = dict(name=f"{material.name} {spec.describe()}", cells=cells, seconds=t_bake,
+    d = dict(name=f"{material.name} {spec.describe()}, {label}", cells=cells, seconds=t_bake,
              rate=cells / t_bake, kernel_rate=rate_k, rates=rates, numpy_rate=np_rate,
              peak_mib=peak, gb=bytes_out / 1e9, err=err, evaluation=evaluation,
              compute_frac=rate_k * flop / (limit * 1e9),
@@ -338,6 +345,7 @@ def fast_math_check(material, spec, rt, lines):
 def run(args) -> int:
     from ..cl.runtime import get_runtime
     from ..material import Material
+    from ..options import PAPER_DEFAULTS, ModelOptions
     rt = get_runtime(args.device)
     quick = getattr(args, "n", 0) < FULL[0] * FULL[1] * FULL[2] * FULL[3]
     out_dir = Path(args.output) if args.output else None
@@ -357,7 +365,17 @@ def run(args) -> int:
         lines.append("")
         m3 = Material.from_toml(scene, "double_coated_brushed_gold")
         res = QUICK if quick else FULL
-        table_workload(m3, res, rt, tmp, limits, disk, lines)
+        # the old defaults (the paper's statistical lobes, the row kernel) beside the new
+        table = {}
+        for label, opts in (("old defaults (PAPER_DEFAULTS)", PAPER_DEFAULTS),
+                            ("defaults", ModelOptions())):
+            table[label] = table_workload(m3, res, rt, tmp, limits, disk, lines, options=opts,
+                                          label=label)
+        old, new = table.values()
+        lines.append(f"- standard table: the defaults' end-to-end bake takes "
+                     f"{new['seconds'] / old['seconds']:.2f}× the old defaults' "
+                     f"({new['seconds']:.1f} s vs {old['seconds']:.1f} s, this run)")
+        lines.append("")
         fast_math_check(m3, __import__("brdfgen.tables", fromlist=["table_spec"]).table_spec(
             m3, QUICK), rt, lines)
         iso = Material.from_toml(scene, "rough_gold")

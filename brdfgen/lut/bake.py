@@ -21,13 +21,16 @@ from ..errors import InputError
 from ..io.dataset import Axis, Dataset
 from .catalog import AVG_MU_NODES, LUTS
 from .spec import LUTSpec
+from .spread import exit_incident_cosine
 
 __all__ = ["bake_lut", "bake_spec", "evaluate_spec", "resolve", "dataset_axes", "code_digest",
-           "KIND_CODES"]
+           "KIND_CODES", "exit_incident_cosine"]
 
 #: spec kind -> (kernel LUT_KIND, channel assembly)
 KIND_CODES = {"albedo": 0, "dfg": 1, "dfg_multiscatter": 1, "fgd": 2, "dielectric": 3,
-              "tir": 4, "albedo_avg": 0, "dielectric_avg": 3}
+              "tir": 4, "albedo_avg": 0, "dielectric_avg": 3, "dielectric_rt": 3}
+#: kinds computed on the host (NumPy), not by the LUT kernels
+HOST_KINDS = ("transmission_spread",)
 
 _CHUNK = 1 << 16
 #: Cells per launch when a progress callback listens: a LUT of one default chunk
@@ -54,7 +57,8 @@ def code_digest() -> str:
     for name in _CODE_FILES:
         h.update(name.encode())
         h.update((kernels_dir() / name).read_bytes())
-    for path in (Path(__file__), Path(lut_quadrature.__file__)):
+    from . import spread
+    for path in (Path(__file__), Path(lut_quadrature.__file__), Path(spread.__file__)):
         h.update(path.read_bytes())
     return h.hexdigest()
 
@@ -203,11 +207,18 @@ def evaluate_spec(spec: LUTSpec, device=None, progress=None, **coords) -> np.nda
     arrays = np.broadcast_arrays(*[np.asarray(coords[n], np.float64) for n in names])
     shape = arrays[0].shape
     grids = dict(zip(names, (a.ravel() for a in arrays)))
+    kind = spec.kind
+    n = arrays[0].size
+    if kind in HOST_KINDS:
+        from .spread import spread_cells
+        mu, alpha, eta, _ = _coords(spec, grids, (n,))
+        kp, kq = spread_cells(mu, alpha, eta)
+        if progress is not None:
+            progress(n, n)
+        return np.stack([kp, kq], axis=-1).reshape(shape + (2,))
     rt = _runtime(device)
     precision = _precision(spec, rt)
-    kind = spec.kind
     code = KIND_CODES[kind]
-    n = arrays[0].size
     if kind == "fgd":
         mu, alpha, eta, kappa = _coords(spec, grids, (n,))
         chans = [run_fgd(mu, alpha, eta, kappa, np.arange(n), spec.samples, precision, device,
@@ -222,11 +233,13 @@ def evaluate_spec(spec: LUTSpec, device=None, progress=None, **coords) -> np.nda
         chans = [np.array([math.fsum(w_j * row) for row in e])]
     else:
         mu, alpha, eta, kappa = _coords(spec, grids, (n,))
+        if kind == "dielectric_rt":
+            mu = exit_incident_cosine(mu, eta)
         v0, v1 = run_cells(code, mu, alpha, eta, kappa, spec.samples, precision, device,
                            progress)
         chans = {"albedo": lambda: [v0], "dfg": lambda: [v0, v1],
                  "dfg_multiscatter": lambda: [v1, v0 + v1], "dielectric": lambda: [v0 + v1],
-                 "tir": lambda: [v0]}[kind]()
+                 "dielectric_rt": lambda: [v0, v1], "tir": lambda: [v0]}[kind]()
     return np.stack(chans, axis=-1).reshape(shape + (len(spec.channels),))
 
 
@@ -253,7 +266,8 @@ def bake_spec(spec: LUTSpec, device=None, progress=None) -> Dataset:
         raise RuntimeError(f"LUT {spec.name}: non-finite values baked (a kernel bug)")
     digest = code_digest()
     meta = {"lut": spec.to_json(), "spec_hash": spec.hash(digest), "code_digest": digest,
-            "generator": f"brdfgen {__version__}", "device": rt.name}
+            "generator": f"brdfgen {__version__}",
+            "device": "NumPy (host)" if spec.kind in HOST_KINDS else rt.name}
     return Dataset(np.ascontiguousarray(data.astype(spec.dtype)), axes, spec.channels, meta)
 
 

@@ -228,5 +228,67 @@ _add(LUTSpec(
     fixed={"eta_range": _ETA_RANGES, "mu_nodes": AVG_MU_NODES},
 ))
 
+_WHY_ETA_BOTH = ("relative eta of a dielectric interface seen from above (eta > 1: a coat "
+                 "in air, 1.5) or from below (eta < 1: light inside a coat going up, 1/1.5), "
+                 "down to 1/4 and up to 4; log spacing resolves eta and 1/eta alike and "
+                 "puts eta = 1 (no interface) on node 16")
+
+_add(LUTSpec(
+    name="fgt",
+    title="FGT: reflected and transmitted energy of one rough dielectric (model LUT)",
+    integrand=("R(mu, alpha, eta) = integral over the hemisphere of wi of F(wi.h; eta) D(h) "
+               "G2(wi, wo) / (4 mu) d(wo); T(mu, alpha, eta) = integral over the other "
+               "hemisphere of the rough dielectric BTDF (Walter et al. 2007 eq. 21, "
+               "height-correlated G2) times |cos(theta_t)| d(wt) without the (eta_t/eta_i)^2 "
+               "radiance factor: the energy that gets through, masking and totally "
+               "reflected facets excluded; eta = eta_beyond / eta_incident; for eta >= 1 "
+               "mu is the incident cosine, for eta < 1 the cosine of the transmitted "
+               "direction (the light meets the interface at sqrt(1 - eta^2 (1 - mu^2)), "
+               "so the total-internal-reflection edge sits at mu = 0)"),
+    quantity="directional albedos of reflection and transmission, dimensionless, R + T <= 1",
+    axes=(
+        AxisSpec("cos_theta", 0.0, 1.0, "sqrt", "nodes", 32, _WHY_MU_GRAZING),
+        AxisSpec("alpha", 0.0, 1.0, "sqrt", "nodes", 32, _WHY_ALPHA),
+        AxisSpec("eta", 0.25, 4.0, "log", "nodes", 33, _WHY_ETA_BOTH),
+    ),
+    channels=("reflected", "transmitted"), kind="dielectric_rt", samples=12,
+    switches={"precision": _PRECISION, "dtype": _dtype("float64"), "sampling": _sampling("nodes")},
+    notes=("docs/accuracy.md (the refracted lobes): the energy a deeper lobe receives through "
+           "a rough coat (T from above at the coat's cosine) and returns through it (T from "
+           "below at the refracted cosine), and the coat's reflection from below (R)"),
+))
+
+_add(LUTSpec(
+    name="spread",
+    title="transmitted spread of one rough dielectric as reflection roughness (model LUT)",
+    integrand=("kappa_par, kappa_perp (mu, alpha, eta) = beta / alpha, beta the roughness of "
+               "the single GGX reflection lobe whose projected-disc variance (an integral of "
+               "the squared disc coordinate over the lobe) along (par) or "
+               "across (perp) the plane of incidence equals that of the directions the rough "
+               "dielectric transmits (visible normals, Snell, weight (1 - F) G2/G1), both in "
+               "the medium below the interface: for eta >= 1 light going down at cos(theta) = "
+               "mu, matched at the refracted cosine; for eta < 1 light inside going up whose "
+               "transmitted direction has cosine mu (as in fgt), the exit spread brought "
+               "into the inner disc (times eta^2) and matched at the inner cosine "
+               "(brdfgen/lut/spread.py)"),
+    quantity="roughness ratios, dimensionless, >= 0",
+    axes=(
+        AxisSpec("cos_theta", 0.0, 1.0, "linear", "nodes", 33,
+                 "the ratios change slowly with mu except near grazing and the critical "
+                 "angle; even spacing"),
+        AxisSpec("alpha", 0.0, 1.0, "sqrt", "nodes", 17,
+                 _WHY_ALPHA + "; the ratio is smooth in alpha (it falls from the first-order "
+                 "value at alpha -> 0 as the tail is truncated)"),
+        AxisSpec("eta", 0.25, 4.0, "log", "nodes", 33, _WHY_ETA_BOTH),
+    ),
+    channels=("kappa_par", "kappa_perp"), kind="transmission_spread", samples=12,
+    switches={"precision": Switch(("float64",), "float64", "computed in float64 on the "
+                                  "host"),
+              "dtype": _dtype("float64"), "sampling": _sampling("nodes")},
+    notes=("estimated on a 48 x 48 stratified lattice of visible normals (no random numbers) "
+           "in NumPy, inverted against tabulated reflection-lobe variances; the samples "
+           "setting is not used"),
+))
+
 #: The layered model's own LUTs (brdfgen.lut.model_lut).
-MODEL_LUTS = ("fgd", "tir")
+MODEL_LUTS = ("fgd", "tir", "fgt", "spread")

@@ -92,8 +92,11 @@ def model_lut(name: str, resolution=None, samples=None, device=None,
 @lru_cache(maxsize=None)
 def packed_model_lut(name: str) -> np.ndarray:
     """The model LUT ``name`` at its default spec, packed for the device and the twins
-    (:func:`brdfgen.lut.pack_for_device`), read-only; computed once per process."""
-    packed = pack_for_device(model_lut(name))
+    (:func:`brdfgen.lut.pack_for_device`), read-only; computed once per process.  A LUT of
+    several channels (fgt, spread) is packed one channel after the other (read with
+    lut_lookup.h lut_channel)."""
+    ds = model_lut(name)
+    packed = np.concatenate([pack_for_device(ds, ch) for ch in ds.channels])
     packed.setflags(write=False)
     return packed
 

@@ -22,7 +22,7 @@ from ..cl.headers import header_defines
 __all__ = ["LUT_HEADER_STRIDE", "LUT_WARP_LINEAR", "LUT_WARP_SQRT", "LUT_WARP_SQUARE",
            "LUT_WARP_LOG", "LUT_SAMPLING_CENTERS", "LUT_SAMPLING_NODES", "WARP_CODES", "SAMPLING_CODES", "lut_data_offset",
            "lut_warp_forward", "lut_axis_weight", "lut_axis_size", "lut_upper", "lut_lookup",
-           "lut_lookup3", "lut_lookup4"]
+           "lut_channel", "lut_lookup3", "lut_lookup4"]
 
 _H = header_defines("lut_lookup.h")
 LUT_HEADER_STRIDE = _H["LUT_HEADER_STRIDE"]
@@ -100,6 +100,15 @@ def lut_lookup(lut, *coords):
             w = w * (weight[d] if bit else 1.0 - weight[d])
         out = out + w * data[tuple(idx)]
     return out
+
+
+def lut_channel(lut, c):
+    """Channel c of a LUT packed one channel after the other (each a pack_for_device
+    array; brdfgen.lut.model.packed_model_lut), as its own packed array."""
+    lut = np.asarray(lut, np.float64)
+    ndim = int(lut[0])
+    size = lut_data_offset(lut) + int(np.prod([lut_axis_size(lut, d) for d in range(ndim)]))
+    return lut[c * size:(c + 1) * size]
 
 
 def lut_lookup3(lut, x0, x1, x2):

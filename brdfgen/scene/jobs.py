@@ -13,6 +13,7 @@ import secrets
 from pathlib import Path
 
 from .. import lut
+from ..lut.model import packed_model_lut
 from ..cl.runtime import get_runtime
 from ..errors import BrdfgenError
 from ..io import write
@@ -67,7 +68,7 @@ class ModelLuts:
             return None
         for n in names:
             if n not in self.packed:
-                self.packed[n] = lut.pack_for_device(lut.model_lut(n))
+                self.packed[n] = packed_model_lut(n)   # every channel (fgt, spread have two)
         return {n: self.packed[n] for n in names}
 
 

@@ -48,8 +48,10 @@ def table_evaluation(material: Material, spec: TableSpec, options: ModelOptions,
     lobe_cache_nodes = 0 asks for the exact recursion in every cell ("cells")."""
     if not lobe_cache_nodes or spec.param_code != TABLE_PARAM_RUSINKIEWICZ:
         return "cells"
-    return "rows" if options.cosine == "half" or not options.runs_recursion(material) \
-        else "cells"
+    if not options.runs_recursion(material):
+        return "rows"
+    # the refracted lobes depend on both directions' cosines: every cell on its own
+    return "rows" if options.lobes == "statistical" and options.cosine == "half" else "cells"
 
 
 class TableKernel:
@@ -67,8 +69,9 @@ class TableKernel:
         if evaluation not in EVALUATIONS:
             raise InputError("evaluation", f"{evaluation!r} is not one of auto, rows, cells")
         if evaluation == "rows" and table_evaluation(material, spec, options, 1) != "rows":
-            raise InputError("evaluation", "rows needs a Rusinkiewicz table with cosine = "
-                             "'half' or a single interface with the exact top lobe")
+            raise InputError("evaluation", "rows needs a Rusinkiewicz table with the "
+                             "statistical lobes and cosine = 'half', or a single interface "
+                             "with the exact top lobe")
         self.evaluation = evaluation
         self.queue = rt.queue
         self.dtype = rt.check_precision(precision)

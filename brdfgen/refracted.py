@@ -1,0 +1,55 @@
+"""The refracted-lobe model's per-material tables (kernels/refracted.h): the direction
+cache and the weight table, computed by the float64 twin (brdfgen.reference.refracted) on
+the host and read by the kernels and the twin alike.
+
+Computing them takes a fraction of a second in NumPy (REFR_NODES walks of the stack and
+REFR_MS_NODES × 2 lattices of REFR_MS_LATTICE² visible normals per deeper interface), so
+the tables of the materials evaluated last are kept (REFRACTED_TABLES_KEPT).  Because both
+back-ends read the same float64 tables, the kernels agree with the twin to their
+arithmetic's rounding.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from .lut.model import model_luts
+from .material import Material
+from .options import ModelOptions
+
+__all__ = ["refracted_tables", "REFRACTED_TABLES_KEPT"]
+
+#: Materials (with their options and LUTs) whose tables are kept.
+REFRACTED_TABLES_KEPT = 16
+_TABLES: dict = {}
+_LOCK = threading.Lock()
+
+
+def refracted_tables(material: Material, options: ModelOptions, luts: dict | None = None):
+    """(direction cache (REFR_NODES, MAX_INTERFACES, REFR_RECORD), weight table
+    (REFR_MS_NODES, MAX_INTERFACES, REFR_MS_RECORD)) of ``material`` under the refracted
+    ``options``; luts: name -> packed model LUT (None: the model's own)."""
+    from .reference.refracted import refracted_cache, refracted_ms_table
+    if luts is None:
+        luts = model_luts(options)
+    dummy = np.zeros(1)
+    fgd, fgt, spread = (np.asarray(luts.get(n, dummy), np.float64)
+                        for n in ("fgd", "fgt", "spread"))
+    packed = material.pack()
+    key = (packed.tobytes(), options.bits(), fgd.tobytes()[:64], fgd.size, fgt.size,
+           spread.size, hash(fgt.tobytes()), hash(spread.tobytes()), hash(fgd.tobytes()))
+    with _LOCK:
+        tables = _TABLES.pop(key, None)
+        if tables is None:
+            cache = refracted_cache(packed, options.bits(), fgd, fgt, spread)
+            ms = refracted_ms_table(packed, len(material.layers), cache, options.bits(), fgd,
+                                    fgt)
+            cache.setflags(write=False)
+            ms.setflags(write=False)
+            tables = (cache, ms)
+        _TABLES[key] = tables
+        while len(_TABLES) > REFRACTED_TABLES_KEPT:
+            _TABLES.pop(next(iter(_TABLES)))
+    return tables
