@@ -1,5 +1,5 @@
 """The refracted-lobe model's per-material tables (kernels/refracted.h): the direction
-cache and the weight table, computed by the float64 twin (brdfgen.reference.refracted) on
+cache and the weight table with the energy cap after it, computed by the float64 twin (brdfgen.reference.refracted) on
 the host and read by the kernels and the twin alike.
 
 Computing them takes a fraction of a second in NumPy (REFR_NODES walks of the stack and
@@ -28,10 +28,11 @@ _LOCK = threading.Lock()
 
 
 def refracted_tables(material: Material, options: ModelOptions, luts: dict | None = None):
-    """(direction cache (REFR_NODES, MAX_INTERFACES, REFR_RECORD), weight table
-    (REFR_MS_NODES, MAX_INTERFACES, REFR_MS_RECORD)) of ``material`` under the refracted
+    """(direction cache (REFR_NODES, MAX_INTERFACES, REFR_RECORD), flat weight table
+    (REFR_MS_NODES, MAX_INTERFACES, REFR_MS_RECORD) followed by the energy cap
+    (REFR_CAP_MU, REFR_CAP_PHI, 3)) of ``material`` under the refracted
     ``options``; luts: name -> packed model LUT (None: the model's own)."""
-    from .reference.refracted import refracted_cache, refracted_ms_table
+    from .reference.refracted import refracted_cache, refracted_cap_table, refracted_ms_table
     if luts is None:
         luts = model_luts(options)
     dummy = np.zeros(1)
@@ -44,8 +45,11 @@ def refracted_tables(material: Material, options: ModelOptions, luts: dict | Non
         tables = _TABLES.pop(key, None)
         if tables is None:
             cache = refracted_cache(packed, options.bits(), fgd, fgt, spread)
-            ms = refracted_ms_table(packed, len(material.layers), cache, options.bits(), fgd,
-                                    fgt)
+            weights = refracted_ms_table(packed, len(material.layers), cache, options.bits(),
+                                         fgd, fgt)
+            cap = refracted_cap_table(packed, len(material.layers), cache, weights,
+                                      options.bits())
+            ms = np.concatenate([weights.ravel(), cap.ravel()])
             cache.setflags(write=False)
             ms.setflags(write=False)
             tables = (cache, ms)

@@ -57,6 +57,15 @@
 #define REFR_MS_RULE 32
 #define REFR_BALANCE_ITERATIONS 60
 #define REFR_MS_MU_MIN R(1e-3)
+#define REFR_MS_SIZE (REFR_MS_NODES * MAX_INTERFACES * REFR_MS_RECORD)
+/* The energy cap c(w) (3 reals) after the weight table, in the same buffer: nodes
+ * u_i = i / (REFR_CAP_MU − 1) of u = sqrt(cos θ) (grazing light resolved) and azimuths
+ * φ_j = π j / REFR_CAP_PHI (the model is invariant under a turn by π about the normal),
+ * bilinear, periodic in φ. */
+#define REFR_CAP_MU 25
+#define REFR_CAP_PHI 8
+#define REFR_CAP_LATTICE 16
+#define REFR_CAP_MU_MIN R(1e-5)
 /* Relative IORs within this of 1 are no interface (docs/montecarlo.md does the same). */
 #define REFR_MATCHED R(1e-6)
 /* Largest spread ratio κ (a crossing spreads no more than a reflection of its roughness). */
@@ -200,10 +209,34 @@ inline void refracted_ms_weight(__global const real *ms, real mu, int k, real3 *
     *a = mix((real3)(p[3], p[4], p[5]), (real3)(q[3], q[4], q[5]), w);
 }
 
+/* The energy cap c(w) (RGB) at direction w from the cap table after the weight table
+ * in ms: min(1, (1 − A_top(w)) / A_deep(w)), A_top the exact top lobe's directional
+ * albedo, A_deep the deeper lobes' (brdfgen/reference/refracted.py refracted_cap_table). */
+inline real3 refracted_cap(__global const real *ms, real3 w)
+{
+    __global const real *cap = ms + REFR_MS_SIZE;
+    real u = sqrt(clamp01(w.z)) * (real)(REFR_CAP_MU - 1);
+    int i = min((int)u, REFR_CAP_MU - 2);
+    real wu = u - (real)i;
+    real phi = atan2(w.y, w.x);
+    real t = (phi < R(0.0) ? phi + R(3.14159265358979323846) : phi)
+        * (R(1.0) / R(3.14159265358979323846)) * (real)REFR_CAP_PHI;
+    int j = min((int)t, REFR_CAP_PHI - 1);
+    real wp = t - (real)j;
+    int j1 = (j + 1) % REFR_CAP_PHI;
+    real3 c00 = vload3(i * REFR_CAP_PHI + j, cap), c01 = vload3(i * REFR_CAP_PHI + j1, cap);
+    real3 c10 = vload3((i + 1) * REFR_CAP_PHI + j, cap);
+    real3 c11 = vload3((i + 1) * REFR_CAP_PHI + j1, cap);
+    return mix(mix(c00, c01, wp), mix(c10, c11, wp), wu);
+}
+
 /* The deeper interfaces' part of the refracted-lobe model: for every interface k ≥ 1,
  * b(μi) b(μo) t(wi) t(wo) F D G2 / (4 cos cos n_k²) at the refracted directions and
- * (OPT_TRAPPED) a(μi) a(μo) t t F D₂ G2₂ / (…) with twice the h-space covariance.
- * cache: the direction cache (n_nodes nodes), ms: the weight table; 0 below the horizon. */
+ * (OPT_TRAPPED) a(μi) a(μo) t t F D₂ G2₂ / (…) with twice the h-space covariance, all
+ * times min(c(wi), c(wo)) (refracted_cap: the directional albedo of the whole model is
+ * then at most A_top + c(wi) A_deep(wi) ≤ 1, and f stays reciprocal).
+ * cache: the direction cache (n_nodes nodes), ms: the weight table and the cap table; 0
+ * below the horizon. */
 inline real3 refracted_deeper_brdf(real3 wi, real3 wo, __global const real *layers,
                                    int n_layers, __global const real *cache, int n_nodes,
                                    __global const real *ms, int options)
@@ -232,7 +265,7 @@ inline real3 refracted_deeper_brdf(real3 wi, real3 wo, __global const real *laye
             lobe += a_i * a_o * t * fr * refracted_lobe_dg(wi_k, wo_k, cov_h, R(2.0));
         f += lobe;
     }
-    return f;
+    return f * fmin(refracted_cap(ms, wi), refracted_cap(ms, wo));
 }
 
 /* f(wi, wo) of the refracted-lobe model: the exact top interface plus the deeper lobes

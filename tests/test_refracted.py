@@ -89,6 +89,21 @@ def test02_record_and_weights(runtime, stack, rng):
         np.testing.assert_allclose(out["a"][j], a[0], rtol=1e-13, atol=1e-300)
 
 
+def test02b_energy_cap(runtime, stack, rng):
+    """refracted_cap: the cap table after the weight table, bilinear in (sqrt(cos θ), φ),
+    periodic in φ with period π; in (0, 1]."""
+    _, _, _, _, _, ms = stack
+    w = random_directions(rng, N)
+    w[:4] = [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [-0.6, 0.0, 0.8]]
+    out = call_device(runtime, ["refracted.h"], "c = refracted_cap(ms, w);", {"w": w},
+                      {"c": "real3"}, rows={"ms": _rows(ms)})
+    want = R.refracted_cap(ms, w)
+    np.testing.assert_allclose(out["c"], want, rtol=1e-13, atol=1e-300)
+    assert np.all(want > 0) and np.all(want <= 1)
+    turned = w * np.array([-1.0, -1.0, 1.0])
+    np.testing.assert_allclose(R.refracted_cap(ms, turned), want, rtol=1e-12)
+
+
 def test03_refract_spread_and_lobe(runtime, stack, rng):
     _, _, layers, nl, cache, _ = stack
     n_if = _n_if(layers)

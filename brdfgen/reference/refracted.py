@@ -34,7 +34,8 @@ __all__ = ["REFR_NODES", "REFR_RECORD", "REFR_MS_NODES", "refracted_interfaces",
            "interface_row", "medium_ior_above", "region_transmittance", "lut_cosine", "interface_energies",
            "spread_ratios", "refracted_walk", "refracted_cache", "refracted_record",
            "refract_into", "spread_covariance", "spread_to_h", "refracted_lobe_dg",
-           "refracted_lobe_terms", "refracted_ms_weight", "refracted_deeper_brdf", "refracted_brdf", "refracted_ms_node",
+           "refracted_lobe_terms", "refracted_ms_weight", "refracted_cap", "refracted_deeper_brdf",
+           "refracted_brdf", "refracted_cap_table", "REFR_MS_SIZE", "refracted_ms_node",
            "refracted_balance", "refracted_ms_table", "refracted_lobe_energies"]
 
 _H = header_defines("refracted.h")
@@ -47,6 +48,11 @@ REFR_MS_NODES, REFR_MS_LATTICE, REFR_MS_RULE = _H["REFR_MS_NODES"], _H["REFR_MS_
     _H["REFR_MS_RULE"]
 REFR_MS_RECORD, REFR_BALANCE_ITERATIONS = _H["REFR_MS_RECORD"], _H["REFR_BALANCE_ITERATIONS"]
 REFR_MS_MU_MIN = _H["REFR_MS_MU_MIN"]
+REFR_CAP_MU, REFR_CAP_PHI, REFR_CAP_LATTICE = _H["REFR_CAP_MU"], _H["REFR_CAP_PHI"], \
+    _H["REFR_CAP_LATTICE"]
+REFR_CAP_MU_MIN = _H["REFR_CAP_MU_MIN"]
+#: reals of the weight table at the start of the ms buffer (the cap table follows)
+REFR_MS_SIZE = REFR_MS_NODES * MAX_INTERFACES * REFR_MS_RECORD
 REFR_ALPHA_MIN, REFR_ALPHA_MAX = _H["REFR_ALPHA_MIN"], _H["REFR_ALPHA_MAX"]
 REFR_MATCHED, REFR_KAPPA_MAX = _H["REFR_MATCHED"], _H["REFR_KAPPA_MAX"]
 
@@ -337,7 +343,8 @@ def refracted_lobe_terms(wi, wo, layers, n_layers, k, rec_i, rec_o):
 def refracted_ms_weight(ms, mu, k):
     """(b, a) (N, 3) each: the balanced weights of interface slot k in the weight table ms
     (REFR_MS_NODES, MAX_INTERFACES, REFR_MS_RECORD) at cosines μ (N,), linear in μ."""
-    ms = np.asarray(ms, np.float64).reshape(REFR_MS_NODES, MAX_INTERFACES, REFR_MS_RECORD)
+    ms = np.asarray(ms, np.float64).ravel()[:REFR_MS_SIZE].reshape(
+        REFR_MS_NODES, MAX_INTERFACES, REFR_MS_RECORD)
     t = np.clip(np.asarray(mu, np.float64), 0.0, 1.0) * (REFR_MS_NODES - 1)
     j = np.minimum(t.astype(np.int64), REFR_MS_NODES - 2)
     w = (t - j)[:, None]
@@ -345,12 +352,35 @@ def refracted_ms_weight(ms, mu, k):
     return v[:, 0:3], v[:, 3:6]
 
 
+def refracted_cap(ms, w):
+    """The energy cap c(w) (N, 3) at directions w (N, 3) from the cap table that follows
+    the weight table in ms (refracted_cap_table's (REFR_CAP_MU, REFR_CAP_PHI, 3) nodes on
+    u = sqrt(cos θ) and φ ∈ [0, π), bilinear, periodic in φ); 1 where ms holds no cap."""
+    ms = np.asarray(ms, np.float64).ravel()
+    w = np.asarray(w, np.float64)
+    if ms.size == REFR_MS_SIZE:
+        return np.ones(w.shape[:-1] + (3,))
+    cap = ms[REFR_MS_SIZE:].reshape(REFR_CAP_MU, REFR_CAP_PHI, 3)
+    u = np.sqrt(np.clip(w[..., 2], 0.0, 1.0)) * (REFR_CAP_MU - 1)
+    i = np.minimum(u.astype(np.int64), REFR_CAP_MU - 2)
+    wu = (u - i)[..., None]
+    phi = np.arctan2(w[..., 1], w[..., 0])
+    t = np.where(phi < 0.0, phi + np.pi, phi) * (1.0 / np.pi) * REFR_CAP_PHI
+    j = np.minimum(t.astype(np.int64), REFR_CAP_PHI - 1)
+    wp = (t - j)[..., None]
+    j1 = (j + 1) % REFR_CAP_PHI
+    lo = cap[i, j] + (cap[i, j1] - cap[i, j]) * wp
+    hi = cap[i + 1, j] + (cap[i + 1, j1] - cap[i + 1, j]) * wp
+    return lo + (hi - lo) * wu
+
+
 def refracted_deeper_brdf(wi, wo, layers, n_layers, cache, n_nodes, ms, options):
     """The deeper interfaces' part of f(wi, wo) (N, 3): for every interface k ≥ 1 its
     first-order lobe b(μi) b(μo) t(wi) t(wo) F D G2 / (4 cos cos n_k²) at the refracted
     directions and (OPT_TRAPPED) its trapped-light lobe a(μi) a(μo) t t F D₂ G2₂ / (…)
     of twice the h-space covariance; b, a from the weight table (refracted_ms_table);
-    0 below the horizon."""
+    all times min(c(wi), c(wo)) (refracted_cap; the directional albedo is then at most
+    A_top + c(wi) A_deep(wi) ≤ 1 and f stays reciprocal); 0 below the horizon."""
     wi, wo = np.asarray(wi, np.float64), np.asarray(wo, np.float64)
     layers = np.asarray(layers, np.float64)[:n_layers]
     above = (wi[..., 2] > 0.0) & (wo[..., 2] > 0.0)
@@ -371,6 +401,7 @@ def refracted_deeper_brdf(wi, wo, layers, n_layers, cache, n_nodes, ms, options)
             lobe = lobe + a_i * a_o * t * fr \
                 * refracted_lobe_dg(wi_k, wo_k, cov_h, 2.0)[:, None]
         f = f + np.where(ok[:, None], lobe, 0.0)
+    f = f * np.minimum(refracted_cap(ms, wi), refracted_cap(ms, wo))
     return np.where(above[..., None], f, 0.0)
 
 
@@ -395,22 +426,26 @@ def _lobe_lattice(wi_k, cov_h, scale, n):
     """Reflections (M, 3) of an n × n midpoint lattice of visible normals of the GGX lobe
     of h-space covariance scale · cov_h (3,) lit from wi_k (3,), their solid-angle pdf
     D_wi(m) / (4 wi·m) (Heitz 2014 eq. 2, the reflection Jacobian), and the single-lobe
-    weight G2/G1 of each."""
+    weight G2/G1 of each; for wi_k, cov_h (K, 3): (K, M, 3), (K, M), (K, M)."""
     from .microfacet_ggx import smith_g1, smith_g2
-    l1, l2, c, s = cov_principal(np.asarray(cov_h) * scale)
-    au = float(np.clip(variance_to_roughness(l1), ALPHA_MIN, ALPHA_MAX))
-    av = float(np.clip(variance_to_roughness(l2), ALPHA_MIN, ALPHA_MAX))
-    wl = to_layer_frame(np.asarray(wi_k, np.float64), c, s)
+    single = np.ndim(wi_k) == 1
+    wk = np.atleast_2d(np.asarray(wi_k, np.float64))
+    l1, l2, c, s = cov_principal(np.atleast_2d(np.asarray(cov_h, np.float64)) * scale)
+    au = np.clip(variance_to_roughness(l1), ALPHA_MIN, ALPHA_MAX)
+    av = np.clip(variance_to_roughness(l2), ALPHA_MIN, ALPHA_MAX)
+    wl = to_layer_frame(wk, c, s)
     u1, u2 = _lattice(n)
-    m = sample_ggx_vndf(np.broadcast_to(wl, (u1.size, 3)), au, av, u1, u2)
-    wb = np.broadcast_to(wl, m.shape)
+    wb = np.broadcast_to(wl[:, None, :], (wl.shape[0], u1.size, 3))
+    a_u, a_v = au[:, None], av[:, None]
+    m = sample_ggx_vndf(wb, a_u, a_v, u1[None], u2[None])
     wo_l = reflect(wb, m)
     with np.errstate(divide="ignore", invalid="ignore"):
-        pdf = ggx_vndf_pdf(wb, m, au, av) / (4.0 * dot(wl, m))
-        g21 = smith_g2(wb, wo_l, au, av) / smith_g1(wl, au, av)
-    up = wo_l[:, 2] > 0.0
-    return (from_layer_frame(wo_l, c, s), np.where(np.isfinite(pdf) & up, pdf, 0.0),
-            np.where(np.isfinite(g21) & up, g21, 0.0))
+        pdf = ggx_vndf_pdf(wb, m, a_u, a_v) / (4.0 * dot(wb, m))
+        g21 = smith_g2(wb, wo_l, a_u, a_v) / smith_g1(wl, au, av)[:, None]
+    up = wo_l[..., 2] > 0.0
+    out = (from_layer_frame(wo_l, c[:, None], s[:, None]),
+           np.where(np.isfinite(pdf) & up, pdf, 0.0), np.where(np.isfinite(g21) & up, g21, 0.0))
+    return tuple(x[0] for x in out) if single else out
 
 
 def _inner_albedo(mu, layer, n_k, options, lut_fgd, lut_fgt):
@@ -540,52 +575,99 @@ def refracted_lobe_energies(layers, n_layers, cache, ms, options, w, lattice=64)
     """The lobes the refracted model renders for incidence w (3,): (energy (K, 3) -- each
     lobe's directional albedo ∫ f_k cos θo dωo, the top interface's exact one for k = 0 --,
     h-space covariance (K, 3) at the specular configuration, own + 2 spread(w), and the
-    IOR (K,) of the medium each is rendered in), by lattice² visible normals per lobe."""
-    from .microfacet_ggx import smith_g1, smith_g2
+    IOR (K,) of the medium each is rendered in), by lattice² visible normals per lobe.
+    For w (D, 3) every result gets a leading axis of D directions."""
     layers = np.asarray(layers, np.float64)[:n_layers]
-    w = np.asarray(w, np.float64).reshape(1, 3)
+    single = np.ndim(w) == 1
+    w = np.atleast_2d(np.asarray(w, np.float64))
+    nd, m2 = w.shape[0], lattice * lattice
     rows = refracted_interfaces(layers)
     n_if = len(rows)
-    energy, covs, iors = np.zeros((n_if, 3)), np.zeros((n_if, 3)), np.ones(n_if)
+    energy, covs, iors = np.zeros((nd, n_if, 3)), np.zeros((nd, n_if, 3)), np.ones(n_if)
+
+    def own_cov(layer):
+        return cov_rotated_diag(roughness_to_variance(layer[LAYER_ALPHA_X]),
+                                roughness_to_variance(layer[LAYER_ALPHA_Y]),
+                                layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI])
     top = layers[rows[0]]
-    own0 = cov_rotated_diag(roughness_to_variance(top[LAYER_ALPHA_X]),
-                            roughness_to_variance(top[LAYER_ALPHA_Y]), top[LAYER_COS_PHI],
-                            top[LAYER_SIN_PHI])
-    wo_t, pdf_t, g21 = _lobe_lattice(w[0], own0, 1.0, lattice)
-    f_t = interface_fresnel_rgb(dot(w, half_vector(np.broadcast_to(w, wo_t.shape), wo_t)),
-                                layer_eta(top), layer_k(top))
-    energy[0] = np.sum(f_t * g21[:, None], 0) / lattice ** 2
-    covs[0] = own0
-    if n_if < 2:
-        return energy, covs, iors
-    rec_i = refracted_record(cache, cache.shape[0], w[:, 2], n_if)
-    for k in range(1, n_if):
-        layer = layers[rows[k]]
-        n_k = medium_ior_above(layers, n_layers, k)
-        _, wi_k = refract_into(w, n_k)
-        own = cov_rotated_diag(roughness_to_variance(layer[LAYER_ALPHA_X]),
-                               roughness_to_variance(layer[LAYER_ALPHA_Y]), layer[LAYER_COS_PHI],
-                               layer[LAYER_SIN_PHI])
-        cov0 = (own + 2.0 * spread_to_h(spread_covariance(rec_i, layers, n_layers, k, w)))[0]
-        covs[k], iors[k] = cov0, n_k
-        b_i, a_i = refracted_ms_weight(ms, w[:, 2], k)
-        for scale, wt_i in ((1.0, b_i), (2.0, a_i)):
-            if scale == 2.0 and not options & OPT_TRAPPED:
-                continue
-            wo_k, pdf, _ = _lobe_lattice(wi_k[0], cov0, scale, lattice)
-            x2 = (wo_k[:, 0] ** 2 + wo_k[:, 1] ** 2) * n_k * n_k
-            esc = (pdf > 0.0) & (x2 < 1.0)
-            wo = np.stack([wo_k[:, 0] * n_k, wo_k[:, 1] * n_k,
-                           np.sqrt(np.maximum(1.0 - x2, 0.0))], -1)
-            rec_o = refracted_record(cache, cache.shape[0], wo[:, 2], n_if)
-            b_o, a_o = refracted_ms_weight(ms, wo[:, 2], k)
-            wt_o = b_o if scale == 1.0 else a_o
-            _, _, _, fr, cov_h, _ = refracted_lobe_terms(
-                np.broadcast_to(w, wo.shape), wo, layers, n_layers, k,
-                np.broadcast_to(rec_i, rec_o.shape), rec_o)
-            dg = refracted_lobe_dg(np.broadcast_to(wi_k, wo_k.shape), wo_k, cov_h, scale)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                e = wt_i * wt_o * rec_i[:, k, REFR_T:REFR_T + 3] * rec_o[:, k, REFR_T:REFR_T + 3] \
-                    * fr * (dg * wo_k[:, 2] / pdf)[:, None]
-            energy[k] += np.sum(np.where(esc[:, None] & np.isfinite(e), e, 0.0), 0) / lattice ** 2
+    own0 = np.broadcast_to(own_cov(top), (nd, 3))
+    wo_t, pdf_t, g21 = _lobe_lattice(w, own0, 1.0, lattice)
+    wb = np.broadcast_to(w[:, None, :], wo_t.shape)
+    f_t = interface_fresnel_rgb(dot(wb, half_vector(wb, wo_t)), layer_eta(top), layer_k(top))
+    energy[:, 0] = np.sum(f_t * g21[..., None], 1) / m2
+    covs[:, 0] = own0
+    if n_if >= 2:
+        rec_i = refracted_record(cache, cache.shape[0], w[:, 2], n_if)
+        rep = lambda x: np.repeat(x, m2, axis=0)   # noqa: E731  per direction -> per point
+        for k in range(1, n_if):
+            n_k = medium_ior_above(layers, n_layers, k)
+            _, wi_k = refract_into(w, n_k)
+            cov0 = own_cov(layers[rows[k]]) + 2.0 * spread_to_h(
+                spread_covariance(rec_i, layers, n_layers, k, w))
+            covs[:, k], iors[k] = cov0, n_k
+            b_i, a_i = refracted_ms_weight(ms, w[:, 2], k)
+            for scale, wt_i in ((1.0, b_i), (2.0, a_i)):
+                if scale == 2.0 and not options & OPT_TRAPPED:
+                    continue
+                wo_k, pdf, _ = (x.reshape((nd * m2,) + x.shape[2:])
+                                for x in _lobe_lattice(wi_k, cov0, scale, lattice))
+                x2 = (wo_k[:, 0] ** 2 + wo_k[:, 1] ** 2) * n_k * n_k
+                esc = (pdf > 0.0) & (x2 < 1.0)
+                wo = np.stack([wo_k[:, 0] * n_k, wo_k[:, 1] * n_k,
+                               np.sqrt(np.maximum(1.0 - x2, 0.0))], -1)
+                rec_o = refracted_record(cache, cache.shape[0], wo[:, 2], n_if)
+                b_o, a_o = refracted_ms_weight(ms, wo[:, 2], k)
+                wt_o = b_o if scale == 1.0 else a_o
+                _, _, _, fr, cov_h, _ = refracted_lobe_terms(rep(w), wo, layers, n_layers, k,
+                                                             rep(rec_i), rec_o)
+                dg = refracted_lobe_dg(rep(wi_k), wo_k, cov_h, scale)
+                cap = np.minimum(refracted_cap(ms, rep(w)), refracted_cap(ms, wo))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    e = rep(wt_i * rec_i[:, k, REFR_T:REFR_T + 3]) * wt_o \
+                        * rec_o[:, k, REFR_T:REFR_T + 3] * cap * fr \
+                        * (dg * wo_k[:, 2] / pdf)[:, None]
+                e = np.where(esc[:, None] & np.isfinite(e), e, 0.0)
+                energy[:, k] += e.reshape(nd, m2, 3).sum(axis=1) / m2
+    if single:
+        return energy[0], covs[0], iors
     return energy, covs, iors
+
+
+def refracted_cap_table(layers, n_layers, cache, ms, options, lattice=REFR_CAP_LATTICE):
+    """The energy cap (REFR_CAP_MU, REFR_CAP_PHI, 3): at the nodes cos θ = u_i², φ_j =
+    π j / REFR_CAP_PHI, c = min(1, max(0, 1 − A_top) / A_deep) per channel, A_top the exact
+    top lobe's directional albedo, A_deep the deeper lobes' (both by refracted_lobe_energies
+    on lattice² visible normals per lobe, ms the weight table without a cap), then each
+    node's value replaced by the smallest of it and its neighbours (so that the bilinear
+    cap between nodes stays below the ratio there).  The first node is evaluated at
+    cos θ = REFR_CAP_MU_MIN.  Isotropic stacks (every interface) do not depend on φ: one
+    azimuth is evaluated.  Why: the energies the deeper lobes are balanced
+    to come from the channel-mean, isotropic LUTs along the central path, the top lobe is
+    exact and anisotropic; where the two disagree (rough, anisotropic coats at grazing
+    light) their sum could exceed 1 -- the cap gives the deeper lobes no more than the
+    light the exact top interface leaves (docs/accuracy.md "Energy and limits")."""
+    layers = np.asarray(layers, np.float64)[:n_layers]
+    ms = np.asarray(ms, np.float64).ravel()[:REFR_MS_SIZE]
+    rows = refracted_interfaces(layers)
+    iso = all(layers[r, LAYER_ALPHA_X] == layers[r, LAYER_ALPHA_Y] for r in rows)
+    n_phi = 1 if iso else REFR_CAP_PHI
+    mu = np.maximum((np.arange(REFR_CAP_MU) / (REFR_CAP_MU - 1)) ** 2, REFR_CAP_MU_MIN)
+    phi = np.pi * np.arange(n_phi) / REFR_CAP_PHI
+    mu, phi = (x.ravel() for x in np.meshgrid(mu, phi, indexing="ij"))
+    s = np.sqrt(np.maximum(1.0 - mu * mu, 0.0))
+    w = np.stack([s * np.cos(phi), s * np.sin(phi), mu], -1)
+    e, _, _ = refracted_lobe_energies(layers, n_layers, cache, ms, options, w, lattice)
+    deep = np.sum(e[:, 1:], axis=1)
+    room = np.maximum(1.0 - e[:, 0], 0.0)
+    c = np.where(deep > room, room / np.where(deep > 0.0, deep, 1.0), 1.0)
+    out = np.broadcast_to(c.reshape(REFR_CAP_MU, n_phi, 3),
+                          (REFR_CAP_MU, REFR_CAP_PHI, 3)).copy()
+    low = out.copy()
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            sh = np.roll(out, dj, axis=1)          # periodic in φ
+            if di:
+                sh = np.roll(sh, di, axis=0)
+                sh[0 if di > 0 else -1] = out[0 if di > 0 else -1]
+            low = np.minimum(low, sh)
+    return low

@@ -1,0 +1,199 @@
+"""The analytic model's hard requirements (issue 13 §1) for the defaults and for every option
+set the accuracy benchmark compares (brdfgen.accuracy.optionsets), PAPER_DEFAULTS among
+them:
+
+- energy: the directional albedo ∫ f(wi, wo) cos θo dωo ≤ 1 + 1e-3 for random lossless and
+  absorbing stacks (κ up to 1000, α 1e-3…1, IOR up to 3) at incident angles up to 89.99°
+  (a hypothesis draw; the albedo by tests/albedo_quadrature.py, whose own error on these
+  stacks is below 2e-4: a 64² rule against a 128² one);
+- limits: an IOR-1.0 coat without a medium equals the stack below it to 1e-6 relative; an
+  opaque medium leaves the coat alone; a single interface is the exact microfacet BRDF;
+- reciprocity wherever ``options.reciprocal`` says so.
+
+The paper's statistical lobes (Belcour 2018 with Yamaguchi et al. 2019's covariances) do
+not meet the energy and index-matched-coat requirements: those cases are marked as strict
+expected failures naming the measured excess, so that they are reported on every run and
+a change that makes them pass is noticed (docs/accuracy.md "Energy and limits").
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import brdfgen
+from albedo_quadrature import directional_albedo
+from brdfgen.accuracy.optionsets import all_option_sets
+from brdfgen.material import BrdfgenWarning, Material
+from brdfgen.options import PAPER_DEFAULTS, ModelOptions
+from brdfgen.reference.microfacet_interface import interface_reflection_rgb
+from conftest import random_directions
+
+#: every distinct option set of the benchmark (precision does not change the model)
+OPTION_SETS = list(dict.fromkeys(s.options for s in all_option_sets(precisions=("float64",))))
+assert ModelOptions() in OPTION_SETS and PAPER_DEFAULTS in OPTION_SETS
+
+ENERGY_TOL = 1e-3
+ALBEDO_N = 32        # quadrature points per component and axis (albedo_quadrature)
+
+
+def _oid(o: ModelOptions) -> str:
+    if o.lobes == "refracted":
+        return f"refracted-{o.energy}-{o.s_mode}-{o.trapped}"
+    return f"statistical-{o.energy}-{o.s_mode}-{o.cosine}-{'top' if o.exact_top else 'stat'}"
+
+
+def _statistical_fails(why):
+    """The statistical sets as strict expected failures (measured: ``why``)."""
+    return [pytest.param(o, id=_oid(o), marks=pytest.mark.xfail(strict=True, reason=why))
+            if o.lobes == "statistical" else pytest.param(o, id=_oid(o)) for o in OPTION_SETS]
+
+
+ENERGY_XFAIL = ("the statistical lobes create energy at grazing light (their energies "
+                "follow |wi·h| or the view, not the light that enters): measured up to 1.45 "
+                "(PAPER_DEFAULTS, coat 1.5 α 0.01 over k = 1000 α 0.3 at 89.99°), 1.30 for "
+                "the view-driven sets")
+MATCHED_XFAIL = ("the statistical lobes draw the base under an index-matched coat as a "
+                 "statistical lobe, not its own microfacet BRDF: up to 22 % off")
+
+# -- energy --------------------------------------------------------------------------------
+alphas = st.floats(-3.0, 0.0).map(lambda e: 10.0 ** e)
+rotations = st.floats(-180.0, 180.0)
+
+
+@st.composite
+def interfaces(draw, last):
+    alpha = [draw(alphas), draw(alphas)]
+    if last and draw(st.booleans()):
+        return {"type": "conductor", "ior": [draw(st.floats(0.05, 3.0)) for _ in range(3)],
+                "k": [draw(st.floats(-1.0, 3.0).map(lambda e: 10.0 ** e)) for _ in range(3)],
+                "alpha": alpha, "rotation_deg": draw(rotations)}
+    return {"type": "dielectric", "ior": draw(st.floats(1.0, 3.0)), "alpha": alpha,
+            "rotation_deg": draw(rotations)}
+
+
+@st.composite
+def stacks(draw):
+    n = draw(st.integers(2, 3))
+    layers = []
+    for i in range(n):
+        layers.append(draw(interfaces(last=i == n - 1)))
+        if i < n - 1 and draw(st.booleans()):
+            # lossless (σ_a = 0) or absorbing
+            layers.append({"type": "medium",
+                           "thickness": draw(st.floats(-3, 0).map(lambda e: 10.0 ** e)),
+                           "sigma_a": [draw(st.sampled_from([0.0, 0.0, 0.3, 3.0]))] * 3})
+    return layers
+
+
+#: θ drawn towards the horizon (up to 89.99°) as often as elsewhere
+thetas = st.one_of(st.floats(0.0, 89.99), st.sampled_from([85.0, 89.0, 89.9, 89.99]))
+
+
+def max_albedo(layers, theta_deg, phi, options) -> float:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BrdfgenWarning)
+        m = Material.from_dict({"layers": layers}, name="energy")
+    t = np.radians(theta_deg)
+    wi = np.array([np.sin(t) * np.cos(phi), np.sin(t) * np.sin(phi), np.cos(t)])
+    return float(directional_albedo(m, wi, options, n=ALBEDO_N).max())
+
+
+def _energy_case(options, layers, theta, phi):
+    a = max_albedo(layers, theta, phi, options)
+    assert a <= 1.0 + ENERGY_TOL, (layers, theta, phi, a)
+
+
+@pytest.mark.parametrize("options", _statistical_fails(ENERGY_XFAIL))
+@settings(max_examples=12, deadline=None, database=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(layers=stacks(), theta=thetas, phi=st.floats(0.0, 2 * np.pi))
+def test01_directional_albedo_at_most_one(options, layers, theta, phi):
+    _energy_case(options, layers, theta, phi)
+
+
+def test02_the_issue_example_is_bounded_under_the_defaults():
+    """Coat 1.5 α 0.01 over n = 1, k = 1000, α 0.3 (issue 13): 1.36 at 89° under the
+    paper's lobes; the defaults stay below 1 at every angle."""
+    layers = [{"type": "dielectric", "ior": 1.5, "alpha": 0.01},
+              {"type": "conductor", "ior": [1.0] * 3, "k": [1000.0] * 3, "alpha": 0.3}]
+    for theta in (0.0, 60.0, 89.0, 89.9, 89.99):
+        assert max_albedo(layers, theta, 0.3, ModelOptions()) <= 1.0 + ENERGY_TOL, theta
+    assert max_albedo(layers, 89.0, 0.3, PAPER_DEFAULTS) > 1.3     # the paper's excess
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("options", _statistical_fails(ENERGY_XFAIL))
+@settings(max_examples=40000, deadline=None, database=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(layers=stacks(), theta=thetas, phi=st.floats(0.0, 2 * np.pi))
+def test03_directional_albedo_large_draw(options, layers, theta, phi):
+    """40 000 (stack, incident direction) cases per option set × 29 sets ≥ 10⁶."""
+    _energy_case(options, layers, theta, phi)
+
+
+# -- limits --------------------------------------------------------------------------------
+BASE = {"type": "conductor", "ior": "Cu", "alpha": [0.25, 0.08], "rotation_deg": 33}
+
+
+@pytest.mark.parametrize("options", _statistical_fails(MATCHED_XFAIL))
+def test04_index_matched_coat_vanishes(options, rng):
+    """An IOR-1.0 coat (rough, rotated, no medium) over a stack equals the stack alone."""
+    below = [{"type": "dielectric", "ior": 1.6, "alpha": [0.05, 0.2], "rotation_deg": 70},
+             BASE]
+    coat = {"type": "dielectric", "ior": 1.0, "alpha": [0.2, 0.05], "rotation_deg": -10}
+    wi, wo = random_directions(rng, 3000), random_directions(rng, 3000)
+    for stack in ([BASE], below):
+        a = brdfgen.evaluate(Material.from_dict({"layers": [coat] + stack}), wi, wo,
+                             backend="numpy", options=options)
+        b = brdfgen.evaluate(Material.from_dict({"layers": stack}), wi, wo, backend="numpy",
+                             options=options)
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-300)
+
+
+@pytest.mark.parametrize("options", OPTION_SETS, ids=_oid)
+def test05_opaque_medium_leaves_the_coat(options, rng):
+    coat = {"type": "dielectric", "ior": 1.5, "alpha": [0.1, 0.3], "rotation_deg": 15}
+    m = Material.from_dict({"layers": [
+        coat, {"type": "medium", "thickness": 1.0, "sigma_a": [500.0] * 3},
+        {"type": "conductor", "ior": "Au", "alpha": 0.2}]})
+    top = Material.from_dict({"layers": [coat]})
+    wi, wo = random_directions(rng, 2000), random_directions(rng, 2000)
+    a = brdfgen.evaluate(m, wi, wo, backend="numpy", options=options)
+    b = brdfgen.evaluate(top, wi, wo, backend="numpy", options=options)
+    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-300)
+
+
+@pytest.mark.parametrize("options", [o for o in OPTION_SETS if o.exact_top], ids=_oid)
+def test06_single_interface_is_the_exact_microfacet_brdf(options, rng):
+    """Every option set with the exact top lobe (all but the statistical top-lobe sets,
+    whose single interface is Belcour's lobe by definition) on the device and the twin."""
+    m = Material.from_dict({"layers": [{"type": "conductor", "ior": "Au",
+                                        "alpha": [0.3, 0.05], "rotation_deg": 20}]})
+    wi, wo = random_directions(rng, 3000), random_directions(rng, 3000)
+    p = m.pack()[0]
+    want = interface_reflection_rgb(wi, wo, p[7], p[8], p[9], p[10], p[1:4], p[4:7])
+    np.testing.assert_allclose(brdfgen.evaluate(m, wi, wo, backend="numpy", options=options),
+                               want, rtol=1e-12, atol=1e-300)
+    np.testing.assert_allclose(brdfgen.evaluate(m, wi, wo, options=options), want,
+                               rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("options", [o for o in OPTION_SETS if o.reciprocal], ids=_oid)
+def test07_reciprocal_where_promised(options, rng):
+    from layered_stacks import random_stack
+    for _ in range(4):
+        m = random_stack(rng, 4)
+        wi, wo = random_directions(rng, 800), random_directions(rng, 800)
+        a = brdfgen.evaluate(m, wi, wo, backend="numpy", options=options)
+        b = brdfgen.evaluate(m, wo, wi, backend="numpy", options=options)
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+
+
+def test08_which_sets_promise_reciprocity():
+    assert ModelOptions().reciprocal and PAPER_DEFAULTS.reciprocal
+    assert not ModelOptions(lobes="statistical", s_mode="angular", cosine="view").reciprocal
