@@ -109,13 +109,15 @@ inline void refracted_record(__global const real *cache, int n_nodes, real mu, i
 }
 
 /* w (above the surface) refracted into a medium of IOR n under parallel interfaces: the
- * projected disc divided by n.  Returns 0 where n sin θ cannot be matched or w.z ≤ 0. */
+ * projected disc divided by n, cos² = ((n − 1)(n + 1) + w.z²) / n² (no cancellation at
+ * grazing light; n = 1 returns w).  Returns 0 where n sin θ cannot be matched or
+ * w.z ≤ 0. */
 inline int refract_into(real3 w, real n, real3 *wn)
 {
     real x = w.x / n, y = w.y / n;
-    real s2 = x * x + y * y;
-    *wn = (real3)(x, y, sqrt(fmax(R(1.0) - s2, R(0.0))));
-    return s2 < R(1.0) && w.z > R(0.0);
+    real z2 = ((n - R(1.0)) * (n + R(1.0)) + w.z * w.z) / (n * n);
+    *wn = (real3)(x, y, sqrt(fmax(z2, R(0.0))));
+    return z2 > R(0.0) && w.z > R(0.0);
 }
 
 /* The spread (roughness² covariance (a, b, c)) the rough interfaces above interface k add

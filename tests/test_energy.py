@@ -4,15 +4,15 @@ them:
 
 - energy: the directional albedo ∫ f(wi, wo) cos θo dωo ≤ 1 + 1e-3 for random lossless and
   absorbing stacks (κ up to 1000, α 1e-3…1, IOR up to 3) at incident angles up to 89.99°
-  (a hypothesis draw; the albedo by tests/albedo_quadrature.py, whose own error on these
-  stacks is below 2e-4: a 64² rule against a 128² one);
+  (a hypothesis draw; the albedo by tests/albedo_quadrature.py at ALBEDO_N);
 - limits: an IOR-1.0 coat without a medium equals the stack below it to 1e-6 relative; an
   opaque medium leaves the coat alone; a single interface is the exact microfacet BRDF;
 - reciprocity wherever ``options.reciprocal`` says so.
 
 The paper's statistical lobes (Belcour 2018 with Yamaguchi et al. 2019's covariances) do
-not meet the energy and index-matched-coat requirements: those cases are marked as strict
-expected failures naming the measured excess, so that they are reported on every run and
+not meet the energy requirement (any of their 24 sets) nor, with the exact top lobe, the
+index-matched coat: those cases are marked as strict expected failures naming the
+measured excess, so that they are reported on every run and
 a change that makes them pass is noticed (docs/accuracy.md "Energy and limits").
 """
 
@@ -22,11 +22,11 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import brdfgen
-from albedo_quadrature import directional_albedo
+from albedo_quadrature import directional_albedos
 from brdfgen.accuracy.optionsets import all_option_sets
 from brdfgen.material import BrdfgenWarning, Material
 from brdfgen.options import PAPER_DEFAULTS, ModelOptions
@@ -38,7 +38,10 @@ OPTION_SETS = list(dict.fromkeys(s.options for s in all_option_sets(precisions=(
 assert ModelOptions() in OPTION_SETS and PAPER_DEFAULTS in OPTION_SETS
 
 ENERGY_TOL = 1e-3
-ALBEDO_N = 32        # quadrature points per component and axis (albedo_quadrature)
+#: quadrature points per component and axis (albedo_quadrature): 64 resolves the hardest
+#: draws (anisotropic coat over an anisotropic base at normal incidence) to 1e-3 -- 32 was
+#: 3 % high there, 64 agrees with 128 to 4e-4
+ALBEDO_N = 64
 
 
 def _oid(o: ModelOptions) -> str:
@@ -47,18 +50,29 @@ def _oid(o: ModelOptions) -> str:
     return f"statistical-{o.energy}-{o.s_mode}-{o.cosine}-{'top' if o.exact_top else 'stat'}"
 
 
-def _statistical_fails(why):
-    """The statistical sets as strict expected failures (measured: ``why``)."""
+def _statistical_fails(why, which=lambda o: True):
+    """Every option set, the statistical ones for which ``which`` holds as strict expected
+    failures (measured: ``why``)."""
     return [pytest.param(o, id=_oid(o), marks=pytest.mark.xfail(strict=True, reason=why))
-            if o.lobes == "statistical" else pytest.param(o, id=_oid(o)) for o in OPTION_SETS]
+            if o.lobes == "statistical" and which(o) else pytest.param(o, id=_oid(o))
+            for o in OPTION_SETS]
 
 
 ENERGY_XFAIL = ("the statistical lobes create energy at grazing light (their energies "
-                "follow |wi·h| or the view, not the light that enters): measured up to 1.45 "
-                "(PAPER_DEFAULTS, coat 1.5 α 0.01 over k = 1000 α 0.3 at 89.99°), 1.30 for "
-                "the view-driven sets")
-MATCHED_XFAIL = ("the statistical lobes draw the base under an index-matched coat as a "
-                 "statistical lobe, not its own microfacet BRDF: up to 22 % off")
+                "follow |wi·h| or the view, not the light that enters): coat 1.5 α 0.01 "
+                "over k = 1000 α 0.3 at 89° gives 1.23 … 1.59 over the 24 statistical sets "
+                "(PAPER_DEFAULTS 1.36), 1.29 … 1.69 at 89.99°")
+MATCHED_XFAIL = ("with the exact top lobe the statistical sets draw the base under an "
+                 "index-matched coat as a statistical lobe, not as the exact microfacet BRDF "
+                 "it is alone: max relative difference 0.37 / 0.63 (FGD energies, half "
+                 "vector, PAPER_DEFAULTS among them), 0.9 / 18 (view-driven), over the "
+                 "base alone / a dielectric over it")
+
+
+def _matched_fails(o):
+    """Statistical sets measured to miss the index-matched limit: exact top, other than
+    the Fresnel energies with the half-vector recursion (which meet it to 2e-12)."""
+    return o.exact_top and not (o.energy == "fresnel" and o.cosine == "half")
 
 # -- energy --------------------------------------------------------------------------------
 alphas = st.floats(-3.0, 0.0).map(lambda e: 10.0 ** e)
@@ -92,55 +106,73 @@ def stacks(draw):
 
 #: θ drawn towards the horizon (up to 89.99°) as often as elsewhere
 thetas = st.one_of(st.floats(0.0, 89.99), st.sampled_from([85.0, 89.0, 89.9, 89.99]))
+#: the issue's example (coat 1.5 α 0.01 over n = 1, k = 1000, α 0.3): every statistical
+#: set exceeds 1 there at 89° (measured 1.23 … 1.59; 1.29 … 1.69 at 89.99°)
+ISSUE_STACK = [{"type": "dielectric", "ior": 1.5, "alpha": 0.01},
+               {"type": "conductor", "ior": [1.0] * 3, "k": [1000.0] * 3, "alpha": 0.3}]
 
 
-def max_albedo(layers, theta_deg, phi, options) -> float:
+def _incident(theta_deg, phi):
+    t = np.radians(np.asarray(theta_deg, np.float64))
+    phi = np.asarray(phi, np.float64)
+    return np.stack([np.sin(t) * np.cos(phi), np.sin(t) * np.sin(phi), np.cos(t)], -1)
+
+
+def max_albedos(layers, wi, options, n=ALBEDO_N) -> np.ndarray:
+    """Largest channel of the directional albedo (K,) for incident directions wi (K, 3)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BrdfgenWarning)
         m = Material.from_dict({"layers": layers}, name="energy")
-    t = np.radians(theta_deg)
-    wi = np.array([np.sin(t) * np.cos(phi), np.sin(t) * np.sin(phi), np.cos(t)])
-    return float(directional_albedo(m, wi, options, n=ALBEDO_N).max())
+    return directional_albedos(m, np.atleast_2d(wi), options, n=n).max(axis=-1)
 
 
-def _energy_case(options, layers, theta, phi):
-    a = max_albedo(layers, theta, phi, options)
-    assert a <= 1.0 + ENERGY_TOL, (layers, theta, phi, a)
+def _energy_case(options, layers, wi):
+    a = max_albedos(layers, wi, options)
+    assert np.all(a <= 1.0 + ENERGY_TOL), (layers, wi[np.argmax(a)].tolist(), float(a.max()))
 
 
 @pytest.mark.parametrize("options", _statistical_fails(ENERGY_XFAIL))
-@settings(max_examples=12, deadline=None, database=None, derandomize=True,
+@settings(max_examples=10, deadline=None, database=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(layers=stacks(), theta=thetas, phi=st.floats(0.0, 2 * np.pi))
+@example(layers=ISSUE_STACK, theta=89.0, phi=0.3)
 def test01_directional_albedo_at_most_one(options, layers, theta, phi):
-    _energy_case(options, layers, theta, phi)
+    _energy_case(options, layers, _incident(theta, phi)[None])
 
 
 def test02_the_issue_example_is_bounded_under_the_defaults():
-    """Coat 1.5 α 0.01 over n = 1, k = 1000, α 0.3 (issue 13): 1.36 at 89° under the
-    paper's lobes; the defaults stay below 1 at every angle."""
-    layers = [{"type": "dielectric", "ior": 1.5, "alpha": 0.01},
-              {"type": "conductor", "ior": [1.0] * 3, "k": [1000.0] * 3, "alpha": 0.3}]
-    for theta in (0.0, 60.0, 89.0, 89.9, 89.99):
-        assert max_albedo(layers, theta, 0.3, ModelOptions()) <= 1.0 + ENERGY_TOL, theta
-    assert max_albedo(layers, 89.0, 0.3, PAPER_DEFAULTS) > 1.3     # the paper's excess
+    """The issue's example: 1.36 at 89° under the paper's lobes; the defaults stay below
+    1 at every angle."""
+    wi = _incident([0.0, 60.0, 89.0, 89.9, 89.99], 0.3)
+    assert np.all(max_albedos(ISSUE_STACK, wi, ModelOptions()) <= 1.0 + ENERGY_TOL)
+    assert max_albedos(ISSUE_STACK, wi[2:3], PAPER_DEFAULTS)[0] > 1.3     # the paper's excess
+
+
+#: the slow draw: stacks × incident directions per option set (≥ 10⁶ cases)
+SLOW_STACKS, SLOW_DIRECTIONS = 16384, 64
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("options", _statistical_fails(ENERGY_XFAIL))
-@settings(max_examples=40000, deadline=None, database=None, derandomize=True,
+@settings(max_examples=SLOW_STACKS, deadline=None, database=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(layers=stacks(), theta=thetas, phi=st.floats(0.0, 2 * np.pi))
-def test03_directional_albedo_large_draw(options, layers, theta, phi):
-    """40 000 (stack, incident direction) cases per option set × 29 sets ≥ 10⁶."""
-    _energy_case(options, layers, theta, phi)
+@given(layers=stacks(), seed=st.integers(0, 2 ** 32 - 1))
+@example(layers=ISSUE_STACK, seed=0)
+def test03_directional_albedo_large_draw(options, layers, seed):
+    """SLOW_STACKS stacks × SLOW_DIRECTIONS incident directions (a quarter of them within
+    1° of the horizon, down to 89.99°) = 1 048 576 cases per option set."""
+    rng = np.random.default_rng(seed)
+    theta = np.concatenate([rng.uniform(0.0, 89.0, 3 * SLOW_DIRECTIONS // 4),
+                            89.99 - rng.uniform(0.0, 0.99, SLOW_DIRECTIONS // 4)])
+    theta[0] = 89.0 if layers is ISSUE_STACK else theta[0]
+    _energy_case(options, layers, _incident(theta, rng.uniform(0, 2 * np.pi, theta.size)))
 
 
 # -- limits --------------------------------------------------------------------------------
 BASE = {"type": "conductor", "ior": "Cu", "alpha": [0.25, 0.08], "rotation_deg": 33}
 
 
-@pytest.mark.parametrize("options", _statistical_fails(MATCHED_XFAIL))
+@pytest.mark.parametrize("options", _statistical_fails(MATCHED_XFAIL, _matched_fails))
 def test04_index_matched_coat_vanishes(options, rng):
     """An IOR-1.0 coat (rough, rotated, no medium) over a stack equals the stack alone."""
     below = [{"type": "dielectric", "ior": 1.6, "alpha": [0.05, 0.2], "rotation_deg": 70},

@@ -261,12 +261,14 @@ def refracted_record(cache, n_nodes, mu, n_slots):
 def refract_into(w, n):
     """(ok, w_n): directions w (N, 3) above the surface refracted into a medium of IOR n
     under parallel interfaces (projected disc / n); ok False where n sin θ cannot be
-    matched (only for n < 1) or w is at or below the horizon."""
+    matched (only for n < 1) or w is at or below the horizon.  cos² θ_n = 1 − (1 − cos² θ)
+    / n² is formed as ((n − 1)(n + 1) + cos² θ) / n², without the cancellation of 1 − s²
+    at grazing light (n = 1 then gives w itself, to the last bit)."""
     w = np.asarray(w, np.float64)
     x, y = w[..., 0] / n, w[..., 1] / n
-    s2 = x * x + y * y
-    ok = (s2 < 1.0) & (w[..., 2] > 0.0)
-    return ok, np.stack([x, y, np.sqrt(np.maximum(1.0 - s2, 0.0))], -1)
+    z2 = ((n - 1.0) * (n + 1.0) + w[..., 2] * w[..., 2]) / (n * n)
+    ok = (z2 > 0.0) & (w[..., 2] > 0.0)
+    return ok, np.stack([x, y, np.sqrt(np.maximum(z2, 0.0))], -1)
 
 
 def spread_covariance(rec, layers, n_layers, k, w):
