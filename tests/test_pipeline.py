@@ -550,7 +550,7 @@ def test13_the_plan_shows_time_as_well_as_bytes(tmp_path, capsys):
     assert main(["bake", str(scene), "--dry-run"]) == 0
     lines = capsys.readouterr().out.splitlines()
     import re
-    assert re.search(r", about 2\.9 GiB and \d+ s$", lines[0]), lines[0]
+    assert re.search(r", about 2\.9 GiB and [\d.]+ s$", lines[0]), lines[0]
     assert lines[-1].startswith("plan: 6 to bake, 0 to copy, 0 up to date (about ")
     s = load_scene(scene)
     big, small = s.outputs[0], s.outputs[4]
@@ -608,3 +608,32 @@ def test16_an_npy_read_in_pieces_still_checks_its_sidecar_hash(tmp_path):
     path.write_bytes(bytes(raw))
     with pytest.raises(UnreadableOutput, match="does not match the data"):
         fingerprint_existing(path)
+
+
+def test17_a_skipped_output_keeps_its_label_current(tmp_path):
+    """An output inserted before others moves them down the list: the skipped outputs'
+    manifest entries name their new place (verify reports by it), not the old one."""
+    first = MATERIALS + """
+[[outputs]]
+material = "rough"
+kind = "table"
+format = "npy"
+resolution = [6, 6, 12]
+path = "out/rough.npy"
+"""
+    scene = _scene(tmp_path, first)
+    assert main(["bake", str(scene), "--no-progress"]) == 0
+    assert _manifest(scene)["out/rough.npy"]["output"] == "outputs[0]"
+    scene.write_text(MATERIALS + """
+[[outputs]]
+kind = "lut"
+lut = "dfg"
+format = "npy"
+resolution = [8, 8]
+samples = 16
+path = "out/dfg.npy"
+""" + first[len(MATERIALS):])
+    assert main(["bake", str(scene), "--no-progress"]) == 0
+    doc = _manifest(scene)
+    assert doc["out/dfg.npy"]["output"] == "outputs[0]"
+    assert doc["out/rough.npy"]["output"] == "outputs[1]"

@@ -24,12 +24,11 @@ from ..tables.fingerprint import UnreadableOutput, fingerprint_existing, readabl
     readable_shape
 from .errors import SceneError
 from .load import Scene, existing_ancestor
-from .outputs import TableOutput, content_hash, content_parts
+from .outputs import RGLOutput, TableOutput, content_hash, content_parts
 from .record import read_manifest
 
 __all__ = ["Step", "Plan", "plan_bake", "format_plan", "local_state", "format_size",
-           "estimated_seconds", "format_seconds", "TABLE_CELLS_PER_SECOND",
-           "DISK_BYTES_PER_SECOND", "LUT_NODES_PER_SECOND"]
+           "estimated_seconds", "format_seconds"]
 
 
 @dataclass
@@ -176,36 +175,18 @@ def format_size(n: float) -> str:
     return f"{int(n)} B"
 
 
-#: Rates of :func:`estimated_seconds`, measured on the reference machine (2-core PoCL CPU
-#: device; docs/performance.md): table cells per second per interface of the row or
-#: per-cell evaluation, end to end without the disk; the disk's sequential write rate;
-#: LUT quadrature nodes (cells × samples²) per second.
-TABLE_CELLS_PER_SECOND = {"rows": 1.0e8, "cells": 3.0e7}
-DISK_BYTES_PER_SECOND = 3.5e8
-LUT_NODES_PER_SECOND = 4.0e6
-
-
 def estimated_seconds(out) -> float:
-    """About how long baking ``out`` takes on the reference machine: for a table, its
-    cells at the rate of its evaluation path per interface plus its bytes at the disk's
-    rate; for a LUT, its quadrature nodes (cells × samples²).  A guide for the plan (a
-    factor of ~2 on other machines of that class), not a limit."""
+    """About how long baking ``out`` takes on the reference machine: the spec-level
+    estimates (brdfgen.tables.bake.estimate_table_bake for a table -- its evaluation path,
+    interfaces, precision, bytes at the disk's rate -- and LUTSpec.estimate for a LUT, its
+    exact quadrature nodes; rate constants TABLE_RATES / LUT_RATES).  A guide for the
+    plan (a factor of ~2 on other machines of that class), not a limit."""
+    if isinstance(out, RGLOutput):
+        return out.estimated_seconds()
     if isinstance(out, TableOutput):
-        from ..model import TABLE_LOBE_CACHE_NODES
-        from ..tables.kernel import table_evaluation
-        ev = table_evaluation(out.material, out.spec, out.options, TABLE_LOBE_CACHE_NODES)
-        rate = TABLE_CELLS_PER_SECOND.get(ev, TABLE_CELLS_PER_SECOND["cells"])
-        interfaces = max(1, len(out.material.interfaces))
-        factor = 2.0 if out.precision == "float64" else 1.0
-        return out.spec.n_cells * interfaces * factor / rate + \
-            out.estimated_bytes() / DISK_BYTES_PER_SECOND
-    spec = out.spec
-    if spec is None:
-        return 0.0
-    cells = 1
-    for n in spec.resolution:
-        cells *= int(n)
-    return cells * int(spec.samples) ** 2 / LUT_NODES_PER_SECOND
+        from ..tables.bake import estimate_table_bake
+        return estimate_table_bake(out.material, out.spec, out.options, out.precision).seconds
+    return out.spec.estimate().seconds if out.spec is not None else 0.0
 
 
 def format_seconds(s: float) -> str:
@@ -244,8 +225,8 @@ def _check_disk(plan: Plan) -> None:
         free = _free_bytes(fs["anchor"])
         for n, out in sorted(fs["items"], key=lambda t: -t[0]):
             if n > free:
-                key = f"{out.label}.resolution" if isinstance(out, TableOutput) else \
-                    f"{out.label}.path"
+                sized = isinstance(out, (TableOutput, RGLOutput))
+                key = f"{out.label}.resolution" if sized else f"{out.label}.path"
                 what = out.describe()
                 raise SceneError(scene.file, key, f"the output {scene.show(out.path)} ({what}) "
                                  f"would take about {format_size(n)} on disk, more than the "
@@ -277,7 +258,7 @@ def format_plan(plan: Plan) -> list:
         elif s.action == "copy":
             src = s.source
             same = f"material identical to {src.name!r}, same spec" if isinstance(
-                out, TableOutput) and src.name != out.name else "same content"
+                out, (TableOutput, RGLOutput)) and src.name != out.name else "same content"
             lines.append(f"{head}: copy from {src.label} ({s.reason}; {same}); no kernel work")
         else:
             lines.append(f"{head}: skip, {s.reason}")

@@ -47,6 +47,7 @@ import numpy as np
 from .._version import __version__
 from ..cl.runtime import get_runtime, kernels_digest, precision_dtype
 from ..errors import BrdfgenError, InputError
+from ..estimate import BakeEstimate
 from ..io import merl
 from ..lut.model import model_luts
 from ..material import Material
@@ -60,7 +61,7 @@ from .spec import TableSpec, table_spec, table_symmetries
 
 __all__ = ["bake_table", "check_bake", "check_request", "TableBake", "BakeResult",
            "BakePlan", "enqueue_chunk", "FORMATS", "DEFAULT_CHUNK_BYTES", "IN_MEMORY_LIMIT",
-           "table_file_meta", "disk_full", "DISK_FULL"]
+           "table_file_meta", "estimate_table_bake", "disk_full", "DISK_FULL"]
 
 FORMATS = ("merl", "merl4d", "exr", "npy")
 #: Default budget of the chunk buffers (device and host, both slots, scratch).
@@ -133,6 +134,7 @@ def check_request(material: Material, spec: TableSpec, format: str, options: Mod
     if not isinstance(spec, TableSpec):
         raise InputError("spec", f"expected a TableSpec (brdfgen.tables.table_spec), got "
                          f"{type(spec).__name__}")
+    spec.check_limits()
     have = set(table_symmetries(material, options)) | set(spec.inexact_folds)
     lacking = [f for f in spec.folds if f not in have]
     if lacking:
@@ -164,6 +166,21 @@ def check_request(material: Material, spec: TableSpec, format: str, options: Mod
                              "'merl4d' (streamed to disk chunk by chunk) or a smaller "
                              "resolution")
     return BakePlan(cells_per_chunk, per_cell, in_memory)
+
+
+def estimate_table_bake(material: Material, spec: TableSpec, options=None,
+                        precision: str = "float32", lobe_cache_nodes: int | None = None
+                        ) -> BakeEstimate:
+    """:meth:`TableSpec.estimate` (exact cells and bytes, estimated seconds) with the
+    evaluation path :func:`bake_table` takes for this material and these options
+    (brdfgen.tables.kernel.table_evaluation; the lobe cache of TABLE_LOBE_CACHE_NODES
+    unless told, 0 = the exact recursion in every cell)."""
+    options = ModelOptions.coerce(options)
+    nodes = TABLE_LOBE_CACHE_NODES if lobe_cache_nodes is None else lobe_cache_nodes
+    evaluation = table_evaluation(material, spec, options, nodes)
+    if evaluation == "cells" and not nodes and options.runs_recursion(material):
+        evaluation = "recursion"
+    return spec.estimate(precision, evaluation, len(material.interfaces))
 
 
 def check_bake(material: Material, spec: TableSpec, format: str, options: ModelOptions,

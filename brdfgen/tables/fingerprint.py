@@ -18,7 +18,6 @@ takes as "changed on disk" and ``brdfgen verify`` reports before going on.
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import struct
 import warnings
@@ -27,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io import formats, merl, merl4d, npy, read
+from ..io import formats, merl, merl4d, npy, read, rgl
+from ..io.checks import exact_product, read_json_file
 from ..io.dataset import Axis, Dataset
 from ..manifest import FingerprintStream, fingerprint
 
@@ -115,17 +115,16 @@ def _npy_fingerprint(path: Path) -> tuple:
     ``npy.read(path)``): header and size checked by numpy's memory map (no page read),
     the layout from the sidecar, and the sidecar's SHA-256 of the data checked as the
     reader checks it."""
-    arr = np.load(path, mmap_mode="r", allow_pickle=False)
-    doc = _sidecar_doc(path)
-    lay = doc["layout"]
-    axes = [Axis.from_json(a) for a in lay["axes"]]
-    ds = Dataset(arr, axes, lay["channels"], doc.get("meta", {}))
-    arr_dtype = arr.dtype
-    dtype = arr.dtype.newbyteorder("=")
-    c = arr.shape[-1]
-    n = int(arr.size // c)
-    offset = arr.offset
-    del arr
+    # header, size and sidecar checked by the reader's own checks (brdfgen/io/checks.py)
+    lay = npy.read_layout(path)
+    ds = Dataset(np.broadcast_to(np.zeros((), lay.dtype), lay.shape), lay.axes, lay.channels,
+                 lay.meta)
+    doc = {"sha256": lay.sha256}
+    arr_dtype = lay.dtype
+    dtype = lay.dtype.newbyteorder("=")
+    c = lay.shape[-1]
+    n = int(exact_product(lay.shape) // c)
+    offset = lay.offset
     le = dtype.newbyteorder("<")
     stream = FingerprintStream(ds.data.shape, dtype, ds.channels, ds.axes)
     data_sha = hashlib.sha256()          # of the bytes as stored, as npy.read hashes them
@@ -203,26 +202,16 @@ def read_existing(path, mmap_merl4d: bool = False):
 def _sidecar_doc(path: Path) -> dict:
     """The JSON object of the sidecar ``<path>.json`` (InputError when missing or not one)."""
     side = Path(str(path) + ".json")
-    try:
-        doc = json.loads(side.read_bytes())
-    except FileNotFoundError:
-        raise InputError(str(path), f"missing metadata sidecar {side.name}") from None
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise InputError(str(path), f"sidecar {side.name} is not JSON ({exc})") from None
-    if not isinstance(doc, dict):
-        raise InputError(str(path), f"sidecar {side.name} is not a JSON object")
-    return doc
+    if not side.is_file():
+        raise InputError(str(path), f"missing metadata sidecar {side.name}")
+    # size-limited and checked as the readers read sidecars (brdfgen/io/checks.py)
+    return read_json_file(side, "sidecar", f"sidecar {side.name}", owner=path)
 
 
 def _npy_shape(path: Path) -> tuple:
     """The data shape of a brdfgen npy file: its header (and the file's size) checked
     against the sidecar's layout, the data not read."""
-    arr = np.load(path, mmap_mode="r", allow_pickle=False)
-    doc = _sidecar_doc(path)
-    lay = doc["layout"]
-    axes = [Axis.from_json(a) for a in lay["axes"]]
-    Dataset(np.broadcast_to(np.zeros((), arr.dtype), arr.shape), axes, lay["channels"])
-    return tuple(arr.shape)
+    return npy.read_layout(path).shape
 
 
 def _merl_shape(path: Path) -> tuple:
@@ -242,8 +231,9 @@ def _merl_shape(path: Path) -> tuple:
 def readable_shape(path) -> tuple:
     """The data shape of an output on disk, after the checks that say it is readable
     without reading its data — header, size and sidecar structure for merl4d, npy and
-    MERL (their data is what the size/mtime check and the data hash vouch for) — or a
-    full read for the others; :class:`UnreadableOutput` for a damaged file."""
+    MERL, header, field structure and size for an RGL .bsdf (their data is what the
+    size/mtime check and the data hash vouch for) — or a full read for the others;
+    :class:`UnreadableOutput` for a damaged file."""
     path = Path(path)
     try:
         with open(path, "rb") as f:
@@ -254,6 +244,8 @@ def readable_shape(path) -> tuple:
             return _merl_shape(path)
         if path.name.lower().endswith(npy.EXTENSIONS):
             return _npy_shape(path)
+        if rgl.sniff(head) and path.name.lower().endswith(rgl.EXTENSIONS):
+            return rgl.data_shape(path)
         return tuple(read_quietly(path).data.shape)
     except READ_ERRORS as exc:
         raise _unreadable(path, exc) from None

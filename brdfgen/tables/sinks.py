@@ -32,19 +32,21 @@ from pathlib import Path
 import numpy as np
 
 from ..io import exr, merl, merl4d, npy
-from ..io.atomic import TEMP_PREFIX, atomic_write_bytes
+from ..io.atomic import atomic_write_bytes, publish, temp_name
 from ..io.dataset import Axis, Dataset
 from ..manifest import FingerprintStream
 from ..manifest import fingerprint as dataset_fingerprint
-from .journal import PartialFile, fsync_dir
+from .journal import PartialFile
 
 __all__ = ["open_sink", "rename_into_place"]
 
 
 def rename_into_place(tmp, path) -> None:
-    """Rename the finished temporary file ``tmp`` over ``path`` and fsync the folder."""
-    os.replace(tmp, path)
-    fsync_dir(Path(path).parent)
+    """Rename the finished temporary file ``tmp`` over ``path`` and fsync the folder --
+    only a regular file, and checked again after the rename
+    (:func:`brdfgen.io.atomic.publish`): the final name never becomes a link."""
+    st = os.lstat(tmp)
+    publish(tmp, path, (st.st_dev, st.st_ino))
 
 
 class _FileSink:
@@ -120,7 +122,7 @@ class _MemorySink:
 
     def __init__(self, path, key, spec, dtype, meta):
         self.path, self.spec, self.dtype, self.meta = Path(path), spec, dtype, meta
-        self.staged = self.path.parent / f"{TEMP_PREFIX}{self.path.name}.{key[:16]}.part"
+        self.staged = temp_name(self.path, f".{key[:16]}.part")
         self.data = None
 
     def open(self, cells: int) -> list:
@@ -201,7 +203,7 @@ def _merl_sink(path, key, spec, dtype, meta, resume):
             yield merl.plane_offset(c, start), merl.encode_plane(plane, c).astype("<f8")
 
     def sidecar(partial, raw):
-        merl.write_sidecar(path, meta, dtype, merl.file_digest(partial.tmp))
+        merl.write_sidecar(path, meta, dtype, partial.sha256())
 
     def decode(stored):
         # what merl.read returns: stored · scale, then the baked dtype (the sidecar's)
