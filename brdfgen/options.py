@@ -41,7 +41,8 @@ _ENERGY_BITS = {"fresnel": OPT_ENERGY_FRESNEL, "fgd": OPT_ENERGY_FGD,
 class ModelOptions:
     """lobes: how the deeper interfaces are rendered -- "refracted" (each as its own
     microfacet reflection at the directions refracted into the medium above it, weighted
-    by the transmittance along both directions: kernels/refracted.h, docs/accuracy.md) or
+    by the transmittance along both directions and capped so that the directional albedo
+    stays <= 1: kernels/refracted.h, docs/accuracy.md) or
     "statistical" (Belcour 2018's lobes with Yamaguchi et al. 2019's covariances, as GGX
     lobes of the outside: kernels/layered.h).
     energy: interface energies from exact Fresnel at the propagated mean cosine
@@ -59,8 +60,9 @@ class ModelOptions:
     trapped (refracted only): "recycled" re-emits the light the coat totally reflects
     after the first bounce as a wider lobe; "none" drops it."""
 
-    # Defaults: the accuracy benchmark's pick (docs/accuracy.md, issue 13).  The previous
-    # defaults, the statistical lobes of PAPER_DEFAULTS, are the benchmark's anchor.
+    # Defaults: the accuracy benchmark's pick (docs/accuracy.md, issue 13: lobe rRMSE
+    # 6.2 % and albedo error 3.9 % against 9.1 % / 8.9 % for PAPER_DEFAULTS, the previous
+    # defaults and the benchmark's anchor, in one full run).
     lobes: str = "refracted"
     energy: str = "fgd"
     s_mode: str = "measured"

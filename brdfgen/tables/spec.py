@@ -89,8 +89,10 @@ MAX_AXIS_SAMPLES = 1 << 16
 #: fitted) and the float64 factor of the per-cell kernel (1.12) from
 #: scripts/calibrate_estimates.py, which re-measures all of them (under the shared
 #: machine's load its disk bakes took 0.57-0.98 of the estimates).
+#: "refracted": the refracted lobes' per-cell evaluation (issue 13; 16.4e6 cells of the
+#: three-interface table end to end in 30.4 s, docs/accuracy.md "The bake-time trade").
 TABLE_RATES = {"seconds_per_cell_interface": {"rows": 5.5e-10, "cells": 1.5e-8,
-                                              "recursion": 2.8e-7},
+                                              "recursion": 2.8e-7, "refracted": 6.1e-7},
                "write_bytes_per_second": 3.5e8, "fixed_seconds": 0.02, "float64_factor": 1.2}
 #: MERL's fixed layout (θh, θd, φd) (formats-and-luts.md §1.1).
 MERL_RESOLUTION = (90, 90, 180)
@@ -325,7 +327,7 @@ class TableSpec:
     def estimate(self, precision: str = "float32", evaluation: str = "rows",
                  interfaces: int = 1) -> BakeEstimate:
         """Exact cells and bytes of the table's values and the estimated bake time
-        (:data:`TABLE_RATES`) with the given evaluation path ("rows", "cells",
+        (:data:`TABLE_RATES`) with the given evaluation path ("rows", "cells", "refracted",
         "recursion") for a stack of ``interfaces`` interfaces; the output's file format
         adds at most its header.  :func:`brdfgen.tables.bake.estimate_table_bake` picks
         the evaluation."""
