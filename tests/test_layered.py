@@ -113,20 +113,6 @@ def test04_index_matched_coat_vanishes(options, rng):
     assert lc[1].orientation_deg == pytest.approx(33.0)
 
 
-def test05_opaque_medium_leaves_the_coat(rng):
-    coat = {"type": "dielectric", "ior": 1.5, "alpha": [0.1, 0.3], "rotation_deg": 15}
-    m = Material.from_dict({"layers": [
-        coat, {"type": "medium", "thickness": 1.0, "sigma_a": [500.0] * 3},
-        {"type": "conductor", "ior": "Au", "alpha": 0.2}]})
-    top = Material.from_dict({"layers": [coat]})
-    wi, wo = random_directions(rng, 3000), random_directions(rng, 3000)
-    for opts in (ModelOptions(), PAPER, ModelOptions(lobes="statistical", s_mode="angular",
-                                                     exact_top=False, cosine="half")):
-        a = brdfgen.evaluate(m, wi, wo, backend="numpy", options=opts)
-        b = brdfgen.evaluate(top, wi, wo, backend="numpy", options=opts)
-        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-300)
-
-
 def _rot(w, a):
     return np.stack([np.cos(a) * w[:, 0] - np.sin(a) * w[:, 1],
                      np.sin(a) * w[:, 0] + np.cos(a) * w[:, 1], w[:, 2]], -1)

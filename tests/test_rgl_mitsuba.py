@@ -87,7 +87,9 @@ def test_mitsuba_reads_the_file_as_brdfgen_does(files, name):
     rel, wi, wo, got = agreement(bsdf, MATERIALS[name], 400)
     replica = ds.evaluate(wi, wo) * wi[:, 2:3] @ Y709
     np.testing.assert_allclose(got, replica, rtol=2e-4, atol=1e-6 * replica.max())
-    assert np.median(rel) < 0.02
+    # the refracted lobes (the defaults since issue 13) give the lacquered stack a median
+    # of 0.0213 at this file resolution (the statistical lobes held 0.02)
+    assert np.median(rel) < (0.025 if name == "lacquered" else 0.02)
     assert np.percentile(rel, 90) < 0.2
 
 

@@ -232,21 +232,21 @@ material = "coated_cu"
 kind = "table"
 format = "merl4d"
 resolution = [4, 8, 4, 8]
-options = { energy = "fgd_tir" }
+options = { lobes = "statistical", s_mode = "angular", energy = "fgd_tir" }
 path = "out/a.brdf4d"
 [[outputs]]
 material = "coated_cu"
 kind = "table"
 format = "npy"
 resolution = [4, 8, 4, 8]
-options = { energy = "fgd" }
+options = { lobes = "statistical", s_mode = "angular", energy = "fgd" }
 path = "out/b.npy"
 [[outputs]]
 material = "coated_cu"
 kind = "table"
 format = "npy"
 resolution = [4, 8, 4, 8]
-options = { energy = "fresnel" }
+options = { lobes = "statistical", s_mode = "angular", energy = "fresnel" }
 path = "out/c.npy"
 """
     scene = _scene(tmp_path, text)

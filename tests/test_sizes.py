@@ -84,9 +84,11 @@ def test04_table_estimates_are_exact_counts_and_a_rate_based_time():
     assert slow.seconds > spec.estimate("float32", "cells", 3).seconds > est.seconds > 0
     # estimate_table_bake picks the evaluation path bake_table takes
     assert "rows" in estimate_table_bake(ANISO, spec).basis
-    assert "recursion" in estimate_table_bake(COATED, table_spec(COATED, (4, 8, 4, 8),
-                                                                 verify=False),
-                                              {"cosine": "view"}, lobe_cache_nodes=0).basis
+    small = table_spec(COATED, (4, 8, 4, 8), verify=False)
+    view = {"lobes": "statistical", "s_mode": "angular", "cosine": "view"}
+    assert "recursion" in estimate_table_bake(COATED, small, view, lobe_cache_nodes=0).basis
+    # the refracted lobes (the defaults) evaluate every cell from their tables
+    assert "refracted" in estimate_table_bake(COATED, small).basis
     with pytest.raises(InputError, match="evaluation"):
         spec.estimate("float32", "magic")
     assert est.describe().startswith("262,440,000 cells, 2.9 GiB, about ")
