@@ -1,4 +1,4 @@
-"""Named options of the analytic layered model (DESIGN.md §2): every choice the literature
+"""Named options of the analytic layered model (docs/design.md §2): every choice the literature
 disagrees on is an option, so the accuracy benchmark can compare them.
 
 The kernel sees them as the bit field of ``kernels/model_options.h`` (:meth:`ModelOptions.bits`).

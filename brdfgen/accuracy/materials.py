@@ -10,7 +10,7 @@ it is reported under and its sweep coordinates.  The matrix holds:
   other fixed;
 - stacks the paper does not cover: an absorbing and a scattering medium between coat and
   base (Belcour 2018's three-layer demo material), a dielectric base (it loses what it
-  transmits, DESIGN.md §2) and three interfaces.
+  transmits, docs/design.md §2) and three interfaces.
 """
 
 from __future__ import annotations

@@ -610,7 +610,7 @@ def write_report(out, folder) -> list:
                   if m is not None and not m["in_range"]]
     n_lobes = sum(m is not None for r in out["cases"] for m in r["mc"]["roughness"])
     L += ["## Lobe widths", "",
-          "Widths are compared as roughness (layering.md §4.3): each MC lobe's disc covariance "
+          "Widths are compared as roughness (docs/accuracy.md, What is compared): each MC lobe's disc covariance "
           "is inverted into the (α_u, α_v, ψ) of the single GGX lobe with the same covariance "
           "(same estimator as the walk on one interface; `brdfgen/accuracy/roughness.py`). "
           "Check of the inversion on lobe 0, which is the top interface itself (inverted with "

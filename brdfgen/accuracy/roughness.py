@@ -1,4 +1,5 @@
-"""Lobe width and orientation from Monte Carlo disc covariances (layering.md §4.3).
+"""Lobe width and orientation from Monte Carlo disc covariances (docs/accuracy.md, "What is
+compared").
 
 The model's lobe variances live in Belcour's h-space, not in the true variance of the
 exit directions' projected-disc coordinates (ωx, ωy) that :func:`mc_lobe` measures, so
@@ -16,8 +17,8 @@ measured in the tests:
   against mc_lobe on single interfaces;
 - anisotropic lobes are not separable: the disc variance along one principal axis of an
   anisotropic GGX lobe depends on the other α too (the reflection mapping divides by
-  1 + |slope|², Weier & Belcour 2020 tabulate σx over (αx, αy) for this reason, layering.md
-  §3.2).  Inverting each eigenvalue against the isotropic table V(α, μ) alone is 30 % off
+  1 + |slope|², Weier & Belcour 2020 tabulate σx over (αx, αy) for this reason).
+  Inverting each eigenvalue against the isotropic table V(α, μ) alone is 30 % off
   for (α_u, α_v) = (0.3, 0.08), so the table inversion is only the start: a fixed-point
   iteration then matches the full 2×2 covariance of an anisotropic lobe with
   (α_u, α_v, ψ) (:func:`lobe_roughness`).

@@ -31,7 +31,8 @@ from .microfacet_ggx import ggx_vndf_pdf, sample_ggx_vndf
 from .microfacet_interface import interface_fresnel_rgb, microfacet_reflection_dg
 
 __all__ = ["REFR_NODES", "REFR_RECORD", "REFR_MS_NODES", "refracted_interfaces",
-           "interface_row", "medium_ior_above", "region_transmittance", "lut_cosine", "interface_energies",
+           "interface_row", "medium_ior_above", "region_transmittance", "lut_cosine",
+           "interface_energies",
            "spread_ratios", "refracted_walk", "refracted_cache", "refracted_record",
            "refract_into", "spread_covariance", "spread_to_h", "refracted_lobe_dg",
            "refracted_lobe_terms", "refracted_ms_weight", "refracted_cap", "refracted_deeper_brdf",
