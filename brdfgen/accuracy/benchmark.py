@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import ModelOptions, evaluate, lobes
+from ..options import PAPER_DEFAULTS
 from ..bench import random_hemisphere
 from ..cl.runtime import get_runtime
 from ..io import read
@@ -49,9 +50,9 @@ from .aggregate import aggregate, case_rows
 from .materials import CLASSES, Case, material_matrix
 from .metrics import MIN_LOBE_FRACTION, lobe_energy_errors, lobe_rrmse, \
     orientation_error_deg, relative_l1, roughness_error
-from .optionsets import all_option_sets, energy_availability
+from .optionsets import OptionSet, all_option_sets, energy_availability
 from .pareto import pareto_front, pick_tradeoff, tradeoff_candidates
-from .quadrature import lobe_quadrature
+from .quadrature import lobe_quadrature, needs_lobe_component
 from .report import write_report
 from .roughness import incident_direction, lobe_roughness, tabulate_disc_variance
 
@@ -148,6 +149,28 @@ def _narrowest_alpha(material, model_lobes) -> float:
     for set_lobes in model_lobes:
         a += [lb.alpha_v for lb in set_lobes if np.sum(lb.energy) > 0]
     return max(min(a), 1e-4)
+
+
+#: Options whose lobes size the quadrature (the paper's statistical lobes, both s modes):
+#: every model is integrated on the same points.
+PROBE_OPTIONS = ({"lobes": "statistical", "energy": "fgd", "s_mode": "normal", "cosine": "half"},
+                 {"lobes": "statistical", "energy": "fgd", "s_mode": "angular", "cosine": "half"})
+
+
+def case_quadrature(material, w, cfg):
+    """The bin quadrature of one case (:func:`.quadrature.lobe_quadrature`): the grid
+    refined for the narrowest lobe at the specular peak, plus a lobe component for the
+    top interface's exact lobe and each probe lobe that is sharp and anisotropic."""
+    probe = [lobes(material, w, o) for o in PROBE_OPTIONS]
+    top = material.interfaces[0]
+    sharp = [(top.alpha_x, top.alpha_y, np.radians(top.rotation_deg))]
+    for lb in probe:
+        sharp += [(x.alpha_u, x.alpha_v, np.radians(x.orientation_deg)) for x in lb[1:]
+                  if np.sum(x.energy) > 0]
+    sharp = list(dict.fromkeys((round(a, 6), round(b, 6), round(p, 6)) for a, b, p in sharp
+                               if needs_lobe_component(a, b)))
+    return lobe_quadrature(w, _narrowest_alpha(material, probe), cfg.n_theta, cfg.n_phi,
+                           cfg.refine, lobes=sharp)
 
 
 def _mc_case(material, w, cfg, seed):
@@ -259,9 +282,7 @@ def evaluate_material(case: Case, cfg: AccuracyConfig, option_sets, table, mc_ca
             r["roughness"] = _mc_roughness(r, w, table, material)
             mc_cache[ck] = r
         r = mc_cache[ck]
-        probe = [lobes(material, w, ModelOptions(s_mode=s)) for s in ("normal", "angular")]
-        q = lobe_quadrature(w, _narrowest_alpha(material, probe), cfg.n_theta, cfg.n_phi,
-                            cfg.refine)
+        q = case_quadrature(material, w, cfg)
         g_top = evaluate(top, q.directions, w, backend="numpy") * q.directions[:, 2:3]
         top_albedo = q.integral(g_top)
         res = {"case": case.name, "class": case.klass, "group": case.group,
@@ -401,7 +422,8 @@ def choose_defaults(per_class, times, classes, keys, metric="corrected") -> dict
 def table_resolution_axis(cases_by_class, option_set, cfg, mc_cache, log=print) -> list:
     """Lobe errors of dense tables baked at each of cfg.table_resolutions (Rusinkiewicz,
     the table package's defaults otherwise) for one material per class, sampled at the
-    quadrature points, against the same MC lobes."""
+    quadrature points, against the same MC lobes; each row names the option set
+    ("set")."""
     rows = []
     with tempfile.TemporaryDirectory(prefix="brdfgen_accuracy_") as tmp:
         for klass, case in cases_by_class.items():
@@ -419,16 +441,15 @@ def table_resolution_axis(cases_by_class, option_set, cfg, mc_cache, log=print) 
                 for theta in cfg.angles_deg:
                     r = mc_cache[(key, float(theta), cfg.samples, cfg.n_theta, cfg.n_phi)]
                     w = incident_direction(theta)
-                    lb = lobes(m, w, option_set.options)
-                    q = lobe_quadrature(w, _narrowest_alpha(m, [lb]), cfg.n_theta, cfg.n_phi,
-                                        cfg.refine)
+                    q = case_quadrature(m, w, cfg)
                     f = sample_table(ds, q.directions, np.broadcast_to(w, q.directions.shape))
                     b = q.bin_average(np.asarray(f, np.float64) * q.directions[:, 2:3])
                     errs.append(lobe_rrmse(b, r["values"], r["stderr"],
                                            q.solid_angle)["corrected"])
                     alb.append(relative_l1(np.sum(b * q.solid_angle[..., None], axis=(0, 1)),
                                            r["albedo"]))
-                rows.append({"class": klass, "case": case.name, "resolution": list(res),
+                rows.append({"set": option_set.key, "class": klass, "case": case.name,
+                             "resolution": list(res),
                              "cells": spec.n_cells, "shape": list(spec.shape),
                              "bake_seconds": bake_s, "corrected": float(np.mean(errs)),
                              "albedo_err": float(np.mean(alb)),
@@ -463,8 +484,7 @@ def lut_resolution_axis(cases_by_class, option_sets, cfg, mc_cache, log=print) -
                     energy, _ = layered_lobes(m.pack(), np.array([w[2]]), s.options.bits(),
                                               luts["fgd"], luts["tir"])
                     energy = energy[0]
-                    q = lobe_quadrature(w, _narrowest_alpha(m, [lobes(m, w)]), cfg.n_theta,
-                                        cfg.n_phi, cfg.refine)
+                    q = case_quadrature(m, w, cfg)
                     f = run(q.directions, np.ascontiguousarray(
                         np.broadcast_to(w, q.directions.shape))).astype(np.float64)
                     b = q.bin_average(f * q.directions[:, 2:3])
@@ -495,7 +515,9 @@ def _best_per_energy(choice, option_sets, energies):
     out = []
     ov = choice["overall"]
     for e in energies:
-        sets = [s for s in option_sets if s.options.energy == e]
+        # the LUT axis re-bakes the FGD / TIR LUTs of the statistical lobes
+        sets = [s for s in option_sets if s.options.energy == e
+                and s.options.lobes == "statistical"]
         if sets:
             i = pick_tradeoff([ov["times"][s.key] for s in sets],
                               [ov["errors"][s.key] for s in sets],
@@ -558,7 +580,11 @@ def run_accuracy(cfg: AccuracyConfig, output, log=print) -> dict:
     tables = []
     if cfg.table_resolutions:
         best = next(s for s in option_sets if s.key == choice["overall"]["set"])
-        tables = table_resolution_axis(representative, best, cfg, mc_cache, log)
+        # and the paper's model (the previous defaults) at the same precision: the bake
+        # time per table of both on the Pareto's other axis
+        paper = OptionSet(PAPER_DEFAULTS, best.precision)
+        for s in [best] + ([paper] if paper.key != best.key and paper.key in keys else []):
+            tables += table_resolution_axis(representative, s, cfg, mc_cache, log)
     out = {
         "config": cfg.to_json(), "device": rt.name, "availability": availability,
         "option_sets": [{"key": s.key, "model": s.model_key, **s.options.to_dict(),
