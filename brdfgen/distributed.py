@@ -113,7 +113,8 @@ def _table_state(payload: dict):
             return state
         rt = get_runtime(payload["device"])
         tk = TableKernel(rt, payload["material"], payload["spec"], payload["options"],
-                         payload["precision"], payload["luts"], payload["lobe_cache_nodes"])
+                         payload["precision"], payload["luts"], payload["lobe_cache_nodes"],
+                         calibration=payload.get("calibration"))
         # one kernel object per table: its arguments are set per launch, so launches of
         # one table from several threads of a worker take turns
         state = (rt, tk, threading.Lock())
@@ -186,7 +187,7 @@ class _TableJob:
     """One table being baked on the cluster: its resumable sink and the tasks left."""
 
     def __init__(self, client, step, spec, luts, device, device_name, chunk_bytes,
-                 memory_limit, resume, n_workers):
+                 memory_limit, resume, n_workers, calibration=None):
         from .model import TABLE_LOBE_CACHE_NODES
         from .tables import bake as tbake
         from .tables.journal import missing_ranges
@@ -198,10 +199,12 @@ class _TableJob:
                                 chunk_bytes, memory_limit, luts)
         dtype = np.dtype(out.precision)
         meta = tbake.table_file_meta(out.material, out.options, spec, out.precision,
-                                     device_name, TABLE_LOBE_CACHE_NODES)
+                                     device_name, TABLE_LOBE_CACHE_NODES,
+                                     calibration=calibration)
         # the same journal key as bake_table: a partial file resumes on either path
         key = tbake._bake_key(out.material, out.options, spec, out.format, out.precision,
-                              device_name, luts, TABLE_LOBE_CACHE_NODES)
+                              device_name, luts, TABLE_LOBE_CACHE_NODES,
+                              calibration=calibration)
         shared = None
         if out.format == "exr":
             self.sink = tbake._MemorySink(out.path, spec, dtype, meta)
@@ -224,7 +227,7 @@ class _TableJob:
         payload = {"key": key, "material": out.material, "options": out.options,
                    "spec": spec, "precision": out.precision, "device": device,
                    "luts": luts, "lobe_cache_nodes": TABLE_LOBE_CACHE_NODES,
-                   "shared": shared}
+                   "shared": shared, "calibration": calibration}
         self.payload = client.scatter([payload], hash=False)[0]
         self.finished = False
 
@@ -249,7 +252,7 @@ def bake_steps(client, steps, luts, *, device=None, chunk_bytes: int, memory_lim
     workers wrote straight into the shared temporary files}."""
     distributed = _require()
     from .io import write
-    from .scene import LutOutput, verified_spec
+    from .scene import LutOutput, output_calibration, verified_spec
     from .tables.progress import Progress
     idents = client.run(worker_identity, device)
     if not idents:
@@ -273,8 +276,11 @@ def bake_steps(client, steps, luts, *, device=None, chunk_bytes: int, memory_lim
                 continue
             packed = luts.get(out.options.luts_for(out.material))
             spec = verified_spec(out, device, packed)
+            # a calibration is computed here, on the client's device, and shipped with
+            # the table's payload (the workers only add its residual)
             tables.append(_TableJob(client, s, spec, packed, device, dev["device"],
-                                    chunk_bytes, memory_limit, resume, n_workers))
+                                    chunk_bytes, memory_limit, resume, n_workers,
+                                    output_calibration(out, device, progress)))
         queue = collections.deque((job, start, n) for job in tables for start, n in job.chunks)
         bar = Progress(sum(job.total - job.done for job in tables),
                        f"baking {len(tables)} table(s) on {n_workers} worker(s)",

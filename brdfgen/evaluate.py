@@ -55,15 +55,21 @@ def check_directions(w, name: str) -> np.ndarray:
 
 
 def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float64",
-             device: str | None = None, options=None) -> np.ndarray:
+             device: str | None = None, options=None, model: str = "analytic",
+             calibration=None) -> np.ndarray:
     """f(wi, wo) of ``material`` in 1/sr, shape (..., 3) (RGB), without the cosine.
 
     wi, wo: unit vectors (..., 3) in the surface frame (z = normal), broadcast together.
     backend: "opencl" or "numpy" (float64 reference; ``precision`` then only sets the
     output dtype).  precision: "float32" or "float64".  device: OpenCL device spec (see
     :mod:`brdfgen.cl.runtime`).  options: :class:`brdfgen.options.ModelOptions` or a dict
-    of its fields (layered stacks only).  Pairs with either direction at or below the
-    horizon give 0.
+    of its fields (layered stacks only).  model: "analytic" (the layered model) or
+    "calibrated" (the analytic model corrected by the Monte Carlo reference,
+    docs/calibrated.md); calibration: for the calibrated model, a
+    :class:`brdfgen.calibrated.Calibration` or its settings
+    (:class:`~brdfgen.calibrated.CalibrationSettings` or a dict; None: the defaults) -- it
+    is computed once per material and settings and cached on disk.  Pairs with either
+    direction at or below the horizon give 0.
     """
     from .options import ModelOptions
     material = Material.coerce(material)
@@ -71,6 +77,17 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
     if backend not in BACKENDS:
         raise InputError("backend", f"{backend!r} is not one of {', '.join(BACKENDS)}")
     dtype = precision_dtype(precision)
+    from .calibrated import check_model
+    check_model(model)
+    if model == "calibrated":
+        from .calibrated import evaluate_calibrated, resolve_calibration
+        cal = resolve_calibration(material, calibration, options, device)
+        wi, wo, shape = check_direction_pairs(wi, wo)
+        out = evaluate_calibrated(material, wi, wo, cal, options, backend, precision, device)
+        return out.astype(dtype, copy=False).reshape(shape + (3,))
+    if calibration is not None:
+        raise InputError("calibration", "only the calibrated model takes a calibration "
+                         "(model='calibrated')")
     wi, wo, shape = check_direction_pairs(wi, wo)
     if options.runs_recursion(material):
         from .layered import evaluate_layered

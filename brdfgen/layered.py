@@ -70,7 +70,7 @@ class Lobe:
 
 
 def lobes(material, w, options: ModelOptions | dict | None = None, backend: str = "numpy",
-          lut_names=None) -> list:
+          lut_names=None, model: str = "analytic", calibration=None) -> list:
     """The lobes of ``material`` for the direction that drives the recursion.
 
     w: a unit vector (3,) in the surface frame whose cosine μ0 = w·n starts the recursion:
@@ -79,11 +79,18 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     direction wo.  Returns one :class:`Lobe` per interface,
     top first.  The numpy twin computes them (the kernel runs the same recursion inside
     every evaluation).
+
+    model="calibrated" (docs/calibrated.md): the same lobes with every energy replaced by
+    what the calibration's Monte Carlo walks measured for light from w (the albedo of the
+    paths whose deepest interface is the lobe's), interpolated between incident nodes; the
+    shapes stay the analytic ones.  calibration: as for :func:`brdfgen.evaluate`.
     """
     from .evaluate import check_directions
+    from .calibrated import check_model
     from .reference.layered import layered_lobes, lobe_to_ggx
     material = Material.coerce(material)
     options = ModelOptions.coerce(options)
+    check_model(model)
     w = check_directions(w, "w").reshape(-1, 3)
     if w.shape[0] != 1:
         raise InputError("w", "give one direction (3,)")
@@ -101,4 +108,11 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
         psi = (psi + 90.0) % 180.0 - 90.0   # a lobe axis is a line: fold to [-90, 90)
         out.append(Lobe(k, energy[0, k].copy(), float(au[0, k]), float(av[0, k]), float(psi),
                         cov[0, k].copy()))
+    if model == "calibrated":
+        from .calibrated import calibrated_lobes, resolve_calibration
+        return calibrated_lobes(out, resolve_calibration(material, calibration, options),
+                                w[0])
+    if calibration is not None:
+        raise InputError("calibration", "only the calibrated model takes a calibration "
+                         "(model='calibrated')")
     return out

@@ -12,6 +12,9 @@ A scene is a TOML file of ``[materials.NAME]`` tables and ``[[outputs]]`` entrie
     parameterization = "rusinkiewicz"  # optional: rusinkiewicz | spherical
     precision = "float32"            # optional: float32 | float64
     options = { cosine = "half" }    # optional ModelOptions
+    model = "calibrated"             # optional: analytic (default) | calibrated
+    calibration = { samples = 1048576, nodes = [10, 8] }   # optional: the calibrated model's
+                                     # settings (docs/calibrated.md; defaults otherwise)
     allow_inexact_fold = false       # optional: write MERL for a non-reciprocal material
     tolerance = { rtol = 1e-3, atol = 1e-6 }   # optional: verify's tolerance across devices
 
@@ -92,7 +95,7 @@ __all__ = ["SceneError", "Scene", "TableOutput", "LutOutput", "Step", "Plan", "r
 
 SCENE_KEYS = ("materials", "outputs")
 TABLE_KEYS = ("material", "kind", "format", "resolution", "path", "parameterization",
-              "precision", "options", "allow_inexact_fold", "tolerance")
+              "precision", "options", "allow_inexact_fold", "tolerance", "model", "calibration")
 LUT_KEYS = ("kind", "lut", "format", "resolution", "samples", "path", "tolerance")
 #: Formats a LUT can be written in (brdfgen.io; MERL's layout holds tables only).
 LUT_FORMATS = ("exr", "npy", "merl4d")
@@ -189,6 +192,8 @@ class TableOutput:
     resolution: list | None = None
     allow_inexact_fold: bool = False
     tolerance: dict | None = None
+    model: str = "analytic"
+    calibration: object = None      # CalibrationSettings of the calibrated model
     kind: str = field(default="table", init=False)
 
     @property
@@ -210,10 +215,19 @@ class TableOutput:
                 "format": self.format, "resolution": self.resolution,
                 "parameterization": self.parameterization, "precision": self.precision,
                 "options": self.options.to_dict(),
-                "allow_inexact_fold": self.allow_inexact_fold}
+                "allow_inexact_fold": self.allow_inexact_fold, **self.model_recipe()}
+
+    def model_recipe(self) -> dict:
+        """The recipe's model entries: {} for the analytic model, else the model and the
+        calibration settings."""
+        if self.model == "analytic":
+            return {}
+        return {"model": self.model, "calibration": self.calibration.to_dict()}
 
     def describe(self) -> str:
         text = f"{self.format}, {self.spec.describe()}, {self.precision}"
+        if self.model == "calibrated":
+            text += f", calibrated ({self.calibration.describe()})"
         if self.spec.is_isotropic and self.resolution is not None and len(self.resolution) == 4:
             azimuth = "phi_h" if self.parameterization == "rusinkiewicz" else "phi_i"
             text += f" ({self.name} is isotropic: {azimuth} dropped)"
@@ -289,12 +303,16 @@ def content_parts(out) -> dict:
     re-bake reports as its reason)."""
     if isinstance(out, TableOutput):
         m = out.material
-        return {"material": _sha({"layers": m.to_dict()["layers"],
-                                  "packed": m.pack().tobytes().hex()}),
-                "spec": _sha({"spec": out.spec.to_json(), "format": out.format}),
-                "options": _sha(out.options.to_dict()),
-                "precision": out.precision,
-                "code": _sha(code_identity(bool(out.options.luts_for(out.material))))}
+        parts = {"material": _sha({"layers": m.to_dict()["layers"],
+                                   "packed": m.pack().tobytes().hex()}),
+                 "spec": _sha({"spec": out.spec.to_json(), "format": out.format}),
+                 "options": _sha(out.options.to_dict()),
+                 "precision": out.precision,
+                 "code": _sha(code_identity(bool(out.options.luts_for(out.material))))}
+        if out.model != "analytic":
+            from .calibrated.cache import code_digest
+            parts["model"] = _sha({**out.model_recipe(), "code": code_digest()})
+        return parts
     lut = out.spec.to_json() if out.spec is not None else {"name": out.name,
                                                               "params": out.params}
     return {"lut": _sha({"lut": lut, "format": out.format}),
@@ -548,6 +566,7 @@ def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, m
         options = ModelOptions.from_dict(opts)
     except InputError as exc:
         raise _rekey(file, where, exc) from None
+    model, calibration = _model_entry(file, entry, where)
     needed = options.luts_for(material)
     if needed and _model_lut_functions() is None:
         raise SceneError(file, f"{where}.options.energy", f"{options.energy!r} needs the "
@@ -574,7 +593,27 @@ def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, m
     _check_writable(file, path, f"{where}.path")
     return TableOutput(i, material, spec, fmt, path, options, precision, param,
                        list(resolution) if resolution is not None else None, inexact,
-                       tolerance)
+                       tolerance, model, calibration)
+
+
+def _model_entry(file, entry, where):
+    """(model, CalibrationSettings or None) of a table output: ``model`` (default
+    "analytic") and, for the calibrated model, its ``calibration`` table of settings."""
+    from .calibrated import MODELS, CalibrationSettings
+    model = _string(file, entry, "model", where, required=False, choices=MODELS) or "analytic"
+    cal = entry.get("calibration")
+    if model == "analytic":
+        if cal is not None:
+            raise SceneError(file, f"{where}.calibration", "only model = 'calibrated' takes "
+                             "calibration settings")
+        return model, None
+    if cal is not None and not isinstance(cal, dict):
+        raise SceneError(file, f"{where}.calibration", f"expected a table of calibration "
+                         f"settings (samples, nodes, bins, seed), got {cal!r}")
+    try:
+        return model, CalibrationSettings.from_dict(cal or {})
+    except InputError as exc:
+        raise _rekey(file, where, exc) from None
 
 
 def _lut_output(file, entry, i, root, allow_outside):
@@ -967,10 +1006,20 @@ class _ModelLuts:
 
 def verified_spec(out: TableOutput, device=None, luts=None) -> TableSpec:
     """The output's spec with every symmetry checked numerically on the device (the one
-    bake_table writes)."""
+    bake_table writes) -- of the calibrated model for a calibrated output (its calibration
+    is computed, or read from the cache, first)."""
     return table_spec(out.material, out.resolution, out.parameterization, out.options,
                       format=out.format, allow_inexact_fold=out.allow_inexact_fold,
-                      device=device, luts=luts)
+                      device=device, luts=luts, calibration=output_calibration(out, device))
+
+
+def output_calibration(out: TableOutput, device=None, progress: bool = True):
+    """The brdfgen.calibrated.Calibration of a calibrated table output (None for the
+    analytic model): computed once per material, options and settings, then cached."""
+    if out.model == "analytic":
+        return None
+    from .calibrated import calibrate
+    return calibrate(out.material, out.calibration, out.options, device, progress)
 
 
 def bake_lut_dataset(out: LutOutput, device=None):
@@ -1195,7 +1244,8 @@ def _bake_scene(plan, device, chunk_bytes, memory_limit, progress, resume, clien
                 spec = verified_spec(out, device, packed)
                 r = bake_table(out.material, spec, out.path, out.format, out.options,
                                out.precision, device, chunk_bytes, progress, resume=resume,
-                               luts=packed, memory_limit=memory_limit)
+                               luts=packed, memory_limit=memory_limit, model=out.model,
+                               calibration=output_calibration(out, device, progress))
                 detail = f", {r.cells} cells" + (f", resumed {r.resumed_cells}"
                                                  if r.resumed_cells else "")
                 done(s, time.perf_counter() - t, ident,
@@ -1261,6 +1311,7 @@ def output_from_recipe(entry: dict, path: Path, file: str):
         name = mat.pop("name", "material")
         material = Material.from_dict(mat, name=name)
         options = ModelOptions.from_dict(recipe.get("options"))
+        model, calibration = _model_entry(file, recipe, f"{key}.recipe")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             spec = table_spec(material, recipe.get("resolution"),
@@ -1274,7 +1325,7 @@ def output_from_recipe(entry: dict, path: Path, file: str):
                        recipe.get("precision", "float32"),
                        recipe.get("parameterization", "rusinkiewicz"),
                        recipe.get("resolution"), recipe.get("allow_inexact_fold", False),
-                       entry.get("tolerance"))
+                       entry.get("tolerance"), model, calibration)
 
 
 def _rebake(out, folder: Path, device, progress: bool) -> Path:
@@ -1285,7 +1336,8 @@ def _rebake(out, folder: Path, device, progress: bool) -> Path:
         packed = _ModelLuts().get(out.options.luts_for(out.material))
         spec = verified_spec(out, device, packed)
         bake_table(out.material, spec, path, out.format, out.options, out.precision, device,
-                   progress=progress, resume=False, luts=packed)
+                   progress=progress, resume=False, luts=packed, model=out.model,
+                   calibration=output_calibration(out, device, progress))
     else:
         _call_bake_lut(out, path, device)
     return path

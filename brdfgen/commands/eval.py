@@ -7,8 +7,10 @@ def run(args) -> int:
     from ..material import Material
     from ..sweep import evaluate_sweep
     material = Material.from_toml(args.scene, args.material)
+    from .plot import parse_calibration
     rows = evaluate_sweep(material, args.theta_i, args.phi_i, args.theta_o, args.phi_o,
-                          backend=args.backend, precision=args.precision, device=args.device)
+                          backend=args.backend, precision=args.precision, device=args.device,
+                          model=args.model, calibration=parse_calibration(args.calibration))
     head = f"# {material.name}"
     print(f"{head}: {material.description}" if material.description else head)
     print("# theta_i  phi_i  theta_o  phi_o   f_R [1/sr]     f_G [1/sr]     f_B [1/sr]")
@@ -29,4 +31,6 @@ def register(sub):
     p.add_argument("--phi-o", type=float, nargs="+", default=[180.0], help="degrees")
     p.add_argument("--backend", choices=("opencl", "numpy"), default="opencl")
     p.add_argument("--precision", choices=("float32", "float64"), default="float64")
+    from .plot import add_model_arguments
+    add_model_arguments(p)
     p.set_defaults(func=run)

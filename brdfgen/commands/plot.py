@@ -24,6 +24,25 @@ def parse_options(pairs) -> dict | None:
     return out
 
 
+def parse_calibration(pairs) -> dict | None:
+    """``--calibration KEY=VALUE`` pairs → calibration settings (docs/calibrated.md):
+    integers, or comma-separated integers for lists (nodes=10,8)."""
+    if not pairs:
+        return None
+    out = {}
+    for p in pairs:
+        if "=" not in p:
+            raise InputError("calibration", f"{p!r}: expected KEY=VALUE, e.g. samples=1048576")
+        k, v = (x.strip() for x in p.split("=", 1))
+        try:
+            vals = [int(x) for x in v.split(",")]
+        except ValueError:
+            raise InputError(f"calibration.{k}", f"{v!r}: expected an integer or integers "
+                             "separated by commas") from None
+        out[k] = vals if "," in v else vals[0]
+    return out
+
+
 def sources_from_args(args, reference_too: bool):
     """The plot sources named by SOURCE arguments and --material names: for a scene file
     each named material (analytic, then its Monte Carlo reference when asked), for a
@@ -37,7 +56,9 @@ def sources_from_args(args, reference_too: bool):
             for name in names:
                 common = dict(options=options, device=args.device)
                 if not getattr(args, "reference_only", False):
-                    out.append(load_source(s, name, **common))
+                    out.append(load_source(s, name, model=getattr(args, "model", "analytic"),
+                                           calibration=parse_calibration(
+                                               getattr(args, "calibration", None)), **common))
                 if reference_too or getattr(args, "reference_only", False):
                     out.append(load_source(s, name, reference=True, samples=args.samples,
                                            seed=args.seed, **common))
@@ -110,8 +131,18 @@ def _add_source(p, what="scene file (.toml) or table file (.binary, .brdf4d, .ex
                    help="material name(s) in a scene file (optional if it has one)")
     p.add_argument("--option", action="append", default=None, metavar="KEY=VALUE",
                    help="analytic model option (energy, s_mode, cosine, exact_top)")
+    add_model_arguments(p)
     p.add_argument("--method", choices=("linear", "nearest"), default="linear",
                    help="table interpolation")
+
+
+def add_model_arguments(p) -> None:
+    """--model and --calibration of the commands that evaluate a material."""
+    p.add_argument("--model", choices=("analytic", "calibrated"), default="analytic",
+                   help="analytic layered model, or calibrated by the Monte Carlo reference "
+                   "(docs/calibrated.md; computed once per material, then cached)")
+    p.add_argument("--calibration", action="append", default=None, metavar="KEY=VALUE",
+                   help="calibrated model setting: samples=N, nodes=NT,NP, bins=NH,NP, seed=S")
 
 
 def register(sub):

@@ -4,7 +4,7 @@ table (docs/plots.md).  Argument handling only; the work is in :mod:`brdfgen.plo
 from __future__ import annotations
 
 from ..errors import InputError
-from .plot import sources_from_args
+from .plot import add_model_arguments, sources_from_args
 
 
 def environment_arg(text):
@@ -58,6 +58,7 @@ def register(sub):
     p.add_argument("--seed", type=int, default=0, help="sample-set rotation / Monte Carlo key")
     p.add_argument("--option", action="append", default=None, metavar="KEY=VALUE",
                    help="analytic model option (energy, s_mode, cosine, exact_top)")
+    add_model_arguments(p)
     p.add_argument("--method", choices=("linear", "nearest"), default="linear",
                    help="table interpolation")
     p.add_argument("--light", type=float, nargs=3, default=(-1.0, 1.0, 2.0),

@@ -1,5 +1,6 @@
-"""What a plot shows: a BRDF given by a material (the analytic model or the Monte Carlo
-reference) or by a baked table, behind one interface.
+"""What a plot shows: a BRDF given by a material (the analytic model, the calibrated model
+of docs/calibrated.md, or the Monte Carlo reference) or by a baked table, behind one
+interface.
 
 Every source has ``evaluate(wi, wo)`` → f (..., 3) in 1/sr (RGB, no cosine; DESIGN.md §1)
 for unit vectors (..., 3) in the surface frame, and a ``label``.  :func:`load_source`
@@ -27,7 +28,8 @@ SCENE_SUFFIXES = (".toml",)
 
 
 class Source(abc.ABC):
-    """Base of the plot sources.  ``kind``: "analytic", "reference" or "table";
+    """Base of the plot sources.  ``kind``: "analytic", "calibrated", "reference" or
+    "table";
     ``material``: the stack (None for tables); ``label``: a short caption."""
 
     kind = "source"
@@ -41,7 +43,10 @@ class Source(abc.ABC):
 
 @dataclass(eq=False)
 class AnalyticSource(Source):
-    """The analytic layered model (:func:`brdfgen.evaluate`) of ``material``."""
+    """The analytic layered model (:func:`brdfgen.evaluate`) of ``material``, or with
+    model="calibrated" its calibrated model (``calibration``: a
+    brdfgen.calibrated.Calibration or its settings; computed, or read from the cache, when
+    the source is made)."""
 
     material: Material
     options: object = None
@@ -49,19 +54,30 @@ class AnalyticSource(Source):
     precision: str = "float64"
     device: str | None = None
     label: str = ""
+    model: str = "analytic"
+    calibration: object = None
     kind: str = field(default="analytic", init=False)
 
     def __post_init__(self):
+        from ..calibrated import check_model
         from ..options import ModelOptions
         if not isinstance(self.options, ModelOptions):
             self.options = ModelOptions.from_dict(self.options)
-        self.label = self.label or f"{self.material.name} (analytic)"
+        self.kind = check_model(self.model)
+        if self.model == "calibrated":
+            from ..calibrated import resolve_calibration
+            self.calibration = resolve_calibration(self.material, self.calibration,
+                                                   self.options, self.device)
+        elif self.calibration is not None:
+            raise InputError("calibration", "only the calibrated model takes a calibration")
+        self.label = self.label or f"{self.material.name} ({self.model})"
 
     def evaluate(self, wi, wo) -> np.ndarray:
         from ..evaluate import evaluate
         return np.asarray(evaluate(self.material, wi, wo, backend=self.backend,
                                    precision=self.precision, device=self.device,
-                                   options=self.options), np.float64)
+                                   options=self.options, model=self.model,
+                                   calibration=self.calibration), np.float64)
 
 
 @dataclass(eq=False)
@@ -158,19 +174,23 @@ def _scene_material(path: Path, name: str | None) -> Material:
 
 def load_source(source, material: str | None = None, *, reference: bool = False,
                 samples: int = 256, seed: int = 0, options=None, device: str | None = None,
-                method: str = "linear") -> Source:
+                method: str = "linear", model: str = "analytic",
+                calibration=None) -> Source:
     """Resolve a SOURCE: a path to a scene file (``.toml``; ``material`` names one of its
     materials, optional when it has just one) or to a table file (merl ``.binary``,
     merl4d, exr, npy).  A material gives the analytic model, or with ``reference`` the
     Monte Carlo reference at ``samples`` walks per pair and ``seed``; options: the
-    analytic model's :class:`~brdfgen.options.ModelOptions` (or dict).  method: table
-    interpolation ("linear" | "nearest").  Also accepts a Material, a Dataset or a Source.
+    analytic model's :class:`~brdfgen.options.ModelOptions` (or dict); model: "analytic"
+    or "calibrated" (docs/calibrated.md) with ``calibration`` its settings (dict) or a
+    Calibration.  method: table interpolation ("linear" | "nearest").  Also accepts a
+    Material, a Dataset or a Source.
     """
     if isinstance(source, Source):
         return source
     if isinstance(source, (Material, dict)):
         m = source if isinstance(source, Material) else Material.from_dict(source)
-        return _material_source(m, reference, samples, seed, options, device)
+        return _material_source(m, reference, samples, seed, options, device, model,
+                                calibration)
     from ..io.dataset import Dataset
     if isinstance(source, Dataset):
         return TableSource(source, method=method)
@@ -180,7 +200,8 @@ def load_source(source, material: str | None = None, *, reference: bool = False,
     path = Path(source)
     if path.suffix.lower() in SCENE_SUFFIXES:
         m = _scene_material(path, material)
-        return _material_source(m, reference, samples, seed, options, device)
+        return _material_source(m, reference, samples, seed, options, device, model,
+                                calibration)
     if not path.is_file():
         raise InputError("source", f"{path}: file not found")
     if material is not None:
@@ -198,13 +219,15 @@ def load_source(source, material: str | None = None, *, reference: bool = False,
     return TableSource(ds, method=method, path=str(path))
 
 
-def _material_source(m, reference, samples, seed, options, device) -> Source:
+def _material_source(m, reference, samples, seed, options, device, model="analytic",
+                     calibration=None) -> Source:
     if reference:
         if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) \
                 or samples < 2:
             raise InputError("samples", f"must be an integer >= 2, got {samples!r}")
         return ReferenceSource(m, samples=int(samples), seed=seed, device=device)
-    return AnalyticSource(m, options=options, device=device)
+    return AnalyticSource(m, options=options, device=device, model=model,
+                          calibration=calibration)
 
 
 def as_source(obj) -> Source:

@@ -145,21 +145,27 @@ def check_bake(material: Material, spec: TableSpec, format: str, options: ModelO
 
 def table_file_meta(material: Material, options: ModelOptions, spec: TableSpec,
                     precision: str, device: str, lobe_cache_nodes: int = 0,
-                    evaluation: str = "auto") -> dict:
+                    evaluation: str = "auto", calibration=None) -> dict:
     """The metadata every baked table file carries.  evaluation: "rows" (exact lobes at
     the table's θd samples) or "cells" (the lobe cache of lobe_cache_nodes nodes, 0 = the
-    exact recursion per cell), brdfgen.tables.kernel."""
+    exact recursion per cell), brdfgen.tables.kernel.  calibration: the
+    brdfgen.calibrated.Calibration of a calibrated table (model "calibrated", its settings
+    and content key recorded), None for the analytic model."""
     if evaluation == "auto":
         evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
-    return {"material": {"name": material.name, **material.to_dict()},
+    meta = {"material": {"name": material.name, **material.to_dict()},
             "options": options.to_dict(), "brdfgen_version": __version__,
             "precision": precision, "device": device, "table": spec.table_meta(),
             "evaluation": evaluation,
-            "lobe_cache_nodes": int(lobe_cache_nodes) if evaluation == "cells" else 0}
+            "lobe_cache_nodes": int(lobe_cache_nodes) if evaluation == "cells" else 0,
+            "model": "analytic" if calibration is None else "calibrated"}
+    if calibration is not None:
+        meta["calibration"] = {**calibration.settings.to_dict(), "key": calibration.key}
+    return meta
 
 
 def _bake_key(material, options, spec, format, precision, device, luts,
-              lobe_cache_nodes=0, evaluation="auto") -> str:
+              lobe_cache_nodes=0, evaluation="auto", calibration=None) -> str:
     from ..cl.runtime import kernels_digest
     if evaluation == "auto":
         evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
@@ -169,6 +175,7 @@ def _bake_key(material, options, spec, format, precision, device, luts,
                          "device": device, "version": __version__,
                          "lobe_cache_nodes": int(lobe_cache_nodes),
                          "evaluation": evaluation,
+                         "calibration": None if calibration is None else calibration.key,
                          "kernels": kernels_digest()}, sort_keys=True).encode())
     for name in sorted(luts or {}):
         h.update(name.encode())
@@ -358,7 +365,8 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
                device=None, chunk_bytes: int = DEFAULT_CHUNK_BYTES, progress: bool = True,
                *, resume: bool = True, luts=None, memory_limit: int = IN_MEMORY_LIMIT,
                allow_inexact_fold: bool = False,
-               lobe_cache_nodes: int | None = None, evaluation: str = "auto") -> BakeResult:
+               lobe_cache_nodes: int | None = None, evaluation: str = "auto",
+               model: str = "analytic", calibration=None) -> BakeResult:
     """Bake ``material``'s dense table into ``path``.
 
     spec: a :class:`TableSpec` (:func:`brdfgen.tables.table_spec`; None: the default spec
@@ -376,6 +384,10 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     cell); recorded in the file's metadata.
     evaluation: "auto" (brdfgen.tables.kernel.table_evaluation), or "rows" / "cells" to
     force one (benchmarks); recorded in the file's metadata.
+    model: "analytic" or "calibrated" (docs/calibrated.md: the analytic table plus the
+    calibration's residual, added on the device chunk by chunk); calibration: for the
+    calibrated model, a brdfgen.calibrated.Calibration or its settings (computed or read
+    from the cache first, with its own progress bar).
     Values are f in 1/sr without the cosine; cells with a direction at or below the
     horizon hold −1 (no value).
     """
@@ -391,24 +403,33 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     if format not in FORMATS:
         raise InputError("format", f"{format!r} is not one of {', '.join(FORMATS)}")
     luts = model_luts(options, luts, material)
+    from ..calibrated import check_model
+    check_model(model)
+    cal = None
+    if model == "calibrated":
+        from ..calibrated import resolve_calibration
+        cal = resolve_calibration(material, calibration, options, device, progress)
+    elif calibration is not None:
+        raise InputError("calibration", "only the calibrated model takes a calibration "
+                         "(model='calibrated')")
     if spec is None:
         spec = table_spec(material, options=options, format=format, device=device,
-                          luts=luts, allow_inexact_fold=allow_inexact_fold)
+                          luts=luts, allow_inexact_fold=allow_inexact_fold, calibration=cal)
     path = Path(path)
     plan = check_bake(material, spec, format, options, precision, chunk_bytes, memory_limit,
                       luts)
     rt = get_runtime(device)
     dtype = rt.check_precision(precision)
     table_kernel = TableKernel(rt, material, spec, options, precision, luts, lobe_cache_nodes,
-                               evaluation)
+                               evaluation, calibration=cal)
     evaluation = table_kernel.evaluation
     meta = table_file_meta(material, options, spec, precision, rt.name, lobe_cache_nodes,
-                           evaluation)
+                           evaluation, cal)
     if format == "exr":
         sink = _MemorySink(path, spec, dtype, meta)
     else:
         key = _bake_key(material, options, spec, format, precision, rt.name, luts,
-                        lobe_cache_nodes, evaluation)
+                        lobe_cache_nodes, evaluation, cal)
         sink = _SINKS[format](path, key, spec, dtype, meta, resume)
 
     n_cells = spec.n_cells

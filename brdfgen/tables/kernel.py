@@ -17,6 +17,10 @@ Two evaluations:
 A row evaluation computes whole rows: a chunk [start, start + n) that does not start or
 end on a row boundary is computed from the rows that cover it, and ``enqueue`` returns
 where cell ``start`` lies in the output buffers.
+
+The calibrated model (docs/calibrated.md) bakes through either evaluation: after it, the
+kernel ``table_add_calibration`` (kernels/calibrated.cl) adds the calibration's residual
+to the chunk's cells in place, on the device.
 """
 
 from __future__ import annotations
@@ -54,7 +58,7 @@ class TableKernel:
 
     def __init__(self, rt, material: Material, spec: TableSpec, options: ModelOptions,
                  precision: str, luts=None, lobe_cache_nodes: int = 0,
-                 evaluation: str = "auto", fast_math: bool = False):
+                 evaluation: str = "auto", fast_math: bool = False, calibration=None):
         if evaluation == "auto":
             evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
         if evaluation not in EVALUATIONS:
@@ -77,6 +81,12 @@ class TableKernel:
             self.kernel = rt.kernel("bake_table.cl", "bake_table_rows", precision,
                                     fast_math=fast_math)
             self.fixed = self._row_args(rt, material, options, precision, luts, trig)
+        self.correction = None
+        if calibration is not None:
+            self.correction = (rt.kernel("calibrated.cl", "table_add_calibration", precision),
+                               [np.int32(spec.param_code)] + [np.uint32(n) for n in self.sizes]
+                               + [self._buffer(rt, trig),
+                                  self._buffer(rt, calibration.pack().astype(self.dtype))])
 
     def _buffer(self, rt, host):
         import pyopencl as cl
@@ -129,11 +139,20 @@ class TableKernel:
         if self.evaluation == "cells":
             self.kernel(self.queue, (n,), None, np.uint32(start), np.int32(n), *self.fixed,
                         *out)
+            self._correct(start, n, out)
             return 0
         r0, r1 = start // self.row, -(-(start + n) // self.row)
         self.kernel(self.queue, (r1 - r0,), None, np.uint32(r0), np.uint32(r1 - r0),
                     *self.fixed, *out)
+        self._correct(r0 * self.row, (r1 - r0) * self.row, out)
         return start - r0 * self.row
+
+    def _correct(self, first: int, n: int, out) -> None:
+        """The calibrated model's residual added to buffer cells 0 .. n - 1, which hold
+        table cells first .. first + n - 1."""
+        if self.correction is not None:
+            kernel, fixed = self.correction
+            kernel(self.queue, (n,), None, np.uint32(first), np.uint32(n), *fixed, *out)
 
     def chunk_cells(self, cells_per_chunk: int) -> int:
         """cells_per_chunk rounded down to whole rows (:func:`row_chunk_cells`)."""

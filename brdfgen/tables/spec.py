@@ -181,20 +181,26 @@ def model_luts(options: ModelOptions, luts=None, material: Material | None = Non
     return layered_luts(options, material)
 
 
-def _device_brdf(material, options, wi, wo, device, precision, luts=None):
+def _device_brdf(material, options, wi, wo, device, precision, luts=None, calibration=None):
     from ..cl.launch import run_pairs_kernel
     from ..cl.runtime import get_runtime
     from ..model import material_kernel_args
+    if calibration is not None:
+        from ..calibrated.model import run_calibrated
+        return run_calibrated(material, options, calibration.pack(), wi, wo, precision,
+                              device)
     rt = get_runtime(device)
     args = material_kernel_args(material, options, rt, precision, luts)
     return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision, device)
 
 
 def verify_symmetries(material: Material, options=None, symmetries=None, device=None,
-                      n: int = 384, seed: int = 20240607, luts=None) -> dict:
+                      n: int = 384, seed: int = 20240607, luts=None,
+                      calibration=None) -> dict:
     """Largest relative deviation max|f(T x) − f(x)| / max|f(x)| of each symmetry over
     ``n`` pairs (:func:`symmetry_test_pairs`), from the device evaluation of the material
-    with these options (float64 when the device has it).  Returns name -> deviation."""
+    with these options (float64 when the device has it), or of its calibrated model with
+    ``calibration`` (a brdfgen.calibrated.Calibration).  Returns name -> deviation."""
     from ..cl.runtime import get_runtime
     options = _options(options)
     symmetries = table_symmetries(material, options) if symmetries is None else symmetries
@@ -203,22 +209,23 @@ def verify_symmetries(material: Material, options=None, symmetries=None, device=
     luts = model_luts(options, luts, material)
     rng = np.random.default_rng(seed)
     wi, wo = symmetry_test_pairs(rng, n)
-    base = _device_brdf(material, options, wi, wo, device, precision, luts)
+    base = _device_brdf(material, options, wi, wo, device, precision, luts, calibration)
     scale = max(float(np.max(np.abs(base))), 1e-30)
     out = {}
     for name in symmetries:
         angle = rng.uniform(0.0, TWO_PI, n) if name == "isotropy" else None
         ti, to = symmetry_transform(name, wi, wo, angle)
-        got = _device_brdf(material, options, ti, to, device, precision, luts)
+        got = _device_brdf(material, options, ti, to, device, precision, luts, calibration)
         out[name] = float(np.max(np.abs(got - base)) / scale)
     return out
 
 
-def _verified(material, options, claims, device, luts) -> tuple:
+def _verified(material, options, claims, device, luts, calibration=None) -> tuple:
     from ..cl.runtime import get_runtime
     if not claims:
         return claims
-    dev = verify_symmetries(material, options, claims, device, luts=luts)
+    dev = verify_symmetries(material, options, claims, device, luts=luts,
+                            calibration=calibration)
     tol = SYMMETRY_TOLERANCE["float64" if get_runtime(device).has_fp64 else "float32"]
     kept = []
     for name in claims:
@@ -367,14 +374,16 @@ def _resolution(resolution, isotropic: bool, parameterization: str, name: str) -
 
 def table_spec(material: Material, resolution=None, parameterization: str = "rusinkiewicz",
                options=None, *, format: str | None = None, allow_inexact_fold: bool = False,
-               verify: bool = True, device=None, luts=None) -> TableSpec:
+               verify: bool = True, device=None, luts=None, calibration=None) -> TableSpec:
     """The spec of ``material``'s dense table.
 
     resolution: sample counts in the parameterisation's axis order — 4 for an anisotropic
     material, 3 (or 4, the azimuth entry then ignored) for an isotropic one, whose table
     drops φh / φi; default :func:`default_resolution`.  format: "merl" enforces MERL's
     fixed layout (isotropic, rusinkiewicz, 90 × 90 × 180, φd ∈ [0, π)).  verify: check
-    every symmetry numerically on the device before folding by it.
+    every symmetry numerically on the device before folding by it -- of the calibrated
+    model when ``calibration`` (a brdfgen.calibrated.Calibration) is given: it has the
+    analytic model's symmetries by construction (docs/calibrated.md).
     """
     if not isinstance(material, Material):
         raise InputError("material", f"expected a brdfgen.Material, got "
@@ -384,7 +393,8 @@ def table_spec(material: Material, resolution=None, parameterization: str = "rus
                          f"{', '.join(PARAMETERIZATIONS)}")
     options = _options(options)
     claims = table_symmetries(material, options)
-    syms = _verified(material, options, claims, device, luts) if verify else claims
+    syms = _verified(material, options, claims, device, luts, calibration) if verify \
+        else claims
     iso = "isotropy" in syms
     inexact = ()
     if format == "merl":

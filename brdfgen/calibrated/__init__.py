@@ -1,0 +1,31 @@
+"""The calibrated model: the analytic layered model corrected by what the Monte Carlo
+reference measures for the same material (docs/calibrated.md).
+
+``brdfgen.evaluate(material, wi, wo, model="calibrated", calibration=...)`` and
+``brdfgen.lobes(material, w, model="calibrated")`` use it; :func:`calibrate` computes (or
+reads from the on-disk cache) the :class:`Calibration` of a material for given
+:class:`CalibrationSettings`.
+"""
+
+from .build import calibrate, resolve_calibration
+from .cache import cache_dir, cache_path, calibration_key
+from .model import calibrated_lobes, evaluate_calibrated
+from .settings import DEFAULT_BINS, DEFAULT_NODES, DEFAULT_SAMPLES, CalibrationSettings, \
+    theta_nodes_deg
+from .table import Calibration
+
+__all__ = ["calibrate", "resolve_calibration", "Calibration", "CalibrationSettings",
+           "evaluate_calibrated", "calibrated_lobes", "cache_dir", "cache_path",
+           "calibration_key", "theta_nodes_deg", "MODELS", "DEFAULT_SAMPLES",
+           "DEFAULT_NODES", "DEFAULT_BINS", "check_model"]
+
+#: The models of ``brdfgen.evaluate`` / ``lobes`` / scene outputs.
+MODELS = ("analytic", "calibrated")
+
+
+def check_model(model) -> str:
+    """``model`` validated against :data:`MODELS` (InputError naming ``model``)."""
+    from ..errors import InputError
+    if model not in MODELS:
+        raise InputError("model", f"{model!r} is not one of {', '.join(MODELS)}")
+    return model

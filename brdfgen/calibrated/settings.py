@@ -1,0 +1,138 @@
+"""Settings of a calibration (docs/calibrated.md): how many Monte Carlo walks, at which
+incident-direction nodes, binned how finely.
+
+In Python they are :class:`CalibrationSettings` or a dict of its fields; in a scene output
+``calibration = { samples = 1048576, nodes = [10, 8] }``.  Every value is checked at the
+boundary: out of range → :class:`brdfgen.InputError` naming ``calibration.<field>``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["CalibrationSettings", "DEFAULT_SAMPLES", "DEFAULT_NODES", "DEFAULT_BINS",
+           "DEFAULT_SEED", "THETA_MAX_DEG", "WALK_BLOCK", "theta_nodes_deg"]
+
+#: Walks per incident node (the benchmark's pick, docs/calibrated.md "Choosing the
+#: settings").
+DEFAULT_SAMPLES = 1 << 20
+#: (θ nodes, φ nodes over [0, π)); φ nodes only for anisotropic stacks.
+DEFAULT_NODES = (10, 8)
+#: Half-vector bins (θh on the sqrt-like warp, φh over [0, 2π)).
+DEFAULT_BINS = (16, 32)
+#: Key of the calibration walks' Philox stream (any 64-bit value; the Philox tag keeps
+#: them apart from the reference estimators' streams whatever the seed).
+DEFAULT_SEED = 0
+#: The last incident θ node: walks start 2° above the horizon, and the residual is held
+#: constant (in cos θ) beyond it.
+THETA_MAX_DEG = 88.0
+#: Walks are reduced in canonical blocks (brdfgen.montecarlo.RECORD_BLOCK), so a node's
+#: sample count is a whole number of blocks.
+WALK_BLOCK = 4096
+
+_LIMITS = {"samples": (WALK_BLOCK, 1 << 30), "theta_nodes": (2, 64), "phi_nodes": (1, 64),
+           "theta_bins": (1, 128), "phi_bins": (1, 256)}
+_FIELDS = ("samples", "nodes", "bins", "seed")
+
+
+#: θ nodes crowd toward grazing light, where the residual changes fastest:
+#: θ_k = θ_max (1 − (1 − k/(n − 1))^NODE_WARP).
+NODE_WARP = 1.5
+
+
+def theta_nodes_deg(n: int, warp: float | None = None) -> np.ndarray:
+    """The n incident polar angles (degrees, ascending, 0 … THETA_MAX_DEG) of the θ nodes:
+    θ_k = θ_max (1 − (1 − k/(n − 1))^warp), warp = NODE_WARP by default (1: uniform)."""
+    t = np.linspace(0.0, 1.0, n)
+    return THETA_MAX_DEG * (1.0 - (1.0 - t) ** (NODE_WARP if warp is None else warp))
+
+
+def _int(value, name, lo, hi):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InputError(name, f"expected an integer, got {type(value).__name__} {value!r}")
+    v = int(value)
+    if not lo <= v <= hi:
+        raise InputError(name, f"{v} is out of range: must be >= {lo} and <= {hi}")
+    return v
+
+
+def _pair(value, name, first, second):
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+        raise InputError(name, f"expected a list of 2 integers, got {value!r}")
+    return (_int(value[0], f"{name}[0]", *_LIMITS[first]),
+            _int(value[1], f"{name}[1]", *_LIMITS[second]))
+
+
+@dataclass(frozen=True)
+class CalibrationSettings:
+    """samples: Monte Carlo walks per incident node, a multiple of 4096 in
+    [4096, 2^30].  nodes: (θ nodes in [2, 64], φ nodes in [1, 64]) -- θ uniform over
+    0 … 88°, φ uniform over [0, π) (the half turn gives [π, 2π)); isotropic stacks use one
+    φ node whatever is asked.  bins: (θh bins in [1, 128], φh bins in [1, 256]) of the
+    half vector at each node.  seed: the walks' 64-bit Philox key."""
+
+    samples: int = DEFAULT_SAMPLES
+    nodes: tuple = DEFAULT_NODES
+    bins: tuple = DEFAULT_BINS
+    seed: int = DEFAULT_SEED
+
+    def __post_init__(self):
+        s = _int(self.samples, "calibration.samples", *_LIMITS["samples"])
+        if s % WALK_BLOCK:
+            raise InputError("calibration.samples", f"{s} is not a multiple of {WALK_BLOCK} "
+                             "(walks are reduced in blocks of 4096)")
+        object.__setattr__(self, "samples", s)
+        object.__setattr__(self, "nodes", _pair(self.nodes, "calibration.nodes",
+                                                "theta_nodes", "phi_nodes"))
+        object.__setattr__(self, "bins", _pair(self.bins, "calibration.bins",
+                                               "theta_bins", "phi_bins"))
+        object.__setattr__(self, "seed", _int(self.seed, "calibration.seed", 0,
+                                              (1 << 64) - 1))
+
+    @classmethod
+    def coerce(cls, settings) -> "CalibrationSettings":
+        """None (the defaults), a dict of fields, or CalibrationSettings."""
+        if settings is None:
+            return cls()
+        if isinstance(settings, cls):
+            return settings
+        if isinstance(settings, dict):
+            return cls.from_dict(settings)
+        raise InputError("calibration", f"expected calibration settings (a table of "
+                         f"{', '.join(_FIELDS)}), got {type(settings).__name__}")
+
+    @classmethod
+    def from_dict(cls, d) -> "CalibrationSettings":
+        d = dict(d or {})
+        for k in d:
+            if k not in _FIELDS:
+                raise InputError(f"calibration.{k}", f"unknown setting; valid: "
+                                 f"{', '.join(_FIELDS)}")
+        return cls(**d)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["nodes"], d["bins"] = list(self.nodes), list(self.bins)
+        return d
+
+    def phi_nodes(self, isotropic: bool) -> int:
+        """φ nodes the material uses: 1 for an isotropic stack."""
+        return 1 if isotropic else self.nodes[1]
+
+    def walked_nodes(self, isotropic: bool) -> int:
+        """Incident directions that get walks: θ = 0 is one direction for every φ."""
+        nj = self.phi_nodes(isotropic)
+        return 1 + (self.nodes[0] - 1) * nj
+
+    def walks(self, isotropic: bool) -> int:
+        """Total Monte Carlo walks of a calibration."""
+        return self.samples * self.walked_nodes(isotropic)
+
+    def describe(self) -> str:
+        return (f"{self.nodes[0]}×{self.nodes[1]} nodes, {self.bins[0]}×{self.bins[1]} bins, "
+                f"2^{math.log2(self.samples):.4g} walks per node")

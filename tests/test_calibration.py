@@ -1,0 +1,193 @@
+"""kernels/calibration.h (the calibrated model's correction) against its twin
+brdfgen/reference/calibration.py, and the properties the correction promises: reciprocity,
+the half-turn and isotropy symmetries, interpolation through the nodes, the energy guard
+in (0, 1], non-negative values."""
+
+import math
+
+import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
+import pytest
+
+from brdfgen.reference import calibration as C
+from brdfgen.reference.mc_rng import MC_TAG_EVAL, MC_TAG_FORWARD
+from conftest import random_directions
+
+
+def _table(rng, ni=5, nj=3, nh=6, np_=8, ns=7, nsp=3, relative=False):
+    """A packed table with random residuals, certainties (a few bins unreachable) and
+    energy scales."""
+    theta = np.sort(rng.uniform(0, 88, ni))
+    theta[0] = 0.0
+    head = np.zeros(C.CALIB_HEADER)
+    head[C.CALIB_N_THETA], head[C.CALIB_N_PHI] = ni, (1 if relative else nj)
+    head[C.CALIB_N_THETA_H], head[C.CALIB_N_PHI_H] = nh, np_
+    head[C.CALIB_RELATIVE] = 1.0 if relative else 0.0
+    nsp = 1 if relative else nsp
+    head[C.CALIB_N_SCALE_THETA], head[C.CALIB_N_SCALE_PHI] = ns, nsp
+    nj = 1 if relative else nj
+    res = rng.normal(0, 0.3, (ni, nj, nh, np_, 3))
+    cert = rng.uniform(0.0, 0.02, (ni, nj, nh, np_))
+    cert[rng.random(cert.shape) < 0.1] = 0.0
+    bins = np.concatenate([res * cert[..., None], cert[..., None]], -1)
+    scale = rng.uniform(0.5, 1.0, (ns, nsp, 3))
+    return np.concatenate([head, np.cos(np.radians(theta)), bins.ravel(), scale.ravel()])
+
+
+def _probe(runtime, precision, calib, wi, wo, f, nh=6, np_=8, relative=False):
+    dtype = np.dtype(precision)
+    q = runtime.queue
+    n = wi.shape[0]
+
+    def dev(x, dt=dtype):
+        return cla.to_device(q, np.ascontiguousarray(x, dt))
+    outs = [cla.empty(q, 3 * n, dtype), cla.empty(q, n, np.int32), cla.empty(q, 3 * n, dtype),
+            cla.empty(q, 3 * n, dtype), cla.empty(q, 3 * n, dtype), cla.empty(q, 3 * n, dtype)]
+    args = [dev(calib)] + [dev(wi[:, j]) for j in range(3)] + [dev(wo[:, j]) for j in range(3)] \
+        + [dev(f.ravel())]
+    k = runtime.kernel("calibration_probe.cl", "calibration_probe", precision)
+    k(q, (n,), None, *[a.data for a in args], np.int32(nh), np.int32(np_), np.int32(relative),
+      *[o.data for o in outs], np.uint32(n))
+    cl.enqueue_barrier(q)
+    coords, b, look, res, sc, brdf = (o.get() for o in outs)
+    return {"coords": coords.reshape(n, 3).astype(np.float64), "bin": b,
+            "lookup": look.reshape(n, 3).astype(np.float64),
+            "residual": res.reshape(n, 3).astype(np.float64),
+            "scale": sc.reshape(n, 3).astype(np.float64),
+            "brdf": brdf.reshape(n, 3).astype(np.float64)}
+
+
+def _pairs(rng, n):
+    wi = random_directions(rng, n, grazing_fraction=0.05)
+    wo = random_directions(rng, n, grazing_fraction=0.05)
+    wi[:20] = [0.0, 0.0, 1.0]            # normal incidence: azimuth undefined
+    wo[20:40] = wi[20:40] * [1, 1, 1]    # h = wi
+    return wi, wo
+
+
+def test01_azimuth_polynomial_against_atan2(rng):
+    x, y = rng.normal(size=(2, 200000))
+    x[:5], y[:5] = [1, 0, -1, 0, 0], [0, 1, 0, -1, 0]
+    got = C.calibration_azimuth(x, y)
+    want = np.mod(np.arctan2(y, x), 2 * np.pi)
+    d = np.abs(got - want)
+    d = np.minimum(d, 2 * np.pi - d)
+    assert np.max(d[1:4]) < 2e-6 and got[4] == 0.0
+    assert np.max(d) < 2e-6
+    assert np.all((got >= 0) & (got < 2 * np.pi))
+
+
+def test02_walk_tag_differs_from_the_reference_estimators():
+    assert C.CALIB_MC_TAG not in (MC_TAG_EVAL, MC_TAG_FORWARD)
+
+
+@pytest.mark.parametrize("relative", [False, True], ids=["absolute", "relative"])
+def test03_kernel_matches_twin(runtime, precision, rng, relative):
+    calib = _table(rng, relative=relative)
+    wi, wo = _pairs(rng, 6000)
+    f = rng.uniform(0, 2, (wi.shape[0], 3))
+    f[:50] = 0.0
+    got = _probe(runtime, precision, calib, wi, wo, f, relative=relative)
+    phi_i, u, phi_h = C.calibration_coords(wi, wo, relative)
+    tol = 1e-12 if precision == "float64" else 2e-5
+    np.testing.assert_allclose(got["coords"][:, 1], u, atol=tol * 10)
+    dphi = np.abs(got["coords"][:, 2] - phi_h)
+    assert np.quantile(np.minimum(dphi, 2 * np.pi - dphi), 0.999) < tol * 100
+    np.testing.assert_allclose(got["coords"][:, 0], phi_i, atol=tol * 100)
+    same_bin = np.mean(got["bin"] == C.calibration_bin(wi, wo, 6, 8, relative))
+    assert same_bin > (0.99999 if precision == "float64" else 0.999)
+    # values: the same except where a float32 coordinate crossed a cell edge
+    for key, want in (("lookup", C.calibration_lookup(calib, wi, wo)),
+                      ("residual", C.calibration_residual(calib, wi, wo)),
+                      ("scale", C.calibration_energy_scale(calib, wi)),
+                      ("brdf", C.calibrated_brdf(calib, f, wi, wo))):
+        err = np.abs(got[key] - want).reshape(want.shape[0], -1).max(axis=1)
+        limit = 1e-9 if precision == "float64" else 2e-3
+        assert np.quantile(err, 0.999) < limit, key
+
+
+def test04_residual_is_reciprocal_and_clamped(rng):
+    for relative in (False, True):
+        calib = _table(rng, relative=relative)
+        wi, wo = _pairs(rng, 4000)
+        np.testing.assert_array_equal(C.calibration_residual(calib, wi, wo),
+                                      C.calibration_residual(calib, wo, wi))
+        f = rng.uniform(0, 0.2, (wi.shape[0], 3))
+        g = C.calibrated_brdf(calib, f, wi, wo)
+        assert np.all(g >= 0) and np.all(np.isfinite(g))
+        np.testing.assert_array_equal(g, C.calibrated_brdf(calib, f, wo, wi))
+
+
+def test05_half_turn_and_isotropy(rng):
+    """Absolute tables: turning both directions by π about z changes nothing (the half
+    turn maps every anisotropic stack onto itself); relative (isotropic) tables: turning
+    both by any angle changes nothing."""
+    wi, wo = _pairs(rng, 3000)
+    wi, wo = wi[40:], wo[40:]            # pairs with a defined incident azimuth
+    a = _table(rng, relative=False)
+    flip = np.array([-1.0, -1.0, 1.0])
+    np.testing.assert_allclose(C.calibration_residual(a, wi * flip, wo * flip),
+                               C.calibration_residual(a, wi, wo), atol=1e-12)
+    np.testing.assert_allclose(C.calibration_energy_scale(a, wi * flip),
+                               C.calibration_energy_scale(a, wi), atol=1e-12)
+    r = _table(rng, relative=True)
+    t = rng.uniform(0, 2 * np.pi, wi.shape[0])[:, None]
+
+    def rot(w):
+        return np.concatenate([np.cos(t) * w[:, :1] - np.sin(t) * w[:, 1:2],
+                               np.sin(t) * w[:, :1] + np.cos(t) * w[:, 1:2], w[:, 2:]], -1)
+    np.testing.assert_allclose(C.calibration_residual(r, rot(wi), rot(wo)),
+                               C.calibration_residual(r, wi, wo), atol=1e-5)
+
+
+def test06_interpolation_passes_through_nodes_and_bins(rng):
+    """At an incident node and a half vector at a bin centre the lookup returns that bin's
+    residual (the interpolation weights select one bin; the azimuth polynomial's 1.7e-6
+    rad leaves ~1e-6 of a neighbour, scaled by the certainties' ratio)."""
+    ni, nj, nh, np_ = 4, 3, 5, 6
+    calib = _table(rng, ni, nj, nh, np_)
+    mu = calib[C.CALIB_HEADER:C.CALIB_HEADER + ni]
+    bins = calib[C.CALIB_HEADER + ni:C.CALIB_HEADER + ni + ni * nj * nh * np_ * 4] \
+        .reshape(ni, nj, nh, np_, 4)
+    for i in range(1, ni):
+        for j in range(nj):
+            for a in range(nh):
+                for b in range(np_):
+                    if bins[i, j, a, b, 3] < 2e-3:
+                        continue
+                    phi_i = j * math.pi / nj
+                    st = math.sqrt(1 - mu[i] ** 2)
+                    wi = np.array([st * math.cos(phi_i), st * math.sin(phi_i), mu[i]])
+                    u = (a + 0.5) / nh
+                    ch = 1 - u ** 4
+                    sh = math.sqrt(1 - ch * ch)
+                    ph = (b + 0.5) / np_ * 2 * math.pi
+                    h = np.array([sh * math.cos(ph), sh * math.sin(ph), ch])
+                    wo = 2 * (wi @ h) * h - wi
+                    if wi @ h <= 0 or wo[2] <= 0:
+                        continue
+                    got = C.calibration_lookup(calib, wi[None], wo[None] / np.linalg.norm(wo))
+                    want = bins[i, j, a, b, :3] / bins[i, j, a, b, 3]
+                    np.testing.assert_allclose(got[0], want, rtol=1e-4, atol=1e-4)
+
+
+def test07_energy_scale_bounds_and_no_scale_table(rng):
+    calib = _table(rng)
+    w = random_directions(rng, 5000)
+    s = C.calibration_energy_scale(calib, w)
+    assert np.all(s >= 0.5 - 1e-12) and np.all(s <= 1.0 + 1e-12)
+    calib[C.CALIB_N_SCALE_THETA] = 0
+    np.testing.assert_array_equal(C.calibration_energy_scale(calib, w), 1.0)
+    assert C.calibration_energy_scale(calib, w).shape == (5000, 3)
+
+
+def test08_below_horizon_is_left_alone(rng):
+    calib = _table(rng)
+    wi = random_directions(rng, 500, lower=True)
+    wo = random_directions(rng, 500, lower=True)
+    f = rng.uniform(0, 1, (500, 3))
+    below = (wi[:, 2] <= 0) | (wo[:, 2] <= 0)
+    g = C.calibrated_brdf(calib, f, wi, wo)
+    np.testing.assert_array_equal(g[below], f[below])
+    np.testing.assert_array_equal(C.calibration_residual(calib, wi, wo)[below], 0.0)
