@@ -7,7 +7,8 @@
  *    reduce in fixed order (brdfgen/calibrated/walks.py).  Items depend on their global
  *    index alone, so any chunking gives the same bits.
  *  - eval_calibrated: f(wi, wo) of the calibrated model at direction pairs: the analytic
- *    value of material_brdf (material.h) corrected by calibrated_brdf.
+ *    value of material_brdf (material.h; from the lobe cache for large batches, as
+ *    brdfgen.evaluate's analytic path) corrected by calibrated_brdf.
  *  - table_add_calibration: the same correction applied in place to a chunk of table cells
  *    that bake_table or bake_table_rows (bake_table.cl) has just computed: cells
  *    [first, first + n) at buffer positions 0 .. n - 1; cells marked TABLE_INVALID stay so.
@@ -43,21 +44,23 @@ __kernel void calibration_walks(__global const real *wi_x, __global const real *
     w_b[gid] = wt.z;
 }
 
+/* The planar pairs and half vectors of eval_pairs.cl load_pairs (h is not read:
+ * material_brdf forms its own), f written as n rows of RGB, as eval_material. */
 __kernel void eval_calibrated(__global const real *wi_x, __global const real *wi_y,
                               __global const real *wi_z, __global const real *wo_x,
                               __global const real *wo_y, __global const real *wo_z,
-                              MATERIAL_PARAMS, __global const real *calib,
-                              __global real *f_r, __global real *f_g, __global real *f_b,
-                              const int n)
+                              __global const real *h_x, __global const real *h_y,
+                              __global const real *h_z, MATERIAL_PARAMS,
+                              __global const real *calib, __global real *f, const int n)
 {
     int i = get_global_id(0);
     if (i >= n) return;
     real3 wi = (real3)(wi_x[i], wi_y[i], wi_z[i]);
     real3 wo = (real3)(wo_x[i], wo_y[i], wo_z[i]);
-    real3 f = calibrated_brdf(calib, material_brdf(wi, wo, MATERIAL_ARGS), wi, wo);
-    f_r[i] = f.x;
-    f_g[i] = f.y;
-    f_b[i] = f.z;
+    real3 v = calibrated_brdf(calib, material_brdf(wi, wo, MATERIAL_ARGS), wi, wo);
+    f[3 * i] = v.x;
+    f[3 * i + 1] = v.y;
+    f[3 * i + 2] = v.z;
 }
 
 __kernel void table_add_calibration(const uint first, const uint n, const int param,

@@ -9,13 +9,13 @@ reads from the on-disk cache) the :class:`Calibration` of a material for given
 
 from .build import calibrate, resolve_calibration
 from .cache import cache_dir, cache_path, calibration_key
-from .model import calibrated_lobes, evaluate_calibrated
+from .model import calibrated_lobes, calibrated_pairs
 from .settings import DEFAULT_BINS, DEFAULT_NODES, DEFAULT_SAMPLES, CalibrationSettings, \
     theta_nodes_deg
 from .table import Calibration
 
 __all__ = ["calibrate", "resolve_calibration", "Calibration", "CalibrationSettings",
-           "evaluate_calibrated", "calibrated_lobes", "cache_dir", "cache_path",
+           "calibrated_pairs", "calibrated_lobes", "cache_dir", "cache_path",
            "calibration_key", "theta_nodes_deg", "MODELS", "DEFAULT_SAMPLES",
            "DEFAULT_NODES", "DEFAULT_BINS", "check_model"]
 

@@ -55,38 +55,29 @@ def _lobe0_is_top(material: Material) -> bool:
 
 
 class _Evaluator:
-    """The analytic model of a material, its top interface alone and the calibrated
-    model, each with its device arguments (layers, LUTs) uploaded once."""
-
-    #: direction pairs per launch
-    CHUNK = 1 << 20
+    """The analytic model of a material, its top interface alone and the calibrated model
+    on the device (the paths brdfgen.evaluate takes), in one precision."""
 
     def __init__(self, material, options, device, precision):
-        from ..cl.runtime import get_runtime
-        from ..model import material_kernel_args
-        self.rt = get_runtime(device)
+        self.material, self.options = material, options
+        self.top_material = _top_only(material)
         self.device, self.precision = device, precision
-        self.args = material_kernel_args(material, options, self.rt, precision)
-        self.top_args = material_kernel_args(_top_only(material), None, self.rt, precision)
-
-    def _run(self, kernel, args, wi, wo):
-        from ..cl.launch import run_pairs_kernel
-        wi = np.ascontiguousarray(np.broadcast_to(wi, np.shape(wo)), np.float64)
-        return run_pairs_kernel(*kernel, args, wi, np.ascontiguousarray(wo, np.float64),
-                                self.precision, self.device, self.CHUNK).astype(np.float64)
 
     def analytic(self, wi, wo):
-        return self._run(("eval_brdf.cl", "eval_material"), self.args, wi, wo)
+        from ..evaluate import evaluate
+        return np.asarray(evaluate(self.material, wi, wo, options=self.options,
+                                   precision=self.precision, device=self.device), np.float64)
 
     def top(self, wi, wo):
-        return self._run(("eval_brdf.cl", "eval_material"), self.top_args, wi, wo)
+        from ..evaluate import evaluate
+        return np.asarray(evaluate(self.top_material, wi, wo, precision=self.precision,
+                                   device=self.device), np.float64)
 
     def calibrated(self, packed, wi, wo):
-        import pyopencl as cl
-        buf = cl.Buffer(self.rt.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
-                        hostbuf=np.ascontiguousarray(packed, self.rt.check_precision(
-                            self.precision)))
-        return self._run(("calibrated.cl", "eval_calibrated"), self.args + [buf], wi, wo)
+        from .model import run_calibrated
+        wi = np.broadcast_to(wi, np.shape(wo))
+        return np.asarray(run_calibrated(self.material, self.options, packed, wi, wo,
+                                         self.precision, self.device), np.float64)
 
 
 def _walk_directions(theta_deg, n_phi):

@@ -10,38 +10,52 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..reference.calibration import calibrated_brdf, calibration_cell_periodic, \
-    calibration_node
+from ..options import ModelOptions
+from ..reference.calibration import calibration_cell_periodic, calibration_node
 
-__all__ = ["run_calibrated", "evaluate_calibrated", "calibrated_lobes", "node_weights"]
+__all__ = ["run_calibrated", "calibrated_pairs", "calibrated_lobes", "node_weights"]
 
 
-def run_calibrated(material, options, packed, wi, wo, precision, device) -> np.ndarray:
+def run_calibrated(material, options, packed, wi, wo, precision, device, luts=None,
+                   unit_bounds=None, on_not_unit=None) -> np.ndarray:
     """f (N, 3) of the calibrated model with the packed table ``packed`` (float64 array of
-    Calibration.pack) on the OpenCL device; wi, wo (N, 3) validated unit vectors."""
-    import pyopencl as cl
+    Calibration.pack) on the OpenCL device: kernels/calibrated.cl eval_calibrated.  wi, wo:
+    (N, 3) or (1, 3) direction rows (brdfgen.cl.launch.run_pairs_kernel).  The analytic
+    part comes from the lobe cache for batches of LOBE_CACHE_MIN_PAIRS or more pairs, as
+    brdfgen.evaluate's analytic path."""
     from ..cl.launch import run_pairs_kernel
     from ..cl.runtime import get_runtime
-    from ..model import material_kernel_args
+    from ..layered import LOBE_CACHE_MIN_PAIRS, _lobe_cache
+    from ..lut.model import model_luts
+    from ..model import material_args
+    options = ModelOptions.coerce(options)
     rt = get_runtime(device)
     dtype = rt.check_precision(precision)
-    args = material_kernel_args(material, options, rt, precision)
-    calib = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
-                      hostbuf=np.ascontiguousarray(packed, dtype))
-    return run_pairs_kernel("calibrated.cl", "eval_calibrated", args + [calib],
-                            np.ascontiguousarray(wi), np.ascontiguousarray(wo), precision,
-                            device)
+    luts = model_luts(options, material) if luts is None else luts
+    n = max(np.shape(wi)[0], np.shape(wo)[0])
+    if options.runs_recursion(material) and n >= LOBE_CACHE_MIN_PAIRS:
+        args = _lobe_cache(material, options, rt, precision, luts)
+    else:
+        args = material_args(material, options, rt, precision, luts)
+    calib = _buffer(rt, np.ascontiguousarray(packed, dtype))
+    return run_pairs_kernel("calibrated.cl", "eval_calibrated",
+                            list(args.kernel_args()) + [calib], np.ascontiguousarray(wi),
+                            np.ascontiguousarray(wo), precision, device,
+                            unit_bounds=unit_bounds, on_not_unit=on_not_unit)
 
 
-def evaluate_calibrated(material, wi, wo, calibration, options, backend, precision,
-                        device) -> np.ndarray:
-    """f (N, 3) of the calibrated model; wi, wo (N, 3) validated unit vectors."""
-    packed = calibration.pack()
-    if backend == "numpy":
-        from ..evaluate import evaluate
-        f = evaluate(material, wi, wo, backend="numpy", options=options)
-        return calibrated_brdf(packed, f, wi, wo)
-    return run_calibrated(material, options, packed, wi, wo, precision, device)
+def _buffer(rt, host):
+    import pyopencl as cl
+    return cl.Buffer(rt.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                     hostbuf=host)
+
+
+def calibrated_pairs(material, wi, wo, calibration, options, precision, device,
+                     unit_bounds=None, on_not_unit=None) -> np.ndarray:
+    """f (N, 3) of the calibrated model at direction rows on the device (what
+    brdfgen.evaluate runs for model="calibrated")."""
+    return run_calibrated(material, options, calibration.pack(), wi, wo, precision, device,
+                          unit_bounds=unit_bounds, on_not_unit=on_not_unit)
 
 
 def node_weights(calibration, w) -> list:

@@ -9,25 +9,31 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..cl.headers import header_defines
+
 __all__ = ["CALIB_N_THETA", "CALIB_N_PHI", "CALIB_N_THETA_H", "CALIB_N_PHI_H",
            "CALIB_RELATIVE", "CALIB_N_SCALE_THETA", "CALIB_N_SCALE_PHI", "CALIB_HEADER",
-           "CALIB_MC_TAG", "calibration_atan01", "calibration_azimuth", "calibration_half_u",
+           "CALIB_MC_TAG", "CALIB_TWO_PI", "CALIB_HALF_PI", "calibration_atan01", "calibration_azimuth", "calibration_half_u",
            "calibration_coords", "calibration_bin", "calibration_cell",
            "calibration_cell_periodic", "calibration_node", "calibration_node_value",
            "calibration_lookup", "calibration_residual", "calibration_energy_scale",
            "calibrated_brdf"]
 
-CALIB_N_THETA = 0
-CALIB_N_PHI = 1
-CALIB_N_THETA_H = 2
-CALIB_N_PHI_H = 3
-CALIB_RELATIVE = 4
-CALIB_N_SCALE_THETA = 5
-CALIB_N_SCALE_PHI = 6
-CALIB_HEADER = 8
-CALIB_MC_TAG = 2
+_H = header_defines("calibration.h")
+CALIB_N_THETA = _H["CALIB_N_THETA"]
+CALIB_N_PHI = _H["CALIB_N_PHI"]
+CALIB_N_THETA_H = _H["CALIB_N_THETA_H"]
+CALIB_N_PHI_H = _H["CALIB_N_PHI_H"]
+CALIB_RELATIVE = _H["CALIB_RELATIVE"]
+CALIB_N_SCALE_THETA = _H["CALIB_N_SCALE_THETA"]
+CALIB_N_SCALE_PHI = _H["CALIB_N_SCALE_PHI"]
+CALIB_HEADER = _H["CALIB_HEADER"]
+#: The Philox tag of the calibration walks (kernels/mc_rng.h's counter word 3).
+CALIB_MC_TAG = _H["CALIB_MC_TAG"]
+CALIB_TWO_PI = _H["CALIB_TWO_PI"]
+CALIB_HALF_PI = _H["CALIB_HALF_PI"]
 
-_TWO_PI = 2.0 * np.pi
+_TWO_PI = CALIB_TWO_PI
 _ATAN_COEFFS = (0.99997722, -0.33262283, 0.19354034, -0.11642635, 0.05264719, -0.01171907)
 
 
@@ -46,7 +52,7 @@ def calibration_azimuth(x, y):
     hi, lo = np.maximum(ax, ay), np.minimum(ax, ay)
     ok = hi > 0.0
     a = calibration_atan01(np.where(ok, lo / np.where(ok, hi, 1.0), 0.0))
-    a = np.where(ay > ax, 0.5 * np.pi - a, a)
+    a = np.where(ay > ax, CALIB_HALF_PI - a, a)
     a = np.where(x < 0.0, np.pi - a, a)
     a = np.where(y < 0.0, _TWO_PI - a, a)
     return np.where(ok & (a < _TWO_PI), a, 0.0)

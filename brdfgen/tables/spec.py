@@ -55,16 +55,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..cl.runtime import get_runtime
 from ..errors import InputError
 from ..io.dataset import Axis
 from ..material import BrdfgenWarning, Material
+from ..model import device_brdf
 from ..options import ModelOptions
 from ..reference.table_param import TABLE_INVALID, TABLE_PARAM_RUSINKIEWICZ, \
     TABLE_PARAM_SPHERICAL, table_trig
 
 __all__ = ["PARAMETERIZATIONS", "SYMMETRIES", "CHANNELS", "MAX_CELLS", "TableSpec",
            "table_spec", "table_symmetries", "is_reciprocal", "symmetry_transform",
-           "symmetry_test_pairs", "verify_symmetries", "default_resolution", "model_luts"]
+           "symmetry_test_pairs", "verify_symmetries", "verified_symmetries",
+           "default_resolution"]
 
 PARAMETERIZATIONS = ("rusinkiewicz", "spherical")
 SYMMETRIES = ("isotropy", "half_turn", "mirror", "reciprocity")
@@ -167,61 +170,40 @@ def symmetry_test_pairs(rng, n: int):
     return np.concatenate(out_i)[:n], np.concatenate(out_o)[:n]
 
 
-def model_luts(options: ModelOptions, luts=None, material: Material | None = None):
-    """The packed LUTs the options need (for ``material``, ModelOptions.luts_for):
-    ``luts`` when given, else the layered model's own (brdfgen.layered.model_luts), else
-    None."""
-    needed = options.needs_luts if material is None else options.luts_for(material)
-    if luts is not None or not needed:
-        return luts
-    try:
-        from ..layered import model_luts as layered_luts
-    except ImportError:
-        return None
-    return layered_luts(options, material)
-
-
-def _device_brdf(material, options, wi, wo, device, precision, luts=None, calibration=None):
-    from ..cl.launch import run_pairs_kernel
-    from ..cl.runtime import get_runtime
-    from ..model import material_kernel_args
-    if calibration is not None:
-        from ..calibrated.model import run_calibrated
-        return run_calibrated(material, options, calibration.pack(), wi, wo, precision,
-                              device)
-    rt = get_runtime(device)
-    args = material_kernel_args(material, options, rt, precision, luts)
-    return run_pairs_kernel("eval_brdf.cl", "eval_material", args, wi, wo, precision, device)
-
-
 def verify_symmetries(material: Material, options=None, symmetries=None, device=None,
                       n: int = 384, seed: int = 20240607, luts=None,
                       calibration=None) -> dict:
     """Largest relative deviation max|f(T x) − f(x)| / max|f(x)| of each symmetry over
     ``n`` pairs (:func:`symmetry_test_pairs`), from the device evaluation of the material
     with these options (float64 when the device has it), or of its calibrated model with
-    ``calibration`` (a brdfgen.calibrated.Calibration).  Returns name -> deviation."""
-    from ..cl.runtime import get_runtime
+    ``calibration`` (a brdfgen.calibrated.Calibration).  luts: packed LUTs the options
+    need (default: the model's own, :func:`brdfgen.lut.model_luts`).  Returns name ->
+    deviation."""
     options = _options(options)
     symmetries = table_symmetries(material, options) if symmetries is None else symmetries
     rt = get_runtime(device)
     precision = "float64" if rt.has_fp64 else "float32"
-    luts = model_luts(options, luts, material)
     rng = np.random.default_rng(seed)
     wi, wo = symmetry_test_pairs(rng, n)
-    base = _device_brdf(material, options, wi, wo, device, precision, luts, calibration)
+    def brdf(a, b):
+        if calibration is not None:
+            from ..calibrated.model import run_calibrated
+            return run_calibrated(material, options, calibration.pack(), a, b, precision,
+                                  device, luts)
+        return device_brdf(material, a, b, options, precision, device, luts)
+
+    base = brdf(wi, wo)
     scale = max(float(np.max(np.abs(base))), 1e-30)
     out = {}
     for name in symmetries:
         angle = rng.uniform(0.0, TWO_PI, n) if name == "isotropy" else None
         ti, to = symmetry_transform(name, wi, wo, angle)
-        got = _device_brdf(material, options, ti, to, device, precision, luts, calibration)
+        got = brdf(ti, to)
         out[name] = float(np.max(np.abs(got - base)) / scale)
     return out
 
 
 def _verified(material, options, claims, device, luts, calibration=None) -> tuple:
-    from ..cl.runtime import get_runtime
     if not claims:
         return claims
     dev = verify_symmetries(material, options, claims, device, luts=luts,
@@ -236,6 +218,15 @@ def _verified(material, options, claims, device, luts, calibration=None) -> tupl
                           f"fails numerically (deviation {dev[name]:.3g} > {tol:g}); the "
                           "table is baked without that fold", BrdfgenWarning, stacklevel=3)
     return tuple(kept)
+
+
+def verified_symmetries(material: Material, options=None, claims=(), device=None,
+                        luts=None, calibration=None) -> tuple:
+    """The symmetries of ``claims`` (e.g. the ``symmetries`` of a spec built with
+    ``verify=False``) that hold numerically on the device (:func:`verify_symmetries`; of
+    the calibrated model with ``calibration``); a failing one is dropped with a warning, as
+    :func:`table_spec` does when it verifies."""
+    return _verified(material, _options(options), tuple(claims), device, luts, calibration)
 
 
 # -- the spec ---------------------------------------------------------------------------
@@ -374,7 +365,8 @@ def _resolution(resolution, isotropic: bool, parameterization: str, name: str) -
 
 def table_spec(material: Material, resolution=None, parameterization: str = "rusinkiewicz",
                options=None, *, format: str | None = None, allow_inexact_fold: bool = False,
-               verify: bool = True, device=None, luts=None, calibration=None) -> TableSpec:
+               verify: bool = True, device=None, luts=None, symmetries=None,
+               calibration=None) -> TableSpec:
     """The spec of ``material``'s dense table.
 
     resolution: sample counts in the parameterisation's axis order — 4 for an anisotropic
@@ -383,7 +375,8 @@ def table_spec(material: Material, resolution=None, parameterization: str = "rus
     fixed layout (isotropic, rusinkiewicz, 90 × 90 × 180, φd ∈ [0, π)).  verify: check
     every symmetry numerically on the device before folding by it -- of the calibrated
     model when ``calibration`` (a brdfgen.calibrated.Calibration) is given: it has the
-    analytic model's symmetries by construction (docs/calibrated.md).
+    analytic model's symmetries by construction (docs/calibrated.md).  symmetries: the ones
+    already checked (:func:`verified_symmetries`): folded by without checking again.
     """
     if not isinstance(material, Material):
         raise InputError("material", f"expected a brdfgen.Material, got "
@@ -393,8 +386,11 @@ def table_spec(material: Material, resolution=None, parameterization: str = "rus
                          f"{', '.join(PARAMETERIZATIONS)}")
     options = _options(options)
     claims = table_symmetries(material, options)
-    syms = _verified(material, options, claims, device, luts, calibration) if verify \
-        else claims
+    if symmetries is not None:
+        syms, verify = tuple(symmetries), True
+    else:
+        syms = _verified(material, options, claims, device, luts, calibration) if verify \
+            else claims
     iso = "isotropy" in syms
     inexact = ()
     if format == "merl":
