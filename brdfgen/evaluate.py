@@ -121,6 +121,6 @@ def _numpy_chunks(material, wi, wo, options, dtype, calibration=None) -> np.ndar
             f = top_interface_brdf(a, b, material.pack())
         if packed is not None:
             from .reference.calibration import calibrated_brdf
-            f = calibrated_brdf(packed, f, a, b)
+            f = calibrated_brdf(packed, f, top_interface_brdf(a, b, material.pack()), a, b)
         out[start:stop] = f
     return out

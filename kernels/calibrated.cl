@@ -12,6 +12,7 @@
  *  - table_add_calibration: the same correction applied in place to a chunk of table cells
  *    that bake_table or bake_table_rows (bake_table.cl) has just computed: cells
  *    [first, first + n) at buffer positions 0 .. n - 1; cells marked TABLE_INVALID stay so.
+ *    layers: the packed stack (its first row, the top interface, is read).
  */
 #include "brdfgen_real.h"
 #include "calibration.h"
@@ -57,7 +58,8 @@ __kernel void eval_calibrated(__global const real *wi_x, __global const real *wi
     if (i >= n) return;
     real3 wi = (real3)(wi_x[i], wi_y[i], wi_z[i]);
     real3 wo = (real3)(wo_x[i], wo_y[i], wo_z[i]);
-    real3 v = calibrated_brdf(calib, material_brdf(wi, wo, MATERIAL_ARGS), wi, wo);
+    real3 v = calibrated_brdf(calib, material_brdf(wi, wo, MATERIAL_ARGS),
+                              top_interface_brdf(wi, wo, layers), wi, wo);
     f[3 * i] = v.x;
     f[3 * i + 1] = v.y;
     f[3 * i + 2] = v.z;
@@ -65,7 +67,8 @@ __kernel void eval_calibrated(__global const real *wi_x, __global const real *wi
 
 __kernel void table_add_calibration(const uint first, const uint n, const int param,
                                     const uint n0, const uint n1, const uint n2, const uint n3,
-                                    __global const real *trig, __global const real *calib,
+                                    __global const real *trig, __global const real *layers,
+                                    __global const real *calib,
                                     __global real *f_r, __global real *f_g, __global real *f_b)
 {
     uint g = get_global_id(0);
@@ -74,7 +77,8 @@ __kernel void table_add_calibration(const uint first, const uint n, const int pa
     if (f.x < R(0.0)) return;   /* TABLE_INVALID: a direction at or below the horizon */
     real3 wi, wo;
     table_cell_directions(first + g, param, n0, n1, n2, n3, trig, &wi, &wo);
-    f = table_value(calibrated_brdf(calib, f, wi, wo), wi, wo);
+    f = table_value(calibrated_brdf(calib, f, top_interface_brdf(wi, wo, layers), wi, wo), wi,
+                    wo);
     f_r[g] = f.x;
     f_g[g] = f.y;
     f_b[g] = f.z;

@@ -2,7 +2,10 @@
  * (docs/calibrated.md).
  *
  * The calibrated model is the analytic model plus a tabulated residual that the Monte Carlo
- * reference measured for the same material: f_c = max(f + R, 0) · s(wi) · s(wo), with
+ * reference measured for the same material:
+ *     f_c = max(f_top + s(wi) s(wo) (max(f + R, 0) − f_top), 0)
+ * with f the analytic value, f_top the top interface's exact microfacet lobe (which the
+ * walks reproduce exactly and the analytic model has as its lobe 0), and
  *  - R the residual of f, tabulated at incident-direction nodes (θi; and φi over [0, π) for
  *    anisotropic stacks, the half turn giving the rest: docs/design.md §3) over bins of the
  *    pair's half vector h -- θh on a sqrt-like warp, so bins crowd where the lobes peak,
@@ -20,10 +23,11 @@
  *    noise (a bin's residual is a flux divided by ∫ cos θ_exit dω, so its variance grows
  *    as 1/cos θ_exit);
  *  - the clamp at 0 where the residual is more negative than the model;
- *  - s (RGB) the energy match: the walks measure each node's directional albedo far more
- *    precisely than any bin, so s is fitted (brdfgen/calibrated/energy.py) to make
- *    ∫ f_c cos θo dωo equal the measured albedo, interpolated between nodes, and stay
- *    below 1 everywhere; s(wi) s(wo) is symmetric in (wi, wo) too.
+ *  - s (RGB) the energy match of everything below the top lobe: the walks measure each
+ *    node's directional albedo far more precisely than any bin, so s is fitted
+ *    (brdfgen/calibrated/energy.py) to make ∫ f_c cos θo dωo equal the measured albedo,
+ *    interpolated between nodes, and stay below 1 everywhere; the exact top lobe is left
+ *    as it is, and s(wi) s(wo) is symmetric in (wi, wo) too.
  * No trigonometric calls (PoCL's cost 250-450 ns each): polar angles enter through their
  * cosines and square roots, azimuths through calibration_azimuth's polynomial.
  *
@@ -251,13 +255,17 @@ inline real3 calibration_energy_scale(__global const real *calib, real3 w)
            w10 * (real3)(c[0], c[1], c[2]) + w11 * (real3)(d[0], d[1], d[2]);
 }
 
-/* The calibrated BRDF from the analytic value f at (wi, wo): max(f + R, 0) · s(wi) · s(wo);
- * f itself (0) where a direction is at or below the horizon. */
-inline real3 calibrated_brdf(__global const real *calib, real3 f, real3 wi, real3 wo)
+/* The calibrated BRDF from the analytic value f and the top interface's exact lobe f_top
+ * at (wi, wo): max(f_top + s(wi) s(wo) (max(f + R, 0) − f_top), 0); f itself (0) where a
+ * direction is at or below the horizon. */
+inline real3 calibrated_brdf(__global const real *calib, real3 f, real3 f_top, real3 wi,
+                             real3 wo)
 {
     if (!(wi.z > R(0.0)) || !(wo.z > R(0.0))) return f;
-    real3 g = fmax(f + calibration_residual(calib, wi, wo), (real3)(R(0.0), R(0.0), R(0.0)));
-    return g * (calibration_energy_scale(calib, wi) * calibration_energy_scale(calib, wo));
+    real3 zero = (real3)(R(0.0), R(0.0), R(0.0));
+    real3 g = fmax(f + calibration_residual(calib, wi, wo), zero);
+    real3 s = calibration_energy_scale(calib, wi) * calibration_energy_scale(calib, wo);
+    return fmax(f_top + s * (g - f_top), zero);
 }
 
 #endif

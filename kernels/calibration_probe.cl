@@ -1,7 +1,8 @@
 /* calibration_probe.cl -- element-wise entry point exposing the device functions of
  * calibration.h that read the __global calibration table, so tests/test_calibration.py can
  * compare each with its NumPy twin (brdfgen.cl.device_call cannot pass a __global table).
- * Element i: the pair (wi[i], wo[i]) and the analytic value f[i]; outputs row-major.
+ * Element i: the pair (wi[i], wo[i]), the analytic value f[i] and the top lobe's t[i];
+ * outputs row-major.
  */
 #include "calibration.h"
 
@@ -9,7 +10,8 @@ __kernel void calibration_probe(__global const real *calib,
                                 __global const real *wi_x, __global const real *wi_y,
                                 __global const real *wi_z, __global const real *wo_x,
                                 __global const real *wo_y, __global const real *wo_z,
-                                __global const real *f_in, const int n_theta_h,
+                                __global const real *f_in, __global const real *top_in,
+                                const int n_theta_h,
                                 const int n_phi_h, const int relative,
                                 __global real *coords, __global int *bin,
                                 __global real *lookup, __global real *residual,
@@ -20,6 +22,7 @@ __kernel void calibration_probe(__global const real *calib,
     real3 wi = (real3)(wi_x[i], wi_y[i], wi_z[i]);
     real3 wo = (real3)(wo_x[i], wo_y[i], wo_z[i]);
     real3 f = (real3)(f_in[3 * i], f_in[3 * i + 1], f_in[3 * i + 2]);
+    real3 t = (real3)(top_in[3 * i], top_in[3 * i + 1], top_in[3 * i + 2]);
     real phi_i, u, phi_h;
     calibration_coords(wi, wo, relative, &phi_i, &u, &phi_h);
     coords[3 * i] = phi_i;
@@ -28,7 +31,7 @@ __kernel void calibration_probe(__global const real *calib,
     bin[i] = calibration_bin(wi, wo, n_theta_h, n_phi_h, relative);
     real3 a = calibration_lookup(calib, wi, wo);
     real3 r = calibration_residual(calib, wi, wo);
-    real3 g = calibrated_brdf(calib, f, wi, wo);
+    real3 g = calibrated_brdf(calib, f, t, wi, wo);
     lookup[3 * i] = a.x;
     lookup[3 * i + 1] = a.y;
     lookup[3 * i + 2] = a.z;

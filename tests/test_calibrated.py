@@ -211,27 +211,21 @@ def test09_calibrated_lobes_carry_the_measured_energies(runtime, cache, small_sc
 
 def _albedo(material, w, cal=None):
     """∫ f(w, wo) cos θo dωo of the analytic (cal None) or calibrated model: the top
-    interface's lobe (times the energy scale s(w) s(wo)) on Gauss–Legendre slope-space
-    points (it matches mc_albedo to 1e-5 up to 89.99°), the smooth rest on the accuracy
-    benchmark's bin quadrature (an independent quadrature of its own)."""
+    interface's lobe on Gauss–Legendre slope-space points (it matches mc_albedo to 1e-5 up
+    to 89.99°), the smooth rest on the accuracy benchmark's bin quadrature (an
+    independent quadrature of its own)."""
     from brdfgen.accuracy.quadrature import lobe_quadrature
     from brdfgen.calibrated.quadrature import top_lobe_quadrature
-    from brdfgen.reference.calibration import calibration_energy_scale
     top = Material([material.layers[0]])
     t = material.interfaces[0]
     qt = top_lobe_quadrature(w, t.alpha_x, t.alpha_y, 1.0, 0.0, 384)
     q = lobe_quadrature(w, 0.05, 32, 64, refine=2.0)
     wb = np.broadcast_to(w, q.directions.shape)
     kw = {} if cal is None else {"model": "calibrated", "calibration": cal}
-    s_t, s_q = np.ones((qt.wo.shape[0], 1)), np.ones((q.size, 1))
-    if cal is not None:
-        p = cal.pack()
-        s_t = calibration_energy_scale(p, w) * calibration_energy_scale(p, qt.wo)
-        s_q = calibration_energy_scale(p, w) * calibration_energy_scale(p, q.directions)
     ft = brdfgen.evaluate(top, np.broadcast_to(w, qt.wo.shape), qt.wo)
     rest = brdfgen.evaluate(material, wb, q.directions, **kw) - \
-        s_q * brdfgen.evaluate(top, wb, q.directions)
-    return qt.integral(s_t * ft * qt.wo[:, 2:3]) + q.integral(rest * q.directions[:, 2:3])
+        brdfgen.evaluate(top, wb, q.directions)
+    return qt.integral(ft * qt.wo[:, 2:3]) + q.integral(rest * q.directions[:, 2:3])
 
 
 @pytest.mark.parametrize("base_alpha", [0.1, 0.02])

@@ -35,7 +35,7 @@ def _table(rng, ni=5, nj=3, nh=6, np_=8, ns=7, nsp=3, relative=False):
     return np.concatenate([head, np.cos(np.radians(theta)), bins.ravel(), scale.ravel()])
 
 
-def _probe(runtime, precision, calib, wi, wo, f, nh=6, np_=8, relative=False):
+def _probe(runtime, precision, calib, wi, wo, f, top, nh=6, np_=8, relative=False):
     dtype = np.dtype(precision)
     q = runtime.queue
     n = wi.shape[0]
@@ -45,7 +45,7 @@ def _probe(runtime, precision, calib, wi, wo, f, nh=6, np_=8, relative=False):
     outs = [cla.empty(q, 3 * n, dtype), cla.empty(q, n, np.int32), cla.empty(q, 3 * n, dtype),
             cla.empty(q, 3 * n, dtype), cla.empty(q, 3 * n, dtype), cla.empty(q, 3 * n, dtype)]
     args = [dev(calib)] + [dev(wi[:, j]) for j in range(3)] + [dev(wo[:, j]) for j in range(3)] \
-        + [dev(f.ravel())]
+        + [dev(f.ravel()), dev(top.ravel())]
     k = runtime.kernel("calibration_probe.cl", "calibration_probe", precision)
     k(q, (n,), None, *[a.data for a in args], np.int32(nh), np.int32(np_), np.int32(relative),
       *[o.data for o in outs], np.uint32(n))
@@ -88,7 +88,8 @@ def test03_kernel_matches_twin(runtime, precision, rng, relative):
     wi, wo = _pairs(rng, 6000)
     f = rng.uniform(0, 2, (wi.shape[0], 3))
     f[:50] = 0.0
-    got = _probe(runtime, precision, calib, wi, wo, f, relative=relative)
+    top = f * rng.uniform(0, 1, f.shape)
+    got = _probe(runtime, precision, calib, wi, wo, f, top, relative=relative)
     phi_i, u, phi_h = C.calibration_coords(wi, wo, relative)
     tol = 1e-12 if precision == "float64" else 2e-5
     np.testing.assert_allclose(got["coords"][:, 1], u, atol=tol * 10)
@@ -101,7 +102,7 @@ def test03_kernel_matches_twin(runtime, precision, rng, relative):
     for key, want in (("lookup", C.calibration_lookup(calib, wi, wo)),
                       ("residual", C.calibration_residual(calib, wi, wo)),
                       ("scale", C.calibration_energy_scale(calib, wi)),
-                      ("brdf", C.calibrated_brdf(calib, f, wi, wo))):
+                      ("brdf", C.calibrated_brdf(calib, f, top, wi, wo))):
         err = np.abs(got[key] - want).reshape(want.shape[0], -1).max(axis=1)
         limit = 1e-9 if precision == "float64" else 2e-3
         assert np.quantile(err, 0.999) < limit, key
@@ -114,9 +115,22 @@ def test04_residual_is_reciprocal_and_clamped(rng):
         np.testing.assert_array_equal(C.calibration_residual(calib, wi, wo),
                                       C.calibration_residual(calib, wo, wi))
         f = rng.uniform(0, 0.2, (wi.shape[0], 3))
-        g = C.calibrated_brdf(calib, f, wi, wo)
+        top = 0.5 * f
+        g = C.calibrated_brdf(calib, f, top, wi, wo)
         assert np.all(g >= 0) and np.all(np.isfinite(g))
-        np.testing.assert_array_equal(g, C.calibrated_brdf(calib, f, wo, wi))
+        np.testing.assert_array_equal(g, C.calibrated_brdf(calib, f, top, wo, wi))
+        # the top lobe passes the energy scale untouched: with no residual and nothing
+        # below the top lobe (f = f_top), the calibrated value is f_top whatever s is
+        ni = int(calib[C.CALIB_N_THETA])
+        n_res = ni * int(calib[C.CALIB_N_PHI]) * int(calib[C.CALIB_N_THETA_H]) * \
+            int(calib[C.CALIB_N_PHI_H]) * 4
+        flat = calib.copy()
+        bins = flat[C.CALIB_HEADER + ni:C.CALIB_HEADER + ni + n_res].reshape(-1, 4)
+        bins[:, :3] = 0.0
+        above = (wi[:, 2] > 0) & (wo[:, 2] > 0)
+        np.testing.assert_allclose(C.calibrated_brdf(flat, top, top, wi, wo)[above],
+                                   top[above], rtol=1e-12)
+        assert np.any(C.calibration_energy_scale(flat, wi) < 0.99)   # s is not 1 here
 
 
 def test05_half_turn_and_isotropy(rng):
@@ -188,6 +202,6 @@ def test08_below_horizon_is_left_alone(rng):
     wo = random_directions(rng, 500, lower=True)
     f = rng.uniform(0, 1, (500, 3))
     below = (wi[:, 2] <= 0) | (wo[:, 2] <= 0)
-    g = C.calibrated_brdf(calib, f, wi, wo)
+    g = C.calibrated_brdf(calib, f, 0.5 * f, wi, wo)
     np.testing.assert_array_equal(g[below], f[below])
     np.testing.assert_array_equal(C.calibration_residual(calib, wi, wo)[below], 0.0)

@@ -13,9 +13,10 @@ Per incident node wi (θ nodes × φ nodes over [0, π); one φ node for isotrop
    over the bin, from which the exact top lobe cancels; isotropic stacks average each bin
    with its mirror image (φh → −φh), a symmetry they have; then each bin is shrunk toward
    0 by its noise (:func:`shrink`) and the node's energy matched (:func:`node_residual`);
-4. the energy scale s(w) (RGB) on a grid of incident directions (:mod:`.energy`): fitted
-   so that the directional albedo of max(f + R, 0) s(wi) s(wo) equals the walks' albedo
-   at the nodes (interpolated between them), and capped so that it stays below 1.
+4. the energy scale s(w) (RGB) on a grid of incident directions (:mod:`.energy`) of
+   everything below the exact top lobe: fitted so that the directional albedo equals the
+   walks' albedo at the nodes (interpolated between them), and capped so that it stays
+   below 1.
 """
 
 from __future__ import annotations
@@ -186,13 +187,13 @@ def energy_scale(material, ev, cal: Calibration, isotropic: bool):
     from .model import node_weights
     ns, nsp = SCALE_THETA, 1 if isotropic else SCALE_PHI
     dirs, grid = scale_directions(ns, nsp)
-    op = albedo_operator(material, ev, cal.pack(with_scale=False), dirs, ns, nsp)
+    op, a_top = albedo_operator(material, ev, cal.pack(with_scale=False), dirs, ns, nsp)
     mu_last = np.cos(np.radians(cal.theta_nodes_deg[-1]))
     target = np.full((len(dirs), 3), np.nan)
     for r, w in enumerate(dirs):
         if w[2] >= mu_last - 1e-12:
             target[r] = sum(wt * cal.albedo[i, j] for i, j, wt in node_weights(cal, w))
-    return fit_energy_scale(op, dirs, grid, target, ns, nsp)
+    return fit_energy_scale(op, a_top, dirs, grid, target, ns, nsp)
 
 
 def _compute(material, settings, options, device, key, progress) -> Calibration:

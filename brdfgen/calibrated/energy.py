@@ -1,20 +1,24 @@
 """The energy scale of the calibrated model (kernels/calibration.h
 ``calibration_energy_scale``; docs/calibrated.md "Energy").
 
-f_c(wi, wo) = g(wi, wo) s(wi) s(wo) with g = max(f + R, 0) the corrected model and s (RGB)
-tabulated on a grid of incident directions (x = sqrt(cos θ) uniform, and φ over [0, π)
-for anisotropic stacks).  The directional albedo of f_c,
+f_c(wi, wo) = f_top + s(wi) s(wo) d(wi, wo), d = max(f + R, 0) − f_top: the top interface's
+exact lobe f_top as it is, everything below it (d, the corrected deeper lobes) scaled by s
+(RGB), tabulated on a grid of incident directions (x = sqrt(cos θ) uniform, and φ over
+[0, π) for anisotropic stacks).  (The clamp max(·, 0) of the kernel acts only where
+s s < 1 would leave a negative d below the top lobe's value, which d ≥ −f_top prevents.)
+The directional albedo of f_c,
 
-    A(w) = s(w) Σ_g M(w, g) s_g,   M(w, g) = ∫ g(w, wo) cos θo W_g(wo) dωo,
+    A(w) = A_top(w) + s(w) Σ_g M(w, g) s_g,   M(w, g) = ∫ d(w, wo) cos θo W_g(wo) dωo,
 
 is linear in the grid values s_g through the interpolation weights W_g of the grid, so
-the quadrature of g is done once per direction (:func:`albedo_operator`) and the fit is
+the quadrature of d is done once per direction (:func:`albedo_operator`) and the fit is
 cheap.  s is fitted by the symmetric form of iterative proportional fitting (Sinkhorn's
-scaling, s_g ← s_g (T_g / A_g)^½) so that A equals the albedo the walks measured, T(w)
-(interpolated between incident nodes like the residual; directions beyond the last θ
-node are not matched), and then capped so that A ≤ 1 − MARGIN at every grid node and
-every midpoint between nodes: energy never exceeds 1 even where the analytic model
-creates it.  The product s(wi) s(wo) keeps reciprocity.
+scaling, s_g ← s_g ((T_g − A_top) / A_d)^½) so that A equals the albedo the walks
+measured, T(w) (interpolated between incident nodes like the residual; directions beyond
+the last θ node are not matched), and then capped so that A ≤ 1 − MARGIN at every grid
+node and every midpoint between nodes: energy never exceeds 1 even where the analytic
+model creates it.  The product s(wi) s(wo) keeps reciprocity, and the sharp top lobe,
+which the walks only reproduce, is never rescaled.
 """
 
 from __future__ import annotations
@@ -82,14 +86,15 @@ def scale_directions(ns: int, nsp: int):
 
 
 def albedo_operator(material, ev, packed, directions, ns: int, nsp: int,
-                    batch: int = 24) -> np.ndarray:
-    """M (R, ns·nsp, 3): M[r, g] = ∫ g(w_r, wo) cos θo W_g(wo) dωo for the unscaled
-    calibrated model of ``packed`` (a table packed without scale) -- the top interface's
-    lobe on its slope-space points, the rest (smooth: the top lobe cancels pointwise) on
-    half-vector points."""
+                    batch: int = 24):
+    """(M (R, ns·nsp, 3), A_top (R, 3)): M[r, g] = ∫ d(w_r, wo) cos θo W_g(wo) dωo of the
+    unscaled calibrated model of ``packed`` (a table packed without scale) below the top
+    lobe, d = max(f + R, 0) − f_top, on half-vector points (d is smooth: the top lobe
+    cancels pointwise); A_top the top interface's albedo on its slope-space points."""
     top = material.interfaces[0]
     phi = np.radians(top.rotation_deg)
     out = np.zeros((len(directions), ns * nsp, 3))
+    a_top = np.zeros((len(directions), 3))
     for b0 in range(0, len(directions), batch):
         group = directions[b0:b0 + batch]
         qt = [top_lobe_quadrature(w, top.alpha_x, top.alpha_y, np.cos(phi), np.sin(phi),
@@ -98,27 +103,27 @@ def albedo_operator(material, ev, packed, directions, ns: int, nsp: int,
         wi_t = np.concatenate([np.broadcast_to(w, q.wo.shape) for w, q in zip(group, qt)])
         wi_h = np.concatenate([np.broadcast_to(w, q.wo.shape) for w, q in zip(group, qh)])
         wo_t = np.concatenate([q.wo for q in qt])
-        wo_h = np.concatenate([q.wo for q in qh])
+        wo = np.concatenate([q.wo for q in qh])
         gt = ev.top(wi_t, wo_t) * (wo_t[:, 2] * np.concatenate([q.weight for q in qt]))[:, None]
-        gh = (ev.calibrated(packed, wi_h, wo_h) - ev.top(wi_h, wo_h)) * \
-            (wo_h[:, 2] * np.concatenate([q.weight for q in qh]))[:, None]
-        owner = np.concatenate([np.repeat(np.arange(len(group)), [q.wo.shape[0] for q in qt]),
-                                np.repeat(np.arange(len(group)), [q.wo.shape[0] for q in qh])])
-        wo = np.concatenate([wo_t, wo_h])
-        g = np.concatenate([gt, gh])
+        owner_t = np.repeat(np.arange(len(group)), [q.wo.shape[0] for q in qt])
+        for c in range(3):
+            a_top[b0:b0 + len(group), c] = np.bincount(owner_t, gt[:, c], minlength=len(group))
+        g = (ev.calibrated(packed, wi_h, wo) - ev.top(wi_h, wo)) * \
+            (wo[:, 2] * np.concatenate([q.weight for q in qh]))[:, None]
+        owner = np.repeat(np.arange(len(group)), [q.wo.shape[0] for q in qh])
         idx, wt = scale_grid_weights(wo, ns, nsp)
         key = (owner[:, None] * (ns * nsp) + idx).ravel()
         for c in range(3):
             vals = (wt * g[:, c:c + 1]).ravel()
             out[b0:b0 + len(group), :, c] = np.bincount(
                 key, vals, minlength=len(group) * ns * nsp).reshape(len(group), ns * nsp)
-    return out
+    return out, a_top
 
 
-def fit_energy_scale(operator, directions, grid, target, ns: int, nsp: int):
+def fit_energy_scale(operator, a_top, directions, grid, target, ns: int, nsp: int):
     """The scale grid (ns, nsp, 3) and the largest albedo before the cap.
 
-    operator: :func:`albedo_operator`; directions, grid: :func:`scale_directions`;
+    operator, a_top: :func:`albedo_operator`; directions, grid: :func:`scale_directions`;
     target (R, 3): the albedo each direction should have (NaN where free)."""
     n = ns * nsp
     idx, wt = scale_grid_weights(directions, ns, nsp)
@@ -127,28 +132,31 @@ def fit_energy_scale(operator, directions, grid, target, ns: int, nsp: int):
     def at(values):          # interpolated grid values at the directions
         return np.einsum("rk,rkc->rc", wt, values[idx])
 
-    def albedo(values):
+    def deep(values):        # the scaled albedo below the top lobe
         return at(values) * np.einsum("rgc,gc->rc", operator, values)
 
     nodes = grid >= 0
-    t = target[nodes]
     g_of = grid[nodes]
+    # the deeper lobes' share of the target (at least a trace: the walks' albedo cannot
+    # be below the top lobe's but for their noise)
+    t = target[nodes] - a_top[nodes]
     free = ~np.isfinite(t)
     t = np.where(free, 0.0, np.maximum(t, 1e-6))
     for _ in range(ITERATIONS):
-        a = albedo(s)[nodes]
+        a = deep(s)[nodes]
         ratio = np.where(free | (a <= 0), 1.0, np.sqrt(t / np.where(a > 0, a, 1.0)))
         s[g_of] = np.clip(s[g_of] * ratio, S_MIN, S_MAX)
-    worst = float(np.max(albedo(s)))
+    worst = float(np.max(a_top + deep(s)))
     # the cap: every computed albedo (nodes and midpoints) at most 1 − MARGIN
+    room = np.maximum(1.0 - MARGIN - a_top, 0.0)
     for _ in range(CAP_PASSES):
-        a = albedo(s)
-        over = a > 1.0 - MARGIN
+        a = deep(s)
+        over = a > room
         if not np.any(over):
             break
         factor = np.ones((n, 3))
         for r, c in zip(*np.nonzero(over)):
             for g in idx[r][wt[r] > 0]:
-                factor[g, c] = min(factor[g, c], (1.0 - MARGIN) / a[r, c])
+                factor[g, c] = min(factor[g, c], room[r, c] / a[r, c])
         s = s * factor
     return s.reshape(ns, nsp, 3), worst

@@ -220,12 +220,14 @@ def calibration_energy_scale(calib, w):
             + ti * ((1.0 - tk) * scale[i0 + 1, k0] + tk * scale[i0 + 1, k1]))
 
 
-def calibrated_brdf(calib, f, wi, wo):
-    """max(f + R, 0) · s(wi) · s(wo) (..., 3); f where a direction is at or below the
+def calibrated_brdf(calib, f, f_top, wi, wo):
+    """max(f_top + s(wi) s(wo) (max(f + R, 0) − f_top), 0) (..., 3) from the analytic value
+    f and the top interface's exact lobe f_top; f where a direction is at or below the
     horizon."""
     wi, wo = np.broadcast_arrays(np.asarray(wi, np.float64), np.asarray(wo, np.float64))
     f = np.asarray(f, np.float64)
+    f_top = np.asarray(f_top, np.float64)
     above = (wi[..., 2:3] > 0.0) & (wo[..., 2:3] > 0.0)
     g = np.maximum(f + calibration_residual(calib, wi, wo), 0.0)
     s = calibration_energy_scale(calib, wi) * calibration_energy_scale(calib, wo)
-    return np.where(above, g * s, f)
+    return np.where(above, np.maximum(f_top + s * (g - f_top), 0.0), f)

@@ -90,9 +90,12 @@ class TableKernel:
             self.fixed = self._row_args(rt, material, options, precision, luts, trig)
         self.correction = None
         if calibration is not None:
+            from ..precision import device_layers
             self.correction = (rt.kernel("calibrated.cl", "table_add_calibration", precision),
                                [np.int32(spec.param_code)] + [np.uint32(n) for n in self.sizes]
                                + [self._buffer(rt, trig),
+                                  self._buffer(rt, np.ascontiguousarray(
+                                      device_layers(material, precision), self.dtype)),
                                   self._buffer(rt, calibration.pack().astype(self.dtype))])
 
     def _buffer(self, rt, host):
