@@ -64,11 +64,11 @@ PRESETS = {
     "full": dict(samples=1 << 19, angles_deg=(0.0, 30.0, 50.0, 65.0, 80.0), n_theta=32,
                  n_phi=64, timing_pairs=1 << 15, repeat=3, reference_pairs=48,
                  table_resolutions=((16, 32, 16, 32), (32, 64, 32, 64), (48, 96, 48, 96)),
-                 lut_levels=("8", "16", "default")),
+                 lut_levels=("8", "16", "default"), models="full"),
     "quick": dict(samples=1 << 18, angles_deg=(0.0, 45.0, 75.0), n_theta=32, n_phi=64,
                   timing_pairs=1 << 14, repeat=2, reference_pairs=16,
                   table_resolutions=((16, 32, 16, 32), (32, 64, 32, 64)),
-                  lut_levels=("8", "default")),
+                  lut_levels=("8", "default"), models="quick"),
     "test": dict(samples=1 << 15, angles_deg=(0.0, 60.0), n_theta=16, n_phi=32,
                  timing_pairs=1 << 11, repeat=1, reference_pairs=4, reference_samples=128,
                  table_resolutions=((8, 16, 8, 16),), lut_levels=("8", "default")),
@@ -115,6 +115,10 @@ class AccuracyConfig:
     seed: int = 0
     device: str | None = None
     cases: list | None = field(default=None, repr=False)
+    #: the calibrated model and the pointwise reference on the same picture
+    #: (:mod:`.models`): a name of models.MODELS_PRESETS or a dict of ModelsConfig
+    #: fields; None skips them
+    models: str | dict | None = None
 
     @classmethod
     def preset(cls, size: str, **overrides) -> "AccuracyConfig":
@@ -559,6 +563,10 @@ def run_accuracy(cfg: AccuracyConfig, output, log=print) -> dict:
     if cfg.table_resolutions:
         best = next(s for s in option_sets if s.key == choice["overall"]["set"])
         tables = table_resolution_axis(representative, best, cfg, mc_cache, log)
+    models = None
+    if cfg.models is not None:
+        from .models import run_models
+        models = run_models(cases, representative, cfg, mc_cache, log)
     out = {
         "config": cfg.to_json(), "device": rt.name, "availability": availability,
         "option_sets": [{"key": s.key, "model": s.model_key, **s.options.to_dict(),
@@ -569,6 +577,8 @@ def run_accuracy(cfg: AccuracyConfig, output, log=print) -> dict:
         "roughness_table": table.to_json(), "roughness_table_seconds": t_table,
         "luts": lut_rows,
     }
+    if models is not None:
+        out["models"] = models
     out["wall_seconds"] = time.perf_counter() - t_start
     write_report(out, output)
     (output / "results.json").write_text(json.dumps(_jsonable(out), indent=1))

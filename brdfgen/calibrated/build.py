@@ -178,21 +178,37 @@ def _mirror(a):
     return 0.5 * (a + a[..., ::-1, :])
 
 
-def energy_scale(material, ev, cal: Calibration, isotropic: bool):
+def energy_scale(material, ev, cal: Calibration, isotropic: bool, subtract_top: bool):
     """The energy scale grid of :mod:`.energy` for the calibration ``cal`` (packed without
-    a scale): fitted to the walks' albedos at the nodes, capped below 1.  Returns the grid
-    and the largest albedo before the cap."""
-    from .energy import SCALE_PHI, SCALE_THETA, albedo_operator, fit_energy_scale, \
-        scale_directions
+    a scale): fitted to the walks' albedos, capped below 1.  The target of a direction is
+    the top lobe's exact albedo there plus the walks' albedo below the top lobe
+    interpolated between the nodes (the top lobe's share follows Fresnel steeply toward
+    grazing light and would not interpolate linearly).  Returns the grid and the largest
+    albedo before the cap."""
+    from .energy import SCALE_PHI, SCALE_THETA, TOP_NODES, albedo_operator, \
+        fit_energy_scale, scale_directions
     from .model import node_weights
     ns, nsp = SCALE_THETA, 1 if isotropic else SCALE_PHI
     dirs, grid = scale_directions(ns, nsp)
     op, a_top = albedo_operator(material, ev, cal.pack(with_scale=False), dirs, ns, nsp)
+    if subtract_top:
+        # depth classes ≥ 1: the paths that went below the top interface
+        deep = cal.lobe_energy[:, :, 1:].sum(axis=2)
+    else:
+        top = material.interfaces[0]
+        phi = np.radians(top.rotation_deg)
+        nodes = cal.node_directions().reshape(-1, 3)
+        a = np.zeros((len(nodes), 3))
+        for n, w in enumerate(nodes):
+            q = top_lobe_quadrature(w, top.alpha_x, top.alpha_y, np.cos(phi), np.sin(phi),
+                                    TOP_NODES)
+            a[n] = q.integral(ev.top(w, q.wo) * q.wo[:, 2:3])
+        deep = cal.albedo - a.reshape(cal.albedo.shape)
     mu_last = np.cos(np.radians(cal.theta_nodes_deg[-1]))
     target = np.full((len(dirs), 3), np.nan)
     for r, w in enumerate(dirs):
         if w[2] >= mu_last - 1e-12:
-            target[r] = sum(wt * cal.albedo[i, j] for i, j, wt in node_weights(cal, w))
+            target[r] = a_top[r] + sum(wt * deep[i, j] for i, j, wt in node_weights(cal, w))
     return fit_energy_scale(op, a_top, dirs, grid, target, ns, nsp)
 
 
@@ -244,7 +260,7 @@ def _compute(material, settings, options, device, key, progress) -> Calibration:
         from .energy import SCALE_PHI, SCALE_THETA
         scale, worst = np.ones((SCALE_THETA, 1 if iso else SCALE_PHI, 3)), float("nan")
     else:
-        scale, worst = energy_scale(material, ev, cal, iso)
+        scale, worst = energy_scale(material, ev, cal, iso, subtract_top)
     cal.scale = scale
     t_energy = time.perf_counter() - t0
     cal.meta = {"material": {"name": material.name, **material.to_dict()},
@@ -286,6 +302,18 @@ def calibrate(material, settings=None, options=None, device=None, progress: bool
                 cal.save(path)
         _MEMO[key] = cal
         return cal
+
+
+def compute_calibration(material, settings=None, options=None, device=None,
+                        progress: bool = True) -> Calibration:
+    """The calibration of ``material`` computed now, reading and writing no cache (what a
+    benchmark times); arguments as :func:`calibrate`."""
+    from ..cl.runtime import get_runtime
+    material = Material.coerce(material)
+    settings = CalibrationSettings.coerce(settings)
+    options = ModelOptions.coerce(options)
+    key = calibration_key(material, settings, options, get_runtime(device).name)
+    return _compute(material, settings, options, device, key, progress)
 
 
 def resolve_calibration(material: Material, calibration, options: ModelOptions, device=None,

@@ -18,6 +18,10 @@ _WORKLOAD_ARGS = {
     "accuracy": ("the analytic model's error against the Monte Carlo reference, per option "
                  "set", "Monte Carlo walks per material and incident angle; the default "
                  "means the size's own count (2^20 full, 2^18 with --quick)", True, True),
+    "calibration": ("what the calibrated model costs: an isotropic and an anisotropic "
+                    "calibration, a 32x64x32x64 calibrated table end to end",
+                    "Monte Carlo walks per calibration node (the default means the "
+                    "calibration's default, 2^20)", False, False),
     "evaluate": ("brdfgen.evaluate end to end and its kernels against Mitsuba 3 and the "
                  "sqrt/div bound; layered against the twin; NumPy memory; start-up",
                  "direction pairs per timed run (the default means 2^21)", True, True),
