@@ -7,7 +7,9 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..errors import InputError
 from .benchmark import PRESETS, AccuracyConfig, run_accuracy
+from .models import MODELS_PRESETS
 
 
 def _resolutions(text: str) -> tuple:
@@ -43,7 +45,53 @@ def build_parser() -> argparse.ArgumentParser:
                     help="float32,float64 (default both)")
     ap.add_argument("--seed", type=int)
     ap.add_argument("--device", help="OpenCL device spec")
+    ap.add_argument("--cases", type=lambda s: tuple(x for x in s.split(",") if x),
+                    help="only these stacks of the size's matrix (names, comma-separated)")
+    ap.add_argument("--models", choices=sorted(MODELS_PRESETS) + ["none"],
+                    help="the calibrated model and the pointwise Monte Carlo on the "
+                         "error-against-time picture at this size (default: the size's)")
+    ap.add_argument("--models-budgets", type=_ints,
+                    help="calibration walks per node, e.g. 262144,1048576")
+    ap.add_argument("--models-all-budgets", type=_ints,
+                    help="the budgets calibrated for every stack (the others for one "
+                         "stack per class)")
+    ap.add_argument("--models-bins", type=lambda s: tuple(int(a) for a in s.split("x")),
+                    help="calibration half-vector bins THETAxPHI (default: the "
+                         "calibration's)")
+    ap.add_argument("--models-nodes", type=lambda s: tuple(int(a) for a in s.split("x")),
+                    help="calibration nodes THETAxPHI (default: the calibration's)")
     return ap
+
+
+def _ints(text: str) -> tuple:
+    """'262144,1048576' -> (262144, 1048576)."""
+    return tuple(int(n) for n in text.split(",") if n)
+
+
+def _select_cases(size: str, names):
+    """The cases of the size's matrix named in ``names`` (None: all of them)."""
+    if names is None:
+        return None
+    from .materials import material_matrix
+    cases = {c.name: c for c in material_matrix(size)}
+    unknown = [n for n in names if n not in cases]
+    if unknown:
+        raise InputError("--cases", f"{', '.join(unknown)} not in the {size} matrix; "
+                         f"valid: {', '.join(cases)}")
+    return [cases[n] for n in names]
+
+
+def _models(size: str, args):
+    """The models part's setting: a preset name, a dict with the command line's overrides,
+    or None (--models none)."""
+    name = args.models or PRESETS[size].get("models")
+    if name is None or name == "none":
+        return None
+    over = {k: v for k, v in (("budgets", args.models_budgets),
+                              ("all_budgets", args.models_all_budgets),
+                              ("bins", args.models_bins), ("nodes", args.models_nodes))
+            if v is not None}
+    return {**MODELS_PRESETS[name], **over} if over else name
 
 
 def main(argv=None) -> int:
@@ -56,6 +104,12 @@ def main(argv=None) -> int:
         table_resolutions=args.table_resolutions, lut_levels=args.lut_levels,
         precisions=args.precisions, seed=args.seed,
         device=args.device)
+    try:
+        cfg.cases = _select_cases(cfg.size, args.cases)
+    except InputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    cfg.models = _models(cfg.size, args)
     run_accuracy(cfg, args.output)
     return 0
 

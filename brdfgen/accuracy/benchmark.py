@@ -131,6 +131,8 @@ class AccuracyConfig:
     def to_json(self) -> dict:
         d = asdict(replace(self, cases=None))
         d.pop("cases")
+        if self.cases is not None:                # a subset of the size's matrix
+            d["case_names"] = [c.name for c in self.cases]
         return d
 
 

@@ -456,9 +456,11 @@ def report_lines(out: dict) -> list:
          "same way, so they differ from the headline's where its quadrature "
          "under-resolves sharp lobes.  Stacks: every stack at "
          + ", ".join(f"2^{int(np.log2(b))}" for b in cfg["all_budgets"])
-         + " walks per node, one stack per class (the representatives) at the other "
-         "budgets: calibrating 51 stacks at 2^20 walks per node does not fit a "
-         "benchmark run on 2 cores.", ""]
+         + " walks per node"
+         + ("" if set(cfg["budgets"]) <= set(cfg["all_budgets"]) else
+            ", one stack per class (the representatives: "
+            + ", ".join(models["representative"].values()) + ") at the other budgets")
+         + ".", ""]
     head = ["model", "walks / node", "cases", "lobe rRMSE mean", "worst", "albedo err mean",
             "worst", "between nodes: rRMSE mean", "worst"]
     body = []

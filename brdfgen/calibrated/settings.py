@@ -23,8 +23,10 @@ __all__ = ["CalibrationSettings", "DEFAULT_SAMPLES", "DEFAULT_NODES", "DEFAULT_B
 DEFAULT_SAMPLES = 1 << 20
 #: (θ nodes, φ nodes over [0, π)); φ nodes only for anisotropic stacks.
 DEFAULT_NODES = (10, 8)
-#: Half-vector bins (θh on the sqrt-like warp, φh over [0, 2π)).
-DEFAULT_BINS = (16, 32)
+#: Half-vector bins (θh on the sqrt-like warp, φh over [0, 2π)).  24 × 48 rather than
+#: 16 × 32: on held-out rotated and anisotropic stacks the finer bins' smaller bias
+#: outweighs their noise at 2^20 walks (docs/calibrated.md "Choosing the settings").
+DEFAULT_BINS = (24, 48)
 #: Key of the calibration walks' Philox stream (any 64-bit value; the Philox tag keeps
 #: them apart from the reference estimators' streams whatever the seed).
 DEFAULT_SEED = 0
@@ -71,9 +73,9 @@ def _pair(value, name, first, second):
 @dataclass(frozen=True)
 class CalibrationSettings:
     """samples: Monte Carlo walks per incident node, a multiple of 4096 in
-    [4096, 2^30].  nodes: (θ nodes in [2, 64], φ nodes in [1, 64]) -- θ uniform over
-    0 … 88°, φ uniform over [0, π) (the half turn gives [π, 2π)); isotropic stacks use one
-    φ node whatever is asked.  bins: (θh bins in [1, 128], φh bins in [1, 256]) of the
+    [4096, 2^30].  nodes: (θ nodes in [2, 64], φ nodes in [1, 64]) -- θ over 0 … 88°
+    crowding toward grazing light (:func:`theta_nodes_deg`), φ uniform over [0, π) (the
+    half turn gives [π, 2π)); isotropic stacks use one φ node whatever is asked.  bins: (θh bins in [1, 128], φh bins in [1, 256]) of the
     half vector at each node.  seed: the walks' 64-bit Philox key."""
 
     samples: int = DEFAULT_SAMPLES
