@@ -293,3 +293,27 @@ def test12_saved_calibration_round_trips(runtime, cache, tmp_path):
     with pytest.raises(InputError):
         Calibration.load(tmp_path / "bad.npz")
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".brdfgen-tmp-")]
+
+
+@pytest.mark.parametrize("nsp", [1, 3])
+def test13_energy_cap_keeps_every_albedo_below_one(rng, nsp):
+    """The cap of the energy fit (brdfgen/calibrated/energy.py) on its own: an operator
+    whose unscaled albedo is 1.25 and targets that ask for more than 1 (noise, or free
+    directions beyond the last node where the analytic model creates energy) still give
+    A ≤ 1 − MARGIN at every node and midpoint; the worst albedo before the cap is
+    reported."""
+    from brdfgen.calibrated import energy
+    ns = 6
+    dirs, grid = energy.scale_directions(ns, nsp)
+    op = rng.uniform(0.5, 1.5, (len(dirs), ns * nsp, 3))
+    a_top = np.full((len(dirs), 3), 0.1)
+    op *= (1.15 / op.sum(axis=1))[:, None, :]             # A(s = 1) = 0.1 + 1.15
+    target = np.where(grid[:, None] >= 0, 1.3, np.nan) * np.ones((1, 3))
+    target[grid == 0] = np.nan                            # one node left free
+    scale, worst = energy.fit_energy_scale(op, a_top, dirs, grid, target, ns, nsp)
+    s = scale.reshape(ns * nsp, 3)
+    idx, wt = energy.scale_grid_weights(dirs, ns, nsp)
+    at = np.einsum("rk,rkc->rc", wt, s[idx])
+    albedo = a_top + at * np.einsum("rgc,gc->rc", op, s)
+    assert np.all(albedo <= 1.0 - energy.MARGIN + 1e-12), albedo.max()
+    assert albedo.max() > 0.99 and worst > 1.0

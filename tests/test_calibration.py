@@ -131,6 +131,12 @@ def test04_residual_is_reciprocal_and_clamped(rng):
         np.testing.assert_allclose(C.calibrated_brdf(flat, top, top, wi, wo)[above],
                                    top[above], rtol=1e-12)
         assert np.any(C.calibration_energy_scale(flat, wi) < 0.99)   # s is not 1 here
+        # the clamp: where the residual is more negative than the model (f + R < 0), the
+        # deeper part is 0, not negative -- what is left is the top lobe scaled by 1 − s
+        bins[:, :3] = -10.0 * bins[:, 3:4]                 # R = −10 /sr, f ≤ 0.2 /sr
+        s_io = C.calibration_energy_scale(flat, wi) * C.calibration_energy_scale(flat, wo)
+        np.testing.assert_allclose(C.calibrated_brdf(flat, f, top, wi, wo)[above],
+                                   np.maximum(top * (1.0 - s_io), 0.0)[above], rtol=1e-12, atol=1e-15)
 
 
 def test05_half_turn_and_isotropy(rng):

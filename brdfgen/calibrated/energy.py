@@ -44,8 +44,9 @@ MIN_COS = float(np.cos(np.radians(89.99)))
 #: the residual's quadrature, .quadrature.SUB_THETA; 128 in φh).
 TOP_NODES = 96
 BINS, SUB = (16, 32), (8, 4)
-#: Fitting iterations and the bounds on s.
-ITERATIONS, CAP_PASSES = 60, 6
+#: Fitting iterations, passes of the cap (the last one linear, see fit_energy_scale) and
+#: the bounds on s.
+ITERATIONS, CAP_PASSES = 60, 24
 S_MIN, S_MAX = 0.2, 5.0
 
 
@@ -148,15 +149,21 @@ def fit_energy_scale(operator, a_top, directions, grid, target, ns: int, nsp: in
         s[g_of] = np.clip(s[g_of] * ratio, S_MIN, S_MAX)
     worst = float(np.max(a_top + deep(s)))
     # the cap: every computed albedo (nodes and midpoints) at most 1 − MARGIN
+    # The deeper albedo is about quadratic in s (s(wi) times ∫ s(wo) …), so a node's
+    # factor is (room / A)^½, the fit's own symmetric step: the linear room / A would
+    # square the cut and darken the neighbourhood of every capped direction (to ≈ 0.77
+    # where the unscaled albedo is 1.3, tests/test_calibrated.py test13).  Passes repeat
+    # until nothing is over; a last pass, if one is needed, cuts linearly.
     room = np.maximum(1.0 - MARGIN - a_top, 0.0)
-    for _ in range(CAP_PASSES):
+    for p in range(CAP_PASSES):
         a = deep(s)
         over = a > room
         if not np.any(over):
             break
+        power = 1.0 if p == CAP_PASSES - 1 else 0.5
         factor = np.ones((n, 3))
         for r, c in zip(*np.nonzero(over)):
             for g in idx[r][wt[r] > 0]:
-                factor[g, c] = min(factor[g, c], room[r, c] / a[r, c])
+                factor[g, c] = min(factor[g, c], (room[r, c] / a[r, c]) ** power)
         s = s * factor
     return s.reshape(ns, nsp, 3), worst
