@@ -273,7 +273,7 @@ def run_models(cases, representative: dict, acfg, mc_cache: dict, log=print) -> 
     cfg = ModelsConfig(**(MODELS_PRESETS[acfg.models] if isinstance(acfg.models, str)
                            else acfg.models))
     rep_names = {cs.name for cs in representative.values()}
-    rows, calibrations, seconds = [], {}, {}
+    rows, calibrations, seconds, scored = [], {}, {}, set()
     for budget in cfg.budgets:
         settings = _settings(cfg, budget)
         chosen = cases if budget in cfg.all_budgets else \
@@ -298,7 +298,8 @@ def run_models(cases, representative: dict, acfg, mc_cache: dict, log=print) -> 
                        "phi_deg": phi, "where": where, "model": "calibrated",
                        "samples": budget, **s}
                 rows.append(row)
-                if budget == cfg.budgets[0]:
+                if (case.name, theta, phi) not in scored:    # the analytic model once per case
+                    scored.add((case.name, theta, phi))
                     a = score_lobe(m, w, ref, lambda x, y, m=m: evaluate(
                         m, x, y, precision="float32", device=acfg.device))
                     rows.append({**row, "model": "analytic", "samples": 0, **a})

@@ -75,6 +75,9 @@ def run(args) -> int:
     print(f"calibration settings {r['settings']}")
     print(f"isotropic material:   {r['isotropic_seconds']:8.1f} s  (target ≤ 120 s)")
     print(f"anisotropic, rotated: {r['anisotropic_seconds']:8.1f} s  (target ≤ 600 s)")
+    for name in ("isotropic", "anisotropic"):
+        parts = ", ".join(f"{k} {v:.1f} s" for k, v in r[f"{name}_parts"].items())
+        print(f"  {name} by stage: {parts}")
     print(f"{'×'.join(map(str, TABLE))} anisotropic table ({r['table_cells']} cells): analytic "
           f"{r['table_analytic_seconds']:.1f} s, calibrated end to end "
           f"{r['table_calibrated_seconds']:.1f} s (target ≤ 720 s)")
