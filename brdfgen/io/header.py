@@ -39,7 +39,9 @@ import numpy as np
 
 from ..errors import InputError
 from .atomic import atomic_write_bytes
-from .dataset import Axis, Dataset
+from .checks import MAX_JSON_BYTES, damaged, exact_product, open_regular, parse_json, \
+    read_exact
+from .dataset import Dataset, layout_from_json
 
 FORMAT = "header"
 EXTENSIONS = (".h", ".inc", ".hlsl", ".glsl")
@@ -55,7 +57,23 @@ _SYMBOL = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
 def _word_pattern(hex_digits: int):
+    """One data word: 0x and ``hex_digits`` hex digits, an optional u (shader flavours),
+    not inside an identifier.  :func:`_scan_words` finds exactly its matches, vectorised."""
     return re.compile(r"(?<![A-Za-z0-9_])0x([0-9a-fA-F]{%d})u?(?![A-Za-z0-9_])" % hex_digits)
+
+
+#: Bytes of the file scanned for words at once (bounds the scan's temporaries).
+_SCAN_BLOCK = 1 << 18
+#: Bytes each block is read with beyond its end: what the pattern's look-ahead needs.
+_LOOKAHEAD = 12
+_IDENT = np.zeros(256, bool)
+for _c in b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_":
+    _IDENT[_c] = True
+_HEX = np.full(256, -1, np.int64)
+for _i, _c in enumerate(b"0123456789abcdef"):
+    _HEX[_c] = _i
+for _i, _c in enumerate(b"ABCDEF"):
+    _HEX[_c] = 10 + _i
 
 
 def sniff(head: bytes) -> bool:
@@ -187,46 +205,112 @@ def write(path, ds: Dataset, flavor: str | None = None, symbol: str | None = Non
     atomic_write_bytes(path, ("\n".join(out) + "\n").encode("ascii"))
 
 
-def _values(words: np.ndarray, doc: dict) -> np.ndarray:
-    """The values' bit patterns from the file's words (undoing the two-per-uint packing)."""
-    if doc.get("values_per_word", 1) == 2:
-        words = words.astype(np.uint32)
-        lo = (words & np.uint32(0xFFFF)).astype(np.uint16)
-        hi = (words >> np.uint32(16)).astype(np.uint16)
-        return np.stack([lo, hi], -1).ravel()[:doc["values"]]
-    return words
+def _values(words: np.ndarray, doc: dict, n_values: int) -> np.ndarray:
+    """The values' bit patterns from the file's words, undoing the two-per-uint packing in
+    place (the words' array is reused: no copy of the data beyond the result)."""
+    if doc.get("values_per_word", 1) != 2:
+        return words
+    out = np.empty(2 * words.size, np.uint16)
+    out[0::2] = words                     # the low 16 bits (the cast truncates)
+    np.right_shift(words, np.uint32(16), out=words)
+    out[1::2] = words
+    return out[:n_values]
+
+
+def _scan_words(f, start: int, size: int, out: np.ndarray, digits: int, path) -> int:
+    """Fill ``out`` with the data words of the file ``f`` from byte ``start`` to ``size``
+    (what follows the comment block): the matches of :func:`_word_pattern` in order,
+    found :data:`_SCAN_BLOCK` bytes at a time with array operations (each block is read
+    with the byte before it and the bytes after it the pattern's look-around needs).
+    Returns how many there are; more than ``out`` holds is an error."""
+    k = 0
+    pad = np.full(_LOOKAHEAD, ord(" "), np.uint8)
+    shifts = (4 * np.arange(digits - 1, -1, -1, dtype=np.int64))[:, None]
+    for s in range(start, size, _SCAN_BLOCK):
+        e = min(size, s + _SCAN_BLOCK)
+        lo = max(start, s - 1)
+        f.seek(lo)
+        raw = np.frombuffer(f.read(min(size, e + _LOOKAHEAD) - lo), np.uint8)
+        blk = np.concatenate([pad[:1 - (s - lo)], raw, pad])
+        m = e - s
+        i = 1 + np.flatnonzero((blk[1:1 + m] == ord("0")) & (blk[2:2 + m] == ord("x")))
+        hexes = _HEX[np.stack([blk[i + 2 + j] for j in range(digits)])]
+        after = blk[i + 2 + digits]
+        end = np.where(after == ord("u"), blk[i + 3 + digits], after)
+        ok = ~_IDENT[blk[i - 1]] & np.all(hexes >= 0, axis=0) & ~_IDENT[end]
+        words = (hexes[:, ok] << shifts).sum(axis=0)
+        if k + words.size > out.size:
+            raise damaged(path, FORMAT, f"more data words than the {out.size} the header "
+                          "states")
+        out[k:k + words.size] = words
+        k += words.size
+    return k
+
+
+def _stored_layout(doc: dict, path) -> tuple:
+    """(stored dtype, hex digits per word, values per word) the JSON block states,
+    checked against each other (format_version 1: binary16, 4 digits, one per word)."""
+    lay = doc["layout"]
+    dtype = lay.get("stored_dtype", "float16")
+    digits = doc.get("word_hex_digits", 4)
+    per = doc.get("values_per_word", 1)
+    if dtype not in _DTYPES or (digits, per) not in ((_DTYPES[dtype][0] // 4, 1), (8, 2)) or \
+            (per == 2 and dtype != "float16"):
+        raise damaged(path, FORMAT, f"stored dtype {dtype!r} in {digits!r}-digit words, "
+                      f"{per!r} per word, is not a layout brdfgen writes")
+    return dtype, digits, per
 
 
 def read(path) -> Dataset:
-    text = open(path, "rb").read().decode("ascii", errors="replace")
-    if not text.startswith(MAGIC):
-        raise InputError(str(path), "not a brdfgen LUT header (no leading comment block)")
-    end_comment = text.find("*/", len(MAGIC))
-    b, e = text.find(_BEGIN), text.find(_END)
-    if end_comment < 0 or not 0 <= b < e < end_comment:
-        raise InputError(str(path), "damaged brdfgen header: JSON block not found")
-    raw = "".join(line.strip()[1:].strip() if line.strip().startswith("*") else line.strip()
-                  for line in text[b + len(_BEGIN):e].splitlines())
-    try:
-        doc = json.loads(raw)
-    except json.JSONDecodeError as exc:
-        raise InputError(str(path), f"damaged brdfgen header: bad JSON ({exc})") from None
-    lay = doc["layout"]
-    # format_version 1: one binary16 value per 4-digit word in every flavour
-    dtype = lay.get("stored_dtype", "float16")
-    digits = doc.get("word_hex_digits", 4)
-    if dtype not in _DTYPES or digits not in (4, 8):
-        raise InputError(str(path), f"damaged brdfgen header: stored dtype {dtype!r}, "
-                         f"{digits}-digit words")
-    words = np.array([int(m, 16) for m in _word_pattern(digits).findall(text, end_comment)],
-                     np.uint32 if digits == 8 else np.uint16)
-    n_values = int(np.prod(lay["shape"]))
-    if words.size != doc["words"] or doc.get("values", words.size) != n_values:
-        raise InputError(str(path), f"damaged brdfgen header: {words.size} words, expected "
-                         f"{doc['words']}")
-    bits = _values(words, doc).astype(_DTYPES[dtype][1])
-    if bits.size != n_values:
-        raise InputError(str(path), f"damaged brdfgen header: {bits.size} values, expected "
-                         f"{n_values}")
-    data = bits.view(dtype).reshape(lay["shape"])
-    return Dataset(data, [Axis.from_json(a) for a in lay["axes"]], lay["channels"], doc["meta"])
+    """Read a brdfgen LUT header (format_version 1 or 2).  The JSON block is parsed
+    first and the word count it states checked against the file's size before the words
+    are read, block by block, into the returned array; a file that is not valid raises
+    :class:`~brdfgen.errors.DamagedFileError`."""
+    f, size = open_regular(path, FORMAT)
+    with f:
+        magic = MAGIC.encode()
+        limit = len(magic) + MAX_JSON_BYTES + 4096
+        head = read_exact(f, min(size, limit + 2), path, FORMAT, "comment block")
+        if not head.startswith(magic):
+            raise damaged(path, FORMAT, "no leading brdfgen comment block (not a brdfgen LUT "
+                          "header)")
+        end_comment = head.find(b"*/", len(magic))
+        if end_comment < 0:
+            raise damaged(path, FORMAT, "the leading comment block does not end (no '*/' in "
+                          f"its first {limit} bytes)")
+        comment = head[:end_comment]
+        del head
+        if not comment.isascii():
+            raise damaged(path, FORMAT, "the comment block holds non-ASCII bytes")
+        text = comment.decode("ascii")
+        b, e = text.find(_BEGIN), text.find(_END)
+        if not 0 <= b < e:
+            raise damaged(path, FORMAT, "JSON block not found in the comment")
+        lines = (line.strip() for line in text[b + len(_BEGIN):e].splitlines())
+        block = "".join(line[1:].strip() if line.startswith("*") else line for line in lines)
+        doc = parse_json(block.encode("ascii"), path, FORMAT, "the JSON block")
+        try:
+            axes, channels, shape = layout_from_json(doc.get("layout"))
+        except InputError as exc:
+            raise damaged(path, FORMAT, str(exc)) from None
+        dtype, digits, per = _stored_layout(doc, path)
+        n_values = exact_product(shape)
+        n_words = -(-n_values // per)
+        stated = doc.get("words"), doc.get("values", n_values)
+        if stated != (n_words, n_values) or any(isinstance(v, bool) for v in stated):
+            raise damaged(path, FORMAT, f"the JSON block states {stated[0]!r} words of "
+                          f"{stated[1]!r} values, the layout {list(shape)} needs {n_words} "
+                          f"of {n_values}")
+        body = size - end_comment
+        if n_words > body // (2 + digits):
+            raise damaged(path, FORMAT, f"{n_words} words cannot fit in the {body} bytes "
+                          "after the comment (truncated)")
+        meta = doc.get("meta", {})
+        if not isinstance(meta, dict):
+            raise damaged(path, FORMAT, "'meta' is not an object")
+        words = np.empty(n_words, np.uint32 if digits == 8 else np.uint16)
+        got = _scan_words(f, end_comment, size, words, digits, path)
+    if got != n_words:
+        raise damaged(path, FORMAT, f"{got} words, expected {n_words} (truncated or edited)")
+    bits = _values(words, doc, n_values)
+    return Dataset(bits.view(dtype).reshape(shape), axes, channels, meta)

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..errors import InputError
 from .atomic import atomic_path
+from .checks import damaged, exact_product, open_regular, read_exact, read_into
 
 __all__ = ["MAGIC", "VERSION", "DTYPE_CODES", "write_tensor_file", "read_tensor_file",
            "read_tensor_header", "sniff"]
@@ -42,6 +43,11 @@ DTYPE_CODES = {1: "<u1", 2: "<i1", 3: "<u2", 4: "<i2", 5: "<u4", 6: "<i4", 7: "<
                8: "<i8", 9: "<f2", 10: "<f4", 11: "<f8"}
 _CODE_OF = {np.dtype(v).newbyteorder("="): k for k, v in DTYPE_CODES.items()}
 _FIXED = struct.Struct("<12sBBI")
+#: Longest field table a reader parses (a .bsdf's is under 1 KiB; a name is at most 64 KiB).
+MAX_HEADER_BYTES = 1 << 20
+#: Most dimensions of a field a reader accepts (an RGL field has at most 5; numpy's
+#: arrays at most 64).
+MAX_NDIM = 32
 
 
 def _code(name: str, a: np.ndarray) -> int:
@@ -120,19 +126,38 @@ def read_tensor_header(buf: bytes) -> dict:
     return out
 
 
-def read_tensor_file(path) -> dict:
-    """name → array (native byte order, a copy) of every field of a tensor file."""
+def read_tensor_file(path, fmt: str = "tensor_file") -> dict:
+    """name → array (native byte order, its own copy) of every field of a tensor file.
+    The field table is read from at most :data:`MAX_HEADER_BYTES`, and every field's
+    offset and size -- in exact integers, all fields together -- checked against the
+    file's size before its array is allocated; each field is then read in blocks straight
+    into it.  A file that is not valid raises DamagedFileError naming ``path`` (as
+    ``fmt``)."""
     path = Path(path)
-    raw = path.read_bytes()
-    head = read_tensor_header(raw)
-    out = {}
-    for name, (dt, off, shape) in head.items():
-        count = int(np.prod(shape, dtype=np.int64))
-        if off + count * dt.itemsize > len(raw):
-            raise InputError(str(path), f"field {name!r} runs past the end of the file "
-                             "(truncated)")
-        a = np.frombuffer(raw, dt, count, off).reshape(shape)
-        out[name] = a.astype(dt.newbyteorder("="))
+    f, size = open_regular(path, fmt)
+    with f:
+        head_bytes = read_exact(f, min(size, MAX_HEADER_BYTES), path, fmt, "field table")
+        try:
+            head = read_tensor_header(head_bytes)
+        except InputError as exc:
+            reason = str(exc).split(": ", 1)[-1]
+            raise damaged(path, fmt, reason) from None
+        total, out = 0, {}
+        for name, (dt, off, shape) in head.items():
+            if len(shape) > MAX_NDIM:
+                raise damaged(path, fmt, f"field {name!r} has {len(shape)} dimensions; at "
+                              f"most {MAX_NDIM} are read")
+            nbytes = exact_product(shape) * dt.itemsize
+            total += nbytes
+            if off + nbytes > size or total > size:
+                raise damaged(path, fmt, f"field {name!r} ({list(shape)} {dt}) at offset {off} "
+                              f"runs past the end of the {size}-byte file, or overlaps the "
+                              "others (truncated or corrupt)")
+        for name, (dt, off, shape) in head.items():
+            a = np.empty(exact_product(shape), dt.newbyteorder("="))
+            f.seek(off)
+            read_into(f, a, dt, path, fmt)
+            out[name] = a.reshape(shape)
     return out
 
 

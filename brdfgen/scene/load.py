@@ -21,21 +21,28 @@ from pathlib import Path
 from .. import lut
 from ..errors import InputError, did_you_mean
 from ..io import formats
+from ..io.atomic import TEMP_PREFIX, check_path
 from ..material import Material
 from ..options import ModelOptions
 from ..tables.bake import DEFAULT_CHUNK_BYTES, FORMATS, IN_MEMORY_LIMIT, check_request
 from ..tables.spec import PARAMETERIZATIONS, table_spec
 from .errors import SceneError, rekey
-from .outputs import KINDS, PRECISIONS, LutOutput, TableOutput
+from .outputs import KINDS, PRECISIONS, LutOutput, RGLOutput, TableOutput
 
 __all__ = ["Scene", "load_scene", "plan_outputs", "read_scene", "default_manifest_path",
-           "existing_ancestor", "resolve_lut", "SCENE_KEYS", "TABLE_KEYS", "LUT_KEYS",
+           "existing_ancestor", "resolve_lut", "lock_path", "check_manifest_path", "SCENE_KEYS",
+           "TABLE_KEYS", "LUT_KEYS", "RGL_KEYS", "TABLE_FORMATS",
            "LUT_FORMATS", "TOLERANCE_KEYS"]
 
 SCENE_KEYS = ("materials", "outputs")
 TABLE_KEYS = ("material", "kind", "format", "resolution", "path", "parameterization",
               "precision", "options", "allow_inexact_fold", "tolerance", "model", "calibration")
 LUT_KEYS = ("kind", "lut", "format", "resolution", "samples", "path", "tolerance")
+#: Keys of a table output with ``format = "rgl"`` (an RGL .bsdf file; brdfgen.io.rgl).
+RGL_KEYS = ("material", "kind", "format", "resolution", "path", "precision", "options",
+            "spectral", "wavelength_step", "ndf", "reduction", "tolerance")
+#: Formats of a table output: the dense tables' and the renderers' RGL .bsdf.
+TABLE_FORMATS = FORMATS + ("rgl",)
 #: Formats a LUT can be written in (brdfgen.io; MERL's layout holds tables only).
 LUT_FORMATS = ("exr", "npy", "merl4d")
 TOLERANCE_KEYS = ("rtol", "atol")
@@ -69,6 +76,13 @@ def default_manifest_path(scene_path) -> Path:
     """``<scene name>.manifest.json`` beside the scene file."""
     p = Path(scene_path).resolve()
     return p.with_name(p.stem + ".manifest.json")
+
+
+def lock_path(scene_path) -> Path:
+    """The lock file of a scene's bakes (brdfgen.scene.bake.scene_lock): ``.NAME.lock``
+    beside the scene file ``NAME``."""
+    p = Path(scene_path).resolve()
+    return p.with_name(f".{p.name}.lock")
 
 
 _TOML_POS = re.compile(r"\(at line (\d+), column (\d+)\)")
@@ -193,6 +207,10 @@ def _output_path(file, rel: str, fmt: str, root: Path, allow_outside: bool,
     """The resolved path of an output: a file name (with the format's extension) inside
     the output folder unless ``allow_outside``, in a writable place."""
     key = f"{where}.path"
+    try:
+        check_path(rel, key)
+    except InputError as exc:
+        raise rekey(file, None, exc) from None
     p = Path(rel)
     if rel.endswith(("/", os.sep)) or p.name in ("", ".", ".."):
         raise SceneError(file, key, f"{rel!r} names a folder; give a file name")
@@ -232,16 +250,22 @@ def _materials(file, doc) -> dict:
     return out
 
 
-def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, memory_limit):
-    where = f"outputs[{i}]"
-    _unknown(file, entry, TABLE_KEYS, where)
+def _material_of(file, materials, entry, where):
     name = _string(file, entry, "material", where)
     if name not in materials:
         have = ", ".join(materials) or "none"
         raise SceneError(file, f"{where}.material", f"no material {name!r} in the scene"
                          f"{_did_you_mean(name, materials)} (it has: {have})")
-    material = materials[name]
-    fmt = _string(file, entry, "format", where, choices=FORMATS)
+    return materials[name]
+
+
+def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, memory_limit):
+    where = f"outputs[{i}]"
+    if entry.get("format") == "rgl":
+        return _rgl_output(file, materials, entry, i, root, allow_outside, memory_limit)
+    _unknown(file, entry, TABLE_KEYS, where)
+    material = _material_of(file, materials, entry, where)
+    fmt = _string(file, entry, "format", where, choices=TABLE_FORMATS)
     rel = _string(file, entry, "path", where)
     param = _string(file, entry, "parameterization", where, required=False,
                     choices=PARAMETERIZATIONS) or "rusinkiewicz"
@@ -297,6 +321,58 @@ def model_entry(file, entry, where):
         return model, CalibrationSettings.from_dict(cal or {})
     except InputError as exc:
         raise rekey(file, where, exc) from None
+
+
+def _rgl_output(file, materials, entry, i, root, allow_outside, memory_limit):
+    """A table output with ``format = "rgl"``: an RGL ``.bsdf`` file of the material
+    (:class:`RGLOutput`; keys :data:`RGL_KEYS`)."""
+    from ..adaptive.build import request_layout
+    from ..adaptive.ndf import NDF_METHODS
+    where = f"outputs[{i}]"
+    _unknown(file, entry, RGL_KEYS, where)
+    material = _material_of(file, materials, entry, where)
+    rel = _string(file, entry, "path", where)
+    precision = _string(file, entry, "precision", where, required=False,
+                        choices=PRECISIONS) or "float64"
+    ndf = _string(file, entry, "ndf", where, required=False,
+                  choices=("auto",) + NDF_METHODS) or "auto"
+    opts = entry.get("options", {})
+    if not isinstance(opts, dict):
+        raise SceneError(file, f"{where}.options", f"expected a table of model options "
+                         f"(energy, s_mode, cosine, exact_top), got {opts!r}")
+    spectral = entry.get("spectral", False)
+    if not isinstance(spectral, bool):
+        raise SceneError(file, f"{where}.spectral", f"expected true or false, got "
+                         f"{spectral!r}")
+    step = entry.get("wavelength_step", 5)
+    reduction = entry.get("reduction")
+    for key, v in (("wavelength_step", step), ("reduction", reduction)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int)):
+            raise SceneError(file, f"{where}.{key}", f"expected an integer, got {v!r}")
+    resolution = entry.get("resolution")
+    if resolution is not None and not isinstance(resolution, list):
+        raise SceneError(file, f"{where}.resolution", "expected a list of sample counts "
+                         f"[theta_i, phi_i, grid], got {resolution!r}")
+    tolerance = _tolerance(file, entry, where)
+    try:
+        options = ModelOptions.from_dict(opts)
+        if spectral:
+            from ..spectral_recovery import recovery_wavelengths
+            recovery_wavelengths(step)          # InputError naming wavelength_step
+        layout = request_layout(material, options, resolution, ndf, reduction)
+    except InputError as exc:
+        raise rekey(file, where, exc) from None
+    out = RGLOutput(i, material, None, options, layout, precision,
+                    list(resolution) if resolution is not None else None, spectral, step,
+                    ndf, reduction, tolerance)
+    need = out.memory_bytes()
+    if need > memory_limit:
+        raise SceneError(file, f"{where}.resolution", f"an RGL file of {out.describe()} "
+                         f"needs about {need / 1e9:.2f} GB in memory while it is made, over "
+                         f"the {memory_limit / 1e9:.2f} GB limit; lower the resolution or "
+                         "raise --memory-limit-mb")
+    out.path = _output_path(file, rel, "rgl", root, allow_outside, where)
+    return out
 
 
 def _lut_output(file, entry, i, root, allow_outside):
@@ -370,13 +446,68 @@ def load_scene(path, *, out_dir=None, allow_outside: bool = False, manifest=None
         plan.append(out)
     manifest_path = Path(manifest).resolve() if manifest is not None else \
         default_manifest_path(path)
-    if manifest_path in seen:
-        raise SceneError(file, "--manifest", f"{manifest_path} is also the path of "
-                         f"outputs[{seen[manifest_path]}]")
-    _check_writable(file, manifest_path, "--manifest" if manifest is not None
-                    else "manifest", what="manifest")
+    key = "--manifest" if manifest is not None else "manifest"
+    check_manifest_path(file, manifest_path, path.resolve(), seen, key)
+    _check_writable(file, manifest_path, key, what="manifest")
     return Scene(file, path.resolve(), root, manifest_path, materials, plan, chunk_bytes,
                  memory_limit)
+
+
+#: Endings of the names of files brdfgen owns other than outputs: sidecars' JSON is
+#: checked against the outputs (and the files beside it), these never name a manifest.
+_OWNED_SUFFIXES = (".journal", ".lock", ".part", ".toml")
+
+
+def check_manifest_path(file, manifest_path: Path, scene_path: Path, outputs: dict,
+                        key: str = "--manifest") -> None:
+    """Refuse (SceneError naming ``key``) a manifest path that is not the manifest's to
+    take: the scene itself, an output (``outputs``: path -> index) or an output's
+    sidecar, a file brdfgen owns (a temporary, journal or lock file; a scene; a file of a
+    brdfgen.io format, by its extension or its content; the sidecar of such a file), so
+    that writing the manifest can never replace one of them."""
+    name = manifest_path.name
+
+    def refuse(what: str):
+        raise SceneError(file, key, f"{manifest_path} is {what}; the manifest must be a "
+                         "file of its own (e.g. SCENE.manifest.json beside the scene)")
+
+    if manifest_path == scene_path:
+        refuse("the scene file itself")
+    if manifest_path in outputs:
+        refuse(f"the path of outputs[{outputs[manifest_path]}]")
+    for out, i in outputs.items():
+        if manifest_path == Path(str(out) + ".json"):
+            refuse(f"the sidecar of outputs[{i}] ({out.name})")
+    if manifest_path == lock_path(scene_path):
+        refuse("the scene's lock file")
+    if name.startswith(TEMP_PREFIX):
+        refuse(f"named like brdfgen's temporary files ({TEMP_PREFIX}*)")
+    exts = [e for m in formats().values() for e in getattr(m, "EXTENSIONS", ())]
+    lower = name.lower()
+    for ext in exts + list(_OWNED_SUFFIXES):
+        if lower.endswith(ext):
+            refuse(f"named like a file brdfgen reads or writes (*{ext})")
+    if lower.endswith(".json"):
+        data_file = manifest_path.with_name(name[:-len(".json")])
+        if data_file.is_file() and _is_brdfgen_file(data_file):
+            refuse(f"the sidecar of {data_file.name}")
+    if manifest_path.is_file() and _is_brdfgen_file(manifest_path):
+        refuse("a table or LUT file")
+
+
+def _is_brdfgen_file(path: Path) -> bool:
+    """Whether ``path`` is a file of a brdfgen.io format (by extension or content)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(64)
+    except OSError:
+        return False
+    for module in formats().values():
+        sniff = getattr(module, "sniff", None)
+        if (sniff is not None and sniff(head)) or path.name.lower().endswith(
+                tuple(getattr(module, "EXTENSIONS", ()))):
+            return True
+    return False
 
 
 def plan_outputs(scene_path, chunk_bytes: int = DEFAULT_CHUNK_BYTES,
