@@ -6,8 +6,8 @@ Public API: :class:`Material` (stacks of interfaces and media), :func:`evaluate`
 
 from ._version import __version__
 from .errors import BrdfgenError, InputError
-from .evaluate import evaluate
-from .layered import Lobe, lobes
+from .evaluate import evaluate, lobes
+from .layered import Lobe
 from .options import ModelOptions
 from .material import Interface, Material, Medium
 

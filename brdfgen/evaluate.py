@@ -21,7 +21,7 @@ from .options import ModelOptions
 from .precision import check_precision_range
 from .reference.lobe_cache import top_interface_brdf
 
-__all__ = ["evaluate"]
+__all__ = ["evaluate", "lobes"]
 
 BACKENDS = ("opencl", "numpy")
 
@@ -83,7 +83,7 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
         raise InputError("wo", f"shape {wo.shape} does not broadcast with wi {wi.shape}") \
             from None
     rows = {"wi": _pair_rows(wi, shape), "wo": _pair_rows(wo, shape)}
-    from .tables.bake import resolve_model
+    from .calibrated import resolve_model
     cal = resolve_model(material, options, model, calibration, device)
     if backend == "numpy":
         out = _numpy_chunks(material, rows["wi"], rows["wo"], options, dtype, cal)
@@ -124,3 +124,26 @@ def _numpy_chunks(material, wi, wo, options, dtype, calibration=None) -> np.ndar
             f = calibrated_brdf(packed, f, top_interface_brdf(a, b, material.pack()), a, b)
         out[start:stop] = f
     return out
+
+
+def lobes(material, w, options: ModelOptions | dict | None = None, backend: str = "numpy",
+          lut_names=None, model: str = "analytic", calibration=None) -> list:
+    """The lobes of ``material`` for the direction w that drives the recursion
+    (:func:`brdfgen.layered.lobes`: one :class:`~brdfgen.layered.Lobe` per interface, top
+    first; arguments as there).
+
+    model="calibrated" (docs/calibrated.md): the same lobes with every energy replaced by
+    what the calibration's Monte Carlo walks measured for light from w (the albedo of the
+    paths whose deepest interface is the lobe's), interpolated between incident nodes; the
+    shapes stay the analytic ones.  calibration: as for :func:`evaluate`.
+    """
+    from .calibrated import resolve_model
+    from .layered import lobes as analytic_lobes
+    material = Material.coerce(material)
+    options = ModelOptions.coerce(options)
+    cal = resolve_model(material, options, model, calibration)
+    out = analytic_lobes(material, w, options, backend, lut_names)
+    if cal is None:
+        return out
+    from .calibrated.model import calibrated_lobes
+    return calibrated_lobes(out, cal, np.asarray(w, np.float64).reshape(3))

@@ -109,7 +109,7 @@ class Lobe:
 
 
 def lobes(material, w, options: ModelOptions | dict | None = None, backend: str = "numpy",
-          lut_names=None, model: str = "analytic", calibration=None) -> list:
+          lut_names=None) -> list:
     """The lobes of ``material`` for the direction that drives the recursion.
 
     w: a unit vector (3,) in the surface frame whose cosine μ0 = w·n starts the recursion:
@@ -117,17 +117,11 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     (for the specular configuration h = n, w = wo); in "view" mode pass the viewer
     direction wo.  Returns one :class:`Lobe` per interface,
     top first.  The numpy twin computes them (the kernel runs the same recursion inside
-    every evaluation).
-
-    model="calibrated" (docs/calibrated.md): the same lobes with every energy replaced by
-    what the calibration's Monte Carlo walks measured for light from w (the albedo of the
-    paths whose deepest interface is the lobe's), interpolated between incident nodes; the
-    shapes stay the analytic ones.  calibration: as for :func:`brdfgen.evaluate`.
+    every evaluation).  The analytic model's; ``brdfgen.lobes``
+    (:func:`brdfgen.evaluate.lobes`) adds the calibrated model's.
     """
-    from .tables.bake import resolve_model
     material = Material.coerce(material)
     options = ModelOptions.coerce(options)
-    cal = resolve_model(material, options, model, calibration)
     w = check_directions(w, "w").reshape(-1, 3)
     if w.shape[0] != 1:
         raise InputError("w", "give one direction (3,)")
@@ -145,7 +139,4 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
         psi = (psi + 90.0) % 180.0 - 90.0   # a lobe axis is a line: fold to [-90, 90)
         out.append(Lobe(k, energy[0, k].copy(), float(au[0, k]), float(av[0, k]), float(psi),
                         cov[0, k].copy()))
-    if cal is not None:
-        from .calibrated.model import calibrated_lobes
-        return calibrated_lobes(out, cal, w[0])
     return out

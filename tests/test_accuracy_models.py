@@ -6,6 +6,7 @@ import pytest
 
 from brdfgen import Material
 from brdfgen.accuracy import AccuracyConfig, material_matrix
+from brdfgen.accuracy.benchmark import _case_seed
 from brdfgen.accuracy.models import held_out_angles, pareto_points, pointwise_noise, \
     report_lines, run_models, score_lobe, summary
 from brdfgen.calibrated import CalibrationSettings, energy
@@ -26,7 +27,8 @@ def run(tmp_path_factory):
         klass = {}
         for c in cases:
             klass.setdefault(c.klass, c)
-        out = {"models": run_models(cases, klass, acfg, {}, log=lambda *a: None)}
+        out = {"models": run_models(cases, klass, acfg, {}, _case_seed,
+                                      log=lambda *a: None)}
     finally:
         energy.SCALE_THETA, energy.SCALE_PHI = old
     return acfg, out
@@ -86,9 +88,12 @@ def test04_run_models_rows_summary_and_report(run, tmp_path):
     assert any(p.kind == "calibrated" for p in pts["table"])
     text = "\n".join(report_lines(out))
     assert "between nodes" in text and "Pointwise Monte Carlo" in text
-    from brdfgen.accuracy.models import plot_models_pareto
-    assert plot_models_pareto(out, tmp_path / "p.png")
-    assert (tmp_path / "p.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from brdfgen.accuracy.models import write_models_report
+    (tmp_path / "report.md").write_text("# report\n\n## Availability\n\n- x\n")
+    assert write_models_report(out, tmp_path) == ["error_vs_time_models.png", "report.md"]
+    assert (tmp_path / "error_vs_time_models.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    md = (tmp_path / "report.md").read_text()
+    assert md.index("## The three models") < md.index("## Availability")
 
 
 def acfg_budget(acfg):

@@ -568,7 +568,7 @@ def run_accuracy(cfg: AccuracyConfig, output, log=print) -> dict:
     models = None
     if cfg.models is not None:
         from .models import run_models
-        models = run_models(cases, representative, cfg, mc_cache, log)
+        models = run_models(cases, representative, cfg, mc_cache, _case_seed, log)
     out = {
         "config": cfg.to_json(), "device": rt.name, "availability": availability,
         "option_sets": [{"key": s.key, "model": s.model_key, **s.options.to_dict(),
@@ -583,6 +583,9 @@ def run_accuracy(cfg: AccuracyConfig, output, log=print) -> dict:
         out["models"] = models
     out["wall_seconds"] = time.perf_counter() - t_start
     write_report(out, output)
+    if models is not None:
+        from .models import write_models_report
+        write_models_report(out, output)
     (output / "results.json").write_text(json.dumps(_jsonable(out), indent=1))
     log(f"report written to {output} ({out['wall_seconds']:.0f} s)")
     return out

@@ -36,7 +36,7 @@ import numpy as np
 from .metrics import lobe_rrmse, relative_l1
 
 __all__ = ["ModelsConfig", "MODELS_PRESETS", "run_models", "held_out_angles", "score_lobe",
-           "pointwise_noise"]
+           "pointwise_noise", "write_models_report"]
 
 
 @dataclass
@@ -70,7 +70,9 @@ class ModelsConfig:
 
 
 MODELS_PRESETS = {
-    "full": {},
+    # every stack at the calibration's default budget (issue 13 §2's targets are for the
+    # defaults), the class representatives also at 2^16 and 2^18 walks per node
+    "full": dict(budgets=(1 << 16, 1 << 18, 1 << 20), all_budgets=(1 << 20,)),
     "quick": dict(budgets=(1 << 16, 1 << 18), all_budgets=(1 << 16,), extra_theta=(57.0,),
                   extra_samples=1 << 18, mc_spp=(64, 1024), mc_angles=(45.0,),
                   table_resolution=(16, 32, 16, 32), timing_pairs=1 << 14, repeat=2),
@@ -158,18 +160,17 @@ def score_lobe(material, w, reference, evaluate_fn, refine: float = 2.0) -> dict
             "albedo": albedo.tolist()}
 
 
-def _reference(material, theta, phi, acfg, mc_cache):
+def _reference(material, theta, phi, acfg, mc_cache, case_seed):
     """The Monte Carlo lobe from (θ, φ): the benchmark's own (azimuth 0, cached by
-    run_accuracy) or a new one with its own seed."""
+    run_accuracy, seeded by its ``case_seed``) or a new one with its own seed."""
     from ..montecarlo import mc_lobe
-    from .benchmark import _case_seed
     key = material.canonical_json()
     if phi == 0.0:
         ck = (key, float(theta), acfg.samples, acfg.n_theta, acfg.n_phi)
         if ck not in mc_cache:
             mc_cache[ck] = mc_lobe(material, _direction(theta, 0.0), n_theta=acfg.n_theta,
                                    n_phi=acfg.n_phi, samples=acfg.samples,
-                                   seed=_case_seed(key, theta, acfg.seed), device=acfg.device)
+                                   seed=case_seed(key, theta, acfg.seed), device=acfg.device)
         return mc_cache[ck]
     ck = (key, float(theta), float(phi), "extra")
     if ck not in mc_cache:
@@ -214,10 +215,11 @@ def _time_kernels(materials: dict, calibrations: dict, cfg: ModelsConfig, device
     from ..lut.model import model_luts
     from ..model import material_args
     from ..options import ModelOptions
-    from .benchmark import _random_pairs
+    from ..bench import random_hemisphere
     rt = get_runtime(device)
     opts = ModelOptions()
-    wi, wo = _random_pairs(cfg.timing_pairs, seed=3)
+    rng = np.random.default_rng(3)
+    wi, wo = random_hemisphere(rng, cfg.timing_pairs), random_hemisphere(rng, cfg.timing_pairs)
     wi, wo = wi.astype(np.float32), wo.astype(np.float32)
     runs = {}
     for c, m in materials.items():
@@ -261,12 +263,15 @@ def _bake_seconds(material, calibration, cfg: ModelsConfig, device) -> dict:
     return out
 
 
-def run_models(cases, representative: dict, acfg, mc_cache: dict, log=print) -> dict:
+def run_models(cases, representative: dict, acfg, mc_cache: dict, case_seed,
+               log=print) -> dict:
     """The models' part of the benchmark (:class:`ModelsConfig` of ``acfg.models``):
     calibrations at every budget (all stacks at cfg.all_budgets, the class
     representatives at the rest), each scored held out at :func:`held_out_angles`; the
     analytic model scored the same way; kernel times; table bake times; the pointwise
-    reference's noise and time.  Returns a JSON-able dict."""
+    reference's noise and time.  case_seed: the benchmark's seed of a case's reference
+    (benchmark._case_seed, passed in so that this module does not import the driver).
+    Returns a JSON-able dict."""
     from .. import evaluate
     from ..calibrated import build as cbuild
     from ..material import Material
@@ -289,7 +294,7 @@ def run_models(cases, representative: dict, acfg, mc_cache: dict, log=print) -> 
                 calibrations[(case.name, budget)] = cal
             for theta, phi, where in held_out_angles(m, settings, acfg.angles_deg,
                                                      cfg.extra_theta):
-                ref = _reference(m, theta, phi, acfg, mc_cache)
+                ref = _reference(m, theta, phi, acfg, mc_cache, case_seed)
                 w = _direction(theta, phi)
                 s = score_lobe(m, w, ref, lambda a, b, m=m, cal=cal: evaluate(
                     m, a, b, model="calibrated", calibration=cal, precision="float32",
@@ -315,7 +320,7 @@ def run_models(cases, representative: dict, acfg, mc_cache: dict, log=print) -> 
     mc = []
     for c, m in reps.items():
         for theta in cfg.mc_angles:
-            ref = _reference(m, theta, 0.0, acfg, mc_cache)
+            ref = _reference(m, theta, 0.0, acfg, mc_cache, case_seed)
             for spp in cfg.mc_spp:
                 noise, sec = pointwise_noise(m, _direction(theta, 0.0), spp, ref, cfg.mc_grid,
                                              acfg.device)
@@ -513,3 +518,23 @@ def report_lines(out: dict) -> list:
                      sorted(pts[which], key=lambda x: x.seconds)
                      if x.kind != "analytic" or "this scoring" in x.label]) + [""]
     return L
+
+
+def write_models_report(out: dict, folder) -> list:
+    """Add the three models to a written benchmark report (run_accuracy calls it after
+    report.write_report): error_vs_time_models.png, and the section of
+    :func:`report_lines` in report.md before its "## Availability" section.  Returns the
+    files written or changed."""
+    if "models" not in out:
+        return []
+    folder = Path(folder)
+    written = []
+    if plot_models_pareto(out, folder / "error_vs_time_models.png"):
+        written.append("error_vs_time_models.png")
+    path = folder / "report.md"
+    text = path.read_text() if path.exists() else ""
+    section = "\n".join(report_lines(out)) + "\n"
+    head, sep, tail = text.partition("## Availability")
+    path.write_text(head + section + sep + tail if sep else text + "\n" + section)
+    written.append("report.md")
+    return written

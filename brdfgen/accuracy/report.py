@@ -482,8 +482,6 @@ def write_report(out, folder) -> list:
              ("error_map_coat_base.png", plot_coat_base_map),
              ("error_rotation.png", plot_rotation), ("roughness.png", plot_roughness),
              ("table_resolution.png", plot_tables), ("lut_resolution.png", plot_luts)]
-    from .models import plot_models_pareto, report_lines as models_lines
-    plots.append(("error_vs_time_models.png", plot_models_pareto))
     for name, fn in plots:
         if fn(out, folder / name) is not False:
             written.append(name)
@@ -628,7 +626,6 @@ def write_report(out, folder) -> list:
                      for t in out["luts"]]) + [""]
     else:
         L += ["Not run (no FGD energy mode available, or no LUT levels configured).", ""]
-    L += models_lines(out)
     L += ["## Availability", ""]
     for e, why in out["availability"].items():
         L += [f"- energy={e}: " + ("benchmarked" if why is None else f"not available ({why})")]

@@ -17,7 +17,7 @@ from .table import Calibration
 __all__ = ["calibrate", "resolve_calibration", "Calibration", "CalibrationSettings",
            "calibrated_pairs", "calibrated_lobes", "cache_dir", "cache_path",
            "calibration_key", "theta_nodes_deg", "MODELS", "DEFAULT_SAMPLES",
-           "DEFAULT_NODES", "DEFAULT_BINS", "check_model"]
+           "DEFAULT_NODES", "DEFAULT_BINS", "check_model", "resolve_model"]
 
 #: The models of ``brdfgen.evaluate`` / ``lobes`` / scene outputs.
 MODELS = ("analytic", "calibrated")
@@ -29,3 +29,17 @@ def check_model(model) -> str:
     if model not in MODELS:
         raise InputError("model", f"{model!r} is not one of {', '.join(MODELS)}")
     return model
+
+
+def resolve_model(material, options, model: str, calibration,
+                  device=None, progress: bool = True):
+    """The Calibration a table of ``model`` needs (None for the analytic model, which
+    takes no calibration: InputError naming ``calibration`` if one is given)."""
+    from ..errors import InputError
+    check_model(model)
+    if model == "calibrated":
+        return resolve_calibration(material, calibration, options, device, progress)
+    if calibration is not None:
+        raise InputError("calibration", "only the calibrated model takes a calibration "
+                         "(model='calibrated')")
+    return None

@@ -64,15 +64,25 @@ class _Evaluator:
         self.top_material = _top_only(material)
         self.device, self.precision = device, precision
 
+    # brdfgen.evaluate's own device paths (not evaluate itself, which dispatches to this
+    # package): the layered recursion or lobe cache, or a single interface's exact BRDF
     def analytic(self, wi, wo):
-        from ..evaluate import evaluate
-        return np.asarray(evaluate(self.material, wi, wo, options=self.options,
-                                   precision=self.precision, device=self.device), np.float64)
+        return self._device(self.material, self.options, wi, wo)
 
     def top(self, wi, wo):
-        from ..evaluate import evaluate
-        return np.asarray(evaluate(self.top_material, wi, wo, precision=self.precision,
-                                   device=self.device), np.float64)
+        return self._device(self.top_material, ModelOptions(), wi, wo)
+
+    def _device(self, material, options, wi, wo):
+        from ..layered import evaluate_layered_pairs
+        from ..model import device_interface_brdf
+        wi, wo = np.broadcast_arrays(np.asarray(wi, np.float64), np.asarray(wo, np.float64))
+        wi = np.ascontiguousarray(wi.reshape(-1, 3))
+        wo = np.ascontiguousarray(wo.reshape(-1, 3))
+        if options.runs_recursion(material):
+            f = evaluate_layered_pairs(material, wi, wo, self.precision, self.device, options)
+        else:
+            f = device_interface_brdf(material, wi, wo, self.precision, self.device)
+        return np.asarray(f, np.float64)
 
     def calibrated(self, packed, wi, wo):
         from .model import run_calibrated
@@ -214,7 +224,7 @@ def energy_scale(material, ev, cal: Calibration, isotropic: bool, subtract_top: 
 
 def _compute(material, settings, options, device, key, progress) -> Calibration:
     from ..cl.runtime import get_runtime
-    from ..tables.progress import Progress
+    from ..progress import Progress
     rt = get_runtime(device)
     # float32 kernels: their values agree with float64 to ~1e-5, far below the walks' noise
     precision = "float32"

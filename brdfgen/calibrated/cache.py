@@ -14,7 +14,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import os
 from pathlib import Path
 
 from .._version import __version__
@@ -23,12 +22,10 @@ __all__ = ["cache_dir", "cache_path", "calibration_key", "code_digest"]
 
 
 def cache_dir() -> Path:
-    root = os.environ.get("BRDFGEN_CACHE_DIR")
-    if root:
-        return Path(root) / "calibrations"
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg) if xdg else Path.home() / ".cache"
-    return base / "brdfgen" / "calibrations"
+    """The calibrations' folder, beside the model LUTs' (brdfgen/lut/model.py cache_dir:
+    $BRDFGEN_CACHE_DIR, else $XDG_CACHE_HOME/brdfgen, else ~/.cache/brdfgen)."""
+    from ..lut.model import cache_dir as lut_cache_dir
+    return lut_cache_dir().parent / "calibrations"
 
 
 def cache_path(key: str) -> Path:

@@ -14,6 +14,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..errors import InputError
+# an integer in [lo, hi], or InputError naming it: the Monte Carlo reference's own check
+from ..montecarlo import _check_int as _int
 
 __all__ = ["CalibrationSettings", "DEFAULT_SAMPLES", "DEFAULT_NODES", "DEFAULT_BINS",
            "DEFAULT_SEED", "THETA_MAX_DEG", "WALK_BLOCK", "theta_nodes_deg"]
@@ -54,13 +56,6 @@ def theta_nodes_deg(n: int, warp: float | None = None) -> np.ndarray:
     return THETA_MAX_DEG * (1.0 - (1.0 - t) ** (NODE_WARP if warp is None else warp))
 
 
-def _int(value, name, lo, hi):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise InputError(name, f"expected an integer, got {type(value).__name__} {value!r}")
-    v = int(value)
-    if not lo <= v <= hi:
-        raise InputError(name, f"{v} is out of range: must be >= {lo} and <= {hi}")
-    return v
 
 
 def _pair(value, name, first, second):

@@ -61,8 +61,7 @@ from .spec import TableSpec, table_spec, table_symmetries
 
 __all__ = ["bake_table", "check_bake", "check_request", "TableBake", "BakeResult",
            "BakePlan", "enqueue_chunk", "FORMATS", "DEFAULT_CHUNK_BYTES", "IN_MEMORY_LIMIT",
-           "table_file_meta", "estimate_table_bake", "disk_full", "DISK_FULL",
-           "resolve_model"]
+           "table_file_meta", "estimate_table_bake", "disk_full", "DISK_FULL"]
 
 FORMATS = ("merl", "merl4d", "exr", "npy")
 #: Default budget of the chunk buffers (device and host, both slots, scratch).
@@ -558,6 +557,7 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     if format not in FORMATS:
         raise InputError("format", f"{format!r} is not one of {', '.join(FORMATS)}")
     luts = model_luts(options, material) if luts is None else luts
+    from ..calibrated import resolve_model
     cal = resolve_model(material, options, model, calibration, device, progress)
     if spec is None:
         spec = table_spec(material, options=options, format=format, device=device,
@@ -572,16 +572,3 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     result.seconds = time.perf_counter() - t0      # the whole call, the spec's check included
     return result
 
-
-def resolve_model(material: Material, options: ModelOptions, model: str, calibration,
-                  device=None, progress: bool = True):
-    """The Calibration a table of ``model`` needs (None for the analytic model, which
-    takes no calibration: InputError naming ``calibration`` if one is given)."""
-    from ..calibrated import check_model, resolve_calibration
-    check_model(model)
-    if model == "calibrated":
-        return resolve_calibration(material, calibration, options, device, progress)
-    if calibration is not None:
-        raise InputError("calibration", "only the calibrated model takes a calibration "
-                         "(model='calibrated')")
-    return None
