@@ -18,6 +18,7 @@ from ..cl.runtime import get_runtime
 from ..errors import BrdfgenError
 from ..io import write
 from ..io.atomic import temp_name
+from ..lut.model import packed_model_lut
 from ..tables.fingerprint import fingerprint_file
 from ..tables.sinks import rename_into_place
 from ..tables.bake import DEFAULT_CHUNK_BYTES, IN_MEMORY_LIMIT, TableBake, check_request
@@ -57,8 +58,9 @@ def check_precisions(rt, outputs, file) -> None:
 
 
 class ModelLuts:
-    """The FGD/TIR LUTs of the energy modes, computed once per run (the shared node of the
-    dependency graph) and kept as the packed arrays the kernels take."""
+    """The model LUTs the outputs' options need (:func:`brdfgen.lut.model.packed_model_lut`, the
+    one model-LUT source), fetched once per run: the shared node of the dependency graph,
+    kept as the packed arrays the kernels take."""
 
     def __init__(self):
         self.packed: dict = {}
@@ -69,7 +71,7 @@ class ModelLuts:
             return None
         for n in names:
             if n not in self.packed:
-                self.packed[n] = lut.pack_for_device(lut.model_lut(n))
+                self.packed[n] = packed_model_lut(n)
         return {n: self.packed[n] for n in names}
 
 
