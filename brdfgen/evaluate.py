@@ -21,7 +21,7 @@ from .options import ModelOptions
 from .precision import check_precision_range
 from .reference.lobe_cache import top_interface_brdf
 
-__all__ = ["evaluate"]
+__all__ = ["evaluate", "lobes"]
 
 BACKENDS = ("opencl", "numpy")
 
@@ -50,7 +50,8 @@ def _raise_not_unit(arrays: dict):
 
 
 def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float64",
-             device: str | None = None, options=None) -> np.ndarray:
+             device: str | None = None, options=None, model: str = "analytic",
+             calibration=None) -> np.ndarray:
     """f(wi, wo) of ``material`` in 1/sr, shape (..., 3) (RGB), without the cosine.
 
     wi, wo: unit vectors (..., 3) in the surface frame (z = normal), broadcast together;
@@ -61,13 +62,20 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
     Pairs with either direction at or below the horizon give 0.  Memory beyond the inputs
     and the result is bounded (both back-ends work in chunks).  Layered stacks in batches
     of LOBE_CACHE_MIN_PAIRS or more are rendered from the lobe cache
-    (:func:`brdfgen.layered.evaluate_layered_pairs`).
+    (:func:`brdfgen.layered.evaluate_layered_pairs`).  model: "analytic" (the layered
+    model) or "calibrated" (the analytic model corrected by the Monte Carlo reference,
+    docs/calibrated.md); calibration: for the calibrated model, a
+    :class:`brdfgen.calibrated.Calibration` or its settings
+    (:class:`~brdfgen.calibrated.CalibrationSettings` or a dict; None: the defaults) --
+    computed once per material and settings, then read from the on-disk cache.
     """
     material = Material.coerce(material)
     options = ModelOptions.coerce(options)
     if backend not in BACKENDS:
         raise InputError("backend", f"{backend!r} is not one of {', '.join(BACKENDS)}")
     dtype = precision_dtype(precision)
+    from .calibrated import check_model
+    check_model(model)
     wi, wo = direction_array(wi, "wi"), direction_array(wo, "wo")
     try:
         shape = np.broadcast_shapes(wi.shape[:-1], wo.shape[:-1])
@@ -75,13 +83,19 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
         raise InputError("wo", f"shape {wo.shape} does not broadcast with wi {wi.shape}") \
             from None
     rows = {"wi": _pair_rows(wi, shape), "wo": _pair_rows(wo, shape)}
+    from .calibrated import resolve_model
+    cal = resolve_model(material, options, model, calibration, device)
     if backend == "numpy":
-        out = _numpy_chunks(material, rows["wi"], rows["wo"], options, dtype)
+        out = _numpy_chunks(material, rows["wi"], rows["wo"], options, dtype, cal)
     else:
         check_precision_range(material, precision)
         bounds = ((1.0 - UNIT_TOLERANCE) ** 2, (1.0 + UNIT_TOLERANCE) ** 2)
         check = dict(unit_bounds=bounds, on_not_unit=_raise_not_unit(rows))
-        if options.runs_recursion(material):
+        if cal is not None:
+            from .calibrated.model import calibrated_pairs
+            out = calibrated_pairs(material, rows["wi"], rows["wo"], cal, options, precision,
+                                   device, **check)
+        elif options.runs_recursion(material):
             out = evaluate_layered_pairs(material, rows["wi"], rows["wo"], precision, device,
                                          options, **check)
         else:
@@ -90,8 +104,10 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
     return out.reshape(shape + (3,))
 
 
-def _numpy_chunks(material, wi, wo, options, dtype) -> np.ndarray:
-    """The float64 twin over chunks of NUMPY_CHUNK pairs, each validated as it is read."""
+def _numpy_chunks(material, wi, wo, options, dtype, calibration=None) -> np.ndarray:
+    """The float64 twin over chunks of NUMPY_CHUNK pairs, each validated as it is read;
+    with ``calibration`` the calibrated model (the twin of kernels/calibration.h on top)."""
+    packed = None if calibration is None else calibration.pack()
     n = max(wi.shape[0], wo.shape[0])
     out = np.empty((n, 3), dtype)
     for start in range(0, n, NUMPY_CHUNK):
@@ -100,8 +116,34 @@ def _numpy_chunks(material, wi, wo, options, dtype) -> np.ndarray:
         b = check_directions(wo if wo.shape[0] == 1 else wo[start:stop], "wo")
         a, b = np.broadcast_arrays(a, b)
         if options.runs_recursion(material):
-            out[start:stop] = evaluate_layered(material, a, b, backend="numpy",
-                                               options=options)
+            f = evaluate_layered(material, a, b, backend="numpy", options=options)
         else:
-            out[start:stop] = top_interface_brdf(a, b, material.pack())
+            f = top_interface_brdf(a, b, material.pack())
+        if packed is not None:
+            from .reference.calibration import calibrated_brdf
+            f = calibrated_brdf(packed, f, top_interface_brdf(a, b, material.pack()), a, b)
+        out[start:stop] = f
     return out
+
+
+def lobes(material, w, options: ModelOptions | dict | None = None, backend: str = "numpy",
+          lut_names=None, model: str = "analytic", calibration=None) -> list:
+    """The lobes of ``material`` for the direction w that drives the recursion
+    (:func:`brdfgen.layered.lobes`: one :class:`~brdfgen.layered.Lobe` per interface, top
+    first; arguments as there).
+
+    model="calibrated" (docs/calibrated.md): the same lobes with every energy replaced by
+    what the calibration's Monte Carlo walks measured for light from w (the albedo of the
+    paths whose deepest interface is the lobe's), interpolated between incident nodes; the
+    shapes stay the analytic ones.  calibration: as for :func:`evaluate`.
+    """
+    from .calibrated import resolve_model
+    from .layered import lobes as analytic_lobes
+    material = Material.coerce(material)
+    options = ModelOptions.coerce(options)
+    cal = resolve_model(material, options, model, calibration)
+    out = analytic_lobes(material, w, options, backend, lut_names)
+    if cal is None:
+        return out
+    from .calibrated.model import calibrated_lobes
+    return calibrated_lobes(out, cal, np.asarray(w, np.float64).reshape(3))

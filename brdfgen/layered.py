@@ -137,7 +137,9 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     lobes: the direction whose cosine μ0 = w·n starts the recursion -- in "half" mode
     μ0 = |wi·h| (= cos θd), so pass any w with w·n = cos θd (for the specular configuration
     h = n, w = wo); in "view" mode pass the viewer direction wo.  Returns one
-    :class:`Lobe` per interface, top first.  The numpy twin computes them.
+    :class:`Lobe` per interface, top first.  The numpy twin computes them.  The analytic
+    model's lobes; ``brdfgen.lobes`` (:func:`brdfgen.evaluate.lobes`) adds the calibrated
+    model's.
     """
     material = Material.coerce(material)
     options = ModelOptions.coerce(options)

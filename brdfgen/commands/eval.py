@@ -10,9 +10,11 @@ def run(args) -> int:
     from .plot import parse_options
     options = ModelOptions.from_dict(parse_options(args.option))   # validated before work
     material = Material.from_toml(args.scene, args.material)
+    from .plot import parse_calibration
     rows = evaluate_sweep(material, args.theta_i, args.phi_i, args.theta_o, args.phi_o,
                           backend=args.backend, precision=args.precision, device=args.device,
-                          options=options)
+                          options=options, model=args.model,
+                          calibration=parse_calibration(args.calibration))
     head = f"# {material.name}"
     print(f"{head}: {material.description}" if material.description else head)
     if args.option:
@@ -38,4 +40,6 @@ def register(sub):
     p.add_argument("--option", action="append", default=None, metavar="KEY=VALUE",
                    help="analytic model option, repeatable: energy, s_mode, cosine, exact_top "
                         "(e.g. --option energy=fgd; docs/design.md §2)")
+    from .plot import add_model_arguments
+    add_model_arguments(p)
     p.set_defaults(func=run)

@@ -12,6 +12,9 @@ A scene is a TOML file of ``[materials.NAME]`` tables and ``[[outputs]]`` entrie
     parameterization = "rusinkiewicz"  # optional: rusinkiewicz | spherical
     precision = "float32"            # optional: float32 | float64
     options = { cosine = "half" }    # optional ModelOptions
+    model = "calibrated"             # optional: analytic (default) | calibrated
+    calibration = { samples = 1048576, nodes = [10, 8] }   # optional: the calibrated
+                                     # model's settings (docs/calibrated.md)
     allow_inexact_fold = false       # optional: write MERL for a non-reciprocal material
     tolerance = { rtol = 1e-3, atol = 1e-6 }   # optional: verify's tolerance across devices
 

@@ -324,7 +324,8 @@ def _bake_step(s: Step, device, luts, rt, ident, resume, budget, progress, done)
     t = time.perf_counter()
     out = s.output
     if isinstance(out, TableOutput):
-        bake = table_bake(out, device, luts, rt.name, resume=resume, budget=budget)
+        bake = table_bake(out, device, luts, rt.name, resume=resume, budget=budget,
+                          progress=progress)
         r = bake.compute(rt, progress, publish=False)
         try:
             detail = f", {r.cells} cells" + (f", resumed {r.resumed_cells}"

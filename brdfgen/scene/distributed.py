@@ -123,7 +123,8 @@ def _table_state(payload: dict):
             return state
         rt = get_runtime(payload["device"])
         tk = TableKernel(rt, payload["material"], payload["spec"], payload["options"],
-                         payload["precision"], payload["luts"], payload["lobe_cache_nodes"])
+                         payload["precision"], payload["luts"], payload["lobe_cache_nodes"],
+                         calibration=payload["calibration"])
         # one kernel object per table: its arguments are set per launch, so launches of
         # one table from several threads of a worker take turns
         state = (rt, tk, threading.Lock())
@@ -212,7 +213,10 @@ class _TableJob:
         payload = {"key": bake.key, "material": out.material, "options": out.options,
                    "spec": bake.spec, "precision": out.precision, "device": device,
                    "luts": bake.luts, "lobe_cache_nodes": bake.lobe_cache_nodes,
-                   "shared": bake.shared()}
+                   "shared": bake.shared(),
+                   # a calibration is computed on the coordinator (table_bake) and shipped:
+                   # the workers only add its residual
+                   "calibration": bake.calibration}
         self.payload = client.scatter([payload], hash=False)[0]
         self.finished = False
 
@@ -264,7 +268,8 @@ def bake_steps(client, steps, luts, *, device=None, budget: tuple | None = None,
                 owner[f] = ("lut", s, time.perf_counter())
                 ac.add(f)
                 continue
-            bake = table_bake(out, device, luts, dev["device"], resume=resume, budget=budget)
+            bake = table_bake(out, device, luts, dev["device"], resume=resume, budget=budget,
+                              progress=progress)
             tables.append(_TableJob(client, s, bake, device, n_workers))
         queue = collections.deque((job, start, n) for job in tables for start, n in job.chunks)
         bar = Progress(sum(job.bake.cells - job.bake.done for job in tables),

@@ -28,7 +28,8 @@ from .outputs import LutOutput, RGLOutput, TableOutput
 
 __all__ = ["device_identity", "runtime_identity", "check_precisions", "ModelLuts",
            "verified_spec", "table_bake", "bake_lut_dataset", "write_lut", "Staged",
-           "staged_name", "stage_dataset", "rgl_fields", "write_rgl", "stage_rgl"]
+           "staged_name", "stage_dataset", "rgl_fields", "write_rgl", "stage_rgl",
+           "output_calibration"]
 
 
 def runtime_identity(rt) -> dict:
@@ -74,12 +75,24 @@ class ModelLuts:
         return {n: self.packed[n] for n in names}
 
 
+def output_calibration(out: TableOutput, device=None, progress: bool = True):
+    """The brdfgen.calibrated.Calibration of a calibrated table output (None for the
+    analytic model): computed once per material, options and settings, then read from
+    the on-disk cache (docs/calibrated.md)."""
+    if out.model == "analytic":
+        return None
+    from ..calibrated import calibrate
+    return calibrate(out.material, out.calibration, out.options, device, progress)
+
+
 def verified_spec(out: TableOutput, device=None, luts=None) -> TableSpec:
     """The spec the output's table is baked with: its symmetry claims checked numerically
-    on the device.  When they hold, that is the spec :func:`~brdfgen.scene.load.load_scene`
-    built; it is built again only with fewer folds (a claim failed, with a warning) or for
-    MERL's inexact fold (whose warning belongs to the bake)."""
-    kept = verified_symmetries(out.material, out.options, out.spec.symmetries, device, luts)
+    on the device (of the calibrated model for a calibrated output).  When they hold, that
+    is the spec :func:`~brdfgen.scene.load.load_scene` built; it is built again only with
+    fewer folds (a claim failed, with a warning) or for MERL's inexact fold (whose warning
+    belongs to the bake)."""
+    kept = verified_symmetries(out.material, out.options, out.spec.symmetries, device, luts,
+                               output_calibration(out, device))
     if kept == tuple(out.spec.symmetries) and not out.spec.inexact_folds:
         return out.spec
     return table_spec(out.material, out.resolution, out.parameterization, out.options,
@@ -88,12 +101,15 @@ def verified_spec(out: TableOutput, device=None, luts=None) -> TableSpec:
 
 
 def table_bake(out: TableOutput, device, model_luts: ModelLuts, device_name: str, *,
-               path=None, resume: bool = True, budget: tuple | None = None) -> TableBake:
+               path=None, resume: bool = True, budget: tuple | None = None,
+               progress: bool = True) -> TableBake:
     """The :class:`~brdfgen.tables.bake.TableBake` of a table output into ``path``
     (default: its own): the spec checked on ``device`` (:func:`verified_spec`), the model
     LUTs it needs from the run's ``model_luts``, ``device_name`` recorded in the file.
     budget: (chunk_bytes, memory_limit) of the bake; None: the one the output was
     validated with (the baker's defaults for an output rebuilt from a manifest).
+    A calibrated output's calibration is computed here, on ``device``, or read from the
+    cache (progress: its progress bar).
 
     The sizes are those :func:`~brdfgen.scene.load.load_scene` checked; the request is
     checked again only where the bake differs from what was checked: a claimed symmetry
@@ -110,7 +126,7 @@ def table_bake(out: TableOutput, device, model_luts: ModelLuts, device_name: str
                              *budget)
     return TableBake(out.material, spec, out.path if path is None else Path(path),
                      out.format, out.options, out.precision, device_name, plan, luts=packed,
-                     resume=resume)
+                     resume=resume, calibration=output_calibration(out, device, progress))
 
 
 def bake_lut_dataset(out: LutOutput, device=None, progress: bool = False):

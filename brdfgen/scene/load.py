@@ -36,7 +36,7 @@ __all__ = ["Scene", "load_scene", "plan_outputs", "read_scene", "default_manifes
 
 SCENE_KEYS = ("materials", "outputs")
 TABLE_KEYS = ("material", "kind", "format", "resolution", "path", "parameterization",
-              "precision", "options", "allow_inexact_fold", "tolerance")
+              "precision", "options", "allow_inexact_fold", "tolerance", "model", "calibration")
 LUT_KEYS = ("kind", "lut", "format", "resolution", "samples", "path", "tolerance")
 #: Keys of a table output with ``format = "rgl"`` (an RGL .bsdf file; brdfgen.io.rgl).
 RGL_KEYS = ("material", "kind", "format", "resolution", "path", "precision", "options",
@@ -284,6 +284,7 @@ def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, m
         raise SceneError(file, f"{where}.resolution", f"expected a list of sample counts, "
                          f"got {resolution!r}")
     tolerance = _tolerance(file, entry, where)
+    model, calibration = model_entry(file, entry, where)
     try:
         options = ModelOptions.from_dict(opts)
         with warnings.catch_warnings():
@@ -298,7 +299,28 @@ def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, m
     path = _output_path(file, rel, fmt, root, allow_outside, where)
     return TableOutput(i, material, spec, fmt, path, options, precision, param,
                        list(resolution) if resolution is not None else None, inexact,
-                       tolerance, plan, (chunk_bytes, memory_limit))
+                       tolerance, plan, (chunk_bytes, memory_limit), model, calibration)
+
+
+def model_entry(file, entry, where):
+    """(model, CalibrationSettings or None) of a table output (or of its manifest
+    recipe): ``model`` (default "analytic") and, for the calibrated model, its
+    ``calibration`` table of settings (docs/calibrated.md)."""
+    from ..calibrated import MODELS, CalibrationSettings
+    model = _string(file, entry, "model", where, required=False, choices=MODELS) or "analytic"
+    cal = entry.get("calibration")
+    if model == "analytic":
+        if cal is not None:
+            raise SceneError(file, f"{where}.calibration", "only model = 'calibrated' takes "
+                             "calibration settings")
+        return model, None
+    if cal is not None and not isinstance(cal, dict):
+        raise SceneError(file, f"{where}.calibration", f"expected a table of calibration "
+                         f"settings (samples, nodes, bins, seed), got {cal!r}")
+    try:
+        return model, CalibrationSettings.from_dict(cal or {})
+    except InputError as exc:
+        raise rekey(file, where, exc) from None
 
 
 def _rgl_output(file, materials, entry, i, root, allow_outside, memory_limit):

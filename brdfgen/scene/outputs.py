@@ -110,6 +110,8 @@ class TableOutput(_Output):
     tolerance: dict | None = None
     plan: BakePlan | None = None
     budget: tuple | None = None
+    model: str = "analytic"
+    calibration: object = None      # the calibrated model's CalibrationSettings
     kind: str = field(default="table", init=False)
 
     @property
@@ -127,10 +129,19 @@ class TableOutput(_Output):
                 "format": self.format, "resolution": self.resolution,
                 "parameterization": self.parameterization, "precision": self.precision,
                 "options": self.options.to_dict(),
-                "allow_inexact_fold": self.allow_inexact_fold}
+                "allow_inexact_fold": self.allow_inexact_fold, **self.model_recipe()}
+
+    def model_recipe(self) -> dict:
+        """The recipe's model entries: {} for the analytic model, else the model and the
+        calibration settings."""
+        if self.model == "analytic":
+            return {}
+        return {"model": self.model, "calibration": self.calibration.to_dict()}
 
     def describe(self) -> str:
         text = f"{self.format}, {self.spec.describe()}, {self.precision}"
+        if self.model == "calibrated":
+            text += f", calibrated ({self.calibration.describe()})"
         if self.spec.is_isotropic and self.resolution is not None and len(self.resolution) == 4:
             azimuth = "phi_h" if self.parameterization == "rusinkiewicz" else "phi_i"
             text += f" ({self.name} is isotropic: {azimuth} dropped)"
@@ -296,12 +307,17 @@ def content_parts(out) -> dict:
     re-bake reports as its reason)."""
     if isinstance(out, TableOutput):
         m = out.material
-        return {"material": _sha({"layers": m.to_dict()["layers"],
-                                  "packed": m.pack().tobytes().hex()}),
-                "spec": _sha({"spec": out.spec.to_json(), "format": out.format}),
-                "options": _sha(out.options.to_dict()),
-                "precision": out.precision,
-                "code": _sha(code_identity(bool(out.options.luts_for(out.material))))}
+        parts = {"material": _sha({"layers": m.to_dict()["layers"],
+                                   "packed": m.pack().tobytes().hex()}),
+                 "spec": _sha({"spec": out.spec.to_json(), "format": out.format}),
+                 "options": _sha(out.options.to_dict()),
+                 "precision": out.precision,
+                 "code": _sha(code_identity(bool(out.options.luts_for(out.material))))}
+        if out.model != "analytic":
+            # the calibrated model: its settings and the calibration's code
+            from ..calibrated.cache import code_digest
+            parts["model"] = _sha({**out.model_recipe(), "code": code_digest()})
+        return parts
     if isinstance(out, RGLOutput):
         return _rgl_parts(out)
     lut = out.spec.to_json() if out.spec is not None else {"name": out.name,

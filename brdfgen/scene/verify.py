@@ -26,7 +26,7 @@ from ..tables.fingerprint import UnreadableOutput, fingerprint_existing, fingerp
 from ..tables.spec import table_spec
 from .errors import SceneError, rekey
 from .jobs import ModelLuts, device_identity, table_bake, write_lut, write_rgl
-from .load import resolve_lut
+from .load import model_entry, resolve_lut
 from .outputs import KINDS, LutOutput, RGLOutput, TableOutput
 from .record import read_manifest
 
@@ -64,6 +64,7 @@ def output_from_recipe(entry: dict, path: Path, file: str):
         name = mat.pop("name", "material")
         material = Material.from_dict(mat, name=name)
         options = ModelOptions.from_dict(recipe.get("options"))
+        model, calibration = model_entry(file, recipe, f"{key}.recipe")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             spec = table_spec(material, recipe.get("resolution"),
@@ -77,7 +78,7 @@ def output_from_recipe(entry: dict, path: Path, file: str):
                        recipe.get("precision", "float32"),
                        recipe.get("parameterization", "rusinkiewicz"),
                        recipe.get("resolution"), recipe.get("allow_inexact_fold", False),
-                       entry.get("tolerance"))
+                       entry.get("tolerance"), model=model, calibration=calibration)
 
 
 def _rgl_from_recipe(recipe, entry, index, path, file, key) -> RGLOutput:
@@ -105,7 +106,8 @@ def _rebake(out, folder: Path, device, luts: ModelLuts, progress: bool) -> Path:
         write_rgl(out, path, device)
     elif isinstance(out, TableOutput):
         rt = get_runtime(device)
-        table_bake(out, device, luts, rt.name, path=path, resume=False).compute(rt, progress)
+        table_bake(out, device, luts, rt.name, path=path, resume=False,
+                   progress=progress).compute(rt, progress)
     else:
         write_lut(out, path, device)
     return path

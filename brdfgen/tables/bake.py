@@ -203,21 +203,27 @@ def check_bake(material: Material, spec: TableSpec, format: str, options: ModelO
 
 def table_file_meta(material: Material, options: ModelOptions, spec: TableSpec,
                     precision: str, device: str, lobe_cache_nodes: int = 0,
-                    evaluation: str = "auto") -> dict:
+                    evaluation: str = "auto", calibration=None) -> dict:
     """The metadata every baked table file carries.  evaluation: "rows" (exact lobes at
     the table's θd samples) or "cells" (the lobe cache of lobe_cache_nodes nodes, 0 = the
-    exact recursion per cell), brdfgen.tables.kernel."""
+    exact recursion per cell), brdfgen.tables.kernel.  calibration: the
+    brdfgen.calibrated.Calibration of a calibrated table (model "calibrated", its settings
+    and content key recorded), None for the analytic model."""
     if evaluation == "auto":
         evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
-    return {"material": {"name": material.name, **material.to_dict()},
+    meta = {"material": {"name": material.name, **material.to_dict()},
             "options": options.to_dict(), "brdfgen_version": __version__,
             "precision": precision, "device": device, "table": spec.table_meta(),
             "evaluation": evaluation,
-            "lobe_cache_nodes": int(lobe_cache_nodes) if evaluation == "cells" else 0}
+            "lobe_cache_nodes": int(lobe_cache_nodes) if evaluation == "cells" else 0,
+            "model": "analytic" if calibration is None else "calibrated"}
+    if calibration is not None:
+        meta["calibration"] = {**calibration.settings.to_dict(), "key": calibration.key}
+    return meta
 
 
 def _bake_key(material, options, spec, format, precision, device, luts,
-              lobe_cache_nodes, evaluation) -> str:
+              lobe_cache_nodes, evaluation, calibration=None) -> str:
     """The journal key: everything that determines the bytes of a partial file."""
     h = hashlib.sha256()
     h.update(json.dumps({"material": material.canonical_json(), "options": options.to_dict(),
@@ -225,6 +231,7 @@ def _bake_key(material, options, spec, format, precision, device, luts,
                          "device": device, "version": __version__,
                          "lobe_cache_nodes": int(lobe_cache_nodes),
                          "evaluation": evaluation,
+                         "calibration": None if calibration is None else calibration.key,
                          "kernels": kernels_digest()}, sort_keys=True).encode())
     for name in sorted(luts or {}):
         h.update(name.encode())
@@ -242,6 +249,8 @@ class TableBake:
     the journal key.  luts: the packed LUTs the kernel gets (part of the journal key;
     None: the layered model's own).  resume: continue a partial file of the same bake.
     lobe_cache_nodes, evaluation: as :func:`bake_table`'s ("auto" resolved here).
+    calibration: the brdfgen.calibrated.Calibration of a calibrated table (its residual is
+    added to every chunk on the device), None for the analytic model.
     fingerprint: compute :meth:`fingerprint` while writing (what a manifest needs;
     :func:`bake_table` does without).
 
@@ -255,19 +264,20 @@ class TableBake:
     def __init__(self, material: Material, spec: TableSpec, path, format: str,
                  options: ModelOptions, precision: str, device: str, plan: BakePlan, *,
                  luts=None, resume: bool = True, lobe_cache_nodes: int = TABLE_LOBE_CACHE_NODES,
-                 evaluation: str = "auto", fingerprint: bool = True):
+                 evaluation: str = "auto", calibration=None, fingerprint: bool = True):
         self.material, self.spec, self.path, self.format = material, spec, Path(path), format
         self.fingerprinted = fingerprint
         self.options, self.precision, self.device, self.plan = options, precision, device, plan
         self.luts, self.resume, self.lobe_cache_nodes = luts, resume, lobe_cache_nodes
+        self.calibration = calibration
         self.evaluation = table_evaluation(material, spec, options, lobe_cache_nodes) \
             if evaluation == "auto" else evaluation
         self.dtype = np.dtype(precision)
         self.meta = table_file_meta(material, options, spec, precision, device,
-                                    lobe_cache_nodes, self.evaluation)
+                                    lobe_cache_nodes, self.evaluation, calibration)
         #: the journal key: a partial file resumes only for the same bake
         self.key = _bake_key(material, options, spec, format, precision, device, luts,
-                             lobe_cache_nodes, self.evaluation)
+                             lobe_cache_nodes, self.evaluation, calibration)
         self.sink = open_sink(self.path, format, self.key, spec, self.dtype, self.meta,
                               resume)
         self.cells = spec.n_cells
@@ -427,7 +437,8 @@ class TableBake:
         (:meth:`publish`) or abandons."""
         t0 = time.perf_counter()
         table_kernel = TableKernel(rt, self.material, self.spec, self.options, self.precision,
-                                   self.luts, self.lobe_cache_nodes, self.evaluation)
+                                   self.luts, self.lobe_cache_nodes, self.evaluation,
+                                   calibration=self.calibration)
         self.open()
         chunks = self.chunks()
         bar = Progress(self.cells, f"baking {self.path.name}", enabled=progress)
@@ -513,7 +524,8 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
                device=None, chunk_bytes: int = DEFAULT_CHUNK_BYTES, progress: bool = True,
                *, resume: bool = True, luts=None, memory_limit: int = IN_MEMORY_LIMIT,
                allow_inexact_fold: bool = False,
-               lobe_cache_nodes: int | None = None, evaluation: str = "auto") -> BakeResult:
+               lobe_cache_nodes: int | None = None, evaluation: str = "auto",
+               model: str = "analytic", calibration=None) -> BakeResult:
     """Bake ``material``'s dense table into ``path``.
 
     spec: a :class:`TableSpec` (:func:`brdfgen.tables.table_spec`; None: the default spec
@@ -533,6 +545,10 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     cell); recorded in the file's metadata.
     evaluation: "auto" (brdfgen.tables.kernel.table_evaluation), or "rows" / "cells" to
     force one (benchmarks); recorded in the file's metadata.
+    model: "analytic" or "calibrated" (docs/calibrated.md: the analytic table plus the
+    calibration's residual, added on the device chunk by chunk); calibration: for the
+    calibrated model, a brdfgen.calibrated.Calibration or its settings (computed, or read
+    from the cache, first, with its own progress bar).
     Values are f in 1/sr without the cosine; cells with a direction at or below the
     horizon hold −1 (no value).
     """
@@ -544,15 +560,18 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     if format not in FORMATS:
         raise InputError("format", f"{format!r} is not one of {', '.join(FORMATS)}")
     luts = model_luts(options, material) if luts is None else luts
+    from ..calibrated import resolve_model
+    cal = resolve_model(material, options, model, calibration, device, progress)
     if spec is None:
         spec = table_spec(material, options=options, format=format, device=device,
-                          luts=luts, allow_inexact_fold=allow_inexact_fold)
+                          luts=luts, allow_inexact_fold=allow_inexact_fold, calibration=cal)
     plan = check_bake(material, spec, format, options, precision, chunk_bytes, memory_limit,
                       luts)
     rt = get_runtime(device)
     bake = TableBake(material, spec, path, format, options, precision, rt.name, plan,
                      luts=luts, resume=resume, lobe_cache_nodes=lobe_cache_nodes,
-                     evaluation=evaluation, fingerprint=False)
+                     evaluation=evaluation, calibration=cal, fingerprint=False)
     result = bake.compute(rt, progress)
     result.seconds = time.perf_counter() - t0      # the whole call, the spec's check included
     return result
+

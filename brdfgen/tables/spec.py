@@ -191,10 +191,12 @@ def symmetry_test_pairs(rng, n: int):
 
 
 def verify_symmetries(material: Material, options=None, symmetries=None, device=None,
-                      n: int = 384, seed: int = 20240607, luts=None) -> dict:
+                      n: int = 384, seed: int = 20240607, luts=None,
+                      calibration=None) -> dict:
     """Largest relative deviation max|f(T x) − f(x)| / max|f(x)| of each symmetry over
     ``n`` pairs (:func:`symmetry_test_pairs`), from the device evaluation of the material
-    with these options (float64 when the device has it).  luts: packed LUTs the options
+    with these options (float64 when the device has it), or of its calibrated model with
+    ``calibration`` (a brdfgen.calibrated.Calibration).  luts: packed LUTs the options
     need (default: the model's own, :func:`brdfgen.lut.model_luts`).  Returns name ->
     deviation."""
     options = _options(options)
@@ -203,21 +205,29 @@ def verify_symmetries(material: Material, options=None, symmetries=None, device=
     precision = "float64" if rt.has_fp64 else "float32"
     rng = np.random.default_rng(seed)
     wi, wo = symmetry_test_pairs(rng, n)
-    base = device_brdf(material, wi, wo, options, precision, device, luts)
+    def brdf(a, b):
+        if calibration is not None:
+            from ..calibrated.model import run_calibrated
+            return run_calibrated(material, options, calibration.pack(), a, b, precision,
+                                  device, luts)
+        return device_brdf(material, a, b, options, precision, device, luts)
+
+    base = brdf(wi, wo)
     scale = max(float(np.max(np.abs(base))), 1e-30)
     out = {}
     for name in symmetries:
         angle = rng.uniform(0.0, TWO_PI, n) if name == "isotropy" else None
         ti, to = symmetry_transform(name, wi, wo, angle)
-        got = device_brdf(material, ti, to, options, precision, device, luts)
+        got = brdf(ti, to)
         out[name] = float(np.max(np.abs(got - base)) / scale)
     return out
 
 
-def _verified(material, options, claims, device, luts) -> tuple:
+def _verified(material, options, claims, device, luts, calibration=None) -> tuple:
     if not claims:
         return claims
-    dev = verify_symmetries(material, options, claims, device, luts=luts)
+    dev = verify_symmetries(material, options, claims, device, luts=luts,
+                            calibration=calibration)
     tol = SYMMETRY_TOLERANCE["float64" if get_runtime(device).has_fp64 else "float32"]
     kept = []
     for name in claims:
@@ -232,11 +242,12 @@ def _verified(material, options, claims, device, luts) -> tuple:
 
 
 def verified_symmetries(material: Material, options=None, claims=(), device=None,
-                        luts=None) -> tuple:
+                        luts=None, calibration=None) -> tuple:
     """The symmetries of ``claims`` (e.g. the ``symmetries`` of a spec built with
-    ``verify=False``) that hold numerically on the device (:func:`verify_symmetries`); a
-    failing one is dropped with a warning, as :func:`table_spec` does when it verifies."""
-    return _verified(material, _options(options), tuple(claims), device, luts)
+    ``verify=False``) that hold numerically on the device (:func:`verify_symmetries`; of
+    the calibrated model with ``calibration``); a failing one is dropped with a warning, as
+    :func:`table_spec` does when it verifies."""
+    return _verified(material, _options(options), tuple(claims), device, luts, calibration)
 
 
 # -- the spec ---------------------------------------------------------------------------
@@ -421,14 +432,17 @@ def _resolution(resolution, isotropic: bool, parameterization: str, name: str) -
 
 def table_spec(material: Material, resolution=None, parameterization: str = "rusinkiewicz",
                options=None, *, format: str | None = None, allow_inexact_fold: bool = False,
-               verify: bool = True, device=None, luts=None, symmetries=None) -> TableSpec:
+               verify: bool = True, device=None, luts=None, symmetries=None,
+               calibration=None) -> TableSpec:
     """The spec of ``material``'s dense table.
 
     resolution: sample counts in the parameterisation's axis order — 4 for an anisotropic
     material, 3 (or 4, the azimuth entry then ignored) for an isotropic one, whose table
     drops φh / φi; default :func:`default_resolution`.  format: "merl" enforces MERL's
     fixed layout (isotropic, rusinkiewicz, 90 × 90 × 180, φd ∈ [0, π)).  verify: check
-    every symmetry numerically on the device before folding by it.  symmetries: the ones
+    every symmetry numerically on the device before folding by it -- of the calibrated
+    model when ``calibration`` (a brdfgen.calibrated.Calibration) is given: it has the
+    analytic model's symmetries by construction (docs/calibrated.md).  symmetries: the ones
     already checked (:func:`verified_symmetries`): folded by without checking again.
     """
     if not isinstance(material, Material):
@@ -445,7 +459,8 @@ def table_spec(material: Material, resolution=None, parameterization: str = "rus
     if symmetries is not None:
         syms, verify = tuple(symmetries), True
     else:
-        syms = _verified(material, options, claims, device, luts) if verify else claims
+        syms = _verified(material, options, claims, device, luts, calibration) if verify \
+            else claims
     iso = "isotropy" in syms
     inexact = ()
     if format == "merl":
