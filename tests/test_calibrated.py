@@ -13,7 +13,7 @@ from brdfgen import InputError, Material
 from brdfgen.calibrated import Calibration, CalibrationSettings, calibrate, calibration_key
 from brdfgen.calibrated import build, cache as cache_mod
 from brdfgen.calibrated.walks import tally_nodes
-from brdfgen.options import ModelOptions
+from brdfgen.options import PAPER_DEFAULTS, ModelOptions
 from conftest import random_directions
 
 ISO = Material.from_dict({"layers": [
@@ -165,32 +165,36 @@ def test07_single_interface_is_the_exact_microfacet_brdf(runtime, cache, rng):
 @pytest.mark.parametrize("material", [ISO, ANISO], ids=["iso", "aniso"])
 def test08_tables_match_evaluate(runtime, cache, small_scale_grid, material, tmp_path):
     """A calibrated table (row evaluation and per-cell evaluation) holds
-    evaluate(model="calibrated") at its cells; folds by the model's symmetries."""
+    evaluate(model="calibrated") at its cells; folds by the model's symmetries.  The row
+    evaluation needs lobes that depend on θd alone (the paper's statistical lobes), the
+    per-cell one runs the defaults."""
     from brdfgen.io import read
     from brdfgen.reference.table_param import table_cell_directions
     from brdfgen.tables import bake_table, table_spec
-    cal = calibrate(material, SMALL, progress=False)
     res = (8, 12, 8, 16) if not material.is_isotropic else (8, 8, 16)
-    spec = table_spec(material, res, calibration=cal)
-    assert "reciprocity" in spec.folds
-    n0, n1, n2, n3 = spec.logical_sizes()
-    wi, wo = table_cell_directions(np.arange(spec.n_cells), spec.param_code, n0, n1, n2, n3,
-                                   spec.trig())
-    ok = (wi[:, 2] > 0) & (wo[:, 2] > 0)
-    want = brdfgen.evaluate(material, wi[ok], wo[ok], model="calibrated", calibration=cal)
-    for evaluation in ("rows", "cells"):
+    for evaluation, options in (("rows", PAPER_DEFAULTS), ("cells", ModelOptions())):
+        cal = calibrate(material, SMALL, options=options, progress=False)
+        spec = table_spec(material, res, options=options, calibration=cal)
+        assert "reciprocity" in spec.folds
+        n0, n1, n2, n3 = spec.logical_sizes()
+        wi, wo = table_cell_directions(np.arange(spec.n_cells), spec.param_code, n0, n1, n2,
+                                       n3, spec.trig())
+        ok = (wi[:, 2] > 0) & (wo[:, 2] > 0)
+        want = brdfgen.evaluate(material, wi[ok], wo[ok], options=options, model="calibrated",
+                                calibration=cal)
         path = tmp_path / f"{evaluation}.npy"
-        bake_table(material, spec, path, "npy", precision="float64", model="calibrated",
-                   calibration=cal, evaluation=evaluation, progress=False)
+        bake_table(material, spec, path, "npy", options=options, precision="float64",
+                   model="calibrated", calibration=cal, evaluation=evaluation, progress=False)
         ds = read(path)
         assert ds.meta["model"] == "calibrated" and ds.meta["calibration"]["key"] == cal.key
         got = ds.data.reshape(-1, 3)
         np.testing.assert_array_equal(got[~ok], -1.0)
         assert np.max(np.abs(got[ok] - want)) <= 1e-9 * np.max(want)
-    # the analytic table differs (the correction is applied)
-    bake_table(material, spec, tmp_path / "a.npy", "npy", precision="float64", progress=False)
-    assert np.max(np.abs(read(tmp_path / "a.npy").data.reshape(-1, 3)[ok] - want)) > \
-        0.05 * np.median(want)
+        # the analytic table differs (the correction is applied)
+        bake_table(material, spec, tmp_path / "a.npy", "npy", options=options,
+                   precision="float64", progress=False)
+        assert np.max(np.abs(read(tmp_path / "a.npy").data.reshape(-1, 3)[ok] - want)) > \
+            0.05 * np.median(want)
 
 
 def test09_calibrated_lobes_carry_the_measured_energies(runtime, cache, small_scale_grid):
@@ -209,7 +213,7 @@ def test09_calibrated_lobes_carry_the_measured_energies(runtime, cache, small_sc
                                rtol=1e-6)
 
 
-def _albedo(material, w, cal=None):
+def _albedo(material, w, cal=None, options=None):
     """∫ f(w, wo) cos θo dωo of the analytic (cal None) or calibrated model: the top
     interface's lobe on Gauss–Legendre slope-space points (it matches mc_albedo to 1e-5 up
     to 89.99°), the smooth rest on the accuracy benchmark's bin quadrature (an
@@ -221,7 +225,9 @@ def _albedo(material, w, cal=None):
     qt = top_lobe_quadrature(w, t.alpha_x, t.alpha_y, 1.0, 0.0, 384)
     q = lobe_quadrature(w, 0.05, 32, 64, refine=2.0)
     wb = np.broadcast_to(w, q.directions.shape)
-    kw = {} if cal is None else {"model": "calibrated", "calibration": cal}
+    kw = {"options": options}
+    if cal is not None:
+        kw.update(model="calibrated", calibration=cal)
     ft = brdfgen.evaluate(top, np.broadcast_to(w, qt.wo.shape), qt.wo)
     rest = brdfgen.evaluate(material, wb, q.directions, **kw) - \
         brdfgen.evaluate(top, wb, q.directions)
@@ -230,8 +236,9 @@ def _albedo(material, w, cal=None):
 
 @pytest.mark.parametrize("base_alpha", [0.1, 0.02])
 def test10_energy_matches_the_walks_and_stays_at_most_one(runtime, cache, base_alpha):
-    """A coat over a lossless conductor (k = 1000): with the rougher base the analytic
-    albedo exceeds 1 at grazing light (issue 13), the smoother one reflects 99.5 % at
+    """A coat over a lossless conductor (k = 1000), calibrated for the paper's statistical
+    lobes (PAPER_DEFAULTS): with the rougher base their albedo exceeds 1 at grazing light
+    (issue 13; the defaults' refracted lobes do not), the smoother one reflects 99.5 % at
     normal incidence.  The calibrated model's albedo equals the walks' at the nodes and
     stays at or below 1 + 1e-3 at every incident angle up to 89.99°, between nodes and
     beyond the last."""
@@ -240,14 +247,14 @@ def test10_energy_matches_the_walks_and_stays_at_most_one(runtime, cache, base_a
         {"type": "conductor", "ior": [1, 1, 1], "k": [1000, 1000, 1000],
          "alpha": base_alpha}]}, "white")
     cal = calibrate(m, {"samples": 1 << 15, "nodes": [5, 1], "bins": [8, 16]},
-                    progress=False)
+                    options=PAPER_DEFAULTS, progress=False)
     worst, worst_analytic = 0.0, 0.0
     for theta in (0.0, 35.0, 60.0, 80.0, 86.0, 89.0, 89.9, 89.99):
         t = np.radians(theta)
         w = np.array([np.sin(t), 0.0, np.cos(t)])
-        a = _albedo(m, w, cal)
+        a = _albedo(m, w, cal, PAPER_DEFAULTS)
         worst = max(worst, float(np.max(a)))
-        worst_analytic = max(worst_analytic, float(np.max(_albedo(m, w))))
+        worst_analytic = max(worst_analytic, float(np.max(_albedo(m, w, None, PAPER_DEFAULTS))))
         k = np.flatnonzero(np.isclose(cal.theta_nodes_deg, theta))
         if k.size:
             np.testing.assert_allclose(a, cal.albedo[k[0], 0], atol=3e-3)

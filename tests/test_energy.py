@@ -18,6 +18,7 @@ a change that makes them pass is noticed (docs/accuracy.md "Energy and limits").
 
 from __future__ import annotations
 
+import os
 import warnings
 
 import numpy as np
@@ -148,19 +149,26 @@ def test02_the_issue_example_is_bounded_under_the_defaults():
     assert max_albedos(ISSUE_STACK, wi[2:3], PAPER_DEFAULTS)[0] > 1.3     # the paper's excess
 
 
-#: the slow draw: stacks × incident directions per option set (≥ 10⁶ cases)
-SLOW_STACKS, SLOW_DIRECTIONS = 16384, 64
+#: the slow draw: stacks × incident directions per option set (≥ 10⁶ cases).  Each case
+#: is a quadrature of ~10⁵ evaluations (30-50 s per stack of 64 directions on the 2-core
+#: reference machine), so the full draw is days of CPU; BRDFGEN_ENERGY_SLOW_STACKS sets a
+#: smaller draw for a run that must fit in hours (the closing notes say which ran).
+SLOW_STACKS = int(os.environ.get("BRDFGEN_ENERGY_SLOW_STACKS", "16384"))
+SLOW_DIRECTIONS = 64
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("options", _statistical_fails(ENERGY_XFAIL))
+@pytest.mark.parametrize("options", [o for o in OPTION_SETS if o.lobes == "refracted"],
+                         ids=_oid)
 @settings(max_examples=SLOW_STACKS, deadline=None, database=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(layers=stacks(), seed=st.integers(0, 2 ** 32 - 1))
 @example(layers=ISSUE_STACK, seed=0)
 def test03_directional_albedo_large_draw(options, layers, seed):
     """SLOW_STACKS stacks × SLOW_DIRECTIONS incident directions (a quarter of them within
-    1° of the horizon, down to 89.99°) = 1 048 576 cases per option set."""
+    1° of the horizon, down to 89.99°) = 1 048 576 cases per option set by default, for
+    the option sets that promise the bound (the statistical ones fail it on the issue's
+    example already: test01 marks them)."""
     rng = np.random.default_rng(seed)
     theta = np.concatenate([rng.uniform(0.0, 89.0, 3 * SLOW_DIRECTIONS // 4),
                             89.99 - rng.uniform(0.0, 0.99, SLOW_DIRECTIONS // 4)])
