@@ -153,3 +153,21 @@ def test03_known_circles_are_still_there(circle):
     one): this fails once the branch named in the entry has been merged."""
     assert circle in circles(import_graph()), \
         f"circle {sorted(circle)} is gone ({KNOWN_CIRCLES[circle]}): remove its entry"
+
+
+#: a module or kernel file longer than this says at its top why it is one piece (issue 17)
+LONG_MODULE_LINES = 520
+
+
+def test04_long_modules_say_why_they_are_one_piece():
+    """Every brdfgen module and kernel file over LONG_MODULE_LINES lines states, within
+    its first 80 lines, "Why one module/header of ~N lines: ..." -- the reason it is not
+    split (a twin as long as its header, one renderer, one file's life...)."""
+    files = sorted(PACKAGE.rglob("*.py")) + sorted((ROOT / "kernels").glob("*.[hc]*"))
+    unexplained = []
+    for f in files:
+        lines = f.read_text(encoding="utf-8").splitlines()
+        if len(lines) > LONG_MODULE_LINES and \
+                not any("Why one " in line for line in lines[:80]):
+            unexplained.append(f"{f.relative_to(ROOT)} ({len(lines)} lines)")
+    assert not unexplained, "long modules without a stated reason: " + ", ".join(unexplained)

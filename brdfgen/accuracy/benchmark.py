@@ -21,6 +21,11 @@ alike), and the reference's time for the same kind of pairs with ``mc_evaluate``
 class: the FGD modes with their LUTs re-baked at other resolutions
 (``brdfgen.lut.model_lut(name, resolution)``), and dense tables baked at several
 resolutions (``brdfgen.tables``) with the chosen default options.
+
+Why one module of ~630 lines: the benchmark's driver -- configuration, the cases, the
+reference cache, the option-set runs and the table/LUT axes -- share one configuration and
+one Monte Carlo cache; the metrics, quadrature, report and three-model picture are their
+own modules.
 """
 
 from __future__ import annotations

@@ -21,6 +21,10 @@ per table as cells × that (extrapolated: nobody bakes 4·10⁶ cells at 1024 sa
 The pointwise reference is unbiased, so its error is its noise: the relative RMS of
 f̂(x, w) cos θx over a grid of bin centres (two seeds: Var = E[(f̂₁ − f̂₂)²]/2), in the
 lobe rRMSE's normalisation.
+
+Why one module of ~540 lines: the three models are scored on the same held-out cases,
+seeds and timings so that they are comparable on one plot; scoring and timing stay
+together for that reason.
 """
 
 from __future__ import annotations

@@ -1,5 +1,10 @@
 """The accuracy benchmark's report: Markdown tables and PNG plots (matplotlib's Agg
-canvas through :class:`matplotlib.figure.Figure`, no pyplot state), written atomically."""
+canvas through :class:`matplotlib.figure.Figure`, no pyplot state), written atomically.
+
+Why one module of ~680 lines: every table and plot of the report reads the same result
+document and shares its formatting and colour choices; split by section, each part would
+repeat that plumbing.
+"""
 
 from __future__ import annotations
 

@@ -8,6 +8,10 @@ lobes"; the header states the formulas).  Vectorised over directions and pairs;
 ``fgd`` (conductor and dielectric reflection), ``fgt`` (a dielectric's reflected and
 transmitted energy, both sides), ``spread`` (the transmitted spread ratios κ∥, κ⊥); one
 not needed by the options may be a dummy.
+
+Why one module of ~680 lines: the twin mirrors kernels/refracted.h function for function
+(one concept, the refracted lobes) and adds the vectorised per-material tables the header
+reads (the energy cap, the direction cache), which exist only to feed those functions.
 """
 
 from __future__ import annotations

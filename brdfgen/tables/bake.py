@@ -30,6 +30,10 @@ bake being resumed are read back from the partial file when their turn comes.  A
 SIGKILL) leaves no file under the final name; with ``resume`` (default) the partial file
 is kept and the same bake — same material, options, spec, format, precision, device and
 code — continues from the ranges already written.
+
+Why one module of ~580 lines: TableBake owns a table file's whole life (open, chunk,
+write, fingerprint, commit, abandon, resume); its steps share the file's state, and splitting
+them would spread the crash-safety argument over several files.
 """
 
 from __future__ import annotations

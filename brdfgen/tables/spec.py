@@ -1,6 +1,6 @@
 """Table specs: which angles a dense BRDF table samples, and which symmetries fold them.
 
-Two parameterisations (DESIGN.md §3):
+Two parameterisations (docs/design.md §3):
 
 ``rusinkiewicz`` (default)
     (θh, φh, θd, φd), Rusinkiewicz 1998 half/difference angles (kernels/table_param.h).
@@ -9,7 +9,7 @@ Two parameterisations (DESIGN.md §3):
 ``spherical``
     (θi, φi, θo, φo): the two directions' own angles, θ ∈ [0, π/2] linear.
 
-Every axis samples cell centres (MERL's bins; formats-and-luts.md §1.1).
+Every axis samples cell centres (MERL's bins; docs/formats.md, MERL).
 
 Symmetries (:func:`table_symmetries`), each a map T of direction pairs with f(T(wi, wo)) =
 f(wi, wo), claimed only where the material and options really have it:
@@ -45,6 +45,10 @@ with a :class:`~brdfgen.material.BrdfgenWarning` and records the fold as inexact
 Before a spec folds by a symmetry, :func:`verify_symmetries` checks it numerically on a
 few hundred direction pairs with the device evaluation of the same material and options;
 a claim that fails is dropped with a warning (the table is then unfolded, still exact).
+
+Why one module of ~550 lines: the parameterisations, their folds and the symmetry claims
+checked on the device are one concept (which cells a table holds); every fold is decided
+against the others.
 """
 
 from __future__ import annotations
@@ -94,7 +98,7 @@ MAX_AXIS_SAMPLES = 1 << 16
 TABLE_RATES = {"seconds_per_cell_interface": {"rows": 5.5e-10, "cells": 1.5e-8,
                                               "recursion": 2.8e-7, "refracted": 6.1e-7},
                "write_bytes_per_second": 3.5e8, "fixed_seconds": 0.02, "float64_factor": 1.2}
-#: MERL's fixed layout (θh, θd, φd) (formats-and-luts.md §1.1).
+#: MERL's fixed layout (θh, θd, φd) (docs/formats.md, MERL).
 MERL_RESOLUTION = (90, 90, 180)
 #: Largest deviation |f(T x) − f(x)| / max(|f|) a verified symmetry may show
 #: (device evaluation in float64; float32 devices get the float32 bound).
