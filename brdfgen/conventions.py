@@ -1,4 +1,4 @@
-"""The conventions every part of brdfgen shares (DESIGN.md §1).  Decided here, once.
+"""The conventions every part of brdfgen shares (docs/design.md §1).  Decided here, once.
 
 Frame
     Local frame: z is the macro-surface normal, x the surface tangent, y = z × x.

@@ -1,4 +1,4 @@
-"""Exceptions raised at brdfgen's boundaries (DESIGN.md §7).
+"""Exceptions raised at brdfgen's boundaries (docs/design.md §7).
 
 Every user-facing error names the parameter, its value and the allowed values; the CLI
 prints the message and exits with status 2.

@@ -1,4 +1,4 @@
-"""Checksums for CI (DESIGN.md §6): a manifest of every baked output and its comparison.
+"""Checksums for CI (docs/design.md §6): a manifest of every baked output and its comparison.
 
 Per output the manifest records the spec hash (material + spec + options + code version),
 a hash of the decoded data in a canonical form — not the file bytes, which differ between

@@ -1,4 +1,4 @@
-"""Material stacks: interfaces and media, validated at the boundary (DESIGN.md §2, §5, §7).
+"""Material stacks: interfaces and media, validated at the boundary (docs/design.md §2, §5, §7).
 
 A material is a stack, top to bottom, of :class:`Interface` (dielectric or conductor,
 anisotropic GGX α along the layer's own tangent, rotated by ``rotation_deg``) and optional

@@ -1,4 +1,4 @@
-"""Monte Carlo ground truth of a material stack (DESIGN.md §2; layering.md §4).
+"""Monte Carlo ground truth of a material stack (docs/design.md §2; docs/model.md §4).
 
 Three estimators over the position-free random walk of ``kernels/mc_layered.h`` (OpenCL)
 or its float64 twin :mod:`brdfgen.reference.mc_layered` (NumPy, for small sample counts):
@@ -362,7 +362,7 @@ def mc_lobe(material, wi, n_theta: int = 32, n_phi: int = 64, samples: int = 1 <
             device: str | None = None, chunk: int | None = None,
             max_depth: int = twin.MC_MAX_DEPTH) -> dict:
     """The reflected lobe of ``material`` lit from wi, binned over (θo, φo), by a forward
-    walk without NEE (layering.md §4.3).
+    walk without NEE (docs/model.md §4.3).
 
     wi: one unit vector (3,) above the horizon.  Bins: θo uniform in [0, π/2] (n_theta),
     φo uniform in [0, 2π) (n_phi).  Returns a dict of float64 arrays:

@@ -4,7 +4,7 @@
 
 /* 8 independent multiply-add chains of `iters` steps per work item: 2 flop each, so
  * 16 · iters flop per item.  Written as x * a + b, which clang contracts to the hardware
- * FMA; PoCL's fma() builtin is a slow library call (toolchain.md §1).  The result is
+ * FMA; PoCL's fma() builtin is a slow library call (docs/platform.md §1).  The result is
  * written so nothing is optimised away. */
 __kernel void fma_throughput(const int iters, const real a, const real b, __global real *out)
 {

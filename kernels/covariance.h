@@ -1,10 +1,10 @@
 /* covariance.h -- symmetric 2x2 covariances of lobes in the projected disc (Yamaguchi,
- * Tokuyoshi, Yatagawa & Morishima 2019, §3; layering.md §2).
+ * Tokuyoshi, Yatagawa & Morishima 2019, §3; docs/model.md §2).
  *
  * A covariance [[a, b], [b, c]] is a real3 (a, b, c).  h(α) is Belcour 2018's linearised
  * variance, in which successive rough events add.  Twin: brdfgen/reference/covariance.py.
  * The powers α^1.1, x^(1/1.1), x^0.8 are written as exp(p log x): PoCL's pow is 5x slower
- * (toolchain.md §1).
+ * (docs/platform.md §1).
  */
 #ifndef BRDFGEN_COVARIANCE_H
 #define BRDFGEN_COVARIANCE_H

@@ -33,7 +33,7 @@ __kernel void eval_material(__global const real *wi_x, __global const real *wi_y
 /* One statistical lobe, added to (*f_r, *f_g, *f_b): energy e (RGB) times the GGX
  * D G2 / (4 cos θi cos θo) of roughness (α_u, α_v) along axes turned by ψ (cos_psi,
  * sin_psi) from the surface tangent, for surface-frame wi = (xi, yi, zi), wo = (xo, yo,
- * zo) and their half vector (hx, hy, hz) (DESIGN.md §2's e_k D_k G2_k / (4 cos θi
+ * zo) and their half vector (hx, hy, hz) (docs/design.md §2's e_k D_k G2_k / (4 cos θi
  * cos θo)).  The per-lobe step of the layered pair kernels: it takes only the lobe's own
  * parameters, so a model with other lobes changes only where they come from.  Scalar and
  * branch-free (microfacet_ggx.h ggx_d: why); a lobe without energy adds 0. */

@@ -1,4 +1,4 @@
-/* frame.h -- the local shading frame of DESIGN.md §1 and the direction helpers on it.
+/* frame.h -- the local shading frame of docs/design.md §1 and the direction helpers on it.
  *
  * z is the macro-surface normal, x the tangent, y = z × x.  Directions point away from the
  * surface.  A layer's own tangent frame is the surface frame turned about z by its rotation

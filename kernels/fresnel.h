@@ -1,4 +1,4 @@
-/* fresnel.h -- exact unpolarised Fresnel reflectance (DESIGN.md §1: no Schlick in the model).
+/* fresnel.h -- exact unpolarised Fresnel reflectance (docs/design.md §1: no Schlick in the model).
  *
  * Twin: brdfgen/reference/fresnel.py.  Both functions take the cosine between the incident
  * direction and the (micro)normal and the relative IOR eta = η_t / η_i of the far side.

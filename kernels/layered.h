@@ -1,6 +1,6 @@
 /* layered.h -- the statistical layered model: Belcour 2018's adding-doubling on energy and
  * variance, with 2x2 covariances per lobe after Yamaguchi, Tokuyoshi, Yatagawa & Morishima
- * 2019 (layering.md §1.5 step by step, §1.8 media, §2.3-2.4 matrix form).
+ * 2019 (docs/model.md §1.5 step by step, §1.8 media, §2.3-2.4 matrix form).
  *
  * State of "everything above the current layer": reflectances R↓ (seen from the top) and
  * R↑ (seen from below), transmittances T↓, T↑ (RGB); their covariances in h-space; the
@@ -37,7 +37,7 @@ inline real recursion_cosine(real3 wi, real3 wo, int options)
     return wo.z;
 }
 
-/* (s↓, s↑) of layering.md §1.4; eta = η_below/η_above, mu/mu_t the cosines above/below. */
+/* (s↓, s↑) of docs/model.md §1.4; eta = η_below/η_above, mu/mu_t the cosines above/below. */
 inline real2 transmitted_roughness_scale(real eta, real mu, real mu_t, int options)
 {
     if (options & OPT_S_ANGULAR) {
@@ -49,7 +49,7 @@ inline real2 transmitted_roughness_scale(real eta, real mu, real mu_t, int optio
     return (real2)(s / eta, s);
 }
 
-/* (1 + σs d/μ) exp(−(σa + σs) d/μ) per channel (layering.md §1.3, §1.8). */
+/* (1 + σs d/μ) exp(−(σa + σs) d/μ) per channel (docs/model.md §1.3, §1.8). */
 inline real3 medium_transmittance(real thickness, real3 sigma_a, real sigma_s, real mu)
 {
     real path = thickness / mu;

@@ -13,7 +13,7 @@
  *   dielectric  F(c; η) G2(wi, wr),  (1 − F) G2(wi, wt)     wt.z < 0, no TIR
  *   tir (L)     G1(wi)                                      0 < c < cos θc, τ = 1 − L
  *
- * G2 is the height-correlated Smith term of DESIGN.md §1; the tir integrand with G1 is the
+ * G2 is the height-correlated Smith term of docs/design.md §1; the tir integrand with G1 is the
  * visible-normal density D_wi(h) = G1 c D/μ (Heitz 2014 eq. 2), so L is the share of the
  * visible normals that meet the light beyond the critical angle.  The factor G/μ is
  * written in closed form so μ = 0 is a regular point.

@@ -11,7 +11,7 @@
  *     Walter et al. 2007 eq. 35 inverted), so nodes sit where D has its mass for any α;
  *   - angles enter through half-angle tangents, t = tan(ψ/2) and u = tan(φh/2) per quarter
  *     turn, so node positions need no trigonometry (PoCL's sin/cos/atan cost 15-30 ns,
- *     ../shared/reference/toolchain.md §1);
+ *     docs/platform.md §1);
  *   - φh ∈ [0, π] (the integrands are even in φh) and, along each φh, t are split at every
  *     kink, all of which have closed forms in T = tan θh along the ray
  *     (a = sin θi cos φh):  c = wi·h = (aT + μ)/sqrt(1 + T²),

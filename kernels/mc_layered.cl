@@ -7,7 +7,7 @@
  *    adds the blocks in float64 (brdfgen/montecarlo.py).
  *  - mc_forward_records: item = (stream, sample); writes the exit record of one forward
  *    walk (direction, weight, deepest interface) for the host to histogram.
- * Inputs are structure-of-arrays (toolchain.md §1); stack: mc_stack rows (mc_layered.h).
+ * Inputs are structure-of-arrays (docs/platform.md §1); stack: mc_stack rows (mc_layered.h).
  */
 #include "mc_layered.h"
 

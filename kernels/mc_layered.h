@@ -1,8 +1,8 @@
-/* mc_layered.h -- the Monte Carlo ground truth of a layered stack (DESIGN.md §2; issue 6).
+/* mc_layered.h -- the Monte Carlo ground truth of a layered stack (docs/design.md §2; issue 6).
  *
  * A position-free random walk (Guo, Hašan & Zhao 2018, "Position-free Monte Carlo
  * simulation for arbitrary layered BSDFs", TOG 37(6); pbrt-v4 LayeredBxDF::f as the
- * template, ../shared/reference/layering.md §4.2) through exactly the stacks of the analytic
+ * template, docs/model.md §4.2) through exactly the stacks of the analytic
  * model: every interface a full rough microfacet BSDF in its own rotated frame (anisotropic
  * GGX, exact Fresnel, VNDF sampling, dielectric reflection + transmission with the
  * radiance η² factor of microfacet_interface.h, conductor reflection), media with absorption
@@ -22,7 +22,7 @@
  *    is itself such a vertex, so every path from wo to wi is counted exactly once.  (Under an
  *    index-matched top the light is a delta and NEE reaches down through index-matched
  *    interfaces: see mc_eval_sample.)
- *  - mc_forward_sample: the forward walk from wi without NEE (layering.md §4.3): the exit
+ *  - mc_forward_sample: the forward walk from wi without NEE (docs/model.md §4.3): the exit
  *    direction, its weight (f cos θo / pdf) and the deepest interface the path reached.
  *
  * Conventions: directions in the surface frame, pointing away from the vertex; w is the
@@ -523,7 +523,7 @@ inline real3 mc_eval_sample(__global const real *stack, int n_if, real3 wi, real
     return f;
 }
 
-/* One forward walk from wi (no NEE; layering.md §4.3) of at most max_depth events.  Returns
+/* One forward walk from wi (no NEE; docs/model.md §4.3) of at most max_depth events.  Returns
  * the deepest interface the path reached (0 = the top), or -1 if it did not leave through
  * the top (absorbed, lost in the substrate, terminated); *w_exit and *weight (f cos θo /
  * pdf of the exit direction, RGB) are 0 then.  The histogram of exits weighted by *weight

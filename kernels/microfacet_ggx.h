@@ -2,7 +2,7 @@
  *
  * All functions work in the frame of the layer that owns the roughness (alpha_x along its
  * tangent, alpha_y along its bitangent; see frame.h for rotating into it).  Conventions:
- * DESIGN.md §1 -- D is normalised so that ∫ D(m) cos θm dm = 1, Smith masking with the
+ * docs/design.md §1 -- D is normalised so that ∫ D(m) cos θm dm = 1, Smith masking with the
  * height-correlated G2 = 1 / (1 + Λ(wi) + Λ(wo)), visible normals sampled after Heitz 2018
  * ("Sampling the GGX Distribution of Visible Normals", JCGT 7(4)).
  * Twin: brdfgen/reference/microfacet_ggx.py (same names and argument order).

@@ -3,7 +3,7 @@
  * "Microfacet Models for Refraction through Rough Surfaces", eqs. 20-21).
  *
  * wi points toward the light, wo toward the viewer, both in the layer's own frame
- * (frame.h: to_layer_frame).  Values are f in 1/sr without the cosine (DESIGN.md §1).
+ * (frame.h: to_layer_frame).  Values are f in 1/sr without the cosine (docs/design.md §1).
  * Twin: brdfgen/reference/microfacet_interface.py.
  */
 #ifndef BRDFGEN_MICROFACET_INTERFACE_H

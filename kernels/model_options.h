@@ -1,6 +1,6 @@
 /* model_options.h -- bits of the `options` argument of material_brdf (brdfgen/options.py
  * writes them; a test checks the two agree).  Each names one choice the literature
- * disagrees on (DESIGN.md §2). */
+ * disagrees on (docs/design.md §2). */
 #ifndef BRDFGEN_MODEL_OPTIONS_H
 #define BRDFGEN_MODEL_OPTIONS_H
 

@@ -7,9 +7,9 @@
  * wi = Rz(φh) Ry(θh) d, and wo, the mirror of wi about h, is the same rotation applied to
  * (-dx, -dy, dz): swapping wi and wo is φd -> φd + π.  Rotations are right-handed
  * (Ry(θ) takes z to (sin θ, 0, cos θ), Rz(φ) takes x to (cos φ, sin φ, 0)), as the MERL
- * reference code's rotate_vector does (formats-and-luts.md §1.1).
+ * reference code's rotate_vector does (docs/formats.md, MERL).
  *
- * Trig is expensive on PoCL (250-450 ns a call, toolchain.md §1), so the cell -> pair path
+ * Trig is expensive on PoCL (250-450 ns a call, docs/platform.md §1), so the cell -> pair path
  * takes each axis's cos/sin from a table the host computes once (table_trig layout below)
  * and uses only multiplies; the inverse path uses atan2 (4 calls) and no sin/cos.
  *
@@ -28,7 +28,7 @@
 #define TABLE_PARAM_RUSINKIEWICZ 0
 #define TABLE_PARAM_SPHERICAL 1
 /* Value stored for a cell whose direction pair has wi or wo at or below the horizon:
- * negative = "no value", MERL's convention (formats-and-luts.md §1.1). */
+ * negative = "no value", MERL's convention (docs/formats.md, MERL). */
 #define TABLE_INVALID R(-1.0)
 
 /* Rz(φh) Ry(θh) v: a vector of the half-vector frame expressed in the surface frame. */
@@ -135,7 +135,7 @@ inline void table_cell_directions(uint flat, int param, uint n0, uint n1, uint n
 }
 
 /* The value a table stores for f at (wi, wo): TABLE_INVALID below the horizon, 0 for
- * anything not finite (no table holds NaN or Inf, DESIGN.md §7), else f. */
+ * anything not finite (no table holds NaN or Inf, docs/design.md §7), else f. */
 inline real3 table_value(real3 f, real3 wi, real3 wo)
 {
     if (!(wi.z > R(0.0)) || !(wo.z > R(0.0)))

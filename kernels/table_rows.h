@@ -8,7 +8,7 @@
  * table's own cos θd samples (layered.h layered_lobe_records, no interpolation; which lobes
  * f sums: lobe_cache.h).  Only wi,
  * wo and with them Smith's G2 change along the row, so a cell costs one G2 per lobe: two
- * square roots and one division (DESIGN.md §2's Σ_k e_k D_k G2_k / (4 cos θi cos θo)).
+ * square roots and one division (docs/design.md §2's Σ_k e_k D_k G2_k / (4 cos θi cos θo)).
  *
  * The loops over φd are written for vectorisation across cells: scalar arithmetic, no
  * OpenCL builtin calls (vsqrt, brdfgen_real.h), selects instead of branches, contiguous

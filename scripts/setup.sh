@@ -38,6 +38,6 @@ if [ ! -x "$venv/bin/uv" ]; then
 fi
 echo "setup: installing brdfgen and its dependencies"
 # --compile-bytecode: the environment sets PYTHONDONTWRITEBYTECODE=1, without it every import
-# of colour-science recompiles from source (4.3 s instead of 1 s, toolchain.md §5).
+# of colour-science recompiles from source (4.3 s instead of 1 s, docs/platform.md §3).
 "$venv/bin/uv" pip install -q -p "$venv/bin/python" --compile-bytecode -e ".[test]"
 echo "$want" > "$stamp"

@@ -1,4 +1,4 @@
-"""Covariances: kernel vs twin, h/h⁻¹ values from layering.md §1.2, stable eigensolve."""
+"""Covariances: kernel vs twin, h/h⁻¹ values from docs/model.md §1.2, stable eigensolve."""
 
 import numpy as np
 import pytest
@@ -8,7 +8,7 @@ from brdfgen.reference import covariance as cv
 
 
 def test01_h_values():
-    # layering.md §1.2 test values, computed from the formula
+    # docs/model.md §1.2 test values, computed from the formula
     want = {0.05: 0.038483, 0.1: 0.086287, 0.2: 0.205208, 0.3: 0.362343, 0.5: 0.874472,
             0.8: 3.594453}
     for a, h in want.items():

@@ -1,4 +1,4 @@
-"""MERL .binary: exactly the published layout (formats-and-luts.md §1.1), checked with an
+"""MERL .binary: exactly the published layout (docs/formats.md, MERL), checked with an
 independent reader written here from that description (not brdfgen's), round trips, the
 sidecar, and lookups against direct evaluation."""
 

@@ -38,7 +38,7 @@ def _oid(o):
 
 
 def test01_self_consistency_vector():
-    """layering.md §1.10: lobes of coat | absorbing medium | conductor, exact Fresnel."""
+    """docs/model.md §1.10: lobes of coat | absorbing medium | conductor, exact Fresnel."""
     m = Material.from_dict(COATED_GOLD)
     e, cov = L.layered_lobes(m.pack(), np.array([1.0, 0.5]), 0)
     np.testing.assert_allclose(e[0, 0], 0.04, atol=1e-12)

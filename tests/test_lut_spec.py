@@ -1,5 +1,5 @@
 """The LUT catalogue as declared specs, and bad input raising InputError that names the
-parameter (DESIGN.md §7)."""
+parameter (docs/design.md §7)."""
 
 import pytest
 
@@ -7,7 +7,7 @@ from brdfgen.errors import InputError
 from brdfgen.io.dataset import AXIS_NAMES, SAMPLINGS, WARPS
 from brdfgen.lut import LUTS, MODEL_LUTS, bake_lut, model_lut, resolve
 
-CHANNELS = {"scale", "bias", "E", "E_avg", "fgd", "tir"}     # DESIGN.md §4
+CHANNELS = {"scale", "bias", "E", "E_avg", "fgd", "tir"}     # docs/design.md §4
 #: the refracted lobes' model LUTs (docs/accuracy.md): fgt's energies, spread's ratios
 CHANNELS |= {"reflected", "transmitted", "kappa_par", "kappa_perp"}
 

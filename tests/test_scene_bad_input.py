@@ -1,4 +1,4 @@
-"""Bad scene input (issue 8 §4, DESIGN.md §7): every class of mistake gets one message
+"""Bad scene input (issue 8 §4, docs/design.md §7): every class of mistake gets one message
 naming the file, the key and the allowed values, exit status 2, and leaves the disk as it
 was — checked against a folder holding a previous bake (outputs, sidecars, manifest), by
 listing, bytes and modification times."""

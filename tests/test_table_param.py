@@ -79,7 +79,7 @@ def test03_round_trip_and_reciprocity_identity(rng):
     for a, b in zip(back, (th, ph, td, pd)):
         d = np.abs(a - b)
         np.testing.assert_array_less(np.minimum(d, 2 * math.pi - d)[sel], 1e-9)
-    # swapping wi and wo is φd -> φd + π (formats-and-luts.md §1.1)
+    # swapping wi and wo is φd -> φd + π (docs/formats.md, MERL)
     swapped = tp.directions_to_half_diff(wo, wi)
     d = np.abs(np.mod(swapped[3] - pd - math.pi + math.pi, 2 * math.pi) - math.pi)
     assert np.all(d[sel] < 1e-9)

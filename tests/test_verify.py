@@ -1,4 +1,4 @@
-"""``brdfgen verify MANIFEST`` (issue 8 §2, DESIGN.md §6): passes on an unchanged bake,
+"""``brdfgen verify MANIFEST`` (issue 8 §2, docs/design.md §6): passes on an unchanged bake,
 fails with a diff naming the output and the cell when one value of one file changed,
 re-bakes bit-identically on the same device and precision, compares within the declared
 tolerance across devices, and runs from the manifest alone (the CI case)."""

@@ -336,7 +336,7 @@ def fast_math_check(material, spec, rt, lines):
     ok = v0[:, 0] >= 0
     err = float(np.max(np.abs(v1[ok] - v0[ok]) / np.maximum(np.abs(v0[ok]), 1e-2)))
     # Not adopted whatever it measures: -cl-finite-math-only (part of it) lets the compiler
-    # drop the non-finite guards of row_finish / table_value, which DESIGN.md §7 requires
+    # drop the non-finite guards of row_finish / table_value, which docs/design.md §7 requires
     # (no table holds NaN or Inf).
     lines.append(f"- `-cl-fast-relaxed-math`: {r1 / r0:.2f}× the default build's speed, max "
                  f"rel. deviation {err:.1e}; not used (it drops the non-finite guards)")

@@ -1,7 +1,7 @@
 """Call inline device functions of a kernel header on NumPy arrays.
 
 Used by the tests to compare every kernel function with its NumPy twin without writing a
-test kernel per function (silx's trick, style-study.md §4): a one-line body is wrapped in a
+test kernel per function (silx's trick: its OpenCL tests wrap one function in a kernel): a one-line body is wrapped in a
 generated ``__kernel`` that reads structure-of-arrays inputs and writes the outputs.
 """
 

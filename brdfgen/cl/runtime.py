@@ -11,7 +11,7 @@ Device choice (first match wins):
 
 Programs are built with ``-I <kernels>`` and ``-DBRDFGEN_DOUBLE=0|1``.  PoCL keeps its own
 kernel cache keyed by source text and options but does not hash ``#include``d headers
-(toolchain.md §1), so every source is prefixed with a digest of the whole ``kernels/``
+(docs/platform.md §1), so every source is prefixed with a digest of the whole ``kernels/``
 folder: editing a header forces a rebuild, an unchanged tree starts warm.
 """
 

@@ -1,6 +1,6 @@
 """``brdfgen lut NAME -o PATH``: bake a LUT of the catalogue (brdfgen.lut.LUTS) to a file.
 
-Every choice is validated before anything is baked or written (DESIGN.md §7); the write is
+Every choice is validated before anything is baked or written (docs/design.md §7); the write is
 atomic.  ``brdfgen lut --list`` prints the catalogue.
 """
 

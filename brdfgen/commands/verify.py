@@ -1,5 +1,5 @@
 """``brdfgen verify MANIFEST``: check that the outputs a manifest lists are what it says —
-the job a CI pipeline runs (DESIGN.md §6).
+the job a CI pipeline runs (docs/design.md §6).
 
 Re-reads every file and compares its canonical data hash with the manifest; with
 ``--rebake`` bakes every output again into a temporary folder and compares (bit-identical

@@ -1,4 +1,4 @@
-"""Reading and writing every file brdfgen produces (DESIGN.md §4).
+"""Reading and writing every file brdfgen produces (docs/design.md §4).
 
 ``read(path)`` returns a :class:`Dataset` (``data``, ``axes``, ``channels``, ``meta``,
 ``sample(**coords)``) for any format; ``write(path, dataset, format=None, **options)``

@@ -1,7 +1,7 @@
 """Atomic file writes: a temporary file in the destination folder, fsync, then rename.
 
 An interrupted write (exception, Ctrl-C, SIGKILL) never leaves a truncated file under the
-final name: the old file, if any, stays until the new one is complete (DESIGN.md §4).
+final name: the old file, if any, stays until the new one is complete (docs/design.md §4).
 
 Temporary files are created safely (docs/scenes.md, "Safety guarantees"): with
 ``O_CREAT | O_EXCL | O_NOFOLLOW`` under a name nobody else chose, so a symbolic link or

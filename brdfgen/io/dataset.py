@@ -1,4 +1,4 @@
-"""The in-memory form of every LUT and table brdfgen writes or reads (DESIGN.md §4).
+"""The in-memory form of every LUT and table brdfgen writes or reads (docs/design.md §4).
 
 A :class:`Dataset` is ``data`` shaped (n_axis0, …, n_axisK, n_channels), its :class:`Axis`
 list in data order, channel names and a JSON-able ``meta`` dict.  Each axis records the
@@ -19,7 +19,7 @@ from ..errors import InputError
 __all__ = ["Axis", "Dataset", "WARPS", "warp_forward", "warp_inverse", "axis_values",
            "layout_from_json", "check_name", "MAX_NAME_CHARS"]
 
-#: Axis names fixed by DESIGN.md §4.
+#: Axis names fixed by docs/design.md §4.
 AXIS_NAMES = ("cos_theta", "alpha", "eta", "kappa", "theta_h", "phi_h", "theta_d", "phi_d",
               "theta_i", "phi_i", "theta_o", "phi_o")
 

@@ -1,4 +1,4 @@
-"""OpenEXR files for LUTs and table slices (formats-and-luts.md §3.1).
+"""OpenEXR files for LUTs and table slices (docs/formats.md, OpenEXR).
 
 Layout: a dataset (n0, …, nK, C) becomes one scanline image of width nK and height
 n0·…·n(K−1) — 3D/4D data as 2D slices stacked vertically, row r = the C-order flat index

@@ -1,5 +1,5 @@
 """MERL ``.binary`` isotropic BRDF files (Matusik et al. 2003), exactly the published
-layout (formats-and-luts.md §1.1, DESIGN.md §4):
+layout (docs/formats.md, MERL, docs/design.md §4):
 
 - 3 little-endian int32: 90, 90, 180 (θh, θd, φd counts);
 - 3 planes of 1,458,000 little-endian float64, R then G then B; in a plane the index is

@@ -1,4 +1,4 @@
-"""brdfgen's MERL-like self-describing table binary (``.brdf4d``; DESIGN.md §4).
+"""brdfgen's MERL-like self-describing table binary (``.brdf4d``; docs/design.md §4).
 
 MERL's spirit — a small fixed header, then raw planar floats — made self-describing: a
 magic string and version, every axis's size, range, warp, sampling and periodicity, the

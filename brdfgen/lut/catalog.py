@@ -2,7 +2,7 @@
 
 Notation: μ = cos θi of the incident (view) direction ωi = (sqrt(1 − μ²), 0, μ), h the
 half vector, D the isotropic GGX distribution of roughness α, G2 the height-correlated
-Smith term, G1 its one-sided form (DESIGN.md §1).  Every value is dimensionless: an
+Smith term, G1 its one-sided form (docs/design.md §1).  Every value is dimensionless: an
 integrated, cosine-weighted quantity (a directional albedo or a share of energy), not a
 BRDF value.  The default resolutions were chosen with ``brdfgen bench lut`` (quadrature
 error at nodes and interpolation error at random points per resolution; docs/luts.md §4).
@@ -114,7 +114,7 @@ _add(LUTSpec(
     ),
     channels=("fgd",), kind="fgd", samples=12,
     switches={"precision": _PRECISION, "dtype": _dtype("float64"), "sampling": _sampling("nodes")},
-    notes=("lookups with eta, kappa relative to the medium above (layering.md §1.6); cells "
+    notes=("lookups with eta, kappa relative to the medium above (docs/model.md §1.6); cells "
            "with kappa > 0 or eta >= 1 use a 32-node interpolatory rule in wo.h built from "
            "Legendre moments (error < 1e-8), dielectric cells with eta < 1 are integrated "
            "directly (TIR kink)"),
@@ -147,7 +147,7 @@ _add(LUTSpec(
     ),
     channels=("tir",), kind="tir", samples=12,
     switches={"precision": _PRECISION, "dtype": _dtype("float64"), "sampling": _sampling("nodes")},
-    notes=("layering.md §1.7: used at inner interfaces with eta_rel = eta_above/eta_below; "
+    notes=("docs/model.md §1.7: used at inner interfaces with eta_rel = eta_above/eta_below; "
            "R_up += (1 - tau) T_up, T_up *= tau"),
 ))
 

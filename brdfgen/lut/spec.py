@@ -4,7 +4,7 @@
 axis with its range, warp, sampling and resolution, the channels, the stored dtype, the
 estimator and its sample count, the compute precision -- and :meth:`LUTSpec.resolve`
 applies user choices (resolution, samples, switches) to a catalogue entry, validating
-each at the boundary (DESIGN.md §7).  The resolved spec's JSON travels into every file
+each at the boundary (docs/design.md §7).  The resolved spec's JSON travels into every file
 written (``Dataset.meta["lut"]``) and its hash keys caches.
 """
 
@@ -65,7 +65,7 @@ _DTYPE_BYTES = {"float16": 2, "float32": 4, "float64": 8}
 
 @dataclass(frozen=True)
 class AxisSpec:
-    """One axis: DESIGN.md §4 name, physical range [lo, hi], warp (samples evenly spaced in
+    """One axis: docs/design.md §4 name, physical range [lo, hi], warp (samples evenly spaced in
     warp(x)), sampling (cell ``centers`` or ``nodes``), default size, and why."""
 
     name: str

@@ -1,4 +1,4 @@
-"""Lazy, headless access to pyvista/VTK (formats-and-luts.md §4, toolchain.md §3).
+"""Lazy, headless access to pyvista/VTK (docs/platform.md §2).
 
 Nothing here is imported until a plot is rendered, so ``import brdfgen.plot`` stays cheap
 and works where no OpenGL is needed (the 2D plots are drawn with matplotlib, not VTK).

@@ -9,7 +9,7 @@ Scene (the camera frame: x right, y up, z toward the viewer; all directions in i
   longitude -- t = ŷ × n normalised, the direction of increasing longitude about the
   vertical pole axis (``tangent="longitude"``, as pbrt's and Mitsuba's ∂p/∂u), or toward
   the north pole (``"latitude"``) -- so anisotropy shows; bitangent b = n × t.  The local
-  frame of DESIGN.md §1 is (x, y, z) = (t, b, n).
+  frame of docs/design.md §1 is (x, y, z) = (t, b, n).
 - plane (``plane=True``, a second panel): a 2 × 2 square through the origin, its normal
   turned from +z toward +y by ``tilt`` degrees (a floor seen from 90° − tilt above), its
   tangent +x; a pinhole camera at (0, 0, 4) looking down −z (an orthographic view of a
@@ -30,7 +30,7 @@ Scene (the camera frame: x right, y up, z toward the viewer; all directions in i
   (Cranley-Patterson), so errors show as fine noise instead of banding; why not a
   scrambled Sobol set: see the comment above :func:`_hammersley`.
 
-Radiance is linear RGB (DESIGN.md §1 primaries), in the units of E and of the environment.
+Radiance is linear RGB (docs/design.md §1 primaries), in the units of E and of the environment.
 Output: PNG (exposure, clip, sRGB) or, for ``.exr``, the linear radiance with an alpha
 channel (1 on the object).
 

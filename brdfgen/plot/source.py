@@ -2,7 +2,7 @@
 of docs/calibrated.md, or the Monte Carlo reference) or by a baked table, behind one
 interface.
 
-Every source has ``evaluate(wi, wo)`` → f (..., 3) in 1/sr (RGB, no cosine; DESIGN.md §1)
+Every source has ``evaluate(wi, wo)`` → f (..., 3) in 1/sr (RGB, no cosine; docs/design.md §1)
 for unit vectors (..., 3) in the surface frame, and a ``label``.  :func:`load_source`
 resolves the SOURCE argument of the commands: a scene file (``.toml``) plus a material
 name, or any table file :func:`brdfgen.io.read` opens.

@@ -20,7 +20,7 @@ H_ALPHA_MAX = header_defines("covariance.h")["H_ALPHA_MAX"]
 
 
 def roughness_to_variance(alpha):
-    """h(α) = α^1.1 / (1 − α^1.1): Belcour 2018's linearised variance (layering.md §1.2),
+    """h(α) = α^1.1 / (1 − α^1.1): Belcour 2018's linearised variance (docs/model.md §1.2),
     in which the variances of successive rough events add.  α in [0, 1]; h ≥ 0."""
     a = np.clip(np.asarray(alpha, np.float64), 0.0, H_ALPHA_MAX)
     with np.errstate(divide="ignore"):
@@ -48,7 +48,7 @@ def cov_principal(cov):
     the λmax eigenvector from x.  λmax = m + hypot((a − c)/2, b) (no cancellation near
     isotropy); λmin is taken from det/λmax to avoid cancellation, the
     eigenvector from whichever of (b, λmax − a), (λmax − c, b) is better conditioned
-    (layering.md §2.4); an isotropic Σ ∝ I gives ψ = 0 instead of a 0/0."""
+    (docs/model.md §2.4); an isotropic Σ ∝ I gives ψ = 0 instead of a 0/0."""
     cov = np.asarray(cov, np.float64)
     a, b, c = cov[..., 0], cov[..., 1], cov[..., 2]
     m = 0.5 * (a + c)
@@ -66,7 +66,7 @@ def cov_principal(cov):
 
 def hg_variance(g):
     """σ_HG(g) = ((1 − g)/g)^0.8 / (1 + g): the h-space variance of Henyey–Greenstein
-    forward scattering (layering.md §1.2, Photon's g_to_variance); g clamped to [1e-4, 1]."""
+    forward scattering (docs/model.md §1.2, Photon's g_to_variance); g clamped to [1e-4, 1]."""
     g = np.clip(np.asarray(g, np.float64), 1e-4, 1.0)
     x = (1.0 - g) / g
     with np.errstate(divide="ignore"):

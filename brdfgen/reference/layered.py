@@ -1,10 +1,10 @@
 """Twin of ``kernels/layered.h``: the statistical layered model (Belcour 2018) with 2×2
 covariances per lobe (Yamaguchi, Tokuyoshi, Yatagawa & Morishima 2019).
 
-The recursion follows layering.md §1.5 step by step (energies per RGB channel, variances as
+The recursion follows docs/model.md §1.5 step by step (energies per RGB channel, variances as
 covariances (a, b, c) in h-space, scalar Jacobians), media as in §1.8, lobes turned into
 anisotropic GGX by the eigen-decomposition of §2.4, and the BRDF as the sum of lobes
-Σ_k e_k D_k G2_k / (4 |cos θi| |cos θo|) (DESIGN.md §2).  Vectorised over N recursion
+Σ_k e_k D_k G2_k / (4 |cos θi| |cos θo|) (docs/design.md §2).  Vectorised over N recursion
 cosines; ``layers`` is ``Material.pack()``.
 """
 
@@ -51,7 +51,7 @@ def recursion_cosine(wi, wo, options):
 
 def transmitted_roughness_scale(eta, mu, mu_t, options):
     """(s↓, s↑): the factor that maps a reflection-calibrated roughness to the spread of
-    refracted directions (layering.md §1.4).  eta = η_below/η_above.  Default: Belcour's
+    refracted directions (docs/model.md §1.4).  eta = η_below/η_above.  Default: Belcour's
     reference code, cosines frozen to 1 (s↓ = |η−1|/(2η), s↑ = |η−1|/2); with
     OPT_S_ANGULAR the angle-dependent form of the paper and HDRP."""
     eta = np.asarray(eta, np.float64)
@@ -66,14 +66,14 @@ def transmitted_roughness_scale(eta, mu, mu_t, options):
 
 def medium_transmittance(thickness, sigma_a, sigma_s, mu):
     """(1 + σs d/μ) exp(−(σa + σs) d/μ) per channel: absorption along the slant path d/μ
-    plus the single-scattered forward part (layering.md §1.3, §1.8).  sigma_a (3,)."""
+    plus the single-scattered forward part (docs/model.md §1.3, §1.8).  sigma_a (3,)."""
     path = thickness / np.asarray(mu, np.float64)[..., None]
     return (1.0 + sigma_s * path) * np.exp(-(np.asarray(sigma_a) + sigma_s) * path)
 
 
 def interface_energy(mu, eta, k, alpha_eff, options, lut_fgd=None):
     """Reflected energy r (..., 3) of one interface for a beam at cosine μ: exact Fresnel
-    at μ, or FGD(μ, α_eff, η, κ) from the packed LUT (layering.md §1.6)."""
+    at μ, or FGD(μ, α_eff, η, κ) from the packed LUT (docs/model.md §1.6)."""
     mu = np.asarray(mu, np.float64)[..., None]
     eta = np.asarray(eta, np.float64)
     k = np.asarray(k, np.float64)

@@ -6,7 +6,7 @@ For the incident direction wi = (sqrt(1 − μ²), 0, μ) of a cell and a microf
     ∫ D(h) cos θh · (c / (μ cos θh)) · g(h) dωh,
 
 the directional-albedo integral ∫ f cos θo dωo written over h (dωo = 4c dωh), with g per
-kind (G2 height-correlated, DESIGN.md §1):
+kind (G2 height-correlated, docs/design.md §1):
 
 =================  ====================================================================
 albedo             G2(wi, wr)                                   [wr.z > 0]

@@ -7,7 +7,7 @@ the incident direction wi = (sqrt(1 − μ²), 0, μ).  The rule:
 * the measure D(h) cos θh dωh is flattened by ψ = atan(tan θh / α) (its CDF is sin²ψ, so a
   Gauss rule in ψ puts its nodes where D has its mass, for every α);
 * angles enter through their half-angle tangents, t = tan(ψ/2) ∈ [0, 1] and
-  u = tan(φh/2) ∈ [0, 1] per quarter turn, so nodes need no trigonometry (toolchain.md §1);
+  u = tan(φh/2) ∈ [0, 1] per quarter turn, so nodes need no trigonometry (docs/platform.md §1);
 * φh ∈ [0, π] (the integrands are even in φh) is split at φh = π/2 and at every azimuth
   where a kink line starts or ends; along each φh the radius is split at every kink: the
   horizon of the reflected direction, TIR at the critical angle, the horizon of the

@@ -63,7 +63,7 @@ def mc_stack(packed) -> np.ndarray:
     """mc_stack rows (n_interfaces, MC_STRIDE) float64 from ``Material.pack()``.
 
     IORs become relative to the region above (the outside is air, a medium takes the IOR
-    of the dielectric above it, DESIGN.md §2); a medium's parameters go into the row of the
+    of the dielectric above it, docs/design.md §2); a medium's parameters go into the row of the
     interface above it."""
     packed = np.asarray(packed, np.float64)
     rows = []
