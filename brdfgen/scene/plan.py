@@ -18,6 +18,7 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
+from .. import estimate
 from ..errors import InputError
 from ..manifest import MANIFEST_VERSION
 from ..tables.fingerprint import UnreadableOutput, fingerprint_existing, readable_by_io, \
@@ -168,11 +169,8 @@ def plan_bake(scene: Scene, *, force: bool = False, check_disk: bool = True) -> 
 
 
 def format_size(n: float) -> str:
-    """Bytes as printed: B, KiB, MiB, GiB or TiB with one decimal."""
-    for scale, unit in ((1 << 40, "TiB"), (1 << 30, "GiB"), (1 << 20, "MiB"), (1 << 10, "KiB")):
-        if n >= scale:
-            return f"{n / scale:.1f} {unit}"
-    return f"{int(n)} B"
+    """Bytes as printed (:func:`brdfgen.estimate.format_bytes`: B … PiB, one decimal)."""
+    return estimate.format_bytes(n)
 
 
 def estimated_seconds(out) -> float:
@@ -190,19 +188,10 @@ def estimated_seconds(out) -> float:
 
 
 def format_seconds(s: float) -> str:
-    """A duration as printed: "under 0.1 s", "0.4 s", "12 s", "3.5 min", "2.1 h",
-    "4.0 days"."""
-    if s < 0.1:
-        return "under 0.1 s"
-    if s < 10:
-        return f"{s:.1f} s"
-    if s < 90:
-        return f"{s:.0f} s"
-    if s < 90 * 60:
-        return f"{s / 60:.1f} min"
-    if s < 48 * 3600:
-        return f"{s / 3600:.1f} h"
-    return f"{s / 86400:.1f} days"
+    """A duration as the plan prints it: "under 0.1 s", else
+    :func:`brdfgen.estimate.format_seconds` ("0.4 s", "12 s", "3.5 min", "2.1 h",
+    "4.0 days")."""
+    return "under 0.1 s" if s < 0.1 else estimate.format_seconds(s)
 
 
 def _free_bytes(path: Path) -> int:
