@@ -34,6 +34,11 @@ __all__ = ["MaterialArgs", "material_args", "tabulate_lobe_cache", "device_brdf"
            "device_interface_brdf", "top_interface_args", "TABLE_LOBE_CACHE_NODES"]
 
 
+#: largest refracted-lobe weight uploaded in float32 (material_args): b_i b_o = 1e24
+#: times a sharp lobe's D G2 (≲ 1e10) stays below float32's 3.4e38
+F32_WEIGHT_MAX = 1e12
+
+
 def _cl():
     # pyopencl is imported when a kernel is prepared, not with brdfgen: `import brdfgen`
     # and `brdfgen --version` must start without loading an OpenCL stack
@@ -104,6 +109,13 @@ def material_args(material: Material, options: ModelOptions | None, runtime, pre
     if options.lobes == "refracted" and options.runs_recursion(material):
         cache, weights = refracted_tables(material, options, luts)
         nodes = cache.shape[0]
+        if dtype == np.float32:
+            # a balanced weight b is the target energy over the lobe's raw energy, so a
+            # lobe absorbed to nothing (exp(-σ d / μ) below 1e-38) has b beyond float32's
+            # range: inf × a transmittance that is 0 in float32 gave NaN.  Clipped so that
+            # b_i b_o times D G2 stays finite; what is clipped carries < 1e-12 of its
+            # target in float64 and is 0 in float32 anyway.
+            weights = np.clip(weights, -F32_WEIGHT_MAX, F32_WEIGHT_MAX)
     return MaterialArgs(buf(device_layers(material, precision)), np.int32(len(material.layers)),
                         buf(luts.get("fgd", dummy)), buf(luts.get("tir", dummy)),
                         np.int32(options.bits()), buf(cache), np.int32(nodes), buf(weights))

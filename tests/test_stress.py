@@ -150,3 +150,24 @@ def teardown_module(module):
            "max_energy": max(r["energy"] for r in _WORST), "worst_f32": worst}
     with open(path, "w") as fh:
         json.dump(doc, fh, indent=1)
+
+
+def test03_an_absorbed_deeper_lobe_stays_finite_in_float32():
+    """Found by the slow draw: behind a medium absorbing exp(-σ d / μ) below float32's
+    range the refracted lobes' balanced weight exceeded float32's range (1.9e46), and
+    inf × a transmittance of 0 gave NaN in float32 (brdfgen.model.F32_WEIGHT_MAX)."""
+    layers = [{"type": "dielectric", "ior": 1.0456, "alpha": [0.0316, 0.00049]},
+              {"type": "medium", "thickness": 4.456, "sigma_a": [14.34, 37.36, 26.36],
+               "g": 0.84},
+              {"type": "dielectric", "ior": 1.0001, "alpha": [0.117, 0.00137]},
+              {"type": "dielectric", "ior": 2.8535, "alpha": [1.0, 0.000515]},
+              {"type": "conductor", "ior": [1.244, 0.99999, 1.880], "k": [6.78, 7.20, 9.0],
+               "alpha": [0.0756, 1.0], "rotation_deg": -174.6}]
+    rng = np.random.default_rng(0)
+    z = np.concatenate([10.0 ** rng.uniform(-9, 0, 2000), rng.uniform(0, 1, 2000)])
+    phi = rng.uniform(0, 2 * np.pi, (2, z.size))
+    s = np.sqrt(1 - z * z)
+    wi = np.stack([s * np.cos(phi[0]), s * np.sin(phi[0]), z], -1)
+    wo = np.stack([s * np.cos(phi[1]), s * np.sin(phi[1]), rng.permutation(z)], -1)
+    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    check_case(layers, wi, wo)
