@@ -666,7 +666,9 @@ def refracted_cap_table(layers, n_layers, cache, ms, options, lattice=REFR_CAP_L
     e, _, _ = refracted_lobe_energies(layers, n_layers, cache, ms, options, w, lattice)
     deep = np.sum(e[:, 1:], axis=1)
     room = np.maximum(1.0 - e[:, 0], 0.0)
-    c = np.where(deep > room, room / np.where(deep > 0.0, deep, 1.0), 1.0)
+    # divided only where the deeper lobes exceed the room (deep > room >= 0 there): a
+    # denormal deep elsewhere would overflow the quotient it does not use
+    c = np.divide(room, deep, out=np.ones_like(deep), where=deep > room)
     out = np.broadcast_to(c.reshape(REFR_CAP_MU, n_phi, 3),
                           (REFR_CAP_MU, REFR_CAP_PHI, 3)).copy()
     low = out.copy()
