@@ -193,6 +193,98 @@ def _hash_fields(h, ds) -> None:
         h.update(memoryview(np.ascontiguousarray(a, dtype=le).reshape(-1)).cast("B"))
 
 
+#: Longest run of a block's values converted to float64 at once for its sum (a leaf of
+#: numpy's pairwise summation tree; 256 KiB of float64: stays in cache).
+SUM_LEAF = 1 << 15
+
+
+def _pairwise_split(n: int) -> int:
+    """Where numpy's pairwise summation splits a run of ``n`` > 128 values (numpy's
+    ``pairwise_sum`` in loops_utils.h: half, rounded down to a multiple of 8): the sum of
+    a contiguous float64 array is sum(first part) + sum(rest), recursively, so summing
+    the parts on their own and adding them in that order gives the same bits
+    (tests/test_pipeline.py checks it against ``x.sum()``)."""
+    n2 = n // 2
+    return n2 - n2 % 8
+
+
+def _pairwise_leaves(n: int, leaf: int | None = None) -> list:
+    """Lengths, in order, of the runs of at most ``leaf`` (default :data:`SUM_LEAF`, at
+    least 128) values the pairwise tree of ``n`` values splits into."""
+    leaf = SUM_LEAF if leaf is None else leaf
+    if n <= leaf:
+        return [n]
+    n2 = _pairwise_split(n)
+    return _pairwise_leaves(n2, leaf) + _pairwise_leaves(n - n2, leaf)
+
+
+def _pairwise_combine(sums, n: int, leaf: int | None = None) -> float:
+    """numpy's pairwise sum of ``n`` values from the sums of its leaves
+    (:func:`_pairwise_leaves` with the same ``leaf``, in order; ``sums`` an iterator)."""
+    leaf = SUM_LEAF if leaf is None else leaf
+    if n <= leaf:
+        return next(sums)
+    n2 = _pairwise_split(n)
+    left = _pairwise_combine(sums, n2, leaf)
+    return left + _pairwise_combine(sums, n - n2, leaf)
+
+
+class _BlockSummary:
+    """One summary block of a stream, filled piece by piece in order: per channel the
+    running min, max and negative count, the float64 sums of the pairwise tree's leaves
+    (:func:`_pairwise_leaves`) and the partly filled leaf; ``keep``: also a copy of the
+    block's values in their own dtype (:attr:`kept`)."""
+
+    def __init__(self, start: int, end: int, channels: int, dtype, keep: bool):
+        self.start, self.end, self.filled = start, end, 0
+        self.leaf_len = SUM_LEAF
+        self.leaves = _pairwise_leaves(end - start, self.leaf_len)
+        self.leaf = 0                      # the leaf being filled, and how far
+        self.leaf_fill = 0
+        self.acc = [[math.inf, -math.inf, 0] for _ in range(channels)]
+        self.sums: list = [[] for _ in range(channels)]
+        self.buf = [np.empty(min(self.leaf_len, end - start), np.float64)
+                    for _ in range(channels)]
+        self.kept = [np.empty(end - start, dtype) for _ in range(channels)] if keep \
+            else None
+
+    def add(self, pieces) -> None:
+        """The block's next ``len(pieces[0])`` values of each channel."""
+        k = len(pieces[0])
+        with np.errstate(invalid="ignore"):
+            for c, piece in enumerate(pieces):
+                acc = self.acc[c]
+                acc[0] = min(acc[0], piece.min())
+                acc[1] = max(acc[1], piece.max())
+                acc[2] += int(np.count_nonzero(piece < 0))
+                if self.kept is not None:
+                    self.kept[c][self.filled:self.filled + k] = piece
+        leaf, fill, at = self.leaf, self.leaf_fill, 0
+        while at < k:
+            length = self.leaves[leaf]
+            take = min(length - fill, k - at)
+            for c, piece in enumerate(pieces):
+                self.buf[c][fill:fill + take] = piece[at:at + take]
+            fill += take
+            at += take
+            if fill == length:
+                with np.errstate(invalid="ignore", over="ignore"):   # inf - inf: a probe
+                    for c in range(len(pieces)):
+                        self.sums[c].append(self.buf[c][:length].sum())
+                leaf, fill = leaf + 1, 0
+        self.leaf, self.leaf_fill = leaf, fill
+        self.filled += k
+
+    def channel_result(self, c: int) -> tuple:
+        """(float64 sum as numpy sums the block, min, max, negative count) of channel c of
+        the complete block."""
+        with np.errstate(invalid="ignore", over="ignore"):
+            total = _pairwise_combine(iter(self.sums[c]), self.end - self.start,
+                                      self.leaf_len)
+        mn, mx, neg = self.acc[c]
+        return total, mn, mx, neg
+
+
 class FingerprintStream:
     """:func:`fingerprint` of a dataset whose data arrives cell by cell in C order (a
     table being baked, a file read in pieces): ``add(planes)`` takes the next cells, one
@@ -207,11 +299,15 @@ class FingerprintStream:
     (:attr:`raw_digests`; the npy sidecar's hash).  threads: hash and summary run on two
     worker threads, so they overlap with the caller's writes (SHA-256 and numpy release
     the GIL); ``add`` returns once its input is copied, and keeps at most
-    :data:`STREAM_BACKLOG` calls' work queued (bounded memory).
+    :data:`STREAM_BACKLOG` calls' work queued (bounded memory).  reread: ``(start, n) ->
+    planes``, the cells [start, start + n) already fed, read back (from the file being
+    written); the rare block the summary must redo from its float64 values (non-finite
+    values, a zero min or max) is read back with it.  Without it the stream keeps a copy
+    of the block being summarised in its own dtype.
     """
 
     def __init__(self, shape, dtype, channels, axes, raw_hashes: int = 0,
-                 threads: bool = True):
+                 threads: bool = True, reread=None):
         self.shape = tuple(int(n) for n in shape)
         self.dtype = np.dtype(dtype).newbyteorder("=")
         self.le = self.dtype.newbyteorder("<")
@@ -226,8 +322,8 @@ class FingerprintStream:
         # the summary's blocks as cell ranges (a block never splits a cell)
         self._spans = ((off // c, (off + n) // c) for off, n in block_spans(self.shape,
                                                                            self.dtype))
-        self._block = None          # [start, end, cells filled] of the partial block
-        self._bufs = None           # its per-channel float64 values
+        self._block = None          # the partial block's _BlockSummary
+        self._reread = reread
         self._pool = None
         self._queued: list = []     # per call: its futures; _held: its copies
         self._held: list = []
@@ -251,46 +347,41 @@ class FingerprintStream:
                 h.update(view)
 
     def _summarise(self, planes, pos: int) -> None:
-        """The summary's share of cells [pos, pos + n) (one array per channel): each
-        block's channels are converted into float64 buffers kept for the whole stream and
-        summed once the block is complete (on the summary thread, in call order, so the
-        partial block lives here alone).  Min, max and the negative count are taken on
-        the pieces in their own dtype (the same values: the conversion is exact and
-        monotonic); a block with a non-finite value, or whose min or max is a zero (whose
+        """The summary's share of cells [pos, pos + n) (one array per channel), on the
+        summary thread in call order.  Min, max and the negative count are taken on the
+        pieces in their own dtype (the same values: the conversion to float64 is exact
+        and monotonic).  The block's float64 sum is numpy's pairwise sum of the whole
+        block, rebuilt from the sums of its leaves (:func:`_pairwise_leaves`), each
+        converted into a small float64 buffer that stays in cache -- no float64 copy of
+        the block.  A block with a non-finite value, or whose min or max is a zero (whose
         sign a tie could pick either way), is summarised from its float64 values as
-        :meth:`_Stats.add` does."""
+        :meth:`_Stats.add` does: read back with ``reread`` where the stream has one, else
+        from the copy of the block kept in its own dtype."""
         n = len(planes[0])
         at, end = pos, pos + n
         while at < end:
             if self._block is None:
-                s, e = next(self._spans)
-                if self._bufs is None or len(self._bufs[0]) < e - s:
-                    self._bufs = [np.empty(e - s, np.float64) for _ in planes]
-                self._block = [s, e, 0, [[math.inf, -math.inf, 0] for _ in planes]]
-            s, e, filled, part = self._block
-            take = min(end, e) - at
-            lo = at - pos
-            with np.errstate(invalid="ignore"):
-                for b, p, acc in zip(self._bufs, planes, part):
-                    piece = p[lo:lo + take]
-                    b[filled:filled + take] = piece
-                    acc[0] = min(acc[0], piece.min())
-                    acc[1] = max(acc[1], piece.max())
-                    acc[2] += int(np.count_nonzero(piece < 0))
-            filled += take
-            if filled == e - s:
-                for c, (b, (mn, mx, neg)) in enumerate(zip(self._bufs, part)):
-                    x = b[:filled]
-                    with np.errstate(invalid="ignore", over="ignore"):
-                        total = x.sum()
+                self._block = _BlockSummary(*next(self._spans), len(planes), self.dtype,
+                                            keep=self._reread is None)
+            blk = self._block
+            take = min(end, blk.end) - at
+            blk.add([p[at - pos:at - pos + take] for p in planes])
+            if blk.filled == blk.end - blk.start:
+                for c in range(len(planes)):
+                    total, mn, mx, neg = blk.channel_result(c)
                     if np.isfinite(total) and mn != 0 and mx != 0:
-                        self._stats.add_finite(c, total, mn, mx, neg, filled)
+                        self._stats.add_finite(c, total, mn, mx, neg, blk.filled)
                     else:
-                        self._stats.add_channel(c, x)
+                        self._stats.add_channel(c, self._block_values(blk, c))
                 self._block = None
-            else:
-                self._block[2] = filled
             at += take
+
+    def _block_values(self, blk: "_BlockSummary", c: int) -> np.ndarray:
+        """Channel ``c`` of a complete block as contiguous float64 (the slow path)."""
+        if self._reread is None:
+            return blk.kept[c].astype(np.float64)
+        return np.ascontiguousarray(self._reread(blk.start, blk.end - blk.start)[c],
+                                    np.float64)
 
     def _copies(self, planes) -> list:
         """Contiguous copies of ``planes`` in the stream's dtype, in buffers reused from
@@ -304,15 +395,21 @@ class FingerprintStream:
         return [b[:n] for b in bufs]
 
     def _retire(self) -> None:
-        """Wait for the oldest queued call and take its buffers back."""
+        """Wait for the oldest queued call and take its buffers back (lent planes go
+        back to their owner: nothing to take)."""
         for f in self._queued.pop(0):
             f.result()
-        self._free.append(self._held.pop(0))
+        held = self._held.pop(0)
+        if held is not None:
+            self._free.append(held)
 
-    def add(self, planes) -> None:
+    def add(self, planes, lend: bool = False) -> "Lease":
         """Feed the next ``len(planes[0])`` cells: ``planes[c]`` holds channel c's values
         (any real dtype that converts exactly to the stream's).  The planes are copied
-        before this returns; they may be reused at once."""
+        before this returns, and may be reused at once -- unless ``lend``: then planes
+        that are contiguous arrays of the stream's dtype are read in place, and the
+        caller must not change them before the returned :class:`Lease` is over
+        (``lease.wait()``); that saves a copy of every cell."""
         n = len(planes[0])
         if len(planes) != len(self.channels) or any(len(p) != n for p in planes):
             raise ValueError("one plane of equal length per channel expected")
@@ -320,15 +417,23 @@ class FingerprintStream:
             raise ValueError(f"{self.fed + n} cells fed to a stream of {self.cells}")
         while len(self._queued) > STREAM_BACKLOG:
             self._retire()
-        own = self._copies(planes)
+        in_place = lend and all(isinstance(p, np.ndarray) and p.dtype == self.dtype and
+                                p.ndim == 1 and p.flags.c_contiguous for p in planes)
+        if in_place:
+            own = list(planes)
+            self._held.append(None)
+        else:
+            own = self._copies(planes)
         if self._pool is None:
             self._hash(own)
             self._summarise(own, self.fed)
-            self._queued.append(())
+            work = ()
         else:
-            self._queued.append((self._pool[0].submit(self._hash, own),
-                                 self._pool[1].submit(self._summarise, own, self.fed)))
+            work = (self._pool[0].submit(self._hash, own),
+                    self._pool[1].submit(self._summarise, own, self.fed))
+        self._queued.append(work)
         self.fed += n
+        return Lease(work if in_place else ())
 
     def wait(self) -> None:
         """Block until the work queued so far is done."""
@@ -355,6 +460,19 @@ class FingerprintStream:
             for p in self._pool:
                 p.shutdown(wait=True)
             self._pool = None
+
+
+class Lease:
+    """The planes lent to :meth:`FingerprintStream.add`: :meth:`wait` returns once the
+    stream no longer reads them (at once for planes that were copied)."""
+
+    def __init__(self, work=()):
+        self._work = tuple(work)
+
+    def wait(self) -> None:
+        for f in self._work:
+            f.result()
+        self._work = ()
 
 
 def data_digest(ds) -> str:

@@ -78,12 +78,13 @@ def test02_cluster_resumes_a_local_partial_file(tmp_path, cluster, capsys, monke
     class Stop(Exception):
         pass
 
-    def failing(bake, start, planes):
+    def failing(bake, start, planes, **kw):
         if len(calls) == 3:
             raise Stop
-        real(bake, start, planes)
+        lease = real(bake, start, planes, **kw)
         bake.sync()
         calls.append(start)
+        return lease
     monkeypatch.setattr(tbake.TableBake, "write", failing)
     with pytest.raises(Stop):
         main(["bake", str(tmp_path / "scene.toml"), "--no-progress", "--chunk-mb", "0.5"])

@@ -89,34 +89,47 @@ def _env():
 
 # -- fingerprints while writing ----------------------------------------------------------------
 
-@pytest.mark.parametrize("block_bytes", [4096, 1 << 16, 32 << 20])
-def test01_streamed_fingerprint_is_todays_fingerprint(monkeypatch, block_bytes):
-    """FingerprintStream fed in random cuts, with and without its threads, gives the data
-    hash and summary of today's fingerprint, NaN and ±inf included, whatever the cuts
-    between calls and the summary's blocks (small blocks: many partial ones)."""
+@pytest.mark.parametrize("block_bytes,sum_leaf", [(4096, 128), (1 << 16, 1000),
+                                                  (32 << 20, 128), (32 << 20, 1 << 15)])
+def test01_streamed_fingerprint_is_todays_fingerprint(monkeypatch, block_bytes, sum_leaf):
+    """FingerprintStream fed in random cuts, with and without its threads, with and
+    without a read-back for the summary's slow path, gives the data hash and summary of
+    today's fingerprint, NaN, ±inf and all-zero blocks included, whatever the cuts
+    between calls, the summary's blocks (small blocks: many partial ones) and the leaves
+    its sums are rebuilt from (sum_leaf)."""
     monkeypatch.setattr(bmanifest, "BLOCK_BYTES", block_bytes)
+    monkeypatch.setattr(bmanifest, "SUM_LEAF", sum_leaf)
     rng = np.random.default_rng(7)
     for shape, dtype in (((7, 9, 5, 11), np.float32), ((3, 50, 40), np.float64),
                          ((6, 10, 6, 10), np.float32)):
-        data = (rng.random(shape + (3,)) * 10 - 1).astype(dtype)
+        # values over twelve decades: any other order of the summary's additions shows
+        data = ((rng.random(shape + (3,)) * 10 - 1)
+                * 10.0 ** rng.integers(-6, 7, shape + (3,))).astype(dtype)
         data.flat[rng.integers(0, data.size, 5)] = np.nan
         data.flat[rng.integers(0, data.size, 3)] = np.inf
         data.flat[rng.integers(0, data.size, 2)] = -np.inf
+        data[-1] = 0.0                          # a zero max: the summary's slow path
         axes = [Axis.regular(f"a{i}", 0.0, 1.0, n) for i, n in enumerate(shape)]
         ds = Dataset(data, axes, "RGB")
         want = todays_fingerprint(ds)
         assert bmanifest.fingerprint(ds) == want
-        for threads in (False, True):
+        flat = data.reshape(-1, 3)
+        reads = []
+
+        def reread(start, n):
+            reads.append((start, n))
+            return [flat[start:start + n, c].copy() for c in range(3)]
+        for threads, back in ((False, None), (True, None), (False, reread), (True, reread)):
             stream = bmanifest.FingerprintStream(data.shape, dtype, "RGB", axes,
-                                                 threads=threads)
-            flat = data.reshape(-1, 3)
+                                                 threads=threads, reread=back)
             at = 0
             while at < len(flat):
                 k = int(rng.integers(1, 900))
                 part = flat[at:at + k]
                 stream.add([part[:, c].copy() for c in range(3)])
                 at += k
-            assert stream.result() == want, (shape, threads)
+            assert stream.result() == want, (shape, threads, back)
+        assert reads, "the slow path was not taken"
     with pytest.raises(ValueError, match="fingerprint of 1 of"):
         s = bmanifest.FingerprintStream((2, 1), np.float32, "R", [Axis.regular("a", 0, 1, 2)])
         s.add([np.zeros(1)])
@@ -364,12 +377,13 @@ def test07_a_killed_force_bake_leaves_no_orphan_after_the_next_run(tmp_path, mon
     real = tbake.TableBake.write
     calls = {"n": 0}
 
-    def fail_later(bake, start, planes):
+    def fail_later(bake, start, planes, **kw):
         calls["n"] += 1
         if calls["n"] == 3:
             raise KeyboardInterrupt
-        real(bake, start, planes)
+        lease = real(bake, start, planes, **kw)
         bake.sync()
+        return lease
     monkeypatch.setattr(tbake.TableBake, "write", fail_later)
     assert main(["bake", str(scene), "--force", "--no-progress", "--chunk-mb", "0.05"]) == 130
     monkeypatch.undo()
@@ -637,3 +651,59 @@ path = "out/dfg.npy"
     doc = _manifest(scene)
     assert doc["out/dfg.npy"]["output"] == "outputs[0]"
     assert doc["out/rough.npy"]["output"] == "outputs[1]"
+
+
+def test18_lent_planes_are_read_in_place_until_the_lease_ends(monkeypatch):
+    """FingerprintStream.add(lend=True) reads contiguous planes of its dtype in place (no
+    copy) and its Lease ends only when the stream is done with them: planes overwritten
+    after lease.wait() leave the fingerprint today's; planes of another dtype are
+    still copied."""
+    rng = np.random.default_rng(3)
+    shape = (4, 6, 5, 7)
+    data = (rng.random(shape + (3,)) * 4 - 1).astype(np.float32)
+    axes = [Axis.regular(f"a{i}", 0.0, 1.0, n) for i, n in enumerate(shape)]
+    want = todays_fingerprint(Dataset(data, axes, "RGB"))
+    copies = []
+    real = bmanifest.FingerprintStream._copies
+    monkeypatch.setattr(bmanifest.FingerprintStream, "_copies",
+                        lambda self, planes: copies.append(len(planes[0])) or
+                        real(self, planes))
+    flat = data.reshape(-1, 3)
+    for threads in (False, True):
+        copies.clear()
+        stream = bmanifest.FingerprintStream(data.shape, np.float32, "RGB", axes,
+                                             threads=threads)
+        for at in range(0, len(flat), 100):
+            planes = [np.ascontiguousarray(flat[at:at + 100, c]) for c in range(3)]
+            stream.add(planes, lend=True).wait()
+            for p in planes:
+                p[:] = np.nan                  # the caller reuses its buffers
+        assert stream.result() == want
+        assert copies == []
+    stream = bmanifest.FingerprintStream(data.shape, np.float32, "RGB", axes)
+    stream.add([flat[:, c].astype(np.float64) for c in range(3)], lend=True).wait()
+    assert stream.result() == want and copies == [len(flat)]
+
+
+def test19_a_bake_lends_its_chunks_to_the_fingerprint(tmp_path, monkeypatch):
+    """A table bake's chunks reach the fingerprint without a copy (the bake's host planes
+    are lent: brdfgen.tables.bake.HOST_SETS), and the manifest's fingerprint is still
+    today's for the file on disk."""
+    copies = []
+    real = bmanifest.FingerprintStream._copies
+    monkeypatch.setattr(bmanifest.FingerprintStream, "_copies",
+                        lambda self, planes: copies.append(len(planes[0])) or
+                        real(self, planes))
+    scene = _scene(tmp_path, MATERIALS + '''
+[[outputs]]
+material = "brushed"
+kind = "table"
+format = "merl4d"
+resolution = [8, 16, 8, 16]
+path = "out/lent.brdf4d"
+''')
+    assert main(["bake", str(scene), "--no-progress", "--chunk-mb", "0.05"]) == 0
+    entry = _manifest(scene)["out/lent.brdf4d"]
+    digest, stats = todays_fingerprint(read(tmp_path / "out" / "lent.brdf4d"))
+    assert (entry["data_hash"], entry["summary"]) == (digest, stats)
+    assert copies == []

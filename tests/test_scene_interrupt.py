@@ -43,11 +43,12 @@ SLOW_BAKE = r"""
 import sys, time
 from brdfgen.tables import bake as tbake
 real = tbake.TableBake.write
-def slow(bake, start, planes):
-    real(bake, start, planes)
+def slow(bake, start, planes, **kw):
+    lease = real(bake, start, planes, **kw)
     bake.sync()
     print("chunk", start, flush=True)
     time.sleep(0.15)
+    return lease
 tbake.TableBake.write = slow
 from brdfgen.cli import main
 sys.exit(main(["bake", sys.argv[1], "--no-progress", "--chunk-mb", sys.argv[2]]))

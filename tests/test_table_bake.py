@@ -273,11 +273,11 @@ def _failing_after(k, real=tbake.TableBake.write):
     """TableBake.write failing at its k-th chunk (a disk error, say)."""
     calls = {"n": 0}
 
-    def write(bake, start, planes):
+    def write(bake, start, planes, **kw):
         if calls["n"] == k:
             raise Boom("injected failure")
         calls["n"] += 1
-        real(bake, start, planes)
+        return real(bake, start, planes, **kw)
     return write
 
 
@@ -319,11 +319,12 @@ from pathlib import Path
 from brdfgen import Material
 from brdfgen.tables import bake as tbake, table_spec
 real = tbake.TableBake.write
-def slow(bake, start, planes):
-    real(bake, start, planes)
+def slow(bake, start, planes, **kw):
+    lease = real(bake, start, planes, **kw)
     bake.sync()                         # journal it now, so the parent sees progress
     print("chunk", start, flush=True)
     time.sleep(0.2)
+    return lease
 tbake.TableBake.write = slow
 m = Material.from_dict({"layers": [{"type": "conductor", "ior": "Au", "alpha": [0.5, 0.2],
                                     "rotation_deg": 25}]}, name="aniso")

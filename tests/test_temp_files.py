@@ -49,12 +49,13 @@ def _interrupted(monkeypatch, path: Path, spec, after: int = 2) -> list:
     real = tbake.TableBake.write
     count = {"n": 0}
 
-    def failing(bake, start, planes):
+    def failing(bake, start, planes, **kw):
         if count["n"] == after:
             raise Boom()
         count["n"] += 1
-        real(bake, start, planes)
+        lease = real(bake, start, planes, **kw)
         bake.sync()
+        return lease
     monkeypatch.setattr(tbake.TableBake, "write", failing)
     with pytest.raises(Boom):
         bake_table(ANISO, spec, path, "merl4d", progress=False, chunk_bytes=16 << 10)

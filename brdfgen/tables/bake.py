@@ -72,9 +72,12 @@ FORMATS = ("merl", "merl4d", "exr", "npy")
 DEFAULT_CHUNK_BYTES = 256 << 20
 #: Default limit on what a bake may hold in memory at once (OpenEXR's whole table).
 IN_MEMORY_LIMIT = 1 << 30
-#: Buffers per cell in flight: 2 slots × (device + host copy), and the fingerprint's
-#: copies of the chunk being hashed and the next (brdfgen.manifest.STREAM_BACKLOG + 1).
-_BUFFERS_PER_CELL = 6
+#: Host plane sets of a bake on one device: the chunk being copied from the device, the
+#: one being written and the one the fingerprint may still read in place -- lent, not
+#: copied (brdfgen.manifest.STREAM_BACKLOG + 1 chunks queued there at most).
+HOST_SETS = 3
+#: Buffers per cell in flight: 2 device slots and the HOST_SETS host sets.
+_BUFFERS_PER_CELL = 2 + HOST_SETS
 #: Temporaries per cell of MERL's conversion of one chunk (bytes; brdfgen.tables.sinks).
 _MERL_SCRATCH = 64
 #: Cells read back at a time to fingerprint ranges that did not pass through write().
@@ -321,21 +324,26 @@ class TableBake:
         return [(start, min(n, e - start)) for s, e in self._missing
                 for start in range(s, e, n)]
 
-    def write(self, start: int, planes) -> None:
+    def write(self, start: int, planes, lend: bool = False):
         """Write one computed chunk — the channel planes of cells [start, start + n) —
         at its place in the output and journal it; fingerprint it now when it is the
-        next in cell order (else when its turn comes, read back)."""
+        next in cell order (else when its turn comes, read back).  lend: the planes may
+        be read in place by the fingerprint (no copy); the caller must not change them
+        before the returned :class:`brdfgen.manifest.Lease` is over (None: nothing is
+        lent)."""
         self.sink.write(start, planes)
         n = len(planes[0])
         self.done += n
         if self._stream is None:
-            return
+            return None
+        lease = None
         if start == self._fp_at:
-            self._stream.add(self.sink.values(planes))
+            lease = self._stream.add(self.sink.values(planes), lend=lend)
             self._fp_at += n
             self._on_disk(())
         else:
             self._on_disk([(start, start + n)])
+        return lease
 
     def _on_disk(self, ranges) -> None:
         """Note ``ranges`` as written to the partial file and fingerprint, read back, the
@@ -474,11 +482,21 @@ class TableBake:
         channels = len(self.spec.channels)
         slots = [_Slot(rt.context, m, table_kernel.capacity(m), self.dtype, channels)
                  for _ in range(min(2, len(chunks)))]
+        # host planes: chunk k + 1 is copied into one set while chunk k is written from
+        # another and the fingerprint may still read chunk k - 1 in place from a third
+        # (lent, brdfgen.manifest.Lease: no copy of the cells for the fingerprint)
+        hosts = [[np.empty(m, self.dtype) for _ in range(channels)]
+                 for _ in range(min(HOST_SETS, len(chunks)))]
+        leases = [None] * len(hosts)
 
         def submit(k):
             start, n = chunks[k]
-            s = slots[k % len(slots)]
-            events = enqueue_chunk(table_kernel, start, n, s.dev, s.host, self.dtype)
+            h = k % len(hosts)
+            if leases[h] is not None:
+                leases[h].wait()
+                leases[h] = None
+            events = enqueue_chunk(table_kernel, start, n, slots[k % len(slots)].dev,
+                                   hosts[h], self.dtype)
             q.flush()
             return events
 
@@ -488,12 +506,15 @@ class TableBake:
                 following = submit(k + 1) if k + 1 < len(chunks) else None
                 cl.wait_for_events(pending)
                 start, n = chunks[k]
-                s = slots[k % len(slots)]
-                self.write(start, [h[:n] for h in s.host])
+                h = k % len(hosts)
+                leases[h] = self.write(start, [p[:n] for p in hosts[h]], lend=True)
                 on_chunk()
                 pending = following
         finally:
             q.finish()
+            for lease in leases:
+                if lease is not None:
+                    lease.wait()
 
 
 def disk_full(error: BaseException | None) -> bool:
@@ -506,13 +527,12 @@ def disk_full(error: BaseException | None) -> bool:
 
 
 class _Slot:
-    """Device output buffers and host arrays of one in-flight chunk."""
+    """Device output buffers of one in-flight chunk."""
 
     def __init__(self, context, n: int, capacity: int, dtype, channels: int):
         import pyopencl as cl
         self.dev = [cl.Buffer(context, cl.mem_flags.WRITE_ONLY, capacity * dtype.itemsize)
                     for _ in range(channels)]
-        self.host = [np.empty(n, dtype) for _ in range(channels)]
 
 
 def enqueue_chunk(table_kernel, start: int, n: int, dev, host, dtype) -> list:

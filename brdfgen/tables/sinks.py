@@ -76,7 +76,10 @@ class _FileSink:
 
     def stream(self) -> FingerprintStream:
         shape, dtype, channels, axes = self.layout
-        return FingerprintStream(shape, dtype, channels, axes, raw_hashes=self.raw_hashes)
+        # the summary's rare slow-path block is read back from the partial file (every
+        # cell fed to the stream is written there first: TableBake.write)
+        return FingerprintStream(shape, dtype, channels, axes, raw_hashes=self.raw_hashes,
+                                 reread=self.read_values)
 
     def values(self, planes) -> list:
         return self.decode(planes)
