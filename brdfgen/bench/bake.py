@@ -37,15 +37,39 @@ _EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "scene.toml"
 #: The benchmark stack of examples/scene.toml.
 STANDARD_MATERIAL = "double_coated_brushed_gold"
 
+#: The model options the standard table is baked with (``--options``): "paper" is
+#: options.PAPER_DEFAULTS, whose Rusinkiewicz tables go through the row kernel -- the
+#: fastest table, so the one where the pipeline's own work shows most; "defaults" is
+#: ModelOptions() (the refracted lobes).
+STANDARD_OPTIONS = ("paper", "defaults")
+
 _TABLE_ALONE = r"""
-import sys
+import json, sys
 from brdfgen import Material
+from brdfgen.options import ModelOptions
 from brdfgen.tables import bake_table, table_spec
 m = Material.from_toml(sys.argv[1], sys.argv[2])
 res = tuple(int(n) for n in sys.argv[3].split(","))
-bake_table(m, table_spec(m, res, format="merl4d"), sys.argv[4], "merl4d", progress=False,
-           resume=False)
+o = ModelOptions.from_dict(json.loads(sys.argv[5]))
+bake_table(m, table_spec(m, res, options=o, format="merl4d"), sys.argv[4], "merl4d", o,
+           progress=False, resume=False)
 """
+
+
+def standard_options(name: str) -> dict:
+    """The option fields (a dict for ModelOptions.from_dict) of STANDARD_OPTIONS ``name``."""
+    from ..errors import InputError
+    from ..options import PAPER_DEFAULTS
+    if name not in STANDARD_OPTIONS:
+        raise InputError("--options", f"{name!r}; one of {', '.join(STANDARD_OPTIONS)}")
+    return PAPER_DEFAULTS.to_dict() if name == "paper" else {}
+
+
+def _toml_inline(d: dict) -> str:
+    """A dict of str/bool option fields as a TOML inline table."""
+    def val(v):
+        return ("true" if v else "false") if isinstance(v, bool) else f'"{v}"'
+    return "{ " + ", ".join(f"{k} = {val(v)}" for k, v in d.items()) + " }"
 
 
 def run_measured(argv, cwd=None) -> tuple:
@@ -68,14 +92,17 @@ def _brdfgen(*args) -> list:
     return [sys.executable, "-m", "brdfgen.cli", *map(str, args)]
 
 
-def standard_scene(folder: Path, resolution) -> Path:
+def standard_scene(folder: Path, resolution, options: dict | None = None) -> Path:
     """A scene with the materials of examples/scene.toml and one output: the benchmark
-    stack's merl4d table at ``resolution``."""
+    stack's merl4d table at ``resolution`` under ``options`` (option fields; None or {}:
+    the defaults)."""
     folder.mkdir(parents=True, exist_ok=True)
     text = _EXAMPLES.read_text().split("[[outputs]]", 1)[0]
     res = ", ".join(str(n) for n in resolution)
     text += (f'\n[[outputs]]\nmaterial = "{STANDARD_MATERIAL}"\nkind = "table"\n'
              f'format = "merl4d"\nresolution = [{res}]\npath = "out/standard.brdf4d"\n')
+    if options:
+        text += f"options = {_toml_inline(options)}\n"
     scene = folder / "standard.toml"
     scene.write_text(text)
     return scene
@@ -139,19 +166,22 @@ def _spread(xs) -> str:
 
 
 def pipeline_rows(lines, tmp: Path, resolution, outputs=(250, 1000), repeat: int = 3,
-                  noop_scene: Path | None = None) -> dict:
+                  noop_scene: Path | None = None, options: str = "paper") -> dict:
     """Append the pipeline's rows to ``lines`` (Markdown) and return the numbers:
-    the standard table at ``resolution`` baked alone and by ``brdfgen bake``; scenes of
-    ``outputs`` = (N, M) small outputs; a no-op bake of ``noop_scene`` (default: a copy
-    of examples/scene.toml)."""
+    the standard table at ``resolution`` under the STANDARD_OPTIONS ``options`` baked
+    alone and by ``brdfgen bake``; scenes of ``outputs`` = (N, M) small outputs; a no-op
+    bake of ``noop_scene`` (default: a copy of examples/scene.toml)."""
+    import json
     tmp = Path(tmp)
     res = ",".join(str(n) for n in resolution)
-    scene = standard_scene(tmp / "standard", resolution)
+    fields = standard_options(options)
+    scene = standard_scene(tmp / "standard", resolution, fields)
     alone_out = tmp / "standard" / "alone.brdf4d"
     alone, bake = [], []
     for _ in range(repeat):
         alone.append(run_measured([sys.executable, "-c", _TABLE_ALONE, str(_EXAMPLES),
-                                   STANDARD_MATERIAL, res, str(alone_out)]))
+                                   STANDARD_MATERIAL, res, str(alone_out),
+                                   json.dumps(fields)]))
         alone_out.unlink()
         bake.append(run_measured(_brdfgen("bake", scene, "--force", "--no-progress")))
     shutil.rmtree(tmp / "standard")
@@ -189,7 +219,8 @@ def pipeline_rows(lines, tmp: Path, resolution, outputs=(250, 1000), repeat: int
     lines.append("")
     lines.append("| path | time | peak RSS | ratio |")
     lines.append("|---|---|---|---|")
-    lines.append(f"| standard table {res.replace(',', '×')} merl4d, `bake_table` alone | "
+    lines.append(f"| standard table {res.replace(',', '×')} merl4d ({options} options), "
+                 f"`bake_table` alone | "
                  f"{_spread(t_alone)} | {rss_alone:.0f} MiB | 1 |")
     lines.append(f"| the same table by `brdfgen bake --force` (plan, fingerprint, manifest) | "
                  f"{_spread(t_bake)} | {rss_bake:.0f} MiB | {d['ratio']:.2f}× the table alone |")
@@ -224,7 +255,8 @@ def run(args) -> int:
     with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
         pipeline_rows(lines, Path(tmp), FULL if full else QUICK,
                       (250, 1000) if full else (50, 200),
-                      repeat=max(1, min(getattr(args, "repeat", 3), 3)))
+                      repeat=max(1, min(getattr(args, "repeat", 3), 3)),
+                      options=getattr(args, "options", "paper"))
     text = "\n".join(lines)
     print(text)
     if out_dir:

@@ -91,6 +91,11 @@ def register(sub):
             w.add_argument("--before", default=None, metavar="DIR",
                            help="another brdfgen checkout (e.g. the previous release) timed "
                                 "side by side, each variant in its own process")
+        if name == "bake":
+            w.add_argument("--options", default="paper", choices=("paper", "defaults"),
+                           help="the model options of the standard table: paper "
+                                "(options.PAPER_DEFAULTS, the row kernel: the fastest "
+                                "table) or defaults (ModelOptions()) (default %(default)s)")
         if name == "accuracy":
             w.add_argument("--quick", action="store_true",
                            help="the quick size (fewer materials, angles and walks)")
