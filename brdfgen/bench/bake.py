@@ -126,9 +126,10 @@ def many_outputs_scene(folder: Path, n: int) -> Path:
 
 
 def fingerprint_cost(cells: int = 1 << 24, chunk: int = 1 << 22) -> dict:
-    """CPU seconds per GB of float32 RGB cells of FingerprintStream: the hash alone, the
-    summary alone, both (threads off, so the CPU time is the work's; random values, the
-    standard table's 4-D shape scaled to ``cells``)."""
+    """CPU seconds per GB of float32 RGB cells of FingerprintStream as a table bake uses
+    it (planes lent, the summary's slow path read back): the hash alone, the summary
+    alone, both (threads off, so the CPU time is the work's; random values, the standard
+    table's 4-D shape scaled to ``cells``)."""
     import resource
 
     import numpy as np
@@ -147,7 +148,8 @@ def fingerprint_cost(cells: int = 1 << 24, chunk: int = 1 << 22) -> dict:
         return r.ru_utime + r.ru_stime
     out = {}
     for part in ("hash", "summary", "both"):
-        stream = FingerprintStream(shape, np.float32, "RGB", axes, threads=False)
+        stream = FingerprintStream(shape, np.float32, "RGB", axes, threads=False,
+                                   reread=lambda at, k: [p[:k] for p in planes])
         if part == "hash":
             stream._summarise = lambda own, pos: None
         elif part == "summary":
@@ -155,7 +157,7 @@ def fingerprint_cost(cells: int = 1 << 24, chunk: int = 1 << 22) -> dict:
         c0 = cpu()
         for at in range(0, n, chunk):
             k = min(chunk, n - at)
-            stream.add([p[:k] for p in planes])
+            stream.add([p[:k] for p in planes], lend=True)
         stream.wait()
         out[part] = (cpu() - c0) / (n * 12 / 1e9)
     return out
