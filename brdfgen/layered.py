@@ -117,7 +117,13 @@ class Lobe:
     the IOR of the medium the lobe lives in -- 1 for the statistical lobes (GGX lobes of
     the outside), the medium above the interface for the refracted lobes (GGX lobes at the
     refracted directions).  With the refracted lobes, energy is the lobe's directional
-    albedo for w and (α_u, α_v) its roughness at the specular configuration."""
+    albedo for w, and for the deeper lobes (k ≥ 1) (α_u, α_v, orientation_deg) describe
+    the lobe as it leaves the surface: the single GGX reflection lobe of the outside, lit
+    from w, whose exit directions have the projected-disc covariance ``disc_covariance``
+    (2, 2) of the rendered f_k cos θ (brdfgen.lobe_roughness; the quantity the Monte Carlo
+    reference measures per depth class), while ``covariance`` stays the lobe's h-space
+    covariance in its medium at the specular configuration (docs/accuracy.md "The
+    refracted lobes")."""
 
     interface: int
     energy: np.ndarray
@@ -126,6 +132,7 @@ class Lobe:
     orientation_deg: float
     covariance: np.ndarray
     ior: float = 1.0
+    disc_covariance: np.ndarray | None = None
 
 
 def lobes(material, w, options: ModelOptions | dict | None = None, backend: str = "numpy",
@@ -152,12 +159,14 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
         raise InputError("backend", "lobes are computed by the numpy twin; use 'numpy'")
     luts = model_luts(options)
     iors = np.ones(len(material.interfaces))
+    outside = {}
     if options.lobes == "refracted":
         from .reference.refracted import refracted_lobe_energies
         cache, ms = refracted_tables(material, options, luts)
         e, cv, iors = refracted_lobe_energies(material.pack(), len(material.layers), cache, ms,
                                               options.bits(), w[0])
         energy, cov = e[None], cv[None]
+        outside = _refracted_exit_lobes(material, options, cache, ms, w[0])
     else:
         energy, cov = layered_lobes(material.pack(), w[:, 2], options.bits(),
                                     luts.get("fgd", _dummy()), luts.get("tir", _dummy()))
@@ -166,6 +175,29 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     for k in range(energy.shape[1]):
         psi = np.degrees(np.arctan2(s[0, k], c[0, k]))
         psi = (psi + 90.0) % 180.0 - 90.0   # a lobe axis is a line: fold to [-90, 90)
-        out.append(Lobe(k, energy[0, k].copy(), float(au[0, k]), float(av[0, k]), float(psi),
-                        cov[0, k].copy(), float(iors[k])))
+        lobe = Lobe(k, energy[0, k].copy(), float(au[0, k]), float(av[0, k]), float(psi),
+                    cov[0, k].copy(), float(iors[k]))
+        if k in outside:
+            r, disc = outside[k]
+            lobe.alpha_u, lobe.alpha_v, lobe.orientation_deg = r.alpha_u, r.alpha_v, \
+                r.orientation_deg
+            lobe.disc_covariance = disc
+        out.append(lobe)
     return out
+
+
+def _refracted_exit_lobes(material, options, cache, ms, w) -> dict:
+    """k -> (LobeRoughness, disc covariance (2, 2)) of every deeper refracted lobe that
+    carries light, as it leaves the surface lit from w (3,): the exit directions' disc
+    covariance of f_k cos θ (reference/refracted.py refracted_lobe_moments) inverted into
+    the single GGX lobe of the outside with that covariance (brdfgen.lobe_roughness).
+    Why not the medium's α: refraction scales the lobe's disc by n_k, the escape cone and
+    the transmittance out cut it, and a lobe lit from the refracted (less grazing)
+    direction has another shape than an outside lobe lit from w; the Monte Carlo reference
+    measures the lobe outside (docs/accuracy.md "α err, orientation err")."""
+    from .lobe_roughness import exit_lobe_roughness
+    from .reference.refracted import refracted_lobe_moments
+    weight, _, disc = refracted_lobe_moments(material.pack(), len(material.layers), cache, ms,
+                                             options.bits(), w)
+    return {k: (exit_lobe_roughness(disc[k], w), disc[k].copy())
+            for k in range(1, weight.size) if weight[k] > 0.0 and np.all(np.isfinite(disc[k]))}

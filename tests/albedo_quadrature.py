@@ -19,6 +19,7 @@ import brdfgen
 from brdfgen.material import Material
 from brdfgen.options import ModelOptions
 from brdfgen.reference.frame import from_layer_frame, reflect, to_layer_frame
+from brdfgen.reference.layered import lobe_to_ggx
 from brdfgen.reference.microfacet_ggx import ggx_vndf_pdf, sample_ggx_vndf
 
 #: isotropic roughness ladder of the mixture's lobe components (factor 4 apart)
@@ -57,14 +58,14 @@ class _GGX:
 
 
 class _Lobes(_GGX):
-    """A _GGX lattice per incident direction with that direction's lobe (brdfgen.Lobe)
-    widened by f times its medium's IOR."""
+    """A _GGX lattice per incident direction with that direction's lobe (brdfgen.Lobe: its
+    h-space covariance in the medium) widened by f times its medium's IOR."""
 
     def __init__(self, wi, lobes, f, n):
-        parts = [_GGX(w[None], min(max(lb.alpha_u * f * lb.ior, 1e-4), 1.0),
-                      min(max(lb.alpha_v * f * lb.ior, 1e-4), 1.0),
-                      np.cos(np.radians(lb.orientation_deg)),
-                      np.sin(np.radians(lb.orientation_deg)), n) for w, lb in zip(wi, lobes)]
+        shapes = [lobe_to_ggx(np.asarray(lb.covariance, np.float64)) for lb in lobes]
+        parts = [_GGX(w[None], min(max(float(au) * f * lb.ior, 1e-4), 1.0),
+                      min(max(float(av) * f * lb.ior, 1e-4), 1.0), float(c), float(s), n)
+                 for w, lb, (au, av, c, s) in zip(wi, lobes, shapes)]
         self.parts = parts
         self.points = np.concatenate([p.points for p in parts])
 

@@ -299,10 +299,15 @@ def test13_lobes_api():
     assert roughness_to_variance(lb.alpha_u) == pytest.approx(lb.covariance[0] + lb.covariance[2]
                                                               - roughness_to_variance(lb.alpha_v))
     assert lb.ior == 1.0
-    # the refracted lobes (default) live in the coat: the base's own roughness (the smooth
-    # coat adds almost no spread), its own axis, and the energy it renders at w
+    # the refracted lobes (default) live in the coat: in h-space there the base's own
+    # roughness (the smooth coat adds almost no spread) on its own axis; reported as it
+    # leaves (docs/accuracy.md), along the same axis and wider: the disc scales by 1.5 on
+    # the way out, which a rough axis shows less than a smooth one (the disc is bounded)
     top, base = brdfgen.lobes(d, [0.0, 0.0, 1.0])
-    assert base.ior == 1.5 and base.orientation_deg == pytest.approx(60.0, abs=1e-6)
-    assert base.alpha_u == pytest.approx(0.4, rel=2e-2) and base.alpha_v == pytest.approx(0.05, rel=0.1)
+    au, av, c, s = L.lobe_to_ggx(base.covariance)
+    assert base.ior == 1.5 and np.degrees(np.arctan2(s, c)) == pytest.approx(60.0, abs=1e-6)
+    assert au == pytest.approx(0.4, rel=2e-2) and av == pytest.approx(0.05, rel=0.1)
+    assert base.orientation_deg == pytest.approx(60.0, abs=0.5)
+    assert 1.1 * au < base.alpha_u < 1.5 * au and 1.4 * av < base.alpha_v < 1.8 * av
     assert top.energy == pytest.approx([0.04] * 3, rel=1e-3)
     assert 0.5 < base.energy[0] < 0.96 - 0.04 and base.energy[2] < base.energy[0]

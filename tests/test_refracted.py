@@ -191,3 +191,59 @@ def test05_evaluate_kernel_matches_twin_on_random_stacks(runtime, precision):
         got = brdfgen.evaluate(m, wi, wo, precision=precision).astype(np.float64)
         worst = max(worst, float(np.max(np.abs(got - ref) / np.maximum(np.abs(ref), 1e-2))))
     assert worst < (1e-3 if precision == "float32" else 1e-10)
+
+
+#: stacks whose deeper lobe looks unlike its GGX lobe in the medium once it leaves: an
+#: anisotropic coat over a sharper gold base at grazing light (in the medium long along x,
+#: outside long across the plane of incidence), and a rotated anisotropic base
+EXIT_LOBES = {
+    "coat_aniso_gold_80": ({"layers": [
+        {"type": "dielectric", "ior": 1.5, "alpha": [0.1, 0.01]},
+        {"type": "conductor", "ior": "Au", "alpha": 0.05}]}, 80.0),
+    "rotated_base_65": ({"layers": [
+        {"type": "dielectric", "ior": 1.5, "alpha": [0.2, 0.01]},
+        {"type": "conductor", "ior": "Au", "alpha": [0.3, 0.05], "rotation_deg": 30}]}, 65.0),
+}
+
+
+def _disc_moments_of_f(material, w, n=560):
+    """Channel-mean weight, mean (2,) and covariance (2, 2) of f_deeper(w, x) cos θx over
+    the exterior projected disc (f cos dω = f dA there), by an n × n midpoint grid."""
+    t = (np.arange(n) + 0.5) / n * 2.0 - 1.0
+    x, y = (a.ravel() for a in np.meshgrid(t, t, indexing="ij"))
+    inside = x * x + y * y < 1.0
+    x, y = x[inside], y[inside]
+    d = np.stack([x, y, np.sqrt(1.0 - x * x - y * y)], -1)
+    opts = ModelOptions()
+    cache, ms = refracted_tables(material, opts, model_luts(opts))
+    f = R.refracted_deeper_brdf(np.broadcast_to(w, d.shape), d, material.pack(),
+                                len(material.layers), cache, cache.shape[0], ms, opts.bits())
+    g = f.mean(axis=-1)
+    xy = d[:, :2]
+    mean = (g[:, None] * xy).sum(0) / g.sum()
+    dd = xy - mean
+    return g.sum() * (2.0 / n) ** 2, mean, (g[:, None, None] * dd[:, :, None]
+                                            * dd[:, None, :]).sum(0) / g.sum()
+
+
+def _whitened(cov, target):
+    inv = np.linalg.inv(np.linalg.cholesky(target))
+    return np.max(np.abs(inv @ (cov - target) @ inv.T))
+
+
+@pytest.mark.parametrize("name", sorted(EXIT_LOBES))
+def test06_reported_lobe_is_the_rendered_lobe_outside(name):
+    """brdfgen.lobes reports each deeper refracted lobe as f renders it seen from outside
+    (the space the Monte Carlo reference measures it in): its disc covariance is that of
+    f_deeper cos θ over the exterior disc, and its (α_u, α_v, orientation) is the outside
+    GGX lobe lit from w with that covariance -- not the lobe's roughness in the medium."""
+    from brdfgen.lobe_roughness import single_lobe_moments
+    d, theta = EXIT_LOBES[name]
+    m = Material.from_dict(d)
+    w = np.array([np.sin(np.radians(theta)), 0.0, np.cos(np.radians(theta))])
+    lb = brdfgen.lobes(m, w)[1]
+    albedo, _, cov = _disc_moments_of_f(m, w)
+    assert albedo == pytest.approx(float(np.mean(lb.energy)), rel=2e-2)
+    assert _whitened(lb.disc_covariance, cov) < 4e-2    # a 64² lattice against a grid
+    _, _, cov_lobe = single_lobe_moments(w, lb.alpha_u, lb.alpha_v, lb.orientation_deg)
+    assert _whitened(cov_lobe, cov) < 5e-2, (lb.alpha_u, lb.alpha_v, lb.orientation_deg)

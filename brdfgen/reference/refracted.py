@@ -41,7 +41,8 @@ __all__ = ["REFR_NODES", "REFR_RECORD", "REFR_MS_NODES", "refracted_interfaces",
            "refract_into", "spread_covariance", "spread_to_h", "refracted_lobe_dg",
            "refracted_lobe_terms", "refracted_ms_weight", "refracted_cap", "refracted_deeper_brdf",
            "refracted_brdf", "refracted_cap_table", "REFR_MS_SIZE", "refracted_ms_node",
-           "refracted_balance", "refracted_ms_table", "refracted_lobe_energies"]
+           "refracted_balance", "refracted_ms_table", "refracted_lobe_energies",
+           "refracted_lobe_moments"]
 
 _H = header_defines("refracted.h")
 REFR_NODES = _H["REFR_NODES"]
@@ -680,3 +681,76 @@ def refracted_cap_table(layers, n_layers, cache, ms, options, lattice=REFR_CAP_L
                 sh[0 if di > 0 else -1] = out[0 if di > 0 else -1]
             low = np.minimum(low, sh)
     return low
+
+
+def _deep_lobe_exits(layers, n_layers, cache, ms, options, w, k, lattice):
+    """The exit directions wo (M, 3) above the surface and their weights (M, 3), f_k(w, wo)
+    cos θo / pdf(wo) per lattice point, of deeper lobe k (f1_k and, with OPT_TRAPPED, f2_k)
+    lit from w (3,): lattice² visible normals of the lobe in medium k at w's specular
+    configuration (the rendered covariance then varies along wo), reflected, refracted out
+    (the disc scaled by n_k; directions beyond the escape cone have no wo and weight 0).
+    The weights are the terms refracted_deeper_brdf multiplies, by the functions it calls,
+    so that their sum is lobe k's directional albedo and their moments its shape."""
+    w = np.asarray(w, np.float64).reshape(1, 3)
+    m2 = lattice * lattice
+    rows = refracted_interfaces(layers)
+    n_if = len(rows)
+    layer = layers[rows[k]]
+    rec_i = refracted_record(cache, cache.shape[0], w[:, 2], n_if)
+    n_k = medium_ior_above(layers, n_layers, k)
+    _, wi_k = refract_into(w, n_k)
+    own = cov_rotated_diag(roughness_to_variance(layer[LAYER_ALPHA_X]),
+                           roughness_to_variance(layer[LAYER_ALPHA_Y]), layer[LAYER_COS_PHI],
+                           layer[LAYER_SIN_PHI])
+    cov0 = own + 2.0 * spread_to_h(spread_covariance(rec_i, layers, n_layers, k, w))
+    b_i, a_i = refracted_ms_weight(ms, w[:, 2], k)
+    exits, weights = [], []
+    for scale, wt_i in ((1.0, b_i), (2.0, a_i)):
+        if scale == 2.0 and not options & OPT_TRAPPED:
+            continue
+        wo_k, pdf, _ = (x.reshape((m2,) + x.shape[2:])
+                        for x in _lobe_lattice(wi_k, cov0, scale, lattice))
+        x2 = (wo_k[:, 0] ** 2 + wo_k[:, 1] ** 2) * n_k * n_k
+        esc = (pdf > 0.0) & (x2 < 1.0)
+        wo = np.stack([wo_k[:, 0] * n_k, wo_k[:, 1] * n_k,
+                       np.sqrt(np.maximum(1.0 - x2, 0.0))], -1)
+        rec_o = refracted_record(cache, cache.shape[0], wo[:, 2], n_if)
+        b_o, a_o = refracted_ms_weight(ms, wo[:, 2], k)
+        wt_o = b_o if scale == 1.0 else a_o
+        wi = np.repeat(w, m2, axis=0)
+        _, _, _, fr, cov_h, _ = refracted_lobe_terms(wi, wo, layers, n_layers, k,
+                                                     np.repeat(rec_i, m2, axis=0), rec_o)
+        dg = refracted_lobe_dg(np.repeat(wi_k, m2, axis=0), wo_k, cov_h, scale)
+        cap = np.minimum(refracted_cap(ms, wi), refracted_cap(ms, wo))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            e = wt_i * rec_i[:, k, REFR_T:REFR_T + 3] * wt_o * rec_o[:, k, REFR_T:REFR_T + 3] \
+                * cap * fr * (dg * wo_k[:, 2] / pdf)[:, None]
+        exits.append(wo)
+        weights.append(np.where(esc[:, None] & np.isfinite(e), e, 0.0) / m2)
+    return np.concatenate(exits), np.concatenate(weights)
+
+
+def refracted_lobe_moments(layers, n_layers, cache, ms, options, w, lattice=64):
+    """The deeper lobes as they leave the surface, for incidence w (3,): (weight (K,), mean
+    (K, 2), covariance (K, 2, 2)) of the exit directions' projected-disc coordinates
+    (ωx, ωy) of each lobe k ≥ 1 (entries 0 for the top lobe and for lobes that carry
+    nothing), weighted by the channel-mean f_k(w, wo) cos θo -- the quantity mc_lobe
+    measures per depth class (docs/montecarlo.md), by lattice² visible normals per lobe
+    (_deep_lobe_exits).  The lobe is rendered in medium k, but what leaves is its disc
+    scaled by n_k and cut to the escape cone, weighted by the transmittance out, so its
+    shape outside is not the shape of its GGX lobe in the medium (docs/accuracy.md)."""
+    layers = np.asarray(layers, np.float64)[:n_layers]
+    n_if = len(refracted_interfaces(layers))
+    weight, mean, cov = np.zeros(n_if), np.zeros((n_if, 2)), np.zeros((n_if, 2, 2))
+    for k in range(1, n_if):
+        wo, e = _deep_lobe_exits(layers, n_layers, cache, ms, options, w, k, lattice)
+        g = np.mean(e, axis=-1)
+        total = float(np.sum(g))
+        if not total > 0.0:
+            continue
+        xy = wo[:, :2]
+        mean[k] = (g[:, None] * xy).sum(0) / total
+        d = xy - mean[k]
+        cov[k] = (g[:, None, None] * d[:, :, None] * d[:, None, :]).sum(0) / total
+        weight[k] = total
+    return weight, mean, cov
