@@ -16,7 +16,7 @@ __all__ = ["ModelOptions", "LOBE_MODELS", "ENERGY_MODES", "S_MODES", "COSINE_MOD
 
 LOBE_MODELS = ("refracted", "statistical")
 ENERGY_MODES = ("fresnel", "fgd", "fgd_tir")
-S_MODES = ("normal", "angular", "measured")
+S_MODES = ("normal", "angular", "measured", "measured_rms")
 COSINE_MODES = ("view", "half")
 TRAPPED_MODES = ("recycled", "none")
 
@@ -32,6 +32,7 @@ OPT_EXACT_TOP = _H["OPT_EXACT_TOP"]
 OPT_REFRACTED = _H["OPT_REFRACTED"]
 OPT_S_MEASURED = _H["OPT_S_MEASURED"]
 OPT_TRAPPED = _H["OPT_TRAPPED"]
+OPT_S_RMS = _H["OPT_S_RMS"]
 #: energy mode -> its back-end code in the OPT_ENERGY_MASK bits
 _ENERGY_BITS = {"fresnel": OPT_ENERGY_FRESNEL, "fgd": OPT_ENERGY_FGD,
                 "fgd_tir": OPT_ENERGY_FGD_TIR}
@@ -52,7 +53,9 @@ class ModelOptions:
     s_mode: the spread a rough coat adds to the light it transmits -- Belcour's
     transmitted-roughness scale s at normal incidence ("normal", his reference code) or
     angle-dependent ("angular", the paper / HDRP), or, refracted only, the measured spread
-    of the spread LUT along and across the plane of incidence ("measured").
+    of the spread LUT along and across the plane of incidence ("measured"), or the same
+    two ratios root-mean-squared onto both axes ("measured_rms": an isotropic Jacobian,
+    which turns no lobe; docs/accuracy.md "The spread's Jacobian").
     cosine (statistical only): recursion driven by the view cosine ("view", Yamaguchi /
     HDRP) or by |wi·h| ("half", reciprocal); the refracted lobes are reciprocal anyway.
     exact_top: the top lobe as the exact microfacet BRDF with Fresnel at the half vector
@@ -80,10 +83,10 @@ class ModelOptions:
         if not isinstance(self.exact_top, bool):
             raise InputError("options.exact_top", f"must be true or false, got {self.exact_top!r}")
         if self.lobes == "statistical":
-            if self.s_mode == "measured":
-                raise InputError("options.s_mode", "'measured' is an option of lobes = "
-                                 "'refracted'; the statistical lobes take 'normal' or "
-                                 "'angular'")
+            if self.s_mode in ("measured", "measured_rms"):
+                raise InputError("options.s_mode", f"{self.s_mode!r} is an option of "
+                                 "lobes = 'refracted'; the statistical lobes take 'normal' "
+                                 "or 'angular'")
             # the trapped light is a term of the refracted lobes only
             object.__setattr__(self, "trapped", "none")
         else:
@@ -123,8 +126,10 @@ class ModelOptions:
         b = _ENERGY_BITS[self.energy]
         if self.s_mode == "angular":
             b |= OPT_S_ANGULAR
-        if self.s_mode == "measured":
+        if self.s_mode in ("measured", "measured_rms"):
             b |= OPT_S_MEASURED
+        if self.s_mode == "measured_rms":
+            b |= OPT_S_RMS
         if self.lobes == "refracted":
             b |= OPT_REFRACTED
             if self.trapped == "recycled":
@@ -139,7 +144,8 @@ class ModelOptions:
     def needs_luts(self) -> tuple[str, ...]:
         if self.lobes == "refracted":
             luts = ("fgd", "fgt") if self.energy == "fgd" else ()
-            return luts + (("spread",) if self.s_mode == "measured" else ())
+            measured = self.s_mode in ("measured", "measured_rms")
+            return luts + (("spread",) if measured else ())
         return {"fresnel": (), "fgd": ("fgd",), "fgd_tir": ("fgd", "tir")}[self.energy]
 
     def runs_recursion(self, material) -> bool:

@@ -20,5 +20,9 @@
                                       across the plane of incidence) instead of s; refracted */
 #define OPT_TRAPPED 128            /* re-emit the light the coat totally reflects after the
                                       first bounce as a wider lobe; refracted */
+#define OPT_S_RMS 256              /* with OPT_S_MEASURED: the spread LUT's two ratios
+                                      root-mean-squared onto both axes (an isotropic
+                                      Jacobian, which keeps an anisotropic coat's axes);
+                                      refracted */
 
 #endif

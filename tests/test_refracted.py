@@ -247,3 +247,27 @@ def test06_reported_lobe_is_the_rendered_lobe_outside(name):
     assert _whitened(lb.disc_covariance, cov) < 4e-2    # a 64² lattice against a grid
     _, _, cov_lobe = single_lobe_moments(w, lb.alpha_u, lb.alpha_v, lb.orientation_deg)
     assert _whitened(cov_lobe, cov) < 5e-2, (lb.alpha_u, lb.alpha_v, lb.orientation_deg)
+
+
+@pytest.mark.parametrize("s_mode", [
+    "measured_rms",
+    pytest.param("measured", marks=pytest.mark.xfail(
+        strict=True, reason="the anisotropic Jacobian diag(κ∥, κ⊥) in the plane of incidence "
+        "tilts the arc by 2.3–4.8° toward it"))])
+@pytest.mark.parametrize("theta,phi", [(57, 11.25), (75, 11.25), (60, 30), (60, 60)])
+def test07_a_stack_smooth_along_y_keeps_its_exit_lobe_on_x(s_mode, theta, phi):
+    """A rough-along-x coat over a mirror, both smooth along y: every facet normal has
+    m_y = 0, so each crossing and reflection keeps the direction's y momentum (Snell) and
+    the exit lobe is the line wo_y = −wi_y of the projected disc, its long axis along x
+    whatever the incident azimuth (docs/accuracy.md "The spread's Jacobian").  The
+    reported outside lobe (the disc covariance of f_deeper·cos, test06) lies on x
+    within 1°."""
+    m = Material.from_dict({"layers": [
+        {"type": "dielectric", "ior": 1.5, "alpha": [0.5, 0.001]},
+        {"type": "conductor", "ior": "Au", "alpha": [0.001, 0.001]}]}, name="smooth_y")
+    t, p = np.radians(theta), np.radians(phi)
+    w = np.array([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)])
+    lobe = brdfgen.lobes(m, w, options=ModelOptions(s_mode=s_mode))[1]
+    axis = (lobe.orientation_deg + 90.0) % 180.0 - 90.0
+    assert lobe.alpha_u > 10 * lobe.alpha_v
+    assert abs(axis) < 1.0, (axis, lobe.disc_covariance)

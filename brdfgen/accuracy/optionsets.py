@@ -30,7 +30,7 @@ STATISTICAL_S_MODES = ("normal", "angular")
 #: and the alternatives of each of their options
 REFRACTED_SETS = (("fgd", "measured", "recycled"), ("fgd", "measured", "none"),
                   ("fgd", "angular", "recycled"), ("fgd", "normal", "recycled"),
-                  ("fresnel", "measured", "recycled"))
+                  ("fresnel", "measured", "recycled"), ("fgd", "measured_rms", "recycled"))
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ import numpy as np
 from ..cl.headers import header_defines
 from ..conventions import ALPHA_MAX, ALPHA_MIN
 from ..options import OPT_ENERGY_FRESNEL, OPT_ENERGY_MASK, OPT_S_ANGULAR, OPT_S_MEASURED, \
-    OPT_TRAPPED
+    OPT_S_RMS, OPT_TRAPPED
 from .covariance import cov_principal, cov_rotated_diag, hg_variance, roughness_to_variance, \
     variance_to_roughness
 from .frame import dot, from_layer_frame, half_vector, reflect, to_layer_frame
@@ -145,7 +145,8 @@ def spread_ratios(mu, mu_t, eta, alpha, options, lut_spread):
     """(κ∥, κ⊥) (...) of a dielectric crossing met at cosine μ, refracted cosine μ_t:
     the spread LUT's ratios down at μ and up at μ_t, root-mean-squared (the two crossings
     of a pair average to the same value either way round, which keeps f reciprocal),
-    at most REFR_KAPPA_MAX; or Belcour's s on both axes (s_mode "angular": the paper's
+    at most REFR_KAPPA_MAX (s_mode "measured"; "measured_rms": their root mean square on
+    both axes); or Belcour's s on both axes (s_mode "angular": the paper's
     ½|η μ_t − μ|/(η μ_t), "normal": the reference code's ½|η − 1|/η)."""
     mu, mu_t = np.asarray(mu, np.float64), np.asarray(mu_t, np.float64)
     if abs(eta - 1.0) < REFR_MATCHED:
@@ -157,6 +158,14 @@ def spread_ratios(mu, mu_t, eta, alpha, options, lut_spread):
         up = [lut_lookup3(lut_channel(lut_spread, c), x_up, alpha, 1.0 / eta) for c in (0, 1)]
         kp = np.sqrt(0.5 * (down[0] ** 2 + up[0] ** 2))
         kq = np.sqrt(0.5 * (down[1] ** 2 + up[1] ** 2))
+        if options & OPT_S_RMS:
+            # one ratio on both axes: J = κ I turns no lobe.  Linearised, the refracted
+            # direction of Walter et al. 2007 (eq. 40) moves by one scalar times the
+            # normal's tangential tilt δm (the rest of the change is along the normal), the
+            # same along and across the plane of incidence; an anisotropic J tilts the
+            # thin axis of a coat smooth along y, where the walks keep the exit lobe at
+            # h_y = 0 (docs/accuracy.md "The spread's Jacobian")
+            kp = kq = np.sqrt(0.5 * (kp * kp + kq * kq))
         return np.minimum(kp, REFR_KAPPA_MAX), np.minimum(kq, REFR_KAPPA_MAX)
     if options & OPT_S_ANGULAR:
         s = 0.5 * np.abs(eta * mu_t - mu) / (eta * mu_t)
