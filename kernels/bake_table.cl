@@ -7,12 +7,14 @@
  * writes the three channels to planar output arrays -- the planes of the chunk, ready to
  * be written at their file offsets.
  * bake_table_rows, the row evaluation: work item g handles one Rusinkiewicz row
- * (table_rows.h), the same planes.
+ * (table_rows.h), the same planes; bake_table_refracted_rows the same for the refracted
+ * lobes (refracted_rows.h).
  */
 #include "brdfgen_real.h"
 #include "material.h"
 #include "table_param.h"
 #include "table_rows.h"
+#include "refracted_rows.h"
 
 /* f of cells [start, start + n) of a table with logical sizes n0..n3 (table_param.h). */
 __kernel void bake_table(const uint start, const int n, const int param,
@@ -61,6 +63,43 @@ __kernel void bake_table_rows(const uint row_start, const uint n_rows,
     row_sum_lobes(options, layers, top_fresnel + 3 * i2,
                   row_lobes + i2 * (MAX_INTERFACES * LOBE_RECORD), lobes, cth, sth, cph, sph,
                   ctd, std, t3, t3 + n3, n3, r, gg, b);
+    row_finish(cth, sth, ctd, std, t3, n3, r, gg, b);
+}
+
+/* Rows [row_start, row_start + n_rows) of a Rusinkiewicz table under the refracted-lobe
+ * model (refracted.h refracted_brdf), laid out as bake_table_rows': the exact top lobe with
+ * its Fresnel RGB at cos θd of sample i2 from top_fresnel + 3 i2 (table_rows.h
+ * row_add_lobe), the deeper lobes from the direction cache (n_nodes nodes) and the weight
+ * and cap tables ms (refracted_rows.h refracted_row_add_deeper). */
+__kernel void bake_table_refracted_rows(const uint row_start, const uint n_rows,
+                                        const uint n0, const uint n1, const uint n2,
+                                        const uint n3, __global const real *restrict trig,
+                                        __global const real *restrict layers,
+                                        const int n_layers, const int options,
+                                        __global const real *restrict top_fresnel,
+                                        __global const real *restrict cache,
+                                        const int n_nodes,
+                                        __global const real *restrict ms,
+                                        __global real *restrict f_r,
+                                        __global real *restrict f_g,
+                                        __global real *restrict f_b)
+{
+    uint g = get_global_id(0);
+    if (g >= n_rows) return;
+    uint row = row_start + g;
+    uint i2 = row % n2, rest = row / n2;
+    uint i1 = rest % n1, i0 = rest / n1;
+    __global const real *t0 = trig, *t1 = t0 + 2 * n0, *t2 = t1 + 2 * n1, *t3 = t2 + 2 * n2;
+    real cth = t0[i0], sth = t0[n0 + i0], cph = t1[i1], sph = t1[n1 + i1];
+    real ctd = t2[i2], std = t2[n2 + i2];
+    __global real *r = f_r + (size_t)g * n3, *gg = f_g + (size_t)g * n3, *b = f_b + (size_t)g * n3;
+    __global const real *tf = top_fresnel + 3 * i2;
+    row_clear(n3, r, gg, b);
+    row_add_lobe((real3)(tf[0], tf[1], tf[2]), layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
+                 layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI], cth, sth, cph, sph, ctd, std,
+                 t3, t3 + n3, n3, r, gg, b);
+    refracted_row_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cth, sth, cph,
+                             sph, ctd, std, t3, t3 + n3, n3, r, gg, b);
     row_finish(cth, sth, ctd, std, t3, n3, r, gg, b);
 }
 

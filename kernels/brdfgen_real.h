@@ -87,4 +87,49 @@ inline real safe_sqrt(real x) { return sqrt(fmax(x, R(0.0))); }
 
 BRDFGEN_INLINE real clamp01(real x) { return vfmin(vfmax(x, R(0.0)), R(1.0)); }
 
+/* exp and log for the same loops.  PoCL's exp/log are calls that keep the loop scalar, and
+ * clang's __builtin_expf/logf become one libm call per element; in float32 these are
+ * Cephes' expf and logf (Moshier 1989, "Methods and Programs for Mathematical Functions";
+ * expf.c, logf.c: Cody-Waite reduction and the minimax polynomials, ≤ 2 ulp) in plain
+ * arithmetic, bit casts and selects, which widen.  vexp: 0 below −87.3 (where expf is
+ * subnormal), arguments above 88 are not used (the callers' are ≤ 0).  vlog: for
+ * positive normal x.  float64 keeps exp and log. */
+#if BRDFGEN_DOUBLE
+#define vexp(x) exp(x)
+#define vlog(x) log(x)
+#else
+BRDFGEN_INLINE float vexp(float x)
+{
+    float t = x * 1.44269504088896341f;                     /* x / ln 2 */
+    int n = (int)(t + (t >= 0.0f ? 0.5f : -0.5f));
+    n = n < 127 ? n : 127;
+    n = n > -126 ? n : -126;
+    float r = x - (float)n * 0.693359375f;                  /* ln 2 in two parts */
+    r = r - (float)n * -2.12194440e-4f;
+    float p = (((((1.9875691500e-4f * r + 1.3981999507e-3f) * r + 8.3334519073e-3f) * r
+                 + 4.1665795894e-2f) * r + 1.6666665459e-1f) * r + 5.0000001201e-1f)
+              * (r * r) + r + 1.0f;
+    float e = p * as_float((n + 127) << 23);               /* p 2^n */
+    return x < -87.33654475f ? 0.0f : e;
+}
+
+BRDFGEN_INLINE float vlog(float x)
+{
+    int ix = as_int(x);
+    int e = ((ix >> 23) & 0xff) - 126;
+    float m = as_float((ix & 0x007fffff) | 0x3f000000);    /* x = m 2^e, m in [0.5, 1) */
+    int low = m < 0.707106781186547524f;
+    e = low ? e - 1 : e;
+    m = low ? m + m - 1.0f : m - 1.0f;
+    float z = m * m;
+    float y = ((((((((7.0376836292e-2f * m - 1.1514610310e-1f) * m + 1.1676998740e-1f) * m
+                    - 1.2420140846e-1f) * m + 1.4249322787e-1f) * m - 1.6668057665e-1f) * m
+                 + 2.0000714765e-1f) * m - 2.4999993993e-1f) * m + 3.3333331174e-1f) * m * z;
+    float fe = (float)e;
+    y += -2.12194440e-4f * fe;
+    y += -0.5f * z;
+    return m + y + 0.693359375f * fe;
+}
+#endif
+
 #endif

@@ -182,9 +182,9 @@ def estimate_table_bake(material: Material, spec: TableSpec, options=None,
     options = ModelOptions.coerce(options)
     nodes = TABLE_LOBE_CACHE_NODES if lobe_cache_nodes is None else lobe_cache_nodes
     evaluation = table_evaluation(material, spec, options, nodes)
-    if evaluation == "cells" and options.lobes == "refracted" and \
-            options.runs_recursion(material):
-        evaluation = "refracted"       # every cell from the refracted lobes' tables
+    if options.lobes == "refracted" and options.runs_recursion(material):
+        # every cell from the refracted lobes' tables, a row at a time where "rows"
+        evaluation = "refracted" if evaluation == "cells" else "refracted_rows"
     elif evaluation == "cells" and not nodes and options.runs_recursion(material):
         evaluation = "recursion"
     return spec.estimate(precision, evaluation, len(material.interfaces))

@@ -9,10 +9,15 @@ Two evaluations:
   sample -- exactly, no interpolation -- and each lobe's D(h) and the top lobe's Fresnel once
   per row; a cell costs one G2 per lobe.  Used for Rusinkiewicz tables whose recursion
   cosine is |wi·h| (``cosine = "half"``) or that have no recursion at all (one interface
-  with the exact top lobe).
+  with the exact top lobe).  The refracted lobes (the defaults, ``lobes = "refracted"``)
+  take ``bake_table_refracted_rows`` (kernels/refracted_rows.h): their lobes depend on both
+  directions, so only the top lobe's D and Fresnel and each interface's constants are per
+  row, and the rest is evaluated for a tile of cells at once, vectorised along the row.
 - ``"cells"`` (``bake_table``): every cell on its own through ``material_brdf``, the lobes
   from the lobe cache (layered.h; ``lobe_cache_nodes`` nodes, 0 = the exact recursion per
-  cell).  Everything else: view-driven options, spherical tables.
+  cell) or the refracted lobes' tables.  Everything else: view-driven statistical
+  options, spherical tables (the refracted lobes too: only the standard Rusinkiewicz table
+  has the row path).
 
 A row evaluation computes whole rows: a chunk [start, start + n) that does not start or
 end on a row boundary is computed from the rows that cover it, and ``enqueue`` returns
@@ -52,10 +57,9 @@ def table_evaluation(material: Material, spec: TableSpec, options: ModelOptions,
     lobe_cache_nodes = 0 asks for the exact recursion in every cell ("cells")."""
     if not lobe_cache_nodes or spec.param_code != TABLE_PARAM_RUSINKIEWICZ:
         return "cells"
-    if not options.runs_recursion(material):
+    if not options.runs_recursion(material) or options.lobes == "refracted":
         return "rows"
-    # the refracted lobes depend on both directions' cosines: every cell on its own
-    return "rows" if options.lobes == "statistical" and options.cosine == "half" else "cells"
+    return "rows" if options.cosine == "half" else "cells"
 
 
 class TableKernel:
@@ -74,8 +78,8 @@ class TableKernel:
             raise InputError("evaluation", f"{evaluation!r} is not one of auto, rows, cells")
         if evaluation == "rows" and table_evaluation(material, spec, options, 1) != "rows":
             raise InputError("evaluation", "rows needs a Rusinkiewicz table with the "
-                             "statistical lobes and cosine = 'half', or a single interface "
-                             "with the exact top lobe")
+                             "refracted lobes, the statistical lobes and cosine = 'half', or "
+                             "a single interface with the exact top lobe")
         self.evaluation = evaluation
         self.queue = rt.queue
         self.dtype = rt.check_precision(precision)
@@ -87,6 +91,11 @@ class TableKernel:
                                     fast_math=fast_math)
             self.fixed = self._cell_args(rt, material, spec, options, precision, luts, trig,
                                          lobe_cache_nodes)
+        elif options.lobes == "refracted" and options.runs_recursion(material):
+            self.kernel = rt.kernel("bake_table.cl", "bake_table_refracted_rows", precision,
+                                    fast_math=fast_math)
+            self.fixed = self._refracted_row_args(rt, material, options, precision, luts,
+                                                  trig)
         else:
             self.kernel = rt.kernel("bake_table.cl", "bake_table_rows", precision,
                                     fast_math=fast_math)
@@ -116,6 +125,26 @@ class TableKernel:
         return [np.int32(spec.param_code)] + [np.uint32(n) for n in self.sizes] + \
             [self._buffer(rt, trig)] + list(args.kernel_args())
 
+    def _top_fresnel(self, rt, args, precision, cos_td, n2):
+        """The top interface's Fresnel RGB at the n2 cosines cos_td (a device buffer)."""
+        cl = _cl()
+        top = cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, 3 * n2 * self.dtype.itemsize)
+        rt.kernel("eval_brdf.cl", "interface_fresnel_at", precision)(
+            rt.queue, (n2,), None, args.layers, cos_td, np.int32(n2), top)
+        return top
+
+    def _refracted_row_args(self, rt, material, options, precision, luts, trig) -> list:
+        """bake_table_refracted_rows' fixed arguments: the top interface's Fresnel at
+        cos θd of every θd sample (:attr:`top_fresnel`) and the refracted lobes' direction
+        cache and weight/cap tables (brdfgen.model.material_args)."""
+        args = material_args(material, options, rt, precision, luts)
+        n0, n1, n2, _ = self.sizes
+        cos_td = self._buffer(rt, np.abs(trig[2 * (n0 + n1):2 * (n0 + n1) + n2]))
+        self.top_fresnel = self._top_fresnel(rt, args, precision, cos_td, n2)
+        return [np.uint32(n) for n in self.sizes] + [
+            self._buffer(rt, trig), args.layers, args.n_layers, args.options,
+            self.top_fresnel, args.lobe_cache, args.lobe_cache_nodes, args.lobe_weights]
+
     def _row_args(self, rt, material, options, precision, luts, trig) -> list:
         """bake_table_rows' fixed arguments, with the per-θd side tables computed here
         (:attr:`top_fresnel`, :attr:`row_lobes`): the top interface's Fresnel and the lobe
@@ -126,9 +155,7 @@ class TableKernel:
         cos_td = self._buffer(rt, np.abs(trig[2 * (n0 + n1):2 * (n0 + n1) + n2]))
         item = self.dtype.itemsize
         if options.exact_top:
-            self.top_fresnel = cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, 3 * n2 * item)
-            rt.kernel("eval_brdf.cl", "interface_fresnel_at", precision)(
-                rt.queue, (n2,), None, args.layers, cos_td, np.int32(n2), self.top_fresnel)
+            self.top_fresnel = self._top_fresnel(rt, args, precision, cos_td, n2)
         else:
             self.top_fresnel = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY, item)
         lobes = options.runs_recursion(material)

@@ -1,0 +1,246 @@
+"""NumPy twin of kernels/refracted_rows.h: the refracted-lobe model over a Rusinkiewicz
+table row, the per-cell functions of refracted.h restated on scalars (here: arrays of them,
+one element per cell).  Same names and argument order as the header; the private tile
+arrays of the kernel are whole rows here, and outputs are returned, not written."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..cl.headers import header_defines
+from ..options import OPT_TRAPPED
+from .covariance import cov_principal, cov_rotated_diag, roughness_to_variance, \
+    variance_to_roughness
+from .fresnel import fresnel_conductor, fresnel_dielectric
+from .layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_SIN_PHI, \
+    MAX_INTERFACES, layer_eta, layer_k
+from .microfacet_interface import FRESNEL_CASE_CONDUCTOR, FRESNEL_CASE_DIELECTRIC, \
+    fresnel_case, microfacet_reflection_dg_xyz
+from .refracted import REFR_ALPHA_MAX, REFR_ALPHA_MIN, REFR_CAP_MU, REFR_CAP_PHI, REFR_ISO, \
+    REFR_KPAR, REFR_KPERP, REFR_MS_NODES, REFR_MS_RECORD, REFR_MS_SIZE, REFR_P, REFR_Q, \
+    REFR_RECORD, REFR_T, interface_row, medium_ior_above, refracted_interfaces
+
+_DEFINES = header_defines("refracted_rows.h")
+REFR_ROW_TILE = _DEFINES["REFR_ROW_TILE"]
+
+
+def row_cell_directions(cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d,
+                        sin_theta_d, cos_phi_d, sin_phi_d):
+    """(xi, yi, zi, xo, yo, zo): wi and wo of the row's cells (cos_phi_d, sin_phi_d per
+    cell) in the surface frame, half_diff_cs_to_directions per component."""
+    dx, dy = sin_theta_d * cos_phi_d, sin_theta_d * sin_phi_d
+    axi = cos_theta_h * dx + sin_theta_h * cos_theta_d
+    axo = -cos_theta_h * dx + sin_theta_h * cos_theta_d
+    zi = -sin_theta_h * dx + cos_theta_h * cos_theta_d
+    zo = sin_theta_h * dx + cos_theta_h * cos_theta_d
+    return (cos_phi_h * axi - sin_phi_h * dy, sin_phi_h * axi + cos_phi_h * dy, zi,
+            cos_phi_h * axo + sin_phi_h * dy, sin_phi_h * axo - cos_phi_h * dy, zo)
+
+
+def refracted_record_entry(cache, n_nodes, mu, slot, field):
+    """Entry (slot, field) of the direction cache's records at cosines μ (clamped to
+    [0, 1]), linear between the nodes either side (refracted_record's one entry)."""
+    cache = np.asarray(cache, np.float64).reshape(n_nodes, MAX_INTERFACES * REFR_RECORD)
+    t = np.clip(np.asarray(mu, np.float64), 0.0, 1.0) * (n_nodes - 1)
+    j = np.minimum(t.astype(np.int64), n_nodes - 2)
+    w = t - j
+    lo, hi = cache[j, slot * REFR_RECORD + field], cache[j + 1, slot * REFR_RECORD + field]
+    return lo + (hi - lo) * w
+
+
+def direction_azimuth_cs(x, y):
+    """(cos φ, sin φ) of the directions' azimuths, (1, 0) on the normal."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    r2 = x * x + y * y
+    off = r2 > 0.0
+    inv = np.where(off, 1.0 / np.sqrt(np.where(off, r2, 1.0)), 0.0)
+    return np.where(off, x * inv, 1.0), y * inv
+
+
+def spread_add_crossing(f, kpar, kperp, cos_phi, sin_phi, s_a, s_b, s_c, a, b, c):
+    """(a, b, c) plus one crossing's spread term f J Σ J (spread_covariance's loop body)."""
+    cp, sp = cos_phi, sin_phi
+    j11 = kpar * cp * cp + kperp * sp * sp
+    j12 = (kpar - kperp) * cp * sp
+    j22 = kpar * sp * sp + kperp * cp * cp
+    m11 = j11 * (j11 * s_a + j12 * s_b) + j12 * (j11 * s_b + j12 * s_c)
+    m12 = j11 * (j12 * s_a + j22 * s_b) + j12 * (j12 * s_b + j22 * s_c)
+    m22 = j12 * (j12 * s_a + j22 * s_b) + j22 * (j12 * s_b + j22 * s_c)
+    return a + f * m11, b + f * m12, c + f * m22
+
+
+def cov_principal_abc(a, b, c):
+    """(λmax, λmin, cos ψ, sin ψ) of covariances (a, b, c): covariance.cov_principal."""
+    return cov_principal(np.stack(np.broadcast_arrays(a, b, c), -1))
+
+
+def roughness_to_variance_v(alpha):
+    """h(α) = α^1.1 / (1 − α^1.1): covariance.roughness_to_variance."""
+    return roughness_to_variance(alpha)
+
+
+def variance_to_roughness_v(v):
+    """h⁻¹(v) = (v / (1 + v))^(1/1.1): covariance.variance_to_roughness."""
+    return variance_to_roughness(v)
+
+
+def spread_to_h_abc(a, b, c):
+    """(ha, hb, hc): roughness² covariances (a, b, c) as h-space covariances, h(√λ) along
+    each principal axis (refracted.spread_to_h)."""
+    l1, l2, cs, sn = cov_principal_abc(a, b, c)
+    d1 = roughness_to_variance_v(np.sqrt(l1))
+    d2 = roughness_to_variance_v(np.sqrt(l2))
+    return cs * cs * d1 + sn * sn * d2, cs * sn * (d1 - d2), sn * sn * d1 + cs * cs * d2
+
+
+def refract_into_xyz(x, y, z, n):
+    """(ok, xn, yn, zn): directions refracted into a medium of IOR n (refracted.refract_into
+    per component)."""
+    z2 = ((n - 1.0) * (n + 1.0) + z * z) / (n * n)
+    return (z2 > 0.0) & (z > 0.0), x / n, y / n, np.sqrt(np.maximum(z2, 0.0))
+
+
+def interface_fresnel_rgb_abc(c, eta_r, eta_g, eta_b, k_r, k_g, k_b, fresnel_case):
+    """(F_r, F_g, F_b) at cosines c of relative IOR (eta, k) per channel, case given."""
+    if fresnel_case == FRESNEL_CASE_CONDUCTOR:
+        return (fresnel_conductor(c, eta_r, k_r), fresnel_conductor(c, eta_g, k_g),
+                fresnel_conductor(c, eta_b, k_b))
+    if fresnel_case == FRESNEL_CASE_DIELECTRIC:
+        f = fresnel_dielectric(c, eta_r)
+        return f, f, f
+    return fresnel_dielectric(c, eta_r), fresnel_dielectric(c, eta_g), \
+        fresnel_dielectric(c, eta_b)
+
+
+def refracted_ms_entry(ms, mu, k, field):
+    """Entry field (0..5: b RGB, a RGB) of slot k's weights at cosines μ, linear in μ
+    (refracted_ms_weight's one entry)."""
+    ms = np.asarray(ms, np.float64).ravel()[:REFR_MS_SIZE].reshape(
+        REFR_MS_NODES, MAX_INTERFACES, REFR_MS_RECORD)
+    t = np.clip(np.asarray(mu, np.float64), 0.0, 1.0) * (REFR_MS_NODES - 1)
+    j = np.minimum(t.astype(np.int64), REFR_MS_NODES - 2)
+    return ms[j, k, field] + (ms[j + 1, k, field] - ms[j, k, field]) * (t - j)
+
+
+def row_atan2(y, x):
+    """atan2(y, x) in (−π, π] (the kernel's float32 polynomial approximates it to 1.2e-7
+    relative)."""
+    return np.arctan2(y, x)
+
+
+def refracted_cap_channel(ms, x, y, z, channel):
+    """Channel `channel` of the energy cap at directions (x, y, z) (refracted.refracted_cap);
+    1 where ms holds no cap table."""
+    ms = np.asarray(ms, np.float64).ravel()
+    z = np.asarray(z, np.float64)
+    if ms.size == REFR_MS_SIZE:
+        return np.ones(z.shape)
+    cap = ms[REFR_MS_SIZE:].reshape(REFR_CAP_MU, REFR_CAP_PHI, 3)[..., channel]
+    u = np.sqrt(np.clip(z, 0.0, 1.0)) * (REFR_CAP_MU - 1)
+    i = np.minimum(u.astype(np.int64), REFR_CAP_MU - 2)
+    wu = u - i
+    phi = row_atan2(y, x)
+    t = np.where(phi < 0.0, phi + np.pi, phi) * (1.0 / np.pi) * REFR_CAP_PHI
+    j = np.minimum(t.astype(np.int64), REFR_CAP_PHI - 1)
+    wp = t - j
+    j1 = np.where(j + 1 < REFR_CAP_PHI, j + 1, 0)
+    lo = cap[i, j] + (cap[i, j1] - cap[i, j]) * wp
+    hi = cap[i + 1, j] + (cap[i + 1, j1] - cap[i + 1, j]) * wp
+    return lo + (hi - lo) * wu
+
+
+def refracted_lobe_dg_abc(xi, yi, zi, xo, yo, zo, hx, hy, hz, l1, l2, cos_psi, sin_psi):
+    """D G2 / (4 cos cos) of the GGX lobe of principal h-space variances l1, l2 along
+    (cos ψ, sin ψ) at refracted directions with unit half vector h (refracted_lobe_dg)."""
+    au = np.clip(variance_to_roughness_v(l1), REFR_ALPHA_MIN, REFR_ALPHA_MAX)
+    av = np.clip(variance_to_roughness_v(l2), REFR_ALPHA_MIN, REFR_ALPHA_MAX)
+    return microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, au, av, cos_psi,
+                                        sin_psi)
+
+
+def refracted_row_interface(cache, n_nodes, ms, k, n, own_a, own_b, own_c, eta_r, eta_g,
+                            eta_b, k_r, k_g, k_b, fresnel_case, trapped, m, xi, yi, zi, xo,
+                            yo, zo, sai, sbi, sci, sao, sbo, sco, f_r, f_g, f_b):
+    """(f_r, f_g, f_b) plus interface k's lobes at the m cells (refracted_deeper_brdf's
+    term k, before the cap)."""
+    sl = slice(0, m)
+    xi, yi, zi, xo, yo, zo = (np.asarray(v, np.float64)[sl] for v in (xi, yi, zi, xo, yo, zo))
+    hi = spread_to_h_abc(sai[sl], sbi[sl], sci[sl])
+    ho = spread_to_h_abc(sao[sl], sbo[sl], sco[sl])
+    ca, cb, cc = own_a + hi[0] + ho[0], own_b + hi[1] + ho[1], own_c + hi[2] + ho[2]
+    ok_i, xik, yik, zik = refract_into_xyz(xi, yi, zi, n)
+    ok_o, xok, yok, zok = refract_into_xyz(xo, yo, zo, n)
+    hx, hy, hz = xik + xok, yik + yok, zik + zok
+    hn2 = hx * hx + hy * hy + hz * hz
+    hinv = np.where(hn2 > 0.0, 1.0 / np.sqrt(np.where(hn2 > 0.0, hn2, 1.0)), 0.0)
+    hx, hy, hz = hx * hinv, hy * hinv, hz * hinv
+    fr = interface_fresnel_rgb_abc(xik * hx + yik * hy + zik * hz, eta_r, eta_g, eta_b, k_r,
+                                   k_g, k_b, fresnel_case)
+    l1, l2, cs, sn = cov_principal_abc(ca, cb, cc)
+    dg1 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, l1, l2, cs, sn)
+    dg2 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, 2.0 * l1, 2.0 * l2,
+                                cs, sn) if trapped else 0.0
+    out = [np.array(f, np.float64, copy=True) for f in (f_r, f_g, f_b)]
+    for ch in range(3):
+        t = refracted_record_entry(cache, n_nodes, zi, k, REFR_T + ch) \
+            * refracted_record_entry(cache, n_nodes, zo, k, REFR_T + ch) / (n * n)
+        w1 = refracted_ms_entry(ms, zi, k, ch) * refracted_ms_entry(ms, zo, k, ch)
+        w2 = refracted_ms_entry(ms, zi, k, 3 + ch) * refracted_ms_entry(ms, zo, k, 3 + ch)
+        lobe = w1 * t * fr[ch] * dg1 + w2 * t * fr[ch] * dg2
+        out[ch][sl] += np.where(ok_i & ok_o, lobe, 0.0)
+    return tuple(out)
+
+
+def refracted_row_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cos_theta_h,
+                             sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d, sin_theta_d,
+                             cos_pd, sin_pd, n, f_r, f_g, f_b):
+    """(f_r, f_g, f_b) (n,) each plus the deeper lobes of the row's n cells
+    (refracted.refracted_deeper_brdf at the row's direction pairs, before row_finish)."""
+    layers = np.asarray(layers, np.float64)[:n_layers]
+    out = [np.array(f, np.float64, copy=True) for f in (f_r, f_g, f_b)]
+    n_if = len(refracted_interfaces(layers))
+    if n_if < 2:
+        return tuple(out)
+    trapped = (options & OPT_TRAPPED) != 0
+    xi, yi, zi, xo, yo, zo = row_cell_directions(
+        cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d, sin_theta_d,
+        np.asarray(cos_pd, np.float64)[:n], np.asarray(sin_pd, np.float64)[:n])
+    ci, si = direction_azimuth_cs(xi, yi)
+    co, so = direction_azimuth_cs(xo, yo)
+    d = (np.zeros(n), np.zeros(n), np.zeros(n))
+    for k in range(1, n_if):
+        sai = refracted_record_entry(cache, n_nodes, zi, k, REFR_ISO)
+        sao = refracted_record_entry(cache, n_nodes, zo, k, REFR_ISO)
+        sbi, sci, sbo, sco = np.zeros(n), sai.copy(), np.zeros(n), sao.copy()
+        for c in range(k):
+            lc = layers[interface_row(layers, n_layers, c)]
+            ax, ay = lc[LAYER_ALPHA_X], lc[LAYER_ALPHA_Y]
+            s_a, s_b, s_c = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
+                                             lc[LAYER_SIN_PHI])
+            fi = refracted_record_entry(cache, n_nodes, zi, k, REFR_P) \
+                * refracted_record_entry(cache, n_nodes, zi, c, REFR_Q)
+            fo = refracted_record_entry(cache, n_nodes, zo, k, REFR_P) \
+                * refracted_record_entry(cache, n_nodes, zo, c, REFR_Q)
+            sai, sbi, sci = spread_add_crossing(
+                fi, refracted_record_entry(cache, n_nodes, zi, c, REFR_KPAR),
+                refracted_record_entry(cache, n_nodes, zi, c, REFR_KPERP), ci, si, s_a, s_b,
+                s_c, sai, sbi, sci)
+            sao, sbo, sco = spread_add_crossing(
+                fo, refracted_record_entry(cache, n_nodes, zo, c, REFR_KPAR),
+                refracted_record_entry(cache, n_nodes, zo, c, REFR_KPERP), co, so, s_a, s_b,
+                s_c, sao, sbo, sco)
+        layer = layers[interface_row(layers, n_layers, k)]
+        n_k = medium_ior_above(layers, n_layers, k)
+        own = cov_rotated_diag(roughness_to_variance(layer[LAYER_ALPHA_X]),
+                               roughness_to_variance(layer[LAYER_ALPHA_Y]),
+                               layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI])
+        eta, kk = layer_eta(layer) / n_k, layer_k(layer) / n_k
+        d = refracted_row_interface(cache, n_nodes, ms, k, n_k, own[0], own[1], own[2], eta[0],
+                                    eta[1], eta[2], kk[0], kk[1], kk[2],
+                                    fresnel_case(eta, kk), trapped, n, xi, yi, zi, xo, yo,
+                                    zo, sai, sbi, sci, sao, sbo, sco, *d)
+    for ch in range(3):
+        cap = np.minimum(refracted_cap_channel(ms, xi, yi, zi, ch),
+                         refracted_cap_channel(ms, xo, yo, zo, ch))
+        out[ch] += d[ch] * cap
+    return tuple(out)

@@ -1,0 +1,434 @@
+/* refracted_rows.h -- the refracted-lobe model (refracted.h) over a Rusinkiewicz table row:
+ * (θh, φh, θd) fixed, φd varying, written for vectorisation across the row's cells.
+ *
+ * The refracted lobes depend on both directions' cosines and azimuths (refracted.h), so,
+ * unlike the statistical lobes of table_rows.h, almost nothing of them is one value per
+ * row: per row are the half vector, cos θd (the exact top lobe's D and Fresnel, which
+ * table_rows.h row_add_lobe adds), the layer rows and for every interface its own h-space
+ * covariance, its IOR relative to the medium above and its Fresnel case.  The speed comes
+ * from evaluating the rest -- records, spreads, refraction, Fresnel, the two lobes, the
+ * energy cap -- for REFR_ROW_TILE cells at once in loops over cells whose bodies are scalar
+ * arithmetic, selects, vsqrt/vexp/vlog (brdfgen_real.h) and gathers (PoCL widens such a loop; an OpenCL
+ * builtin, a real3, an inner loop or an out-of-line call keeps it scalar: brdfgen_real.h,
+ * docs/performance.md).  The loops over interfaces and over the crossings above one sit
+ * outside the loops over cells.
+ *
+ * Every function here is the per-cell function of refracted.h it names, restated on
+ * scalars (one record entry, one covariance (a, b, c), one channel) with the same
+ * operations in the same order; tests/test_refracted_rows.py pins the row path to the
+ * per-cell path (material_brdf) in float32 and float64.
+ * Twin: brdfgen/reference/refracted_rows.py (same names, same argument order).
+ */
+#ifndef BRDFGEN_REFRACTED_ROWS_H
+#define BRDFGEN_REFRACTED_ROWS_H
+#include "brdfgen_real.h"
+#include "covariance.h"
+#include "fresnel.h"
+#include "layer_layout.h"
+#include "microfacet_interface.h"
+#include "model_options.h"
+#include "refracted.h"
+#include "table_rows.h"
+
+/* Cells evaluated together: the private per-cell arrays of one tile (about 20 arrays). */
+#define REFR_ROW_TILE 32
+
+/* wi and wo of cell j of a row in the surface frame: half_diff_cs_to_directions
+ * (table_param.h) written out per component, as table_rows.h row_add_lobe does. */
+BRDFGEN_INLINE void row_cell_directions(real cos_theta_h, real sin_theta_h, real cos_phi_h,
+                                        real sin_phi_h, real cos_theta_d, real sin_theta_d,
+                                        real cos_phi_d, real sin_phi_d, real *xi, real *yi,
+                                        real *zi, real *xo, real *yo, real *zo)
+{
+    real dx = sin_theta_d * cos_phi_d, dy = sin_theta_d * sin_phi_d;
+    real axi = cos_theta_h * dx + sin_theta_h * cos_theta_d;
+    real axo = -cos_theta_h * dx + sin_theta_h * cos_theta_d;
+    *zi = -sin_theta_h * dx + cos_theta_h * cos_theta_d;
+    *zo = sin_theta_h * dx + cos_theta_h * cos_theta_d;
+    *xi = cos_phi_h * axi - sin_phi_h * dy;
+    *yi = sin_phi_h * axi + cos_phi_h * dy;
+    *xo = cos_phi_h * axo + sin_phi_h * dy;
+    *yo = sin_phi_h * axo - cos_phi_h * dy;
+}
+
+/* One entry (slot, field) of refracted_record's records at cosine μ (clamped to [0, 1]):
+ * the direction cache's nodes either side mixed linearly. */
+BRDFGEN_INLINE real refracted_record_entry(__global const real *cache, int n_nodes, real mu,
+                                           int slot, int field)
+{
+    real t = clamp01(mu) * (real)(n_nodes - 1);
+    int j = (int)t;
+    j = j < n_nodes - 2 ? j : n_nodes - 2;
+    real w = t - (real)j;
+    __global const real *a = cache + j * (MAX_INTERFACES * REFR_RECORD) + slot * REFR_RECORD
+        + field;
+    real lo = a[0], hi = a[MAX_INTERFACES * REFR_RECORD];
+    return lo + (hi - lo) * w;
+}
+
+/* (cos φ, sin φ) of a direction's azimuth, (1, 0) on the normal: spread_covariance's. */
+BRDFGEN_INLINE void direction_azimuth_cs(real x, real y, real *cos_phi, real *sin_phi)
+{
+    real r2 = x * x + y * y;
+    int off = r2 > R(0.0);
+    real inv = off ? R(1.0) / vsqrt(off ? r2 : R(1.0)) : R(0.0);
+    *cos_phi = off ? x * inv : R(1.0);
+    *sin_phi = y * inv;
+}
+
+/* One crossing's term of spread_covariance added to (*a, *b, *c): f J Σ J with
+ * J = P(φ) diag(κ∥, κ⊥) P(φ)ᵀ at the azimuth (cos_phi, sin_phi), Σ = (s_a, s_b, s_c)
+ * the crossing's slope covariance, f = p_k q_j. */
+BRDFGEN_INLINE void spread_add_crossing(real f, real kpar, real kperp, real cos_phi,
+                                        real sin_phi, real s_a, real s_b, real s_c, real *a,
+                                        real *b, real *c)
+{
+    real cp = cos_phi, sp = sin_phi;
+    real j11 = kpar * cp * cp + kperp * sp * sp;
+    real j12 = (kpar - kperp) * cp * sp;
+    real j22 = kpar * sp * sp + kperp * cp * cp;
+    real m11 = j11 * (j11 * s_a + j12 * s_b) + j12 * (j11 * s_b + j12 * s_c);
+    real m12 = j11 * (j12 * s_a + j22 * s_b) + j12 * (j12 * s_b + j22 * s_c);
+    real m22 = j12 * (j12 * s_a + j22 * s_b) + j22 * (j12 * s_b + j22 * s_c);
+    *a += f * m11;
+    *b += f * m12;
+    *c += f * m22;
+}
+
+/* covariance.h cov_principal on scalars: hypot(x, y) as vsqrt(x² + y²) (the covariances
+ * here are roughness² and h-space variances, far from float32's over- and underflow),
+ * rsqrt as 1 / vsqrt, the branch as selects. */
+BRDFGEN_INLINE void cov_principal_abc(real a, real b, real c, real *lmax, real *lmin,
+                                      real *cos_psi, real *sin_psi)
+{
+    real m = R(0.5) * (a + c);
+    real det = vfmax(a * c - b * b, R(0.0));
+    real hd = R(0.5) * (a - c);
+    real l1 = m + vsqrt(hd * hd + b * b);
+    int pos = l1 > R(0.0);
+    real l2 = pos ? vfmin(det / (pos ? l1 : R(1.0)), m) : R(0.0);
+    real vx = a < c ? b : l1 - c;
+    real vy = a < c ? l1 - a : b;
+    real n2 = vx * vx + vy * vy;
+    int ok = n2 > R(0.0);
+    real inv = R(1.0) / vsqrt(ok ? n2 : R(1.0));
+    *lmax = l1;
+    *lmin = vfmax(l2, R(0.0));
+    *cos_psi = ok ? vx * inv : R(1.0);
+    *sin_psi = ok ? vy * inv : R(0.0);
+}
+
+/* covariance.h roughness_to_variance with vexp/vlog: h(α) = α^1.1 / (1 − α^1.1). */
+BRDFGEN_INLINE real roughness_to_variance_v(real alpha)
+{
+    real a = vfmin(vfmax(alpha, R(0.0)), H_ALPHA_MAX);
+    int pos = a > R(0.0);
+    real a11 = pos ? vexp(R(1.1) * vlog(pos ? a : R(1.0))) : R(0.0);
+    return a11 / (R(1.0) - a11);
+}
+
+/* covariance.h variance_to_roughness with vexp/vlog: (v / (1 + v))^(1/1.1). */
+BRDFGEN_INLINE real variance_to_roughness_v(real v)
+{
+    v = vfmax(v, R(0.0));
+    real x = v / (R(1.0) + v);
+    int pos = x > R(0.0);
+    return pos ? vexp(vlog(pos ? x : R(1.0)) / R(1.1)) : R(0.0);
+}
+
+/* refracted.h spread_to_h on scalars: h(√λ) along each principal axis of (a, b, c). */
+BRDFGEN_INLINE void spread_to_h_abc(real a, real b, real c, real *ha, real *hb, real *hc)
+{
+    real l1, l2, cs, sn;
+    cov_principal_abc(a, b, c, &l1, &l2, &cs, &sn);
+    real d1 = roughness_to_variance_v(vsqrt(l1)), d2 = roughness_to_variance_v(vsqrt(l2));
+    real c2 = cs * cs, s2 = sn * sn, x = cs * sn;
+    *ha = c2 * d1 + s2 * d2;
+    *hb = x * (d1 - d2);
+    *hc = s2 * d1 + c2 * d2;
+}
+
+/* refracted.h refract_into on scalars: (*xn, *yn, *zn) = w refracted into a medium of IOR
+ * n; returns 0 where n sin θ cannot be matched or z ≤ 0. */
+BRDFGEN_INLINE int refract_into_xyz(real x, real y, real z, real n, real *xn, real *yn,
+                                    real *zn)
+{
+    real z2 = ((n - R(1.0)) * (n + R(1.0)) + z * z) / (n * n);
+    *xn = x / n;
+    *yn = y / n;
+    *zn = vsqrt(vfmax(z2, R(0.0)));
+    return (z2 > R(0.0)) & (z > R(0.0));
+}
+
+/* microfacet_interface.h interface_fresnel_rgb_case on scalars: the RGB Fresnel at
+ * cos θ = c of relative IOR (eta, k) per channel, with its case given (a constant after
+ * inlining: no branch left in the loop). */
+BRDFGEN_INLINE void interface_fresnel_rgb_abc(real c, real eta_r, real eta_g, real eta_b,
+                                              real k_r, real k_g, real k_b, int fresnel_case,
+                                              real *f_r, real *f_g, real *f_b)
+{
+    if (fresnel_case == FRESNEL_CASE_CONDUCTOR) {
+        *f_r = fresnel_conductor(c, eta_r, k_r);
+        *f_g = fresnel_conductor(c, eta_g, k_g);
+        *f_b = fresnel_conductor(c, eta_b, k_b);
+    } else if (fresnel_case == FRESNEL_CASE_DIELECTRIC) {
+        real f = fresnel_dielectric(c, eta_r);
+        *f_r = f;
+        *f_g = f;
+        *f_b = f;
+    } else {
+        *f_r = fresnel_dielectric(c, eta_r);
+        *f_g = fresnel_dielectric(c, eta_g);
+        *f_b = fresnel_dielectric(c, eta_b);
+    }
+}
+
+/* One entry (field 0..5: b RGB, a RGB) of refracted_ms_weight's weights of slot k at
+ * cosine μ, linear in μ. */
+BRDFGEN_INLINE real refracted_ms_entry(__global const real *ms, real mu, int k, int field)
+{
+    real t = clamp01(mu) * (real)(REFR_MS_NODES - 1);
+    int j = (int)t;
+    j = j < REFR_MS_NODES - 2 ? j : REFR_MS_NODES - 2;
+    real w = t - (real)j;
+    __global const real *p = ms + (j * MAX_INTERFACES + k) * REFR_MS_RECORD + field;
+    real lo = p[0], hi = p[MAX_INTERFACES * REFR_MS_RECORD];
+    return lo + (hi - lo) * w;
+}
+
+/* atan2(y, x) in (−π, π] without the call in float32 (PoCL has no vector atan2): Cephes'
+ * atanf reduction to |t| ≤ tan(π/8) and its degree-9 odd polynomial (Moshier 1989,
+ * "Methods and Programs for Mathematical Functions", atanf.c; 1.2e-7 relative), then the
+ * quadrant; atan2(0, 0) = 0 as the builtin.  float64 keeps the builtin (its bakes are not
+ * the speed target; the polynomial would need twice the degree). */
+BRDFGEN_INLINE real row_atan2(real y, real x)
+{
+#if BRDFGEN_DOUBLE
+    return atan2(y, x);
+#else
+    real ax = vfabs(x), ay = vfabs(y);
+    real hi = vfmax(ax, ay), lo = vfmin(ax, ay);
+    real q = lo / (hi > R(0.0) ? hi : R(1.0));          /* in [0, 1] */
+    int big = q > R(0.41421356237309504880);            /* tan(π/8) */
+    real t = big ? (q - R(1.0)) / (q + R(1.0)) : q;
+    real z = t * t;
+    real p = (((R(8.05374449538e-2) * z - R(1.38776856032e-1)) * z + R(1.99777106478e-1))
+              * z - R(3.33329491539e-1)) * z * t + t;
+    real a = big ? p + R(0.78539816339744830962) : p;   /* atan(q), q = lo / hi */
+    a = ay > ax ? R(1.57079632679489661923) - a : a;
+    a = x < R(0.0) ? R(3.14159265358979323846) - a : a;
+    return y < R(0.0) ? -a : a;
+#endif
+}
+
+/* refracted.h refracted_cap for one channel (0..2) at direction (x, y, z): the cap table
+ * after the weight table, bilinear over u = sqrt(cos θ) and φ ∈ [0, π), periodic in φ. */
+BRDFGEN_INLINE real refracted_cap_channel(__global const real *ms, real x, real y, real z,
+                                          int channel)
+{
+    __global const real *cap = ms + REFR_MS_SIZE + channel;
+    real u = vsqrt(clamp01(z)) * (real)(REFR_CAP_MU - 1);
+    int i = (int)u;
+    i = i < REFR_CAP_MU - 2 ? i : REFR_CAP_MU - 2;
+    real wu = u - (real)i;
+    real phi = row_atan2(y, x);
+    real t = (phi < R(0.0) ? phi + R(3.14159265358979323846) : phi)
+        * (R(1.0) / R(3.14159265358979323846)) * (real)REFR_CAP_PHI;
+    int j = (int)t;
+    j = j < REFR_CAP_PHI - 1 ? j : REFR_CAP_PHI - 1;
+    real wp = t - (real)j;
+    int j1 = j + 1 < REFR_CAP_PHI ? j + 1 : 0;
+    real c00 = cap[3 * (i * REFR_CAP_PHI + j)], c01 = cap[3 * (i * REFR_CAP_PHI + j1)];
+    real c10 = cap[3 * ((i + 1) * REFR_CAP_PHI + j)];
+    real c11 = cap[3 * ((i + 1) * REFR_CAP_PHI + j1)];
+    real lo = c00 + (c01 - c00) * wp, hi = c10 + (c11 - c10) * wp;
+    return lo + (hi - lo) * wu;
+}
+
+/* The D G2 / (4 cos cos) of refracted_lobe_dg at refracted directions wi_k, wo_k (and
+ * their unit half vector h) for the principal roughness² l1, l2 (already scaled) and axis
+ * (cos ψ, sin ψ) of the lobe's h-space covariance, α clamped to [REFR_ALPHA_MIN,
+ * REFR_ALPHA_MAX]. */
+BRDFGEN_INLINE real refracted_lobe_dg_abc(real xi, real yi, real zi, real xo, real yo,
+                                          real zo, real hx, real hy, real hz, real l1,
+                                          real l2, real cos_psi, real sin_psi)
+{
+    real au = vfmin(vfmax(variance_to_roughness_v(l1), REFR_ALPHA_MIN), REFR_ALPHA_MAX);
+    real av = vfmin(vfmax(variance_to_roughness_v(l2), REFR_ALPHA_MIN), REFR_ALPHA_MAX);
+    return microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, au, av, cos_psi,
+                                        sin_psi);
+}
+
+/* Interface k's lobes (refracted_deeper_brdf's term k) added to the m cells of a tile
+ * (m ≤ REFR_ROW_TILE): directions (xi.., xo..) and their azimuths (ci, si / co, so), the
+ * spreads (sai, sbi, sci / sao, sbo, sco) along them as roughness² covariances; n the
+ * medium's IOR, (own_a, own_b, own_c) the interface's own h-space covariance, eta/k its
+ * IOR relative to the medium above, fresnel_case its case; trapped: OPT_TRAPPED set. */
+BRDFGEN_INLINE void refracted_row_interface(
+    __global const real *cache, int n_nodes, __global const real *ms, int k, real n,
+    real own_a, real own_b, real own_c, real eta_r, real eta_g, real eta_b, real k_r,
+    real k_g, real k_b, int fresnel_case, int trapped, int m, const real *xi,
+    const real *yi, const real *zi, const real *xo, const real *yo, const real *zo,
+    const real *sai, const real *sbi, const real *sci, const real *sao, const real *sbo,
+    const real *sco, real *f_r, real *f_g, real *f_b)
+{
+    real inv_n2 = R(1.0) / (n * n);
+    for (int j = 0; j < m; ++j) {
+        real hia, hib, hic, hoa, hob, hoc;
+        spread_to_h_abc(sai[j], sbi[j], sci[j], &hia, &hib, &hic);
+        spread_to_h_abc(sao[j], sbo[j], sco[j], &hoa, &hob, &hoc);
+        real ca = own_a + hia + hoa, cb = own_b + hib + hob, cc = own_c + hic + hoc;
+        real xik, yik, zik, xok, yok, zok;
+        int ok = refract_into_xyz(xi[j], yi[j], zi[j], n, &xik, &yik, &zik);
+        ok = refract_into_xyz(xo[j], yo[j], zo[j], n, &xok, &yok, &zok) & ok;
+        /* frame.h half_vector: (wi + wo) / |wi + wo|, 0 for opposite directions */
+        real hx = xik + xok, hy = yik + yok, hz = zik + zok;
+        real hn2 = hx * hx + hy * hy + hz * hz;
+        real hinv = hn2 > R(0.0) ? R(1.0) / vsqrt(hn2 > R(0.0) ? hn2 : R(1.0)) : R(0.0);
+        hx *= hinv;
+        hy *= hinv;
+        hz *= hinv;
+        real fr, fg, fb;
+        interface_fresnel_rgb_abc(xik * hx + yik * hy + zik * hz, eta_r, eta_g, eta_b, k_r,
+                                  k_g, k_b, fresnel_case, &fr, &fg, &fb);
+        real l1, l2, cs, sn;
+        cov_principal_abc(ca, cb, cc, &l1, &l2, &cs, &sn);
+        real dg1 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, l1, l2, cs,
+                                         sn);
+        /* 2Σ has Σ's axes and twice its eigenvalues (exact in binary floating point) */
+        real dg2 = trapped ? refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz,
+                                                   R(2.0) * l1, R(2.0) * l2, cs, sn)
+                           : R(0.0);
+        real mi = zi[j], mo = zo[j];
+        real t_r = refracted_record_entry(cache, n_nodes, mi, k, REFR_T)
+            * refracted_record_entry(cache, n_nodes, mo, k, REFR_T) * inv_n2;
+        real t_g = refracted_record_entry(cache, n_nodes, mi, k, REFR_T + 1)
+            * refracted_record_entry(cache, n_nodes, mo, k, REFR_T + 1) * inv_n2;
+        real t_b = refracted_record_entry(cache, n_nodes, mi, k, REFR_T + 2)
+            * refracted_record_entry(cache, n_nodes, mo, k, REFR_T + 2) * inv_n2;
+        real w1_r = refracted_ms_entry(ms, mi, k, 0) * refracted_ms_entry(ms, mo, k, 0);
+        real w1_g = refracted_ms_entry(ms, mi, k, 1) * refracted_ms_entry(ms, mo, k, 1);
+        real w1_b = refracted_ms_entry(ms, mi, k, 2) * refracted_ms_entry(ms, mo, k, 2);
+        real w2_r = refracted_ms_entry(ms, mi, k, 3) * refracted_ms_entry(ms, mo, k, 3);
+        real w2_g = refracted_ms_entry(ms, mi, k, 4) * refracted_ms_entry(ms, mo, k, 4);
+        real w2_b = refracted_ms_entry(ms, mi, k, 5) * refracted_ms_entry(ms, mo, k, 5);
+        real l_r = w1_r * t_r * fr * dg1 + w2_r * t_r * fr * dg2;
+        real l_g = w1_g * t_g * fg * dg1 + w2_g * t_g * fg * dg2;
+        real l_b = w1_b * t_b * fb * dg1 + w2_b * t_b * fb * dg2;
+        f_r[j] += ok ? l_r : R(0.0);
+        f_g[j] += ok ? l_g : R(0.0);
+        f_b[j] += ok ? l_b : R(0.0);
+    }
+}
+
+/* refracted.h refracted_deeper_brdf over a row, added to its n cells: for every tile of
+ * REFR_ROW_TILE cells the directions, then per interface k ≥ 1 the spreads (the crossings
+ * j < k one loop over the tile each) and the lobes (refracted_row_interface), then the cap
+ * min(c(wi), c(wo)).  Row angles and cos_pd / sin_pd as table_rows.h row_add_lobe. */
+inline void refracted_row_add_deeper(__global const real *layers, int n_layers,
+                                     __global const real *cache, int n_nodes,
+                                     __global const real *ms, int options,
+                                     real cos_theta_h, real sin_theta_h, real cos_phi_h,
+                                     real sin_phi_h, real cos_theta_d, real sin_theta_d,
+                                     __global const real *restrict cos_pd,
+                                     __global const real *restrict sin_pd, uint n,
+                                     __global real *restrict f_r, __global real *restrict f_g,
+                                     __global real *restrict f_b)
+{
+    int n_if = 0;
+    for (int l = 0; l < n_layers; ++l)
+        n_if += (int)layers[l * LAYER_STRIDE + LAYER_KIND] != LAYER_KIND_MEDIUM;
+    if (n_if < 2) return;
+    int trapped = (options & OPT_TRAPPED) != 0;
+    real xi[REFR_ROW_TILE], yi[REFR_ROW_TILE], zi[REFR_ROW_TILE];
+    real xo[REFR_ROW_TILE], yo[REFR_ROW_TILE], zo[REFR_ROW_TILE];
+    real ci[REFR_ROW_TILE], si[REFR_ROW_TILE], co[REFR_ROW_TILE], so[REFR_ROW_TILE];
+    real sai[REFR_ROW_TILE], sbi[REFR_ROW_TILE], sci[REFR_ROW_TILE];
+    real sao[REFR_ROW_TILE], sbo[REFR_ROW_TILE], sco[REFR_ROW_TILE];
+    real dr[REFR_ROW_TILE], dg[REFR_ROW_TILE], db[REFR_ROW_TILE];
+    for (uint t0 = 0; t0 < n; t0 += REFR_ROW_TILE) {
+        int m = n - t0 < REFR_ROW_TILE ? (int)(n - t0) : REFR_ROW_TILE;
+        for (int j = 0; j < m; ++j) {
+            row_cell_directions(cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d,
+                                sin_theta_d, cos_pd[t0 + j], sin_pd[t0 + j], &xi[j], &yi[j],
+                                &zi[j], &xo[j], &yo[j], &zo[j]);
+            direction_azimuth_cs(xi[j], yi[j], &ci[j], &si[j]);
+            direction_azimuth_cs(xo[j], yo[j], &co[j], &so[j]);
+            dr[j] = R(0.0);
+            dg[j] = R(0.0);
+            db[j] = R(0.0);
+        }
+        for (int k = 1; k < n_if; ++k) {
+            for (int j = 0; j < m; ++j) {
+                sai[j] = sci[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_ISO);
+                sao[j] = sco[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_ISO);
+                sbi[j] = sbo[j] = R(0.0);
+            }
+            for (int c = 0; c < k; ++c) {
+                __global const real *lc = layers + interface_row(layers, n_layers, c)
+                    * LAYER_STRIDE;
+                real ax = lc[LAYER_ALPHA_X], ay = lc[LAYER_ALPHA_Y];
+                real3 s = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
+                                           lc[LAYER_SIN_PHI]);
+                real s_a = s.x, s_b = s.y, s_c = s.z;
+                for (int j = 0; j < m; ++j) {
+                    real fi = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_P)
+                        * refracted_record_entry(cache, n_nodes, zi[j], c, REFR_Q);
+                    real fo = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_P)
+                        * refracted_record_entry(cache, n_nodes, zo[j], c, REFR_Q);
+                    spread_add_crossing(fi,
+                                        refracted_record_entry(cache, n_nodes, zi[j], c,
+                                                               REFR_KPAR),
+                                        refracted_record_entry(cache, n_nodes, zi[j], c,
+                                                               REFR_KPERP),
+                                        ci[j], si[j], s_a, s_b, s_c, &sai[j], &sbi[j],
+                                        &sci[j]);
+                    spread_add_crossing(fo,
+                                        refracted_record_entry(cache, n_nodes, zo[j], c,
+                                                               REFR_KPAR),
+                                        refracted_record_entry(cache, n_nodes, zo[j], c,
+                                                               REFR_KPERP),
+                                        co[j], so[j], s_a, s_b, s_c, &sao[j], &sbo[j],
+                                        &sco[j]);
+                }
+            }
+            __global const real *l = layers + interface_row(layers, n_layers, k) * LAYER_STRIDE;
+            real n = medium_ior_above(layers, n_layers, k);
+            real3 own = cov_rotated_diag(roughness_to_variance(l[LAYER_ALPHA_X]),
+                                         roughness_to_variance(l[LAYER_ALPHA_Y]),
+                                         l[LAYER_COS_PHI], l[LAYER_SIN_PHI]);
+            real inv = R(1.0) / n;
+            real3 eta = layer_eta(l) * inv, kk = layer_k(l) * inv;
+            int fc = fresnel_case(eta, kk);
+            /* the case as a constant in each call: the loop over cells keeps no branch */
+            if (fc == FRESNEL_CASE_CONDUCTOR)
+                refracted_row_interface(cache, n_nodes, ms, k, n, own.x, own.y, own.z, eta.x,
+                                        eta.y, eta.z, kk.x, kk.y, kk.z,
+                                        FRESNEL_CASE_CONDUCTOR, trapped, m, xi, yi, zi, xo,
+                                        yo, zo, sai, sbi, sci, sao, sbo, sco, dr, dg, db);
+            else if (fc == FRESNEL_CASE_DIELECTRIC)
+                refracted_row_interface(cache, n_nodes, ms, k, n, own.x, own.y, own.z, eta.x,
+                                        eta.y, eta.z, kk.x, kk.y, kk.z,
+                                        FRESNEL_CASE_DIELECTRIC, trapped, m, xi, yi, zi, xo,
+                                        yo, zo, sai, sbi, sci, sao, sbo, sco, dr, dg, db);
+            else
+                refracted_row_interface(cache, n_nodes, ms, k, n, own.x, own.y, own.z, eta.x,
+                                        eta.y, eta.z, kk.x, kk.y, kk.z,
+                                        FRESNEL_CASE_DIELECTRIC_RGB, trapped, m, xi, yi, zi,
+                                        xo, yo, zo, sai, sbi, sci, sao, sbo, sco, dr, dg, db);
+        }
+        for (int j = 0; j < m; ++j) {
+            real cr = vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 0),
+                            refracted_cap_channel(ms, xo[j], yo[j], zo[j], 0));
+            real cg = vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 1),
+                            refracted_cap_channel(ms, xo[j], yo[j], zo[j], 1));
+            real cb = vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 2),
+                            refracted_cap_channel(ms, xo[j], yo[j], zo[j], 2));
+            f_r[t0 + j] += dr[j] * cr;
+            f_g[t0 + j] += dg[j] * cg;
+            f_b[t0 + j] += db[j] * cb;
+        }
+    }
+}
+
+#endif

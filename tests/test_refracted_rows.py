@@ -1,0 +1,171 @@
+"""kernels/refracted_rows.h (the refracted lobes over a Rusinkiewicz row, vectorised along
+it) against its twin brdfgen/reference/refracted_rows.py, the twin against the per-cell
+twin (refracted.refracted_brdf), and the row kernel against the per-cell kernel
+(bake_table / material_brdf) over whole tables."""
+
+import math
+
+import numpy as np
+import pytest
+
+from brdfgen import Material
+from brdfgen.cl.device_call import call_device
+from brdfgen.lut import model_luts
+from brdfgen.options import ModelOptions
+from brdfgen.reference import refracted_rows as rr
+from brdfgen.reference import table_rows as tr
+from brdfgen.reference.covariance import cov_principal
+from brdfgen.reference.layer_layout import layer_eta, layer_k
+from brdfgen.reference.microfacet_interface import interface_fresnel_rgb
+from brdfgen.reference.refracted import refracted_brdf
+from brdfgen.reference.table_param import half_diff_cs_to_directions, table_value
+from brdfgen.refracted import refracted_tables
+from brdfgen.tables import table_spec
+from brdfgen.tables.kernel import TableKernel, table_evaluation
+
+THREE = Material.from_toml("examples/scene.toml", "double_coated_brushed_gold")
+COATED = Material.from_dict({"layers": [
+    {"type": "dielectric", "ior": 1.5, "alpha": [0.08, 0.03], "rotation_deg": -20},
+    {"type": "medium", "thickness": 0.4, "sigma_a": [0.3, 0.6, 1.2]},
+    {"type": "dielectric", "ior": 1.8, "alpha": 0.15},
+    {"type": "conductor", "ior": "Cu", "alpha": [0.4, 0.1], "rotation_deg": 50}]}, "coated")
+ISO_COATED = Material.from_dict({"layers": [
+    {"type": "dielectric", "ior": 1.45, "alpha": 0.05},
+    {"type": "dielectric", "ior": 1.7, "alpha": 0.3}]}, "iso_coated_glass")
+NOTRAP = ModelOptions(trapped="none")
+
+
+def _tables(material, options):
+    cache, ms = refracted_tables(material, options, model_luts(options, material))
+    return cache, cache.shape[0], ms
+
+
+def test01_row_atan2_kernel_is_atan2(runtime, precision, rng):
+    """The float32 polynomial atan2 within 2.5e-7 rad of atan2 on every quadrant, axes and
+    the origin included; float64 is the builtin."""
+    x, y = rng.normal(size=(2, 20000))
+    x[:8], y[:8] = [0, 0, 1, -1, 0, 0, 1e-30, -1], [0, 1, 0, 0, -1, 1e-30, 0, -1e-30]
+    out = call_device(runtime, ["refracted_rows.h"], "a = row_atan2(y, x);", dict(x=x, y=y),
+                      {"a": "real"}, precision)
+    tol = 2.5e-7 if precision == "float32" else 1e-15
+    want = rr.row_atan2(np.asarray(y, np.dtype(precision)), np.asarray(x, np.dtype(precision)))
+    assert np.max(np.abs(out["a"] - want)) <= tol * math.pi
+
+
+def test02_scalar_covariance_helpers_match_twins(runtime, precision, rng):
+    """cov_principal_abc and spread_to_h_abc (vsqrt, selects) against the twins and against
+    refracted.h's spread_to_h in the same precision, from isotropic to elongated
+    covariances (roughness² up to 0.5: h(α) grows without bound as α → 1, where float32
+    rounding of λ is amplified alike in both kernels)."""
+    l1, l2 = rng.uniform(1e-6, 0.5, (2, 5000))
+    l2[:100] = l1[:100]
+    psi = rng.uniform(0, math.pi, 5000)
+    a = np.cos(psi) ** 2 * l1 + np.sin(psi) ** 2 * l2
+    b = np.cos(psi) * np.sin(psi) * (l1 - l2)
+    c = np.sin(psi) ** 2 * l1 + np.cos(psi) ** 2 * l2
+    out = call_device(runtime, ["refracted_rows.h"],
+                      "cov_principal_abc(a, b, c, &p, &q, &cs, &sn);"
+                      "spread_to_h_abc(a, b, c, &ha, &hb, &hc);"
+                      "h = spread_to_h((real3)(a, b, c));",
+                      dict(a=a, b=b, c=c),
+                      {**{k: "real" for k in ("p", "q", "cs", "sn", "ha", "hb", "hc")},
+                       "h": "real3"}, precision)
+    p, q, cs, sn = cov_principal(np.stack([a, b, c], -1))
+    tol = 2e-5 if precision == "float32" else 1e-12
+    np.testing.assert_allclose(out["p"], p, rtol=tol, atol=tol * 1e-3)
+    np.testing.assert_allclose(out["q"], q, rtol=tol, atol=tol * 1e-3)
+    elongated = l1 > 1.01 * l2 + 1e-3
+    np.testing.assert_allclose(np.abs(out["cs"] * cs + out["sn"] * sn)[elongated], 1.0,
+                               atol=tol * 10)
+    want = rr.spread_to_h_abc(a, b, c)
+    trace = want[0] + want[2]              # the off-diagonal's error scales with the whole
+    for i, (got, w) in enumerate(zip((out["ha"], out["hb"], out["hc"]), want)):
+        assert np.all(np.abs(got - w) <= 5 * tol * trace), i
+        assert np.all(np.abs(got - out["h"][:, i]) <= tol * trace), i
+
+
+@pytest.mark.parametrize("options", [ModelOptions(), NOTRAP], ids=["defaults", "notrap"])
+@pytest.mark.parametrize("material", [THREE, COATED, ISO_COATED], ids=lambda m: m.name)
+def test03_twin_row_is_the_per_cell_model(material, options, rng):
+    """The row restatement (top lobe per row, the deeper lobes per cell on scalars) gives
+    what the per-cell twin refracted_brdf gives at the row's direction pairs."""
+    cache, n_nodes, ms = _tables(material, options)
+    p = material.pack()
+    n = 40
+    pd = (np.arange(n) + 0.5) / n * 2 * math.pi
+    cos_pd, sin_pd = np.cos(pd), np.sin(pd)
+    for _ in range(10):
+        th, td = rng.uniform(0, math.pi / 2, 2)
+        ph = rng.uniform(0, 2 * math.pi)
+        ct, st, cp, sp, cd, sd = (math.cos(th), math.sin(th), math.cos(ph), math.sin(ph),
+                                  math.cos(td), math.sin(td))
+        wi, wo = half_diff_cs_to_directions(ct, st, cp, sp, cd, sd, cos_pd, sin_pd)
+        want = table_value(refracted_brdf(wi, wo, p, len(p), cache, n_nodes, ms,
+                                          options.bits()), wi, wo).T
+        top = interface_fresnel_rgb(cd, layer_eta(p[0]), layer_k(p[0]))
+        f = tr.row_add_lobe(top, p[0, 7], p[0, 8], p[0, 9], p[0, 10], ct, st, cp, sp, cd, sd,
+                            cos_pd, sin_pd, tr.row_clear(n))
+        f = np.stack(rr.refracted_row_add_deeper(p, len(p), cache, n_nodes, ms, options.bits(),
+                                                 ct, st, cp, sp, cd, sd, cos_pd, sin_pd, n,
+                                                 *f))
+        got = tr.row_finish(ct, st, cd, sd, cos_pd, f)
+        np.testing.assert_array_equal(got < 0, want < 0)
+        np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-13)
+
+
+def _bake(runtime, material, spec, options, precision, evaluation):
+    import pyopencl as cl
+    from brdfgen.tables.bake import enqueue_chunk
+    tk = TableKernel(runtime, material, spec, options, precision, lobe_cache_nodes=4096,
+                     evaluation=evaluation)
+    dtype = np.dtype(precision)
+    got = np.empty((spec.n_cells, 3))
+    step = 3 * int(spec.logical_sizes()[3]) + 5      # chunks that start and end mid-row
+    for start in range(0, spec.n_cells, step):
+        n = min(step, spec.n_cells - start)
+        dev = [cl.Buffer(runtime.context, cl.mem_flags.WRITE_ONLY,
+                         tk.capacity(n) * dtype.itemsize) for _ in range(3)]
+        host = [np.empty(n, dtype) for _ in range(3)]
+        cl.wait_for_events(enqueue_chunk(tk, start, n, dev, host, dtype))
+        got[start:start + n] = np.stack(host, -1)
+    return tk.evaluation, got
+
+
+@pytest.mark.parametrize("options", [ModelOptions(), NOTRAP], ids=["defaults", "notrap"])
+@pytest.mark.parametrize("material", [THREE, COATED, ISO_COATED], ids=lambda m: m.name)
+def test04_row_kernel_is_the_per_cell_kernel(runtime, precision, material, options):
+    """bake_table_refracted_rows over whole tables (isotropic and anisotropic, more cells
+    per row than one tile, chunks that end mid-row) against bake_table's per-cell
+    material_brdf: float64 to 1e-11 relative; float32 no further from the float64 per-cell
+    table than the float32 per-cell table is, within a factor 2 (measured on the
+    three-interface stack: 8e-5 relative at the sharpest specular cells, both paths)."""
+    res = (6, 7, 41) if material.is_isotropic else (6, 5, 4, 41)
+    spec = table_spec(material, res, options=options, verify=False)
+    assert table_evaluation(material, spec, options, 4096) == "rows"
+    ev, rows = _bake(runtime, material, spec, options, precision, "auto")
+    assert ev == "rows"
+    _, cells = _bake(runtime, material, spec, options, precision, "cells")
+    np.testing.assert_array_equal(rows < 0, cells < 0)
+    ok = cells >= 0
+    assert np.any(rows[ok] > 0)
+    if precision == "float64":
+        np.testing.assert_allclose(rows[ok], cells[ok], rtol=1e-11, atol=1e-13 * cells.max())
+        return
+    _, ref = _bake(runtime, material, spec, options, "float64", "cells")
+    big = ok & (ref > 1e-6 * ref.max())
+    err_rows = np.max(np.abs(rows - ref)[big] / ref[big])
+    err_cells = np.max(np.abs(cells - ref)[big] / ref[big])
+    assert err_rows <= 2 * err_cells + 1e-6, (err_rows, err_cells)
+
+
+def test05_routing(runtime):
+    """The defaults' Rusinkiewicz tables take the refracted row kernel; spherical tables
+    and lobe_cache_nodes = 0 keep the per-cell path."""
+    o = ModelOptions()
+    rus = table_spec(THREE, (4, 4, 4, 8), options=o, verify=False)
+    sph = table_spec(THREE, (4, 4, 4, 8), options=o, verify=False, parameterization="spherical")
+    assert table_evaluation(THREE, rus, o, 4096) == "rows"
+    assert table_evaluation(THREE, rus, o, 0) == "cells"
+    assert table_evaluation(THREE, sph, o, 4096) == "cells"
+    tk = TableKernel(runtime, THREE, rus, o, "float32", lobe_cache_nodes=4096)
+    assert tk.kernel.function_name == "bake_table_refracted_rows"
