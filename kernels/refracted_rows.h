@@ -30,8 +30,13 @@
 #include "refracted.h"
 #include "table_rows.h"
 
-/* Cells evaluated together: the private per-cell arrays of one tile (about 20 arrays). */
+/* Cells evaluated together: the private per-cell arrays of one tile (about 20 arrays).  A
+ * tile's cells are padded to a multiple of REFR_ROW_LANES (the widest vector of reals
+ * PoCL uses here, 8 floats in a 256-bit register) by repeating its last cell: a row of 90
+ * cells otherwise leaves two cells per row to the scalar remainder loop of every loop
+ * over cells (measured: 18 % of the time). */
 #define REFR_ROW_TILE 32
+#define REFR_ROW_LANES 8
 
 /* wi and wo of cell j of a row in the surface frame: half_diff_cs_to_directions
  * (table_param.h) written out per component, as table_rows.h row_add_lobe does. */
@@ -348,10 +353,12 @@ inline void refracted_row_add_deeper(__global const real *layers, int n_layers,
     real dr[REFR_ROW_TILE], dg[REFR_ROW_TILE], db[REFR_ROW_TILE];
     for (uint t0 = 0; t0 < n; t0 += REFR_ROW_TILE) {
         int m = n - t0 < REFR_ROW_TILE ? (int)(n - t0) : REFR_ROW_TILE;
-        for (int j = 0; j < m; ++j) {
+        int mp = (m + REFR_ROW_LANES - 1) / REFR_ROW_LANES * REFR_ROW_LANES;
+        for (int j = 0; j < mp; ++j) {
+            uint c = t0 + (j < m ? j : m - 1);
             row_cell_directions(cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d,
-                                sin_theta_d, cos_pd[t0 + j], sin_pd[t0 + j], &xi[j], &yi[j],
-                                &zi[j], &xo[j], &yo[j], &zo[j]);
+                                sin_theta_d, cos_pd[c], sin_pd[c], &xi[j], &yi[j], &zi[j],
+                                &xo[j], &yo[j], &zo[j]);
             direction_azimuth_cs(xi[j], yi[j], &ci[j], &si[j]);
             direction_azimuth_cs(xo[j], yo[j], &co[j], &so[j]);
             dr[j] = R(0.0);
@@ -359,7 +366,7 @@ inline void refracted_row_add_deeper(__global const real *layers, int n_layers,
             db[j] = R(0.0);
         }
         for (int k = 1; k < n_if; ++k) {
-            for (int j = 0; j < m; ++j) {
+            for (int j = 0; j < mp; ++j) {
                 sai[j] = sci[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_ISO);
                 sao[j] = sco[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_ISO);
                 sbi[j] = sbo[j] = R(0.0);
@@ -371,7 +378,7 @@ inline void refracted_row_add_deeper(__global const real *layers, int n_layers,
                 real3 s = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
                                            lc[LAYER_SIN_PHI]);
                 real s_a = s.x, s_b = s.y, s_c = s.z;
-                for (int j = 0; j < m; ++j) {
+                for (int j = 0; j < mp; ++j) {
                     real fi = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_P)
                         * refracted_record_entry(cache, n_nodes, zi[j], c, REFR_Q);
                     real fo = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_P)
@@ -404,29 +411,31 @@ inline void refracted_row_add_deeper(__global const real *layers, int n_layers,
             if (fc == FRESNEL_CASE_CONDUCTOR)
                 refracted_row_interface(cache, n_nodes, ms, k, n, own.x, own.y, own.z, eta.x,
                                         eta.y, eta.z, kk.x, kk.y, kk.z,
-                                        FRESNEL_CASE_CONDUCTOR, trapped, m, xi, yi, zi, xo,
+                                        FRESNEL_CASE_CONDUCTOR, trapped, mp, xi, yi, zi, xo,
                                         yo, zo, sai, sbi, sci, sao, sbo, sco, dr, dg, db);
             else if (fc == FRESNEL_CASE_DIELECTRIC)
                 refracted_row_interface(cache, n_nodes, ms, k, n, own.x, own.y, own.z, eta.x,
                                         eta.y, eta.z, kk.x, kk.y, kk.z,
-                                        FRESNEL_CASE_DIELECTRIC, trapped, m, xi, yi, zi, xo,
+                                        FRESNEL_CASE_DIELECTRIC, trapped, mp, xi, yi, zi, xo,
                                         yo, zo, sai, sbi, sci, sao, sbo, sco, dr, dg, db);
             else
                 refracted_row_interface(cache, n_nodes, ms, k, n, own.x, own.y, own.z, eta.x,
                                         eta.y, eta.z, kk.x, kk.y, kk.z,
-                                        FRESNEL_CASE_DIELECTRIC_RGB, trapped, m, xi, yi, zi,
+                                        FRESNEL_CASE_DIELECTRIC_RGB, trapped, mp, xi, yi, zi,
                                         xo, yo, zo, sai, sbi, sci, sao, sbo, sco, dr, dg, db);
         }
+        for (int j = 0; j < mp; ++j) {
+            dr[j] *= vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 0),
+                           refracted_cap_channel(ms, xo[j], yo[j], zo[j], 0));
+            dg[j] *= vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 1),
+                           refracted_cap_channel(ms, xo[j], yo[j], zo[j], 1));
+            db[j] *= vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 2),
+                           refracted_cap_channel(ms, xo[j], yo[j], zo[j], 2));
+        }
         for (int j = 0; j < m; ++j) {
-            real cr = vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 0),
-                            refracted_cap_channel(ms, xo[j], yo[j], zo[j], 0));
-            real cg = vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 1),
-                            refracted_cap_channel(ms, xo[j], yo[j], zo[j], 1));
-            real cb = vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 2),
-                            refracted_cap_channel(ms, xo[j], yo[j], zo[j], 2));
-            f_r[t0 + j] += dr[j] * cr;
-            f_g[t0 + j] += dg[j] * cg;
-            f_b[t0 + j] += db[j] * cb;
+            f_r[t0 + j] += dr[j];
+            f_g[t0 + j] += dg[j];
+            f_b[t0 + j] += db[j];
         }
     }
 }

@@ -21,7 +21,7 @@ from .refracted import REFR_ALPHA_MAX, REFR_ALPHA_MIN, REFR_CAP_MU, REFR_CAP_PHI
     REFR_RECORD, REFR_T, interface_row, medium_ior_above, refracted_interfaces
 
 _DEFINES = header_defines("refracted_rows.h")
-REFR_ROW_TILE = _DEFINES["REFR_ROW_TILE"]
+REFR_ROW_TILE, REFR_ROW_LANES = _DEFINES["REFR_ROW_TILE"], _DEFINES["REFR_ROW_LANES"]
 
 
 def row_cell_directions(cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d,

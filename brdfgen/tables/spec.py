@@ -96,10 +96,10 @@ MAX_AXIS_SAMPLES = 1 << 16
 #: "refracted": the refracted lobes' per-cell evaluation (issue 13; 16.4e6 cells of the
 #: three-interface table end to end in 30.4 s, docs/accuracy.md "The bake-time trade");
 #: "refracted_rows": their row evaluation (kernels/refracted_rows.h; the standard table of
-#: the three-interface stack end to end in 69.8 s, the same section, less the write time).
+#: the three-interface stack end to end in 53.8 s, the same section, less the write time).
 TABLE_RATES = {"seconds_per_cell_interface": {"rows": 5.5e-10, "cells": 1.5e-8,
                                               "recursion": 2.8e-7, "refracted": 6.1e-7,
-                                              "refracted_rows": 7.7e-8},
+                                              "refracted_rows": 5.7e-8},
                "write_bytes_per_second": 3.5e8, "fixed_seconds": 0.02, "float64_factor": 1.2}
 #: MERL's fixed layout (θh, θd, φd) (docs/formats.md, MERL).
 MERL_RESOLUTION = (90, 90, 180)
