@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from brdfgen import Material, ModelOptions
+from brdfgen.options import PAPER_DEFAULTS
 from brdfgen.lut.bake import bake_spec, resolve
 from brdfgen.lut.catalog import LUTS
 from brdfgen.lut.spec import LUT_RATES
@@ -68,8 +69,11 @@ def tables(out_dir: Path, repeat: int) -> list:
     cell and interface (slope) and the fixed cost (intercept); the larger one baked into
     out_dir is compared with the estimate."""
     rows = []
-    view = ModelOptions.coerce({"cosine": "view"})
-    cases = [("rows", THREE, None, (16, 32, 16, 32), (48, 96, 48, 96), None),
+    view = ModelOptions.coerce({"lobes": "statistical", "s_mode": "angular", "cosine": "view"})
+    # the statistical row kernel is PAPER_DEFAULTS' path; the defaults (refracted lobes)
+    # have their own row kernel (kernels/refracted_rows.h)
+    cases = [("rows", THREE, PAPER_DEFAULTS, (16, 32, 16, 32), (48, 96, 48, 96), None),
+             ("refracted_rows", THREE, None, (8, 16, 8, 16), (24, 48, 24, 48), None),
              ("cells", THREE, view, (8, 16, 8, 16), (24, 48, 24, 48), None),
              ("recursion", THREE, view, (4, 8, 4, 8), (8, 16, 8, 16), 0)]
     shm = Path(tempfile.mkdtemp(prefix="brdfgen-cal-", dir="/dev/shm"))
