@@ -13,10 +13,13 @@
  * docs/performance.md).  The loops over interfaces and over the crossings above one sit
  * outside the loops over cells.
  *
- * Every function here is the per-cell function of refracted.h it names, restated on
- * scalars (one record entry, one covariance (a, b, c), one channel) with the same
- * operations in the same order; tests/test_refracted_rows.py pins the row path to the
- * per-cell path (material_brdf) in float32 and float64.
+ * Every function here is the per-cell function of refracted.h (or covariance.h,
+ * microfacet_interface.h) it names, restated on scalars (one record entry, one covariance
+ * (a, b, c), one channel) with the same operations up to rounding: hypot as the vsqrt of
+ * the sum of squares, rsqrt as 1 / vsqrt, the lobe's half vector formed before the turn
+ * into its frame (microfacet_reflection_dg_xyz), a polynomial atan2 in float32.  A change
+ * to the per-cell math must be made here too: tests/test_refracted_rows.py pins the row
+ * path to the per-cell path (material_brdf) in float32 and float64 and fails otherwise.
  * Twin: brdfgen/reference/refracted_rows.py (same names, same argument order).
  */
 #ifndef BRDFGEN_REFRACTED_ROWS_H

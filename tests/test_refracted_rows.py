@@ -52,6 +52,26 @@ def test01_row_atan2_kernel_is_atan2(runtime, precision, rng):
     assert np.max(np.abs(out["a"] - want)) <= tol * math.pi
 
 
+def test01b_vexp_vlog_are_exp_and_log(runtime, precision, rng):
+    """brdfgen_real.h's vexp / vlog (Cephes' expf / logf in float32, the builtins in float64)
+    within 3e-7 relative of exp and log over the arguments the row kernel gives them:
+    logs of normal numbers in (0, 1], exps of (−87.3, 0]; in float32 vexp is 0 below −87.34
+    (where expf is subnormal)."""
+    x = np.concatenate([10.0 ** rng.uniform(-37, 0, 20000), [1.0, 0.5, 0.70710677]])
+    t = np.concatenate([rng.uniform(-87.3, 0, 20000), [0.0, -1e-8, -100.0]])
+    out = call_device(runtime, ["refracted_rows.h"], "l = vlog(x); e = vexp(t);",
+                      dict(x=x, t=t), {"l": "real", "e": "real"}, precision)
+    dt = np.dtype(precision)
+    x, t = x.astype(dt).astype(np.float64), t.astype(dt).astype(np.float64)
+    tol = 3e-7 if precision == "float32" else 1e-15
+    want_l = np.log(x)
+    assert np.all(np.abs(out["l"] - want_l) <= tol * np.maximum(np.abs(want_l), 1.0))
+    want_e = np.exp(t)
+    if precision == "float32":
+        assert out["e"][-1] == 0.0
+    assert np.all(np.abs(out["e"] - want_e)[:-1] <= tol * want_e[:-1])
+
+
 def test02_scalar_covariance_helpers_match_twins(runtime, precision, rng):
     """cov_principal_abc and spread_to_h_abc (vsqrt, selects) against the twins and against
     refracted.h's spread_to_h in the same precision, from isotropic to elongated
