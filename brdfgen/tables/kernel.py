@@ -16,8 +16,8 @@ Two evaluations:
 - ``"cells"`` (``bake_table``): every cell on its own through ``material_brdf``, the lobes
   from the lobe cache (layered.h; ``lobe_cache_nodes`` nodes, 0 = the exact recursion per
   cell) or the refracted lobes' tables.  Everything else: view-driven statistical
-  options, spherical tables (the refracted lobes too: only the standard Rusinkiewicz table
-  has the row path).
+  options, spherical tables (for the refracted lobes too: only Rusinkiewicz tables have
+  rows), and ``lobe_cache_nodes = 0``.
 
 A row evaluation computes whole rows: a chunk [start, start + n) that does not start or
 end on a row boundary is computed from the rows that cover it, and ``enqueue`` returns
