@@ -613,11 +613,12 @@ def run_accuracy(cfg: AccuracyConfig, output, log=print) -> dict:
     if models is not None:
         out["models"] = models
     out["wall_seconds"] = time.perf_counter() - t_start
+    # the results first: a report that fails to draw loses no measurement
+    (output / "results.json").write_text(json.dumps(_jsonable(out), indent=1))
     write_report(out, output)
     if models is not None:
         from .models import write_models_report
         write_models_report(out, output)
-    (output / "results.json").write_text(json.dumps(_jsonable(out), indent=1))
     log(f"report written to {output} ({out['wall_seconds']:.0f} s)")
     return out
 

@@ -83,8 +83,9 @@ def _set_style(key):
     energy, s, c, top, prec = key.split("/")
     colour = {"fresnel": "tab:blue", "fgd": "tab:orange", "fgd_tir": "tab:green"}[energy]
     if c.startswith("refr"):
-        # the refracted lobes: stars (measured spread), pentagons/crosses (Belcour's s)
-        marker = {"measured": "*", "angular": "p", "normal": "P"}[s]
+        # the refracted lobes: stars / Xs (measured spread, its 2×2 or RMS Jacobian),
+        # pentagons / crosses (Belcour's s)
+        marker = {"measured": "*", "measured_rms": "X", "angular": "p", "normal": "P"}[s]
         return colour, marker, c == "refr", 140 if prec == "f64" else 80
     marker = {("normal", "view"): "o", ("angular", "view"): "s", ("normal", "half"): "^",
               ("angular", "half"): "D"}[(s, c)]
