@@ -29,8 +29,8 @@ _LOCK = threading.Lock()
 
 def refracted_tables(material: Material, options: ModelOptions, luts: dict | None = None):
     """(direction cache (REFR_NODES, MAX_INTERFACES, REFR_RECORD), flat weight table
-    (REFR_MS_NODES, MAX_INTERFACES, REFR_MS_RECORD) followed by the energy cap
-    (REFR_CAP_MU, REFR_CAP_PHI, 3)) of ``material`` under the refracted
+    (REFR_MS_NODES, MAX_INTERFACES, REFR_MS_RECORD) followed by the energy cap table
+    (REFR_CAP_SIZE: the bounds on the top and deeper lobes' albedos)) of ``material`` under the refracted
     ``options``; luts: name -> packed model LUT (None: the model's own)."""
     from .reference.refracted import refracted_cache, refracted_cap_table, refracted_ms_table
     if luts is None:

@@ -58,13 +58,26 @@
 #define REFR_BALANCE_ITERATIONS 60
 #define REFR_MS_MU_MIN R(1e-3)
 #define REFR_MS_SIZE (REFR_MS_NODES * MAX_INTERFACES * REFR_MS_RECORD)
-/* The energy cap c(w) (3 reals) after the weight table, in the same buffer: nodes
- * u_i = i / (REFR_CAP_MU − 1) of u = sqrt(cos θ) (grazing light resolved) and azimuths
- * φ_j = π j / REFR_CAP_PHI (the model is invariant under a turn by π about the normal),
- * bilinear, periodic in φ. */
+/* The energy cap c(w) = min(1, (1 − A_top(w)) / A_deep(w)) after the weight table, in the
+ * same buffer, from two tables of upper bounds (each node the largest of it and its
+ * neighbours): first REFR_CAP_FRAME reals of the top interface's frame (cos φ, sin φ,
+ * α_x², α_y², ln α_y, 1 / (ln α_x − ln α_y) or 0 if isotropic), then A_top (3 reals) on
+ * nodes u_i = i / (REFR_CAP_MU − 1) of u = sqrt(cos θ) (grazing light resolved) and
+ * t_j = j / (REFR_CAP_T − 1) of t = (ln α(φ') − ln α_y) / (ln α_x − ln α_y), α(φ') the
+ * top roughness projected on the plane of incidence (φ' in the top interface's frame: the
+ * top lobe's albedo is smooth in ln α, not in φ', whose features narrow as α_y / α_x and
+ * cos θ → 0), then A_deep (3 reals) on the u nodes and azimuths φ_j = π j / REFR_CAP_PHI
+ * (the model is invariant under a turn by π about the normal); both bilinear, A_deep
+ * periodic in φ. */
 #define REFR_CAP_MU 25
+#define REFR_CAP_T 17
 #define REFR_CAP_PHI 8
+#define REFR_CAP_FRAME 6
+#define REFR_CAP_TOP (REFR_CAP_FRAME)
+#define REFR_CAP_DEEP (REFR_CAP_FRAME + REFR_CAP_MU * REFR_CAP_T * 3)
+#define REFR_CAP_SIZE (REFR_CAP_DEEP + REFR_CAP_MU * REFR_CAP_PHI * 3)
 #define REFR_CAP_LATTICE 16
+#define REFR_CAP_TOP_LATTICE 32
 #define REFR_CAP_MU_MIN R(1e-5)
 /* Relative IORs within this of 1 are no interface (docs/montecarlo.md does the same). */
 #define REFR_MATCHED R(1e-6)
@@ -211,12 +224,34 @@ inline void refracted_ms_weight(__global const real *ms, real mu, int k, real3 *
     *a = mix((real3)(p[3], p[4], p[5]), (real3)(q[3], q[4], q[5]), w);
 }
 
-/* The energy cap c(w) (RGB) at direction w from the cap table after the weight table
- * in ms: min(1, (1 − A_top(w)) / A_deep(w)), A_top the exact top lobe's directional
- * albedo, A_deep the deeper lobes' (brdfgen/reference/refracted.py refracted_cap_table). */
-inline real3 refracted_cap(__global const real *ms, real3 w)
+/* The bound on the top lobe's directional albedo A_top(w) (RGB) from the cap table after
+ * the weight table in ms: bilinear in (sqrt(cos θ), t), t the log-roughness coordinate of
+ * w's azimuth in the top interface's frame (REFR_CAP_FRAME). */
+inline real3 refracted_cap_top(__global const real *ms, real3 w)
 {
     __global const real *cap = ms + REFR_MS_SIZE;
+    real u = sqrt(clamp01(w.z)) * (real)(REFR_CAP_MU - 1);
+    int i = min((int)u, REFR_CAP_MU - 2);
+    real wu = u - (real)i;
+    real3 wl = to_layer_frame(w, cap[0], cap[1]);
+    real r2 = wl.x * wl.x + wl.y * wl.y;
+    real c2 = r2 > R(0.0) ? wl.x * wl.x / r2 : R(1.0);
+    real a2 = cap[2] * c2 + cap[3] * (R(1.0) - c2);
+    real t = clamp01((R(0.5) * log(a2) - cap[4]) * cap[5]) * (real)(REFR_CAP_T - 1);
+    int j = min((int)t, REFR_CAP_T - 2);
+    real wt = t - (real)j;
+    __global const real *top = cap + REFR_CAP_TOP;
+    real3 c00 = vload3(i * REFR_CAP_T + j, top), c01 = vload3(i * REFR_CAP_T + j + 1, top);
+    real3 c10 = vload3((i + 1) * REFR_CAP_T + j, top);
+    real3 c11 = vload3((i + 1) * REFR_CAP_T + j + 1, top);
+    return mix(mix(c00, c01, wt), mix(c10, c11, wt), wu);
+}
+
+/* The bound on the deeper lobes' directional albedo A_deep(w) (RGB) from the cap table:
+ * bilinear in (sqrt(cos θ), φ), periodic in φ with period π. */
+inline real3 refracted_cap_deep(__global const real *ms, real3 w)
+{
+    __global const real *deep = ms + REFR_MS_SIZE + REFR_CAP_DEEP;
     real u = sqrt(clamp01(w.z)) * (real)(REFR_CAP_MU - 1);
     int i = min((int)u, REFR_CAP_MU - 2);
     real wu = u - (real)i;
@@ -226,10 +261,22 @@ inline real3 refracted_cap(__global const real *ms, real3 w)
     int j = min((int)t, REFR_CAP_PHI - 1);
     real wp = t - (real)j;
     int j1 = (j + 1) % REFR_CAP_PHI;
-    real3 c00 = vload3(i * REFR_CAP_PHI + j, cap), c01 = vload3(i * REFR_CAP_PHI + j1, cap);
-    real3 c10 = vload3((i + 1) * REFR_CAP_PHI + j, cap);
-    real3 c11 = vload3((i + 1) * REFR_CAP_PHI + j1, cap);
+    real3 c00 = vload3(i * REFR_CAP_PHI + j, deep), c01 = vload3(i * REFR_CAP_PHI + j1, deep);
+    real3 c10 = vload3((i + 1) * REFR_CAP_PHI + j, deep);
+    real3 c11 = vload3((i + 1) * REFR_CAP_PHI + j1, deep);
     return mix(mix(c00, c01, wp), mix(c10, c11, wp), wu);
+}
+
+/* The energy cap c(w) (RGB) at direction w: min(1, max(0, 1 − A_top(w)) / A_deep(w)) from
+ * the two bounds (refracted_cap_top, refracted_cap_deep; brdfgen/reference/refracted.py
+ * refracted_cap_table); 1 where the deeper lobes fit in the room the top one leaves. */
+inline real3 refracted_cap(__global const real *ms, real3 w)
+{
+    real3 room = fmax(R(1.0) - refracted_cap_top(ms, w), R(0.0));
+    real3 deep = refracted_cap_deep(ms, w);
+    return (real3)(deep.x > room.x ? room.x / deep.x : R(1.0),
+                   deep.y > room.y ? room.y / deep.y : R(1.0),
+                   deep.z > room.z ? room.z / deep.z : R(1.0));
 }
 
 /* The deeper interfaces' part of the refracted-lobe model: for every interface k ≥ 1,

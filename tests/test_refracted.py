@@ -90,16 +90,24 @@ def test02_record_and_weights(runtime, stack, rng):
 
 
 def test02b_energy_cap(runtime, stack, rng):
-    """refracted_cap: the cap table after the weight table, bilinear in (sqrt(cos θ), φ),
-    periodic in φ with period π; in (0, 1]."""
+    """refracted_cap and its two bounds: the cap table after the weight table, A_top
+    bilinear in (sqrt(cos θ), log-roughness azimuth t), A_deep in (sqrt(cos θ), φ) periodic
+    with period π; the cap in (0, 1] and min(1, (1 − A_top) / A_deep)."""
     _, _, _, _, _, ms = stack
     w = random_directions(rng, N)
     w[:4] = [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [-0.6, 0.0, 0.8]]
-    out = call_device(runtime, ["refracted.h"], "c = refracted_cap(ms, w);", {"w": w},
-                      {"c": "real3"}, rows={"ms": _rows(ms)})
+    out = call_device(runtime, ["refracted.h"],
+                      "c = refracted_cap(ms, w); t = refracted_cap_top(ms, w);"
+                      " d = refracted_cap_deep(ms, w);", {"w": w},
+                      {"c": "real3", "t": "real3", "d": "real3"}, rows={"ms": _rows(ms)})
     want = R.refracted_cap(ms, w)
+    top, deep = R.refracted_cap_top(ms, w), R.refracted_cap_deep(ms, w)
     np.testing.assert_allclose(out["c"], want, rtol=1e-13, atol=1e-300)
+    np.testing.assert_allclose(out["t"], top, rtol=1e-13, atol=1e-300)
+    np.testing.assert_allclose(out["d"], deep, rtol=1e-13, atol=1e-300)
     assert np.all(want > 0) and np.all(want <= 1)
+    np.testing.assert_allclose(want, np.where(deep > 1 - top, (1 - top) / deep, 1.0),
+                               rtol=1e-13)
     turned = w * np.array([-1.0, -1.0, 1.0])
     np.testing.assert_allclose(R.refracted_cap(ms, turned), want, rtol=1e-12)
 

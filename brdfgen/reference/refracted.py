@@ -39,7 +39,8 @@ __all__ = ["REFR_NODES", "REFR_RECORD", "REFR_MS_NODES", "refracted_interfaces",
            "interface_energies",
            "spread_ratios", "refracted_walk", "refracted_cache", "refracted_record",
            "refract_into", "spread_covariance", "spread_to_h", "refracted_lobe_dg",
-           "refracted_lobe_terms", "refracted_ms_weight", "refracted_cap", "refracted_deeper_brdf",
+           "refracted_lobe_terms", "refracted_ms_weight", "refracted_cap", "refracted_cap_top",
+           "refracted_cap_deep", "REFR_CAP_SIZE", "refracted_deeper_brdf",
            "refracted_brdf", "refracted_cap_table", "REFR_MS_SIZE", "refracted_ms_node",
            "refracted_balance", "refracted_ms_table", "refracted_lobe_energies"]
 
@@ -55,6 +56,12 @@ REFR_MS_RECORD, REFR_BALANCE_ITERATIONS = _H["REFR_MS_RECORD"], _H["REFR_BALANCE
 REFR_MS_MU_MIN = _H["REFR_MS_MU_MIN"]
 REFR_CAP_MU, REFR_CAP_PHI, REFR_CAP_LATTICE = _H["REFR_CAP_MU"], _H["REFR_CAP_PHI"], \
     _H["REFR_CAP_LATTICE"]
+REFR_CAP_T, REFR_CAP_FRAME, REFR_CAP_TOP_LATTICE = _H["REFR_CAP_T"], _H["REFR_CAP_FRAME"], \
+    _H["REFR_CAP_TOP_LATTICE"]
+#: offsets of the two bound tables in the cap table, and its size (kernels/refracted.h)
+REFR_CAP_TOP = REFR_CAP_FRAME
+REFR_CAP_DEEP = REFR_CAP_FRAME + REFR_CAP_MU * REFR_CAP_T * 3
+REFR_CAP_SIZE = REFR_CAP_DEEP + REFR_CAP_MU * REFR_CAP_PHI * 3
 REFR_CAP_MU_MIN = _H["REFR_CAP_MU_MIN"]
 #: reals of the weight table at the start of the ms buffer (the cap table follows)
 REFR_MS_SIZE = REFR_MS_NODES * MAX_INTERFACES * REFR_MS_RECORD
@@ -359,26 +366,65 @@ def refracted_ms_weight(ms, mu, k):
     return v[:, 0:3], v[:, 3:6]
 
 
-def refracted_cap(ms, w):
-    """The energy cap c(w) (N, 3) at directions w (N, 3) from the cap table that follows
-    the weight table in ms (refracted_cap_table's (REFR_CAP_MU, REFR_CAP_PHI, 3) nodes on
-    u = sqrt(cos θ) and φ ∈ [0, π), bilinear, periodic in φ); 1 where ms holds no cap."""
-    ms = np.asarray(ms, np.float64).ravel()
-    w = np.asarray(w, np.float64)
-    if ms.size == REFR_MS_SIZE:
-        return np.ones(w.shape[:-1] + (3,))
-    cap = ms[REFR_MS_SIZE:].reshape(REFR_CAP_MU, REFR_CAP_PHI, 3)
+def _cap_u(w):
+    """Fractional node (...) of sqrt(cos θ) on the cap table's REFR_CAP_MU nodes, its cell."""
     u = np.sqrt(np.clip(w[..., 2], 0.0, 1.0)) * (REFR_CAP_MU - 1)
     i = np.minimum(u.astype(np.int64), REFR_CAP_MU - 2)
-    wu = (u - i)[..., None]
+    return i, (u - i)[..., None]
+
+
+def refracted_cap_top(ms, w):
+    """The bound on the top lobe's directional albedo A_top (N, 3) at directions w (N, 3)
+    from the cap table after the weight table in ms: bilinear in u = sqrt(cos θ) and the
+    log-roughness coordinate t = (ln α(φ') − ln α_y) / (ln α_x − ln α_y) of w's azimuth φ'
+    in the top interface's frame, α(φ')² = α_x² cos² φ' + α_y² sin² φ' (0 if isotropic)."""
+    cap = np.asarray(ms, np.float64).ravel()[REFR_MS_SIZE:]
+    w = np.asarray(w, np.float64)
+    i, wu = _cap_u(w)
+    wl = to_layer_frame(w, cap[0], cap[1])
+    r2 = wl[..., 0] ** 2 + wl[..., 1] ** 2
+    c2 = np.where(r2 > 0.0, wl[..., 0] ** 2 / np.where(r2 > 0.0, r2, 1.0), 1.0)
+    a2 = cap[2] * c2 + cap[3] * (1.0 - c2)
+    t = np.clip((0.5 * np.log(a2) - cap[4]) * cap[5], 0.0, 1.0) * (REFR_CAP_T - 1)
+    j = np.minimum(t.astype(np.int64), REFR_CAP_T - 2)
+    wt = (t - j)[..., None]
+    top = cap[REFR_CAP_TOP:REFR_CAP_DEEP].reshape(REFR_CAP_MU, REFR_CAP_T, 3)
+    lo = top[i, j] + (top[i, j + 1] - top[i, j]) * wt
+    hi = top[i + 1, j] + (top[i + 1, j + 1] - top[i + 1, j]) * wt
+    return lo + (hi - lo) * wu
+
+
+def refracted_cap_deep(ms, w):
+    """The bound on the deeper lobes' directional albedo A_deep (N, 3) at directions w
+    (N, 3) from the cap table: bilinear in u = sqrt(cos θ) and φ ∈ [0, π), periodic in
+    φ."""
+    cap = np.asarray(ms, np.float64).ravel()[REFR_MS_SIZE:]
+    w = np.asarray(w, np.float64)
+    i, wu = _cap_u(w)
+    deep = cap[REFR_CAP_DEEP:REFR_CAP_SIZE].reshape(REFR_CAP_MU, REFR_CAP_PHI, 3)
     phi = np.arctan2(w[..., 1], w[..., 0])
     t = np.where(phi < 0.0, phi + np.pi, phi) * (1.0 / np.pi) * REFR_CAP_PHI
     j = np.minimum(t.astype(np.int64), REFR_CAP_PHI - 1)
     wp = (t - j)[..., None]
     j1 = (j + 1) % REFR_CAP_PHI
-    lo = cap[i, j] + (cap[i, j1] - cap[i, j]) * wp
-    hi = cap[i + 1, j] + (cap[i + 1, j1] - cap[i + 1, j]) * wp
+    lo = deep[i, j] + (deep[i, j1] - deep[i, j]) * wp
+    hi = deep[i + 1, j] + (deep[i + 1, j1] - deep[i + 1, j]) * wp
     return lo + (hi - lo) * wu
+
+
+def refracted_cap(ms, w):
+    """The energy cap c(w) (N, 3) at directions w (N, 3): min(1, max(0, 1 − A_top) /
+    A_deep) from the bounds refracted_cap_top and refracted_cap_deep; 1 where ms holds no
+    cap table."""
+    ms = np.asarray(ms, np.float64).ravel()
+    w = np.asarray(w, np.float64)
+    if ms.size == REFR_MS_SIZE:
+        return np.ones(w.shape[:-1] + (3,))
+    room = np.maximum(1.0 - refracted_cap_top(ms, w), 0.0)
+    deep = refracted_cap_deep(ms, w)
+    # divided only where the deeper lobes exceed the room (deep > room >= 0 there): a
+    # denormal deep elsewhere would overflow the quotient it does not use
+    return np.divide(room, deep, out=np.ones_like(deep), where=deep > room)
 
 
 def refracted_deeper_brdf(wi, wo, layers, n_layers, cache, n_nodes, ms, options):
@@ -640,43 +686,81 @@ def refracted_lobe_energies(layers, n_layers, cache, ms, options, w, lattice=64)
     return energy, covs, iors
 
 
-def refracted_cap_table(layers, n_layers, cache, ms, options, lattice=REFR_CAP_LATTICE):
-    """The energy cap (REFR_CAP_MU, REFR_CAP_PHI, 3): at the nodes cos θ = u_i², φ_j =
-    π j / REFR_CAP_PHI, c = min(1, max(0, 1 − A_top) / A_deep) per channel, A_top the exact
-    top lobe's directional albedo, A_deep the deeper lobes' (both by refracted_lobe_energies
-    on lattice² visible normals per lobe, ms the weight table without a cap), then each
-    node's value replaced by the smallest of it and its neighbours (so that the bilinear
-    cap between nodes stays below the ratio there).  The first node is evaluated at
-    cos θ = REFR_CAP_MU_MIN.  Isotropic stacks (every interface) do not depend on φ: one
-    azimuth is evaluated.  Why: the energies the deeper lobes are balanced
-    to come from the channel-mean, isotropic LUTs along the central path, the top lobe is
-    exact and anisotropic; where the two disagree (rough, anisotropic coats at grazing
-    light) their sum could exceed 1 -- the cap gives the deeper lobes no more than the
-    light the exact top interface leaves (docs/accuracy.md "Energy and limits")."""
+def _neighbour_max(table, periodic):
+    """Each node (M, P, 3) of a table replaced by the largest of it and its (up to 8)
+    neighbours; the second axis periodic or clamped."""
+    out = table.copy()
+    m, p = table.shape[:2]
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            i = np.clip(np.arange(m) + di, 0, m - 1)
+            j = (np.arange(p) + dj) % p if periodic else np.clip(np.arange(p) + dj, 0, p - 1)
+            out = np.maximum(out, table[i][:, j])
+    return out
+
+
+def _cap_frame(layer):
+    """The top interface's frame in the cap table (REFR_CAP_FRAME reals): cos φ, sin φ,
+    α_x², α_y², ln α_y and 1 / (ln α_x − ln α_y) (0 for an isotropic interface)."""
+    ax, ay = (float(np.clip(layer[c], ALPHA_MIN, ALPHA_MAX)) for c in (LAYER_ALPHA_X,
+                                                                        LAYER_ALPHA_Y))
+    span = np.log(ax) - np.log(ay)
+    return np.array([layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI], ax * ax, ay * ay, np.log(ay),
+                     1.0 / span if span != 0.0 else 0.0])
+
+
+def refracted_cap_table(layers, n_layers, cache, ms, options, lattice=REFR_CAP_LATTICE,
+                        top_lattice=REFR_CAP_TOP_LATTICE):
+    """The energy cap table (REFR_CAP_SIZE,): the top interface's frame (_cap_frame), then
+    upper bounds of A_top (REFR_CAP_MU, REFR_CAP_T, 3) -- the exact top lobe's directional
+    albedo at cos θ = u_i², the log-roughness coordinates t_j of the azimuth in its frame
+    (refracted_cap_top) -- and of A_deep (REFR_CAP_MU, REFR_CAP_PHI, 3) -- the deeper
+    lobes' at cos θ = u_i², φ_j = π j / REFR_CAP_PHI --, each node the largest of it and its
+    neighbours, so that the bilinear bounds between nodes stay above the albedos there.
+    By refracted_lobe_energies on top_lattice² (top) and lattice² (deeper lobes) visible
+    normals, ms the weight table without a cap.  The first node row is evaluated at
+    cos θ = REFR_CAP_MU_MIN; an isotropic stack does not depend on φ (one azimuth is
+    evaluated, and one t for an isotropic top).
+
+    Why: the energies the deeper lobes are balanced to come from the channel-mean,
+    isotropic LUTs along the central path, the top lobe is exact and anisotropic; where
+    the two disagree (rough, anisotropic coats at grazing light) their sum could exceed 1
+    -- the cap (refracted_cap) gives the deeper lobes no more than the light the exact top
+    interface leaves (docs/accuracy.md "Energy and limits").  Why two tables and not their
+    ratio: the top lobe's albedo of a strongly anisotropic coat at grazing light peaks
+    within a fraction of a degree of its smooth axis (width ~ cos θ / α_x in φ'), which no
+    azimuth grid resolves, while it is smooth in ln α(φ'); the deeper lobes' albedo is
+    smooth in φ but follows the whole stack's frames."""
     layers = np.asarray(layers, np.float64)[:n_layers]
     ms = np.asarray(ms, np.float64).ravel()[:REFR_MS_SIZE]
     rows = refracted_interfaces(layers)
+    top = layers[rows[0]]
+    frame = _cap_frame(top)
+    u_mu = np.maximum((np.arange(REFR_CAP_MU) / (REFR_CAP_MU - 1)) ** 2, REFR_CAP_MU_MIN)
+
+    def directions(mu, phi, c=1.0, s=0.0):
+        mu, phi = (x.ravel() for x in np.meshgrid(mu, phi, indexing="ij"))
+        sn = np.sqrt(np.maximum(1.0 - mu * mu, 0.0))
+        return from_layer_frame(np.stack([sn * np.cos(phi), sn * np.sin(phi), mu], -1), c, s)
+
+    # A_top at the t nodes: α(φ') = exp(ln α_y + t / inv), cos² φ' from it
+    n_t = REFR_CAP_T if frame[5] != 0.0 else 1
+    t = np.arange(n_t) / (REFR_CAP_T - 1)
+    a2 = np.exp(2.0 * (frame[4] + t / frame[5])) if frame[5] != 0.0 else frame[3:4]
+    c2 = np.clip((a2 - frame[3]) / (frame[2] - frame[3]), 0.0, 1.0) if frame[5] != 0.0 \
+        else np.ones(1)
+    w_top = directions(u_mu, np.arccos(np.sqrt(c2)), frame[0], frame[1])
+    e_top, _, _ = refracted_lobe_energies(layers[:rows[0] + 1], rows[0] + 1, cache, ms,
+                                          options, w_top, top_lattice)
+    a_top = np.broadcast_to(e_top[:, 0].reshape(REFR_CAP_MU, n_t, 3),
+                            (REFR_CAP_MU, REFR_CAP_T, 3))
+    # A_deep at the (u, φ) nodes
     iso = all(layers[r, LAYER_ALPHA_X] == layers[r, LAYER_ALPHA_Y] for r in rows)
     n_phi = 1 if iso else REFR_CAP_PHI
-    mu = np.maximum((np.arange(REFR_CAP_MU) / (REFR_CAP_MU - 1)) ** 2, REFR_CAP_MU_MIN)
-    phi = np.pi * np.arange(n_phi) / REFR_CAP_PHI
-    mu, phi = (x.ravel() for x in np.meshgrid(mu, phi, indexing="ij"))
-    s = np.sqrt(np.maximum(1.0 - mu * mu, 0.0))
-    w = np.stack([s * np.cos(phi), s * np.sin(phi), mu], -1)
-    e, _, _ = refracted_lobe_energies(layers, n_layers, cache, ms, options, w, lattice)
-    deep = np.sum(e[:, 1:], axis=1)
-    room = np.maximum(1.0 - e[:, 0], 0.0)
-    # divided only where the deeper lobes exceed the room (deep > room >= 0 there): a
-    # denormal deep elsewhere would overflow the quotient it does not use
-    c = np.divide(room, deep, out=np.ones_like(deep), where=deep > room)
-    out = np.broadcast_to(c.reshape(REFR_CAP_MU, n_phi, 3),
-                          (REFR_CAP_MU, REFR_CAP_PHI, 3)).copy()
-    low = out.copy()
-    for di in (-1, 0, 1):
-        for dj in (-1, 0, 1):
-            sh = np.roll(out, dj, axis=1)          # periodic in φ
-            if di:
-                sh = np.roll(sh, di, axis=0)
-                sh[0 if di > 0 else -1] = out[0 if di > 0 else -1]
-            low = np.minimum(low, sh)
-    return low
+    e, _, _ = refracted_lobe_energies(layers, n_layers, cache, ms, options,
+                                      directions(u_mu, np.pi * np.arange(n_phi) / REFR_CAP_PHI),
+                                      lattice)
+    a_deep = np.broadcast_to(np.sum(e[:, 1:], axis=1).reshape(REFR_CAP_MU, n_phi, 3),
+                             (REFR_CAP_MU, REFR_CAP_PHI, 3))
+    return np.concatenate([frame, _neighbour_max(a_top, False).ravel(),
+                           _neighbour_max(a_deep, True).ravel()])
