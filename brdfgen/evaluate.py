@@ -16,7 +16,7 @@ from .directions import check_directions, direction_array
 from .errors import InputError
 from .layered import evaluate_layered, evaluate_layered_pairs
 from .material import Material
-from .model import device_interface_brdf
+from .model import device_interface_brdf, optical_stack
 from .options import ModelOptions
 from .precision import check_precision_range
 from .reference.lobe_cache import top_interface_brdf
@@ -69,7 +69,9 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
     (:class:`~brdfgen.calibrated.CalibrationSettings` or a dict; None: the defaults) --
     computed once per material and settings, then read from the on-disk cache.
     """
-    material = Material.coerce(material)
+    # the stack as the models see it: index-matched interfaces removed (docs/accuracy.md
+    # "Energy and limits"), on both back-ends alike
+    material = optical_stack(Material.coerce(material))
     options = ModelOptions.coerce(options)
     if backend not in BACKENDS:
         raise InputError("backend", f"{backend!r} is not one of {', '.join(BACKENDS)}")

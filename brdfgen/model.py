@@ -18,11 +18,12 @@ from .cl.runtime import get_runtime
 from .errors import InputError
 from .lut.model import model_luts
 from .material import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LAYER_K, \
-    LAYER_SIN_PHI, MAX_INTERFACES, Material
+    LAYER_SIN_PHI, MAX_INTERFACES, Interface, Material
 from .options import OPT_REFRACTED, ModelOptions
 from .precision import check_precision_range, device_layers
 from .refracted import refracted_tables
 from .reference.lobe_cache import LOBE_RECORD
+from .reference.refracted import REFR_MATCHED
 from .reference.microfacet_interface import FRESNEL_CASE_CONDUCTOR, \
     FRESNEL_CASE_DIELECTRIC, FRESNEL_CASE_DIELECTRIC_RGB, fresnel_case
 
@@ -30,13 +31,46 @@ from .reference.microfacet_interface import FRESNEL_CASE_CONDUCTOR, \
 #: reported by the accuracy benchmark and bounded in tests/test_lobe_cache.py).
 TABLE_LOBE_CACHE_NODES = 4096
 
-__all__ = ["MaterialArgs", "material_args", "tabulate_lobe_cache", "device_brdf",
+__all__ = ["MaterialArgs", "material_args", "optical_stack", "index_matched", "tabulate_lobe_cache", "device_brdf",
            "device_interface_brdf", "top_interface_args", "TABLE_LOBE_CACHE_NODES"]
 
 
 #: largest refracted-lobe weight uploaded in float32 (material_args): b_i b_o = 1e24
 #: times a sharp lobe's D G2 (≲ 1e10) stays below float32's 3.4e38
 F32_WEIGHT_MAX = 1e12
+
+
+def index_matched(material: Material, i: int) -> bool:
+    """Whether layer i of ``material`` is an optically absent interface: a dielectric
+    (k = 0) whose IOR matches that of the medium above it (1 for the top, else the
+    channel mean of the dielectric interface above, as the kernels take it) to within
+    REFR_MATCHED on every channel, not the last layer, with no medium directly above or
+    below it (removing it must leave a valid stack: media sit between two interfaces)."""
+    layers = material.layers
+    layer = layers[i]
+    if not isinstance(layer, Interface) or layer.is_conductor or i == len(layers) - 1:
+        return False
+    if any(layer.k) or not isinstance(layers[i + 1], Interface) or \
+            (i > 0 and not isinstance(layers[i - 1], Interface)):
+        return False
+    n_above = 1.0 if i == 0 else float(np.mean(layers[i - 1].eta))
+    return all(abs(e / n_above - 1.0) < REFR_MATCHED for e in layer.eta)
+
+
+def optical_stack(material: Material) -> Material:
+    """``material`` without its optically absent interfaces (:func:`index_matched`): an
+    index-matched interface neither reflects nor refracts, so the light meets the stack
+    below it as if it were not there -- removed before any model sees the stack, every
+    option set meets the index-matched limit exactly (issue 13; docs/accuracy.md "Energy
+    and limits").  ``material`` itself (same object) where nothing is removed; removed one
+    at a time from the top, since removing one changes the medium above the next."""
+    while True:
+        drop = next((i for i in range(len(material.layers)) if index_matched(material, i)),
+                    None)
+        if drop is None:
+            return material
+        material = Material(material.layers[:drop] + material.layers[drop + 1:],
+                            name=material.name, description=material.description)
 
 
 def _cl():
@@ -81,7 +115,8 @@ class MaterialArgs:
 def material_args(material: Material, options: ModelOptions | None, runtime, precision: str,
                   luts: dict | None = None) -> MaterialArgs:
     """The arguments of ``material`` under ``options`` for ``runtime``'s device, uploaded
-    in ``precision``, without a lobe cache (the exact recursion per pair).
+    in ``precision``, without a lobe cache (the exact recursion per pair); the stack as the
+    models see it, without optically absent interfaces (:func:`optical_stack`).
 
     luts: name -> packed float64 array (brdfgen.lut device packing) for the LUTs the
     options need; None loads the model's own (:func:`brdfgen.lut.model_luts`).  A
@@ -91,6 +126,7 @@ def material_args(material: Material, options: ModelOptions | None, runtime, pre
     cl = _cl()
     options = options or ModelOptions()
     dtype = runtime.check_precision(precision)
+    material = optical_stack(material)
 
     def buf(a):
         a = np.ascontiguousarray(a, dtype=dtype).ravel()

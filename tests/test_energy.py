@@ -30,6 +30,7 @@ import brdfgen
 from albedo_quadrature import directional_albedos
 from brdfgen.accuracy.optionsets import all_option_sets
 from brdfgen.material import BrdfgenWarning, Material
+from brdfgen.model import optical_stack
 from brdfgen.options import PAPER_DEFAULTS, ModelOptions
 from brdfgen.reference.microfacet_interface import interface_reflection_rgb
 from conftest import random_directions
@@ -63,18 +64,6 @@ ENERGY_XFAIL = ("the statistical lobes create energy at grazing light (their ene
                 "follow |wi·h| or the view, not the light that enters): coat 1.5 α 0.01 "
                 "over k = 1000 α 0.3 at 89° gives 1.23 … 1.59 over the 24 statistical sets "
                 "(PAPER_DEFAULTS 1.36), 1.29 … 1.69 at 89.99°")
-MATCHED_XFAIL = ("with the exact top lobe the statistical sets draw the base under an "
-                 "index-matched coat as a statistical lobe, not as the exact microfacet BRDF "
-                 "it is alone: max relative difference 0.37 / 0.63 (FGD energies, half "
-                 "vector, PAPER_DEFAULTS among them), 0.9 / 18 (view-driven), over the "
-                 "base alone / a dielectric over it")
-
-
-def _matched_fails(o):
-    """Statistical sets measured to miss the index-matched limit: exact top, other than
-    the Fresnel energies with the half-vector recursion (which meet it to 2e-12)."""
-    return o.exact_top and not (o.energy == "fresnel" and o.cosine == "half")
-
 # -- energy --------------------------------------------------------------------------------
 alphas = st.floats(-3.0, 0.0).map(lambda e: 10.0 ** e)
 rotations = st.floats(-180.0, 180.0)
@@ -149,6 +138,26 @@ def test02_the_issue_example_is_bounded_under_the_defaults():
     assert max_albedos(ISSUE_STACK, wi[2:3], PAPER_DEFAULTS)[0] > 1.3     # the paper's excess
 
 
+#: the first slow draw's counterexample under the defaults (albedo 1.029 at 89.59° with
+#: the cap tabulated as a ratio on 25 × 8 (√cos θ, φ) nodes): a coat α 0.972 × 0.00138 whose
+#: top-lobe albedo peaks within ~3° of its smooth axis at grazing light
+SLOW_DRAW_STACK = [
+    {"type": "dielectric", "ior": 1.25, "alpha": [0.972, 0.00138]},
+    {"type": "dielectric", "ior": 1.195, "alpha": [0.0117, 0.029], "rotation_deg": -173.9},
+    {"type": "conductor", "ior": [1.80, 0.05, 0.05], "k": [1.0] * 3, "alpha": [0.0126, 0.1]}]
+
+
+def test02b_the_slow_draws_counterexample_is_bounded_under_the_defaults():
+    """The slow draw's counterexample at its direction and around the coat's smooth axis
+    (φ 90° … 96°, θ 89° … 89.99°)."""
+    wi = np.concatenate([[[-0.0557, 0.9984, 0.00716]],
+                         _incident(np.repeat([89.0, 89.59, 89.99], 3),
+                                   np.radians(np.tile([90.0, 93.2, 96.0], 3)))])
+    wi /= np.linalg.norm(wi, axis=-1, keepdims=True)
+    a = max_albedos(SLOW_DRAW_STACK, wi, ModelOptions())
+    assert np.all(a <= 1.0 + ENERGY_TOL), (wi[np.argmax(a)].tolist(), float(a.max()))
+
+
 #: the slow draw: stacks × incident directions per option set (≥ 10⁶ cases).  Each case
 #: is a quadrature of ~10⁵ evaluations (30-50 s per stack of 64 directions on the 2-core
 #: reference machine), so the full draw is days of CPU; BRDFGEN_ENERGY_SLOW_STACKS sets a
@@ -180,19 +189,49 @@ def test03_directional_albedo_large_draw(options, layers, seed):
 BASE = {"type": "conductor", "ior": "Cu", "alpha": [0.25, 0.08], "rotation_deg": 33}
 
 
-@pytest.mark.parametrize("options", _statistical_fails(MATCHED_XFAIL, _matched_fails))
+@pytest.mark.parametrize("options", OPTION_SETS, ids=_oid)
 def test04_index_matched_coat_vanishes(options, rng):
-    """An IOR-1.0 coat (rough, rotated, no medium) over a stack equals the stack alone."""
+    """An IOR-1.0 coat (rough, rotated, no medium) over a stack equals the stack alone, on
+    the twin and the device: brdfgen.model.optical_stack removes it before any model sees
+    it (before that, the statistical sets with the exact top lobe other than fresnel +
+    half missed it by 0.37 … 18 relative)."""
     below = [{"type": "dielectric", "ior": 1.6, "alpha": [0.05, 0.2], "rotation_deg": 70},
              BASE]
     coat = {"type": "dielectric", "ior": 1.0, "alpha": [0.2, 0.05], "rotation_deg": -10}
     wi, wo = random_directions(rng, 3000), random_directions(rng, 3000)
     for stack in ([BASE], below):
-        a = brdfgen.evaluate(Material.from_dict({"layers": [coat] + stack}), wi, wo,
-                             backend="numpy", options=options)
-        b = brdfgen.evaluate(Material.from_dict({"layers": stack}), wi, wo, backend="numpy",
-                             options=options)
-        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-300)
+        for backend in ("numpy", "opencl"):
+            a = brdfgen.evaluate(Material.from_dict({"layers": [coat] + stack}), wi, wo,
+                                 backend=backend, options=options)
+            b = brdfgen.evaluate(Material.from_dict({"layers": stack}), wi, wo,
+                                 backend=backend, options=options)
+            np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-300)
+
+
+def test04b_which_interfaces_are_optically_absent():
+    """optical_stack removes an index-matched dielectric (to REFR_MATCHED, against the
+    medium above it) and nothing else: not a near-match, not the last layer, not one
+    beside a medium (media sit between interfaces)."""
+    base = {"type": "conductor", "ior": "Au", "alpha": 0.2}
+
+    def kept(layers):
+        m = Material.from_dict({"layers": layers})
+        return [layer.to_dict() for layer in optical_stack(m).layers]
+
+    def d(ior):
+        return {"type": "dielectric", "ior": ior, "alpha": [0.3, 0.1], "rotation_deg": 20}
+    medium = {"type": "medium", "thickness": 0.1, "sigma_a": [1.0] * 3}
+    full = Material.from_dict({"layers": [base]}).layers
+    assert kept([d(1.0), base]) == [x.to_dict() for x in full]
+    assert kept([d(1.0 + 5e-7), base]) == [x.to_dict() for x in full]
+    assert len(kept([d(1.0 + 2e-6), base])) == 2
+    assert len(kept([d(1.5), d(1.5), base])) == 2          # matched to the coat above
+    assert len(kept([d(1.5), d(1.5), d(1.5), base])) == 2  # one after the other
+    assert len(kept([d(1.0), medium, base])) == 3
+    assert len(kept([d(1.5), medium, d(1.5), base])) == 4
+    assert len(kept([d(1.5), d(1.5)])) == 2                 # the last layer stays
+    m = Material.from_dict({"layers": [d(1.5), base]})
+    assert optical_stack(m) is m
 
 
 @pytest.mark.parametrize("options", OPTION_SETS, ids=_oid)

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..material import MAX_INTERFACES, Material
-from ..model import material_args, tabulate_lobe_cache
+from ..model import material_args, optical_stack, tabulate_lobe_cache
 from ..options import ModelOptions
 from ..reference.lobe_cache import LOBE_RECORD
 from ..reference.table_param import TABLE_PARAM_RUSINKIEWICZ
@@ -68,6 +68,7 @@ class TableKernel:
     def __init__(self, rt, material: Material, spec: TableSpec, options: ModelOptions,
                  precision: str, luts=None, lobe_cache_nodes: int = 0,
                  evaluation: str = "auto", fast_math: bool = False, calibration=None):
+        material = optical_stack(material)     # as evaluate sees it (brdfgen.model)
         if evaluation == "auto":
             evaluation = table_evaluation(material, spec, options, lobe_cache_nodes)
         if evaluation not in EVALUATIONS:
