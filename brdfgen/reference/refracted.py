@@ -686,17 +686,43 @@ def refracted_lobe_energies(layers, n_layers, cache, ms, options, w, lattice=64)
     return energy, covs, iors
 
 
-def _neighbour_max(table, periodic):
-    """Each node (M, P, 3) of a table replaced by the largest of it and its (up to 8)
-    neighbours; the second axis periodic or clamped."""
+#: safety factor on the curvature margin of the cap's bounds (_curvature_bound)
+REFR_CAP_CURVATURE_SAFETY = 2.0
+
+
+def _neighbour_max(table):
+    """Each node (M, P, 3) of a table replaced by the largest of it and its neighbours
+    along the second axis (clamped at its ends)."""
+    p = table.shape[1]
     out = table.copy()
-    m, p = table.shape[:2]
-    for di in (-1, 0, 1):
-        for dj in (-1, 0, 1):
-            i = np.clip(np.arange(m) + di, 0, m - 1)
-            j = (np.arange(p) + dj) % p if periodic else np.clip(np.arange(p) + dj, 0, p - 1)
-            out = np.maximum(out, table[i][:, j])
+    for dj in (-1, 1):
+        out = np.maximum(out, table[:, np.clip(np.arange(p) + dj, 0, p - 1)])
     return out
+
+
+def _curvature_bound(table, axis, periodic):
+    """table (M, P, 3) raised so that its linear interpolation along ``axis`` stays above
+    the function it samples between the nodes: where the function is concave, the chord
+    of a cell falls below it by up to h² |f''| / 8 (at the cell's middle), h² f'' estimated
+    by the second differences at the cell's two nodes; both nodes of a cell are raised by
+    REFR_CAP_CURVATURE_SAFETY times that, a node by the largest of its cells' margins."""
+    t = np.moveaxis(table, axis, 0)
+    n = t.shape[0]
+    if n < 3:
+        return table.copy()
+    if periodic:
+        d2 = np.roll(t, 1, 0) - 2.0 * t + np.roll(t, -1, 0)
+        cell = np.maximum(0.0, -np.minimum(d2, np.roll(d2, -1, 0))) / 8.0   # cell j, j+1
+        node = np.maximum(cell, np.roll(cell, 1, 0))
+    else:
+        d2 = np.zeros_like(t)
+        d2[1:-1] = t[:-2] - 2.0 * t[1:-1] + t[2:]
+        d2[0], d2[-1] = d2[1], d2[-2]
+        cell = np.maximum(0.0, -np.minimum(d2[:-1], d2[1:])) / 8.0           # n − 1 cells
+        node = np.zeros_like(t)
+        node[:-1] = cell
+        node[1:] = np.maximum(node[1:], cell)
+    return np.moveaxis(t + REFR_CAP_CURVATURE_SAFETY * node, 0, axis)
 
 
 def _cap_frame(layer):
@@ -762,5 +788,6 @@ def refracted_cap_table(layers, n_layers, cache, ms, options, lattice=REFR_CAP_L
                                       lattice)
     a_deep = np.broadcast_to(np.sum(e[:, 1:], axis=1).reshape(REFR_CAP_MU, n_phi, 3),
                              (REFR_CAP_MU, REFR_CAP_PHI, 3))
-    return np.concatenate([frame, _neighbour_max(a_top, False).ravel(),
-                           _neighbour_max(a_deep, True).ravel()])
+    top_bound = _curvature_bound(_neighbour_max(_curvature_bound(a_top, 0, False)), 1, False)
+    deep_bound = _curvature_bound(_curvature_bound(a_deep, 0, False), 1, True)
+    return np.concatenate([frame, top_bound.ravel(), deep_bound.ravel()])
