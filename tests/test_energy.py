@@ -10,10 +10,11 @@ them:
 - reciprocity wherever ``options.reciprocal`` says so.
 
 The paper's statistical lobes (Belcour 2018 with Yamaguchi et al. 2019's covariances) do
-not meet the energy requirement (any of their 24 sets) nor, with the exact top lobe, the
-index-matched coat: those cases are marked as strict expected failures naming the
-measured excess, so that they are reported on every run and
-a change that makes them pass is noticed (docs/accuracy.md "Energy and limits").
+not meet the energy requirement (any of their 24 sets): those cases are marked as strict
+expected failures naming the measured excess, so that they are reported on every run and
+a change that makes them pass is noticed.  The index-matched coat holds for every set:
+brdfgen.model.optical_stack removes optically absent interfaces before any model sees the
+stack (docs/accuracy.md "Energy and limits").
 """
 
 from __future__ import annotations
