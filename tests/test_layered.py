@@ -92,7 +92,9 @@ def test03_single_interface_is_the_microfacet_brdf(rng):
 
 @pytest.mark.parametrize("options", FRESNEL_OPTIONS[:4], ids=lambda o: f"{o.s_mode}-{o.cosine}")
 def test04_index_matched_coat_vanishes(options, rng):
-    """A coat of IOR 1 (no medium) leaves the base unchanged."""
+    """A coat of IOR 1 (no medium) leaves the base unchanged: evaluate removes it
+    (brdfgen.model.optical_stack), and the recursion itself, given the coat, gives it no
+    energy and draws the base as its statistical lobe."""
     base = {"type": "conductor", "ior": "Cu", "alpha": [0.25, 0.08], "rotation_deg": 33}
     coated = Material.from_dict({"layers": [
         {"type": "dielectric", "ior": 1.0, "alpha": [0.2, 0.05], "rotation_deg": -10}, base]})
@@ -102,6 +104,10 @@ def test04_index_matched_coat_vanishes(options, rng):
                         exact_top=False)
     wi, wo = random_directions(rng, 3000), random_directions(rng, 3000)
     a = brdfgen.evaluate(coated, wi, wo, backend="numpy", options=options)
+    b = brdfgen.evaluate(alone, wi, wo, backend="numpy", options=options)
+    np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-14)
+    dummy = np.zeros(1)
+    a = L.layered_brdf(wi, wo, coated.pack(), 2, dummy, dummy, options.bits())
     b = brdfgen.evaluate(alone, wi, wo, backend="numpy", options=stat)
     np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-14)
     w = spherical_to_direction(0.7, 2.0)
