@@ -229,28 +229,53 @@ BRDFGEN_INLINE real row_atan2(real y, real x)
 #endif
 }
 
-/* refracted.h refracted_cap for one channel (0..2) at direction (x, y, z): the cap table
- * after the weight table, bilinear over u = sqrt(cos θ) and φ ∈ [0, π), periodic in φ. */
+/* refracted.h refracted_cap for one channel (0..2) at direction (x, y, z):
+ * min(1, max(0, 1 − A_top) / A_deep) from the cap table's two bounds after the weight table
+ * (refracted_cap_top: bilinear over u = sqrt(cos θ) and the log-roughness coordinate t of
+ * the azimuth in the top interface's frame; refracted_cap_deep: over u and φ ∈ [0, π),
+ * periodic in φ), in scalar arithmetic with vlog and selects. */
 BRDFGEN_INLINE real refracted_cap_channel(__global const real *ms, real x, real y, real z,
                                           int channel)
 {
-    __global const real *cap = ms + REFR_MS_SIZE + channel;
+    __global const real *cap = ms + REFR_MS_SIZE;
     real u = vsqrt(clamp01(z)) * (real)(REFR_CAP_MU - 1);
     int i = (int)u;
     i = i < REFR_CAP_MU - 2 ? i : REFR_CAP_MU - 2;
     real wu = u - (real)i;
+    /* A_top's bound (refracted_cap_top) */
+    real xl = cap[0] * x + cap[1] * y, yl = -cap[1] * x + cap[0] * y;
+    real r2 = xl * xl + yl * yl;
+    real c2 = r2 > R(0.0) ? xl * xl / (r2 > R(0.0) ? r2 : R(1.0)) : R(1.0);
+    real a2 = cap[2] * c2 + cap[3] * (R(1.0) - c2);
+    real t = clamp01((R(0.5) * vlog(a2) - cap[4]) * cap[5]) * (real)(REFR_CAP_T - 1);
+    int jt = (int)t;
+    jt = jt < REFR_CAP_T - 2 ? jt : REFR_CAP_T - 2;
+    real wt = t - (real)jt;
+    __global const real *top = cap + REFR_CAP_TOP + channel;
+    real t00 = top[3 * (i * REFR_CAP_T + jt)], t01 = top[3 * (i * REFR_CAP_T + jt + 1)];
+    real t10 = top[3 * ((i + 1) * REFR_CAP_T + jt)];
+    real t11 = top[3 * ((i + 1) * REFR_CAP_T + jt + 1)];
+    real tlo = t00 + (t01 - t00) * wt, thi = t10 + (t11 - t10) * wt;
+    real a_top = tlo + (thi - tlo) * wu;
+    /* A_deep's bound (refracted_cap_deep) */
     real phi = row_atan2(y, x);
-    real t = (phi < R(0.0) ? phi + R(3.14159265358979323846) : phi)
+    real tp = (phi < R(0.0) ? phi + R(3.14159265358979323846) : phi)
         * (R(1.0) / R(3.14159265358979323846)) * (real)REFR_CAP_PHI;
-    int j = (int)t;
+    int j = (int)tp;
     j = j < REFR_CAP_PHI - 1 ? j : REFR_CAP_PHI - 1;
-    real wp = t - (real)j;
+    real wp = tp - (real)j;
     int j1 = j + 1 < REFR_CAP_PHI ? j + 1 : 0;
-    real c00 = cap[3 * (i * REFR_CAP_PHI + j)], c01 = cap[3 * (i * REFR_CAP_PHI + j1)];
-    real c10 = cap[3 * ((i + 1) * REFR_CAP_PHI + j)];
-    real c11 = cap[3 * ((i + 1) * REFR_CAP_PHI + j1)];
+    __global const real *deep = cap + REFR_CAP_DEEP + channel;
+    real c00 = deep[3 * (i * REFR_CAP_PHI + j)], c01 = deep[3 * (i * REFR_CAP_PHI + j1)];
+    real c10 = deep[3 * ((i + 1) * REFR_CAP_PHI + j)];
+    real c11 = deep[3 * ((i + 1) * REFR_CAP_PHI + j1)];
     real lo = c00 + (c01 - c00) * wp, hi = c10 + (c11 - c10) * wp;
-    return lo + (hi - lo) * wu;
+    real a_deep = lo + (hi - lo) * wu;
+    real room = R(1.0) - a_top;
+    room = room > R(0.0) ? room : R(0.0);
+    /* divided only where the deeper lobes exceed the room (a_deep > room ≥ 0 there) */
+    real q = room / (a_deep > room ? a_deep : R(1.0));
+    return a_deep > room ? q : R(1.0);
 }
 
 /* The D G2 / (4 cos cos) of refracted_lobe_dg at refracted directions wi_k, wo_k (and

@@ -17,7 +17,7 @@ from brdfgen.reference import table_rows as tr
 from brdfgen.reference.covariance import cov_principal
 from brdfgen.reference.layer_layout import layer_eta, layer_k
 from brdfgen.reference.microfacet_interface import interface_fresnel_rgb
-from brdfgen.reference.refracted import refracted_brdf
+from brdfgen.reference.refracted import refracted_brdf, refracted_cap
 from brdfgen.reference.table_param import half_diff_cs_to_directions, table_value
 from brdfgen.refracted import refracted_tables
 from brdfgen.tables import table_spec
@@ -189,3 +189,42 @@ def test05_routing(runtime):
     assert table_evaluation(THREE, sph, o, 4096) == "cells"
     tk = TableKernel(runtime, THREE, rus, o, "float32", lobe_cache_nodes=4096)
     assert tk.kernel.function_name == "bake_table_refracted_rows"
+
+
+#: The stack whose cap binds at grazing light (tests/test_energy.py test02b: the first slow
+#: draw's counterexample, albedo 1.029 before the cap's two bounds).
+CAPPED = Material.from_dict({"layers": [
+    {"type": "dielectric", "ior": 1.25, "alpha": [0.972, 0.00138]},
+    {"type": "dielectric", "ior": 1.195, "alpha": [0.0117, 0.029], "rotation_deg": -173.9},
+    {"type": "conductor", "ior": [1.80, 0.05, 0.05], "k": 1.0, "alpha": [0.0126, 0.1]}]},
+    "capped")
+
+
+def test06_row_cap_is_refracted_cap(runtime, precision, rng):
+    """refracted_cap_channel (the row kernel's scalar cap, per channel) against refracted.h's
+    refracted_cap twin on a stack where the cap binds (below 0.99 on three of the 48
+    directions or more), grazing directions included, in both precisions."""
+    options = ModelOptions()
+    _, _, ms = _tables(CAPPED, options)
+    n = 48
+    u = np.concatenate([rng.uniform(0, 1, n // 2), rng.uniform(0, 0.1, n - n // 2)])
+    z = u * u
+    phi = rng.uniform(0, 2 * math.pi, n)
+    s = np.sqrt(1 - z * z)
+    w = np.stack([s * np.cos(phi), s * np.sin(phi), z], -1)
+    want = refracted_cap(ms, w)
+    assert np.count_nonzero(np.min(want, axis=1) < 0.99) >= 3
+    out = call_device(runtime, ["refracted_rows.h"],
+                      "r = refracted_cap_channel(ms, x, y, z, 0);"
+                      " g = refracted_cap_channel(ms, x, y, z, 1);"
+                      " b = refracted_cap_channel(ms, x, y, z, 2);",
+                      dict(x=w[:, 0], y=w[:, 1], z=w[:, 2]),
+                      {"r": "real", "g": "real", "b": "real"}, precision,
+                      rows={"ms": np.broadcast_to(np.asarray(ms, np.float64).ravel(),
+                                                  (n, np.asarray(ms).size))})
+    got = np.stack([out["r"], out["g"], out["b"]], -1)
+    tol = 2e-5 if precision == "float32" else 1e-12
+    np.testing.assert_allclose(got, want, rtol=tol, atol=tol)
+    twin = np.stack([rr.refracted_cap_channel(ms, w[:, 0], w[:, 1], w[:, 2], c)
+                     for c in range(3)], -1)
+    np.testing.assert_allclose(twin, want, rtol=1e-13)

@@ -16,9 +16,10 @@ from .layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_SIN
     MAX_INTERFACES, layer_eta, layer_k
 from .microfacet_interface import FRESNEL_CASE_CONDUCTOR, FRESNEL_CASE_DIELECTRIC, \
     fresnel_case, microfacet_reflection_dg_xyz
-from .refracted import REFR_ALPHA_MAX, REFR_ALPHA_MIN, REFR_CAP_MU, REFR_CAP_PHI, REFR_ISO, \
+from .refracted import REFR_ALPHA_MAX, REFR_ALPHA_MIN, REFR_ISO, \
     REFR_KPAR, REFR_KPERP, REFR_MS_NODES, REFR_MS_RECORD, REFR_MS_SIZE, REFR_P, REFR_Q, \
-    REFR_RECORD, REFR_T, interface_row, medium_ior_above, refracted_interfaces
+    REFR_RECORD, REFR_T, interface_row, medium_ior_above, refracted_cap_deep, \
+    refracted_cap_top, refracted_interfaces
 
 _DEFINES = header_defines("refracted_rows.h")
 REFR_ROW_TILE, REFR_ROW_LANES = _DEFINES["REFR_ROW_TILE"], _DEFINES["REFR_ROW_LANES"]
@@ -129,24 +130,18 @@ def row_atan2(y, x):
 
 
 def refracted_cap_channel(ms, x, y, z, channel):
-    """Channel `channel` of the energy cap at directions (x, y, z) (refracted.refracted_cap);
-    1 where ms holds no cap table."""
+    """Channel `channel` of the energy cap at directions (x, y, z) (refracted.refracted_cap:
+    min(1, max(0, 1 − A_top) / A_deep) from the cap table's two bounds); 1 where ms holds
+    no cap table."""
     ms = np.asarray(ms, np.float64).ravel()
     z = np.asarray(z, np.float64)
     if ms.size == REFR_MS_SIZE:
         return np.ones(z.shape)
-    cap = ms[REFR_MS_SIZE:].reshape(REFR_CAP_MU, REFR_CAP_PHI, 3)[..., channel]
-    u = np.sqrt(np.clip(z, 0.0, 1.0)) * (REFR_CAP_MU - 1)
-    i = np.minimum(u.astype(np.int64), REFR_CAP_MU - 2)
-    wu = u - i
-    phi = row_atan2(y, x)
-    t = np.where(phi < 0.0, phi + np.pi, phi) * (1.0 / np.pi) * REFR_CAP_PHI
-    j = np.minimum(t.astype(np.int64), REFR_CAP_PHI - 1)
-    wp = t - j
-    j1 = np.where(j + 1 < REFR_CAP_PHI, j + 1, 0)
-    lo = cap[i, j] + (cap[i, j1] - cap[i, j]) * wp
-    hi = cap[i + 1, j] + (cap[i + 1, j1] - cap[i + 1, j]) * wp
-    return lo + (hi - lo) * wu
+    w = np.stack(np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(y, np.float64),
+                                     z), -1)
+    room = np.maximum(1.0 - refracted_cap_top(ms, w)[..., channel], 0.0)
+    deep = refracted_cap_deep(ms, w)[..., channel]
+    return np.where(deep > room, room / np.where(deep > room, deep, 1.0), 1.0)
 
 
 def refracted_lobe_dg_abc(xi, yi, zi, xo, yo, zo, hx, hy, hz, l1, l2, cos_psi, sin_psi):
