@@ -661,36 +661,12 @@ def refracted_lobe_energies(layers, n_layers, cache, ms, options, w, lattice=64)
     covs[:, 0] = own0
     if n_if >= 2:
         rec_i = refracted_record(cache, cache.shape[0], w[:, 2], n_if)
-        rep = lambda x: np.repeat(x, m2, axis=0)   # noqa: E731  per direction -> per point
         for k in range(1, n_if):
             n_k = medium_ior_above(layers, n_layers, k)
-            _, wi_k = refract_into(w, n_k)
-            cov0 = own_cov(layers[rows[k]]) + 2.0 * spread_to_h(
-                spread_covariance(rec_i, layers, n_layers, k, w))
-            covs[:, k], iors[k] = cov0, n_k
-            b_i, a_i = refracted_ms_weight(ms, w[:, 2], k)
-            for scale, wt_i in ((1.0, b_i), (2.0, a_i)):
-                if scale == 2.0 and not options & OPT_TRAPPED:
-                    continue
-                wo_k, pdf, _ = (x.reshape((nd * m2,) + x.shape[2:])
-                                for x in _lobe_lattice(wi_k, cov0, scale, lattice))
-                x2 = (wo_k[:, 0] ** 2 + wo_k[:, 1] ** 2) * n_k * n_k
-                esc = (pdf > 0.0) & (x2 < 1.0)
-                wo = np.stack([wo_k[:, 0] * n_k, wo_k[:, 1] * n_k,
-                               np.sqrt(np.maximum(1.0 - x2, 0.0))], -1)
-                rec_o = refracted_record(cache, cache.shape[0], wo[:, 2], n_if)
-                b_o, a_o = refracted_ms_weight(ms, wo[:, 2], k)
-                wt_o = b_o if scale == 1.0 else a_o
-                _, _, _, fr, cov_h, _ = refracted_lobe_terms(rep(w), wo, layers, n_layers, k,
-                                                             rep(rec_i), rec_o)
-                dg = refracted_lobe_dg(rep(wi_k), wo_k, cov_h, scale)
-                cap = np.minimum(refracted_cap(ms, rep(w)), refracted_cap(ms, wo))
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    e = rep(wt_i * rec_i[:, k, REFR_T:REFR_T + 3]) * wt_o \
-                        * rec_o[:, k, REFR_T:REFR_T + 3] * cap * fr \
-                        * (dg * wo_k[:, 2] / pdf)[:, None]
-                e = np.where(esc[:, None] & np.isfinite(e), e, 0.0)
-                energy[:, k] += e.reshape(nd, m2, 3).sum(axis=1) / m2
+            covs[:, k], iors[k] = _deep_lobe_covariance(layers, n_layers, rec_i, w, k), n_k
+            for _, e in _deep_lobe_exits(layers, n_layers, cache, ms, options, w, k,
+                                          lattice, rec_i):
+                energy[:, k] += e.sum(axis=1) / m2
     if single:
         return energy[0], covs[0], iors
     return energy, covs, iors
@@ -803,32 +779,40 @@ def refracted_cap_table(layers, n_layers, cache, ms, options, lattice=REFR_CAP_L
     return np.concatenate([frame, top_bound.ravel(), deep_bound.ravel()])
 
 
-def _deep_lobe_exits(layers, n_layers, cache, ms, options, w, k, lattice):
-    """The exit directions wo (M, 3) above the surface and their weights (M, 3), f_k(w, wo)
-    cos θo / pdf(wo) per lattice point, of deeper lobe k (f1_k and, with OPT_TRAPPED, f2_k)
-    lit from w (3,): lattice² visible normals of the lobe in medium k at w's specular
-    configuration (the rendered covariance then varies along wo), reflected, refracted out
-    (the disc scaled by n_k; directions beyond the escape cone have no wo and weight 0).
-    The weights are the terms refracted_deeper_brdf multiplies, by the functions it calls,
-    so that their sum is lobe k's directional albedo and their moments its shape."""
-    w = np.asarray(w, np.float64).reshape(1, 3)
-    m2 = lattice * lattice
-    rows = refracted_interfaces(layers)
-    n_if = len(rows)
-    layer = layers[rows[k]]
-    rec_i = refracted_record(cache, cache.shape[0], w[:, 2], n_if)
-    n_k = medium_ior_above(layers, n_layers, k)
-    _, wi_k = refract_into(w, n_k)
+def _deep_lobe_covariance(layers, n_layers, rec_i, w, k):
+    """The h-space covariance (N, 3) deeper lobe k is rendered with at w's (N, 3) specular
+    configuration: its interface's own plus twice the spread along w (records rec_i)."""
+    layer = layers[refracted_interfaces(layers)[k]]
     own = cov_rotated_diag(roughness_to_variance(layer[LAYER_ALPHA_X]),
                            roughness_to_variance(layer[LAYER_ALPHA_Y]), layer[LAYER_COS_PHI],
                            layer[LAYER_SIN_PHI])
-    cov0 = own + 2.0 * spread_to_h(spread_covariance(rec_i, layers, n_layers, k, w))
+    return own + 2.0 * spread_to_h(spread_covariance(rec_i, layers, n_layers, k, w))
+
+
+def _deep_lobe_exits(layers, n_layers, cache, ms, options, w, k, lattice, rec_i=None):
+    """Per rendered lobe of deeper interface k (f1_k and, with OPT_TRAPPED, f2_k) lit from
+    directions w (N, 3): (exit directions wo (N, M, 3) above the surface, weights (N, M, 3)
+    f_k(w, wo) cos θo / pdf(wo)), M = lattice² visible normals of the lobe in medium k at
+    w's specular configuration (the rendered covariance then varies along wo), reflected,
+    refracted out (the disc scaled by n_k; directions beyond the escape cone have no wo
+    and weight 0).  The weights are the terms refracted_deeper_brdf multiplies, by the
+    functions it calls, so that their mean over M is the lobe's directional albedo and
+    their moments its shape.  rec_i: w's direction records (computed when None)."""
+    w = np.atleast_2d(np.asarray(w, np.float64))
+    nd, m2 = w.shape[0], lattice * lattice
+    n_if = len(refracted_interfaces(layers))
+    if rec_i is None:
+        rec_i = refracted_record(cache, cache.shape[0], w[:, 2], n_if)
+    rep = lambda x: np.repeat(x, m2, axis=0)   # noqa: E731  per direction -> per point
+    n_k = medium_ior_above(layers, n_layers, k)
+    _, wi_k = refract_into(w, n_k)
+    cov0 = _deep_lobe_covariance(layers, n_layers, rec_i, w, k)
     b_i, a_i = refracted_ms_weight(ms, w[:, 2], k)
-    exits, weights = [], []
+    out = []
     for scale, wt_i in ((1.0, b_i), (2.0, a_i)):
         if scale == 2.0 and not options & OPT_TRAPPED:
             continue
-        wo_k, pdf, _ = (x.reshape((m2,) + x.shape[2:])
+        wo_k, pdf, _ = (x.reshape((nd * m2,) + x.shape[2:])
                         for x in _lobe_lattice(wi_k, cov0, scale, lattice))
         x2 = (wo_k[:, 0] ** 2 + wo_k[:, 1] ** 2) * n_k * n_k
         esc = (pdf > 0.0) & (x2 < 1.0)
@@ -837,17 +821,17 @@ def _deep_lobe_exits(layers, n_layers, cache, ms, options, w, k, lattice):
         rec_o = refracted_record(cache, cache.shape[0], wo[:, 2], n_if)
         b_o, a_o = refracted_ms_weight(ms, wo[:, 2], k)
         wt_o = b_o if scale == 1.0 else a_o
-        wi = np.repeat(w, m2, axis=0)
-        _, _, _, fr, cov_h, _ = refracted_lobe_terms(wi, wo, layers, n_layers, k,
-                                                     np.repeat(rec_i, m2, axis=0), rec_o)
-        dg = refracted_lobe_dg(np.repeat(wi_k, m2, axis=0), wo_k, cov_h, scale)
-        cap = np.minimum(refracted_cap(ms, wi), refracted_cap(ms, wo))
+        _, _, _, fr, cov_h, _ = refracted_lobe_terms(rep(w), wo, layers, n_layers, k,
+                                                     rep(rec_i), rec_o)
+        dg = refracted_lobe_dg(rep(wi_k), wo_k, cov_h, scale)
+        cap = np.minimum(refracted_cap(ms, rep(w)), refracted_cap(ms, wo))
         with np.errstate(divide="ignore", invalid="ignore"):
-            e = wt_i * rec_i[:, k, REFR_T:REFR_T + 3] * wt_o * rec_o[:, k, REFR_T:REFR_T + 3] \
-                * cap * fr * (dg * wo_k[:, 2] / pdf)[:, None]
-        exits.append(wo)
-        weights.append(np.where(esc[:, None] & np.isfinite(e), e, 0.0) / m2)
-    return np.concatenate(exits), np.concatenate(weights)
+            e = rep(wt_i * rec_i[:, k, REFR_T:REFR_T + 3]) * wt_o \
+                * rec_o[:, k, REFR_T:REFR_T + 3] * cap * fr \
+                * (dg * wo_k[:, 2] / pdf)[:, None]
+        e = np.where(esc[:, None] & np.isfinite(e), e, 0.0)
+        out.append((wo.reshape(nd, m2, 3), e.reshape(nd, m2, 3)))
+    return out
 
 
 def refracted_lobe_moments(layers, n_layers, cache, ms, options, w, lattice=64):
@@ -862,8 +846,11 @@ def refracted_lobe_moments(layers, n_layers, cache, ms, options, w, lattice=64):
     layers = np.asarray(layers, np.float64)[:n_layers]
     n_if = len(refracted_interfaces(layers))
     weight, mean, cov = np.zeros(n_if), np.zeros((n_if, 2)), np.zeros((n_if, 2, 2))
+    m2 = lattice * lattice
     for k in range(1, n_if):
-        wo, e = _deep_lobe_exits(layers, n_layers, cache, ms, options, w, k, lattice)
+        lobes = _deep_lobe_exits(layers, n_layers, cache, ms, options, w, k, lattice)
+        wo = np.concatenate([x[0] for x, _ in lobes])
+        e = np.concatenate([x[0] for _, x in lobes]) / m2
         g = np.mean(e, axis=-1)
         total = float(np.sum(g))
         if not total > 0.0:
