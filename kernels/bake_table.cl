@@ -67,10 +67,15 @@ __kernel void bake_table_rows(const uint row_start, const uint n_rows,
 }
 
 /* Rows [row_start, row_start + n_rows) of a Rusinkiewicz table under the refracted-lobe
- * model (refracted.h refracted_brdf), laid out as bake_table_rows': the exact top lobe with
- * its Fresnel RGB at cos θd of sample i2 from top_fresnel + 3 i2 (table_rows.h
- * row_add_lobe), the deeper lobes from the direction cache (n_nodes nodes) and the weight
- * and cap tables ms (refracted_rows.h refracted_row_add_deeper). */
+ * model (refracted.h refracted_brdf), laid out as bake_table_rows' (row row_start + i at
+ * i·n3 of the output planes): the exact top lobe with its Fresnel RGB at cos θd of sample
+ * i2 from top_fresnel + 3 i2 (table_rows.h row_add_lobe), the deeper lobes from the
+ * direction cache (n_nodes nodes) and the weight and cap tables ms (refracted_rows.h
+ * refracted_rows_add_deeper).  Work item g evaluates a block of up to REFR_ROW_BLOCK rows
+ * that share (θh, θd) -- the φh samples i1 of block g / n2 of its θh (blocks of
+ * REFR_ROW_BLOCK φh samples, counted from the block holding row_start), θd sample g % n2
+ * -- less the rows outside the range (brdfgen/tables/kernel.py refracted_row_items: how many
+ * work items cover it). */
 __kernel void bake_table_refracted_rows(const uint row_start, const uint n_rows,
                                         const uint n0, const uint n1, const uint n2,
                                         const uint n3, __global const real *restrict trig,
@@ -85,22 +90,36 @@ __kernel void bake_table_refracted_rows(const uint row_start, const uint n_rows,
                                         __global real *restrict f_b)
 {
     uint g = get_global_id(0);
-    if (g >= n_rows) return;
-    uint row = row_start + g;
-    uint i2 = row % n2, rest = row / n2;
-    uint i1 = rest % n1, i0 = rest / n1;
+    uint per_th = (n1 + REFR_ROW_BLOCK - 1) / REFR_ROW_BLOCK;    /* blocks per θh sample */
+    uint q0 = row_start / n2;                                    /* i0 · n1 + i1 of row_start */
+    uint block = (q0 / n1) * per_th + (q0 % n1) / REFR_ROW_BLOCK + g / n2;
+    uint i2 = g % n2, i0 = block / per_th;
+    uint i1a = (block % per_th) * REFR_ROW_BLOCK;
+    uint i1b = i1a + REFR_ROW_BLOCK < n1 ? i1a + REFR_ROW_BLOCK : n1;
+    uint first = i0 * n1 * n2 + i2, row_end = row_start + n_rows;  /* row of i1 = 0 */
+    while (i1a < i1b && first + i1a * n2 < row_start) ++i1a;
+    while (i1b > i1a && first + (i1b - 1) * n2 >= row_end) --i1b;
+    if (i1a >= i1b) return;
     __global const real *t0 = trig, *t1 = t0 + 2 * n0, *t2 = t1 + 2 * n1, *t3 = t2 + 2 * n2;
-    real cth = t0[i0], sth = t0[n0 + i0], cph = t1[i1], sph = t1[n1 + i1];
-    real ctd = t2[i2], std = t2[n2 + i2];
-    __global real *r = f_r + (size_t)g * n3, *gg = f_g + (size_t)g * n3, *b = f_b + (size_t)g * n3;
+    real cth = t0[i0], sth = t0[n0 + i0], ctd = t2[i2], std = t2[n2 + i2];
     __global const real *tf = top_fresnel + 3 * i2;
-    row_clear(n3, r, gg, b);
-    row_add_lobe((real3)(tf[0], tf[1], tf[2]), layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
-                 layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI], cth, sth, cph, sph, ctd, std,
-                 t3, t3 + n3, n3, r, gg, b);
-    refracted_row_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cth, sth, cph,
-                             sph, ctd, std, t3, t3 + n3, n3, r, gg, b);
-    row_finish(cth, sth, ctd, std, t3, n3, r, gg, b);
+    size_t out0 = (size_t)(first + i1a * n2 - row_start) * n3;
+    uint stride = n2 * n3;
+    for (uint i1 = i1a; i1 < i1b; ++i1) {
+        size_t o = out0 + (size_t)(i1 - i1a) * stride;
+        row_clear(n3, f_r + o, f_g + o, f_b + o);
+        row_add_lobe((real3)(tf[0], tf[1], tf[2]), layers[LAYER_ALPHA_X],
+                     layers[LAYER_ALPHA_Y], layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI],
+                     cth, sth, t1[i1], t1[n1 + i1], ctd, std, t3, t3 + n3, n3, f_r + o,
+                     f_g + o, f_b + o);
+    }
+    refracted_rows_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cth, sth,
+                              t1 + i1a, t1 + n1 + i1a, (int)(i1b - i1a), ctd, std, t3,
+                              t3 + n3, n3, stride, f_r + out0, f_g + out0, f_b + out0);
+    for (uint i1 = i1a; i1 < i1b; ++i1) {
+        size_t o = out0 + (size_t)(i1 - i1a) * stride;
+        row_finish(cth, sth, ctd, std, t3, n3, f_r + o, f_g + o, f_b + o);
+    }
 }
 
 /* The direction pairs of cells [start, start + n): what bake_table evaluates, for tests

@@ -40,6 +40,9 @@
  * over cells (measured: 18 % of the time). */
 #define REFR_ROW_TILE 32
 #define REFR_ROW_LANES 8
+/* Rows of the same (θh, θd) one call of refracted_rows_add_deeper evaluates: the φh
+ * samples that share a tile's φh-independent part (its records, weights and Fresnel). */
+#define REFR_ROW_BLOCK 16
 
 /* wi and wo of cell j of a row in the surface frame: half_diff_cs_to_directions
  * (table_param.h) written out per component, as table_rows.h row_add_lobe does. */
@@ -267,25 +270,24 @@ BRDFGEN_INLINE real refracted_lobe_dg_abc(real xi, real yi, real zi, real xo, re
                                         sin_psi);
 }
 
-/* Interface k's lobes (refracted_deeper_brdf's term k) added to the m cells of a tile
- * (m ≤ REFR_ROW_TILE): directions (xi.., xo..) and their azimuths (ci, si / co, so), the
- * spreads (sai, sbi, sci / sao, sbo, sco) along them as roughness² covariances; n the
- * medium's IOR, (own_a, own_b, own_c) the interface's own h-space covariance, eta/k its
- * IOR relative to the medium above, fresnel_case its case; trapped: OPT_TRAPPED set. */
-BRDFGEN_INLINE void refracted_row_interface(
+/* The φh-independent part of interface k's lobes (refracted_deeper_brdf's term k) at the
+ * m cells of a tile of directions (xi.., xo..) at φh = 0: turning the pair about z by φh
+ * keeps both cosines, so the records and weights gathered at them, the refracted z
+ * components, |wi_k + wo_k| (as hinv) and wi_k·h_k (so the Fresnel) hold for every row of
+ * the same (θh, θd) (docs/performance.md).  Writes per cell the refracted z (zik, zok),
+ * 1 / |wi_k + wo_k| (hinv, 0 for opposite directions), the half vector's z (hz),
+ * ok = both refract, and the lobes' weights a = w1 T F and b = w2 T F per channel (T the
+ * transmittance product / n², w1 / w2 refracted_ms_weight's, F at wi_k·h_k); n the
+ * medium's IOR, eta/k the interface's IOR relative to it, fresnel_case its case. */
+BRDFGEN_INLINE void refracted_row_interface_fixed(
     __global const real *cache, int n_nodes, __global const real *ms, int k, real n,
-    real own_a, real own_b, real own_c, real eta_r, real eta_g, real eta_b, real k_r,
-    real k_g, real k_b, int fresnel_case, int trapped, int m, const real *xi,
-    const real *yi, const real *zi, const real *xo, const real *yo, const real *zo,
-    const real *sai, const real *sbi, const real *sci, const real *sao, const real *sbo,
-    const real *sco, real *f_r, real *f_g, real *f_b)
+    real eta_r, real eta_g, real eta_b, real k_r, real k_g, real k_b, int fresnel_case, int m,
+    const real *xi, const real *yi, const real *zi, const real *xo, const real *yo,
+    const real *zo, real *zik_, real *zok_, real *hinv_, real *hz_, int *ok_, real *a_r,
+    real *a_g, real *a_b, real *b_r, real *b_g, real *b_b)
 {
     real inv_n2 = R(1.0) / (n * n);
     for (int j = 0; j < m; ++j) {
-        real hia, hib, hic, hoa, hob, hoc;
-        spread_to_h_abc(sai[j], sbi[j], sci[j], &hia, &hib, &hic);
-        spread_to_h_abc(sao[j], sbo[j], sco[j], &hoa, &hob, &hoc);
-        real ca = own_a + hia + hoa, cb = own_b + hib + hob, cc = own_c + hic + hoc;
         real xik, yik, zik, xok, yok, zok;
         int ok = refract_into_xyz(xi[j], yi[j], zi[j], n, &xik, &yik, &zik);
         ok = refract_into_xyz(xo[j], yo[j], zo[j], n, &xok, &yok, &zok) & ok;
@@ -299,14 +301,6 @@ BRDFGEN_INLINE void refracted_row_interface(
         real fr, fg, fb;
         interface_fresnel_rgb_abc(xik * hx + yik * hy + zik * hz, eta_r, eta_g, eta_b, k_r,
                                   k_g, k_b, fresnel_case, &fr, &fg, &fb);
-        real l1, l2, cs, sn;
-        cov_principal_abc(ca, cb, cc, &l1, &l2, &cs, &sn);
-        real dg1 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, l1, l2, cs,
-                                         sn);
-        /* 2Σ has Σ's axes and twice its eigenvalues (exact in binary floating point) */
-        real dg2 = trapped ? refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz,
-                                                   R(2.0) * l1, R(2.0) * l2, cs, sn)
-                           : R(0.0);
         real mi = zi[j], mo = zo[j];
         real t_r = refracted_record_entry(cache, n_nodes, mi, k, REFR_T)
             * refracted_record_entry(cache, n_nodes, mo, k, REFR_T) * inv_n2;
@@ -320,125 +314,236 @@ BRDFGEN_INLINE void refracted_row_interface(
         real w2_r = refracted_ms_entry(ms, mi, k, 3) * refracted_ms_entry(ms, mo, k, 3);
         real w2_g = refracted_ms_entry(ms, mi, k, 4) * refracted_ms_entry(ms, mo, k, 4);
         real w2_b = refracted_ms_entry(ms, mi, k, 5) * refracted_ms_entry(ms, mo, k, 5);
-        real l_r = w1_r * t_r * fr * dg1 + w2_r * t_r * fr * dg2;
-        real l_g = w1_g * t_g * fg * dg1 + w2_g * t_g * fg * dg2;
-        real l_b = w1_b * t_b * fb * dg1 + w2_b * t_b * fb * dg2;
+        zik_[j] = zik;
+        zok_[j] = zok;
+        hinv_[j] = hinv;
+        hz_[j] = hz;
+        ok_[j] = ok;
+        a_r[j] = w1_r * t_r * fr;
+        a_g[j] = w1_g * t_g * fg;
+        a_b[j] = w1_b * t_b * fb;
+        b_r[j] = w2_r * t_r * fr;
+        b_g[j] = w2_g * t_g * fg;
+        b_b[j] = w2_b * t_b * fb;
+    }
+}
+
+/* (*x, *y) = (x0, y0) turned about z by φh: row_cell_directions' last step, so a tile's
+ * pair at φh = 0 turned gives the pair of its row at φh, rounding included. */
+BRDFGEN_INLINE void row_turn_phi_h(real cos_phi_h, real sin_phi_h, real x0, real y0, real *x,
+                                   real *y)
+{
+    *x = cos_phi_h * x0 - sin_phi_h * y0;
+    *y = sin_phi_h * x0 + cos_phi_h * y0;
+}
+
+/* Interface k's lobes added to the m cells of one row of a tile: directions (xi.., xo..)
+ * of the row, the spreads (sai, sbi, sci / sao, sbo, sco) along them as roughness²
+ * covariances, (own_a, own_b, own_c) the interface's own h-space covariance, n the
+ * medium's IOR, trapped: OPT_TRAPPED set, and the tile's φh-independent part
+ * (refracted_row_interface_fixed). */
+BRDFGEN_INLINE void refracted_row_interface(
+    real n, real own_a, real own_b, real own_c, int trapped, int m, const real *xi,
+    const real *yi, const real *xo, const real *yo, const real *sai, const real *sbi,
+    const real *sci, const real *sao, const real *sbo, const real *sco, const real *zik_,
+    const real *zok_, const real *hinv_, const real *hz_, const int *ok_, const real *a_r,
+    const real *a_g, const real *a_b, const real *b_r, const real *b_g, const real *b_b,
+    real *f_r, real *f_g, real *f_b)
+{
+    for (int j = 0; j < m; ++j) {
+        real hia, hib, hic, hoa, hob, hoc;
+        spread_to_h_abc(sai[j], sbi[j], sci[j], &hia, &hib, &hic);
+        spread_to_h_abc(sao[j], sbo[j], sco[j], &hoa, &hob, &hoc);
+        real ca = own_a + hia + hoa, cb = own_b + hib + hob, cc = own_c + hic + hoc;
+        /* refract_into_xyz's x and y; z from the tile */
+        real xik = xi[j] / n, yik = yi[j] / n, xok = xo[j] / n, yok = yo[j] / n;
+        real zik = zik_[j], zok = zok_[j], hinv = hinv_[j];
+        real hx = (xik + xok) * hinv, hy = (yik + yok) * hinv, hz = hz_[j];
+        real l1, l2, cs, sn;
+        cov_principal_abc(ca, cb, cc, &l1, &l2, &cs, &sn);
+        real dg1 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, l1, l2, cs,
+                                         sn);
+        /* 2Σ has Σ's axes and twice its eigenvalues (exact in binary floating point) */
+        real dg2 = trapped ? refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz,
+                                                   R(2.0) * l1, R(2.0) * l2, cs, sn)
+                           : R(0.0);
+        real l_r = a_r[j] * dg1 + b_r[j] * dg2;
+        real l_g = a_g[j] * dg1 + b_g[j] * dg2;
+        real l_b = a_b[j] * dg1 + b_b[j] * dg2;
+        int ok = ok_[j];
         f_r[j] += ok ? l_r : R(0.0);
         f_g[j] += ok ? l_g : R(0.0);
         f_b[j] += ok ? l_b : R(0.0);
     }
 }
 
-/* refracted.h refracted_deeper_brdf over a row, added to its n cells: for every tile of
- * REFR_ROW_TILE cells the directions, then per interface k ≥ 1 the spreads (the crossings
- * j < k one loop over the tile each) and the lobes (refracted_row_interface), then the cap
- * min(c(wi), c(wo)).  Row angles and cos_pd / sin_pd as table_rows.h row_add_lobe. */
-inline void refracted_row_add_deeper(__global const real *layers, int n_layers,
-                                     __global const real *cache, int n_nodes,
-                                     __global const real *ms, int options,
-                                     real cos_theta_h, real sin_theta_h, real cos_phi_h,
-                                     real sin_phi_h, real cos_theta_d, real sin_theta_d,
-                                     __global const real *restrict cos_pd,
-                                     __global const real *restrict sin_pd, uint n,
-                                     __global real *restrict f_r, __global real *restrict f_g,
-                                     __global real *restrict f_b)
+/* refracted.h refracted_deeper_brdf over n_rows rows of the same (θh, θd) at φh samples
+ * (cos_phi_h[r], sin_phi_h[r]), added to their n cells; row r's cells at
+ * f_x + r·row_stride.  For every tile of REFR_ROW_TILE cells: the directions at φh = 0,
+ * then per interface k ≥ 1 its φh-independent part -- records, weights, Fresnel
+ * (refracted_row_interface_fixed) and the crossings' record entries -- once, and per row
+ * the turned directions, the spreads (the crossings j < k one loop over the tile each) and
+ * the lobes (refracted_row_interface); then per row the cap min(c(wi), c(wo)).  Row angles
+ * and cos_pd / sin_pd as table_rows.h row_add_lobe; n_rows ≤ REFR_ROW_BLOCK. */
+inline void refracted_rows_add_deeper(__global const real *layers, int n_layers,
+                                      __global const real *cache, int n_nodes,
+                                      __global const real *ms, int options,
+                                      real cos_theta_h, real sin_theta_h,
+                                      __global const real *restrict cos_phi_h,
+                                      __global const real *restrict sin_phi_h, int n_rows,
+                                      real cos_theta_d, real sin_theta_d,
+                                      __global const real *restrict cos_pd,
+                                      __global const real *restrict sin_pd, uint n,
+                                      uint row_stride, __global real *restrict f_r,
+                                      __global real *restrict f_g,
+                                      __global real *restrict f_b)
 {
     int n_if = 0;
     for (int l = 0; l < n_layers; ++l)
         n_if += (int)layers[l * LAYER_STRIDE + LAYER_KIND] != LAYER_KIND_MEDIUM;
     if (n_if < 2) return;
     int trapped = (options & OPT_TRAPPED) != 0;
-    real xi[REFR_ROW_TILE], yi[REFR_ROW_TILE], zi[REFR_ROW_TILE];
-    real xo[REFR_ROW_TILE], yo[REFR_ROW_TILE], zo[REFR_ROW_TILE];
+    /* the tile at φh = 0 */
+    real xi0[REFR_ROW_TILE], yi0[REFR_ROW_TILE], zi[REFR_ROW_TILE];
+    real xo0[REFR_ROW_TILE], yo0[REFR_ROW_TILE], zo[REFR_ROW_TILE];
+    /* one row of it */
+    real xi[REFR_ROW_TILE], yi[REFR_ROW_TILE], xo[REFR_ROW_TILE], yo[REFR_ROW_TILE];
     real ci[REFR_ROW_TILE], si[REFR_ROW_TILE], co[REFR_ROW_TILE], so[REFR_ROW_TILE];
     real sai[REFR_ROW_TILE], sbi[REFR_ROW_TILE], sci[REFR_ROW_TILE];
     real sao[REFR_ROW_TILE], sbo[REFR_ROW_TILE], sco[REFR_ROW_TILE];
-    real dr[REFR_ROW_TILE], dg[REFR_ROW_TILE], db[REFR_ROW_TILE];
-    for (uint t0 = 0; t0 < n; t0 += REFR_ROW_TILE) {
-        int m = n - t0 < REFR_ROW_TILE ? (int)(n - t0) : REFR_ROW_TILE;
-        int mp = (m + REFR_ROW_LANES - 1) / REFR_ROW_LANES * REFR_ROW_LANES;
-        for (int j = 0; j < mp; ++j) {
-            uint c = t0 + (j < m ? j : m - 1);
-            row_cell_directions(cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d,
-                                sin_theta_d, cos_pd[c], sin_pd[c], &xi[j], &yi[j], &zi[j],
-                                &xo[j], &yo[j], &zo[j]);
-            direction_azimuth_cs(xi[j], yi[j], &ci[j], &si[j]);
-            direction_azimuth_cs(xo[j], yo[j], &co[j], &so[j]);
-            dr[j] = R(0.0);
-            dg[j] = R(0.0);
-            db[j] = R(0.0);
+    /* interface k's φh-independent part */
+    real zik[REFR_ROW_TILE], zok[REFR_ROW_TILE], hinv[REFR_ROW_TILE], hz[REFR_ROW_TILE];
+    int okk[REFR_ROW_TILE];
+    real a_r[REFR_ROW_TILE], a_g[REFR_ROW_TILE], a_b[REFR_ROW_TILE];
+    real b_r[REFR_ROW_TILE], b_g[REFR_ROW_TILE], b_b[REFR_ROW_TILE];
+    real iso_i[REFR_ROW_TILE], iso_o[REFR_ROW_TILE];
+    /* crossing c's record entries along wi and wo: p_k q_c, κ∥, κ⊥ */
+    real cr[MAX_INTERFACES - 1][6][REFR_ROW_TILE];
+    /* the rows' deeper lobes */
+    real dr[REFR_ROW_BLOCK][REFR_ROW_TILE], dg[REFR_ROW_BLOCK][REFR_ROW_TILE];
+    real db[REFR_ROW_BLOCK][REFR_ROW_TILE];
+    uint cell[REFR_ROW_TILE];   /* the row cells of the tile */
+    uint next = 0;
+    for (;;) {
+        /* The tile: the next REFR_ROW_TILE cells with both directions above the surface
+         * (cos θ > 0 is the same for every φh).  The others get no deeper lobe (ok = 0 in
+         * refracted_row_interface: 0 added, then capped), so they are left out: about 38 %
+         * of a Rusinkiewicz table's cells. */
+        int m = 0;
+        for (; next < n && m < REFR_ROW_TILE; ++next) {
+            row_cell_directions(cos_theta_h, sin_theta_h, R(1.0), R(0.0), cos_theta_d,
+                                sin_theta_d, cos_pd[next], sin_pd[next], &xi0[m], &yi0[m],
+                                &zi[m], &xo0[m], &yo0[m], &zo[m]);
+            cell[m] = next;
+            m += (zi[m] > R(0.0)) & (zo[m] > R(0.0));
         }
+        if (m == 0) break;
+        int mp = (m + REFR_ROW_LANES - 1) / REFR_ROW_LANES * REFR_ROW_LANES;
+        for (int j = m; j < mp; ++j) {
+            xi0[j] = xi0[m - 1];
+            yi0[j] = yi0[m - 1];
+            zi[j] = zi[m - 1];
+            xo0[j] = xo0[m - 1];
+            yo0[j] = yo0[m - 1];
+            zo[j] = zo[m - 1];
+        }
+        for (int r = 0; r < n_rows; ++r)
+            for (int j = 0; j < mp; ++j) {
+                dr[r][j] = R(0.0);
+                dg[r][j] = R(0.0);
+                db[r][j] = R(0.0);
+            }
         for (int k = 1; k < n_if; ++k) {
             for (int j = 0; j < mp; ++j) {
-                sai[j] = sci[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_ISO);
-                sao[j] = sco[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_ISO);
-                sbi[j] = sbo[j] = R(0.0);
+                iso_i[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_ISO);
+                iso_o[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_ISO);
             }
-            for (int c = 0; c < k; ++c) {
-                __global const real *lc = layers + interface_row(layers, n_layers, c)
-                    * LAYER_STRIDE;
-                real ax = lc[LAYER_ALPHA_X], ay = lc[LAYER_ALPHA_Y];
-                real3 s = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
-                                           lc[LAYER_SIN_PHI]);
-                real s_a = s.x, s_b = s.y, s_c = s.z;
+            for (int c = 0; c < k; ++c)
                 for (int j = 0; j < mp; ++j) {
-                    real fi = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_P)
+                    cr[c][0][j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_P)
                         * refracted_record_entry(cache, n_nodes, zi[j], c, REFR_Q);
-                    real fo = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_P)
+                    cr[c][1][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPAR);
+                    cr[c][2][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPERP);
+                    cr[c][3][j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_P)
                         * refracted_record_entry(cache, n_nodes, zo[j], c, REFR_Q);
-                    spread_add_crossing(fi,
-                                        refracted_record_entry(cache, n_nodes, zi[j], c,
-                                                               REFR_KPAR),
-                                        refracted_record_entry(cache, n_nodes, zi[j], c,
-                                                               REFR_KPERP),
-                                        ci[j], si[j], s_a, s_b, s_c, &sai[j], &sbi[j],
-                                        &sci[j]);
-                    spread_add_crossing(fo,
-                                        refracted_record_entry(cache, n_nodes, zo[j], c,
-                                                               REFR_KPAR),
-                                        refracted_record_entry(cache, n_nodes, zo[j], c,
-                                                               REFR_KPERP),
-                                        co[j], so[j], s_a, s_b, s_c, &sao[j], &sbo[j],
-                                        &sco[j]);
+                    cr[c][4][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPAR);
+                    cr[c][5][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPERP);
                 }
-            }
             __global const real *l = layers + interface_row(layers, n_layers, k) * LAYER_STRIDE;
-            real n = medium_ior_above(layers, n_layers, k);
+            real nk = medium_ior_above(layers, n_layers, k);
             real3 own = cov_rotated_diag(roughness_to_variance(l[LAYER_ALPHA_X]),
                                          roughness_to_variance(l[LAYER_ALPHA_Y]),
                                          l[LAYER_COS_PHI], l[LAYER_SIN_PHI]);
-            real inv = R(1.0) / n;
+            real inv = R(1.0) / nk;
             real3 eta = layer_eta(l) * inv, kk = layer_k(l) * inv;
             int fc = fresnel_case(eta, kk);
             /* the case as a constant in each call: the loop over cells keeps no branch */
             if (fc == FRESNEL_CASE_CONDUCTOR)
-                refracted_row_interface(cache, n_nodes, ms, k, n, own.x, own.y, own.z, eta.x,
-                                        eta.y, eta.z, kk.x, kk.y, kk.z,
-                                        FRESNEL_CASE_CONDUCTOR, trapped, mp, xi, yi, zi, xo,
-                                        yo, zo, sai, sbi, sci, sao, sbo, sco, dr, dg, db);
+                refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+                                              kk.x, kk.y, kk.z, FRESNEL_CASE_CONDUCTOR, mp,
+                                              xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv, hz,
+                                              okk, a_r, a_g, a_b, b_r, b_g, b_b);
             else if (fc == FRESNEL_CASE_DIELECTRIC)
-                refracted_row_interface(cache, n_nodes, ms, k, n, own.x, own.y, own.z, eta.x,
-                                        eta.y, eta.z, kk.x, kk.y, kk.z,
-                                        FRESNEL_CASE_DIELECTRIC, trapped, mp, xi, yi, zi, xo,
-                                        yo, zo, sai, sbi, sci, sao, sbo, sco, dr, dg, db);
+                refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+                                              kk.x, kk.y, kk.z, FRESNEL_CASE_DIELECTRIC, mp,
+                                              xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv, hz,
+                                              okk, a_r, a_g, a_b, b_r, b_g, b_b);
             else
-                refracted_row_interface(cache, n_nodes, ms, k, n, own.x, own.y, own.z, eta.x,
-                                        eta.y, eta.z, kk.x, kk.y, kk.z,
-                                        FRESNEL_CASE_DIELECTRIC_RGB, trapped, mp, xi, yi, zi,
-                                        xo, yo, zo, sai, sbi, sci, sao, sbo, sco, dr, dg, db);
+                refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+                                              kk.x, kk.y, kk.z, FRESNEL_CASE_DIELECTRIC_RGB,
+                                              mp, xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv,
+                                              hz, okk, a_r, a_g, a_b, b_r, b_g, b_b);
+            for (int r = 0; r < n_rows; ++r) {
+                real cph = cos_phi_h[r], sph = sin_phi_h[r];
+                for (int j = 0; j < mp; ++j) {
+                    row_turn_phi_h(cph, sph, xi0[j], yi0[j], &xi[j], &yi[j]);
+                    row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xo[j], &yo[j]);
+                    direction_azimuth_cs(xi[j], yi[j], &ci[j], &si[j]);
+                    direction_azimuth_cs(xo[j], yo[j], &co[j], &so[j]);
+                    sai[j] = sci[j] = iso_i[j];
+                    sao[j] = sco[j] = iso_o[j];
+                    sbi[j] = sbo[j] = R(0.0);
+                }
+                for (int c = 0; c < k; ++c) {
+                    __global const real *lc = layers + interface_row(layers, n_layers, c)
+                        * LAYER_STRIDE;
+                    real ax = lc[LAYER_ALPHA_X], ay = lc[LAYER_ALPHA_Y];
+                    real3 s = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
+                                               lc[LAYER_SIN_PHI]);
+                    real s_a = s.x, s_b = s.y, s_c = s.z;
+                    for (int j = 0; j < mp; ++j) {
+                        spread_add_crossing(cr[c][0][j], cr[c][1][j], cr[c][2][j], ci[j], si[j],
+                                            s_a, s_b, s_c, &sai[j], &sbi[j], &sci[j]);
+                        spread_add_crossing(cr[c][3][j], cr[c][4][j], cr[c][5][j], co[j], so[j],
+                                            s_a, s_b, s_c, &sao[j], &sbo[j], &sco[j]);
+                    }
+                }
+                refracted_row_interface(nk, own.x, own.y, own.z, trapped, mp, xi, yi, xo, yo,
+                                        sai, sbi, sci, sao, sbo, sco, zik, zok, hinv, hz, okk,
+                                        a_r, a_g, a_b, b_r, b_g, b_b, dr[r], dg[r], db[r]);
+            }
         }
-        for (int j = 0; j < mp; ++j) {
-            dr[j] *= vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 0),
-                           refracted_cap_channel(ms, xo[j], yo[j], zo[j], 0));
-            dg[j] *= vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 1),
-                           refracted_cap_channel(ms, xo[j], yo[j], zo[j], 1));
-            db[j] *= vfmin(refracted_cap_channel(ms, xi[j], yi[j], zi[j], 2),
-                           refracted_cap_channel(ms, xo[j], yo[j], zo[j], 2));
-        }
-        for (int j = 0; j < m; ++j) {
-            f_r[t0 + j] += dr[j];
-            f_g[t0 + j] += dg[j];
-            f_b[t0 + j] += db[j];
+        for (int r = 0; r < n_rows; ++r) {
+            real cph = cos_phi_h[r], sph = sin_phi_h[r];
+            for (int j = 0; j < mp; ++j) {
+                real x, y, xq, yq;
+                row_turn_phi_h(cph, sph, xi0[j], yi0[j], &x, &y);
+                row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xq, &yq);
+                dr[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 0),
+                                  refracted_cap_channel(ms, xq, yq, zo[j], 0));
+                dg[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 1),
+                                  refracted_cap_channel(ms, xq, yq, zo[j], 1));
+                db[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 2),
+                                  refracted_cap_channel(ms, xq, yq, zo[j], 2));
+            }
+            __global real *pr = f_r + (size_t)r * row_stride;
+            __global real *pg = f_g + (size_t)r * row_stride;
+            __global real *pb = f_b + (size_t)r * row_stride;
+            for (int j = 0; j < m; ++j) {
+                pr[cell[j]] += dr[r][j];
+                pg[cell[j]] += dg[r][j];
+                pb[cell[j]] += db[r][j];
+            }
         }
     }
 }

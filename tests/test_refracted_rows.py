@@ -13,6 +13,7 @@ from brdfgen.cl.device_call import call_device
 from brdfgen.lut import model_luts
 from brdfgen.options import ModelOptions
 from brdfgen.reference import refracted_rows as rr
+from brdfgen.reference.refracted_rows import REFR_ROW_BLOCK
 from brdfgen.reference import table_rows as tr
 from brdfgen.reference.covariance import cov_principal
 from brdfgen.reference.layer_layout import layer_eta, layer_k
@@ -106,41 +107,48 @@ def test02_scalar_covariance_helpers_match_twins(runtime, precision, rng):
 
 @pytest.mark.parametrize("options", [ModelOptions(), NOTRAP], ids=["defaults", "notrap"])
 @pytest.mark.parametrize("material", [THREE, COATED, ISO_COATED], ids=lambda m: m.name)
-def test03_twin_row_is_the_per_cell_model(material, options, rng):
-    """The row restatement (top lobe per row, the deeper lobes per cell on scalars) gives
-    what the per-cell twin refracted_brdf gives at the row's direction pairs."""
+def test03_twin_rows_are_the_per_cell_model(material, options, rng):
+    """The row restatement (top lobe per row, the deeper lobes per cell on scalars, their
+    φh-independent part once for a block of rows of one (θh, θd), cells below the surface
+    left out) gives what the per-cell twin refracted_brdf gives at the rows' direction
+    pairs, for every row of the block."""
     cache, n_nodes, ms = _tables(material, options)
     p = material.pack()
-    n = 40
+    n, n_rows, stride = 40, 5, 47
     pd = (np.arange(n) + 0.5) / n * 2 * math.pi
     cos_pd, sin_pd = np.cos(pd), np.sin(pd)
-    for _ in range(10):
+    for _ in range(6):
         th, td = rng.uniform(0, math.pi / 2, 2)
-        ph = rng.uniform(0, 2 * math.pi)
-        ct, st, cp, sp, cd, sd = (math.cos(th), math.sin(th), math.cos(ph), math.sin(ph),
-                                  math.cos(td), math.sin(td))
-        wi, wo = half_diff_cs_to_directions(ct, st, cp, sp, cd, sd, cos_pd, sin_pd)
-        want = table_value(refracted_brdf(wi, wo, p, len(p), cache, n_nodes, ms,
-                                          options.bits()), wi, wo).T
+        ph = rng.uniform(0, 2 * math.pi, n_rows)
+        ct, st, cd, sd = math.cos(th), math.sin(th), math.cos(td), math.sin(td)
+        cph, sph = np.cos(ph), np.sin(ph)
         top = interface_fresnel_rgb(cd, layer_eta(p[0]), layer_k(p[0]))
-        f = tr.row_add_lobe(top, p[0, 7], p[0, 8], p[0, 9], p[0, 10], ct, st, cp, sp, cd, sd,
-                            cos_pd, sin_pd, tr.row_clear(n))
-        f = np.stack(rr.refracted_row_add_deeper(p, len(p), cache, n_nodes, ms, options.bits(),
-                                                 ct, st, cp, sp, cd, sd, cos_pd, sin_pd, n,
-                                                 *f))
-        got = tr.row_finish(ct, st, cd, sd, cos_pd, f)
-        np.testing.assert_array_equal(got < 0, want < 0)
-        np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-13)
+        flat = np.zeros((3, n_rows * stride))
+        for r in range(n_rows):
+            f = tr.row_add_lobe(top, p[0, 7], p[0, 8], p[0, 9], p[0, 10], ct, st, cph[r],
+                                sph[r], cd, sd, cos_pd, sin_pd, tr.row_clear(n))
+            flat[:, r * stride:r * stride + n] = f
+        flat = np.stack(rr.refracted_rows_add_deeper(p, len(p), cache, n_nodes, ms,
+                                                     options.bits(), ct, st, cph, sph, n_rows,
+                                                     cd, sd, cos_pd, sin_pd, n, stride, *flat))
+        for r in range(n_rows):
+            wi, wo = half_diff_cs_to_directions(ct, st, cph[r], sph[r], cd, sd, cos_pd, sin_pd)
+            want = table_value(refracted_brdf(wi, wo, p, len(p), cache, n_nodes, ms,
+                                              options.bits()), wi, wo).T
+            got = tr.row_finish(ct, st, cd, sd, cos_pd, flat[:, r * stride:r * stride + n])
+            np.testing.assert_array_equal(got < 0, want < 0)
+            np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-13)
 
 
-def _bake(runtime, material, spec, options, precision, evaluation):
+def _bake(runtime, material, spec, options, precision, evaluation, step=None):
     import pyopencl as cl
     from brdfgen.tables.bake import enqueue_chunk
     tk = TableKernel(runtime, material, spec, options, precision, lobe_cache_nodes=4096,
                      evaluation=evaluation)
     dtype = np.dtype(precision)
     got = np.empty((spec.n_cells, 3))
-    step = 3 * int(spec.logical_sizes()[3]) + 5      # chunks that start and end mid-row
+    if step is None:                                 # chunks that start and end mid-row
+        step = 3 * int(spec.logical_sizes()[3]) + 5
     for start in range(0, spec.n_cells, step):
         n = min(step, spec.n_cells - start)
         dev = [cl.Buffer(runtime.context, cl.mem_flags.WRITE_ONLY,
@@ -155,15 +163,20 @@ def _bake(runtime, material, spec, options, precision, evaluation):
 @pytest.mark.parametrize("material", [THREE, COATED, ISO_COATED], ids=lambda m: m.name)
 def test04_row_kernel_is_the_per_cell_kernel(runtime, precision, material, options):
     """bake_table_refracted_rows over whole tables (isotropic and anisotropic, more cells
-    per row than one tile, chunks that end mid-row) against bake_table's per-cell
+    per row than one tile, more φh samples than one block of rows, chunks that end mid-row
+    and chunks of several blocks) against bake_table's per-cell
     material_brdf: float64 to 1e-11 relative; float32 no further from the float64 per-cell
     table than the float32 per-cell table is, within a factor 2 (measured on the
     three-interface stack: 8e-5 relative at the sharpest specular cells, both paths)."""
-    res = (6, 7, 41) if material.is_isotropic else (6, 5, 4, 41)
+    res = (6, 7, 41) if material.is_isotropic else (5, REFR_ROW_BLOCK + 3, 4, 41)
     spec = table_spec(material, res, options=options, verify=False)
     assert table_evaluation(material, spec, options, 4096) == "rows"
     ev, rows = _bake(runtime, material, spec, options, precision, "auto")
     assert ev == "rows"
+    # chunks of about 2.5 blocks of rows that start and end mid-row: the same cells
+    _, big = _bake(runtime, material, spec, options, precision, "auto",
+                   step=int(2.5 * REFR_ROW_BLOCK * np.prod(res[2:])) + 7)
+    np.testing.assert_array_equal(big, rows)
     _, cells = _bake(runtime, material, spec, options, precision, "cells")
     np.testing.assert_array_equal(rows < 0, cells < 0)
     ok = cells >= 0

@@ -22,6 +22,7 @@ from .refracted import REFR_ALPHA_MAX, REFR_ALPHA_MIN, REFR_CAP_MU, REFR_CAP_PHI
 
 _DEFINES = header_defines("refracted_rows.h")
 REFR_ROW_TILE, REFR_ROW_LANES = _DEFINES["REFR_ROW_TILE"], _DEFINES["REFR_ROW_LANES"]
+REFR_ROW_BLOCK = _DEFINES["REFR_ROW_BLOCK"]
 
 
 def row_cell_directions(cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d,
@@ -158,16 +159,14 @@ def refracted_lobe_dg_abc(xi, yi, zi, xo, yo, zo, hx, hy, hz, l1, l2, cos_psi, s
                                         sin_psi)
 
 
-def refracted_row_interface(cache, n_nodes, ms, k, n, own_a, own_b, own_c, eta_r, eta_g,
-                            eta_b, k_r, k_g, k_b, fresnel_case, trapped, m, xi, yi, zi, xo,
-                            yo, zo, sai, sbi, sci, sao, sbo, sco, f_r, f_g, f_b):
-    """(f_r, f_g, f_b) plus interface k's lobes at the m cells (refracted_deeper_brdf's
-    term k, before the cap)."""
+def refracted_row_interface_fixed(cache, n_nodes, ms, k, n, eta_r, eta_g, eta_b, k_r, k_g,
+                                  k_b, fresnel_case, m, xi, yi, zi, xo, yo, zo):
+    """(zik, zok, hinv, hz, ok, a_r, a_g, a_b, b_r, b_g, b_b): the φh-independent part of
+    interface k's lobes at the first m cells of directions (xi.., xo..) at φh = 0 -- the
+    refracted z components, 1 / |wi_k + wo_k|, the half vector's z, both refract, and the
+    weights a = w1 T F, b = w2 T F per channel (refracted_deeper_brdf's term k)."""
     sl = slice(0, m)
     xi, yi, zi, xo, yo, zo = (np.asarray(v, np.float64)[sl] for v in (xi, yi, zi, xo, yo, zo))
-    hi = spread_to_h_abc(sai[sl], sbi[sl], sci[sl])
-    ho = spread_to_h_abc(sao[sl], sbo[sl], sco[sl])
-    ca, cb, cc = own_a + hi[0] + ho[0], own_b + hi[1] + ho[1], own_c + hi[2] + ho[2]
     ok_i, xik, yik, zik = refract_into_xyz(xi, yi, zi, n)
     ok_o, xok, yok, zok = refract_into_xyz(xo, yo, zo, n)
     hx, hy, hz = xik + xok, yik + yok, zik + zok
@@ -176,71 +175,110 @@ def refracted_row_interface(cache, n_nodes, ms, k, n, own_a, own_b, own_c, eta_r
     hx, hy, hz = hx * hinv, hy * hinv, hz * hinv
     fr = interface_fresnel_rgb_abc(xik * hx + yik * hy + zik * hz, eta_r, eta_g, eta_b, k_r,
                                    k_g, k_b, fresnel_case)
-    l1, l2, cs, sn = cov_principal_abc(ca, cb, cc)
-    dg1 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, l1, l2, cs, sn)
-    dg2 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, 2.0 * l1, 2.0 * l2,
-                                cs, sn) if trapped else 0.0
-    out = [np.array(f, np.float64, copy=True) for f in (f_r, f_g, f_b)]
+    a, b = [], []
     for ch in range(3):
         t = refracted_record_entry(cache, n_nodes, zi, k, REFR_T + ch) \
             * refracted_record_entry(cache, n_nodes, zo, k, REFR_T + ch) / (n * n)
         w1 = refracted_ms_entry(ms, zi, k, ch) * refracted_ms_entry(ms, zo, k, ch)
         w2 = refracted_ms_entry(ms, zi, k, 3 + ch) * refracted_ms_entry(ms, zo, k, 3 + ch)
-        lobe = w1 * t * fr[ch] * dg1 + w2 * t * fr[ch] * dg2
-        out[ch][sl] += np.where(ok_i & ok_o, lobe, 0.0)
+        a.append(w1 * t * fr[ch])
+        b.append(w2 * t * fr[ch])
+    return (zik, zok, hinv, hz, ok_i & ok_o, *a, *b)
+
+
+def row_turn_phi_h(cos_phi_h, sin_phi_h, x0, y0):
+    """(x, y): (x0, y0) turned about z by φh (row_cell_directions' last step)."""
+    return cos_phi_h * x0 - sin_phi_h * y0, sin_phi_h * x0 + cos_phi_h * y0
+
+
+def refracted_row_interface(n, own_a, own_b, own_c, trapped, m, xi, yi, xo, yo, sai, sbi,
+                            sci, sao, sbo, sco, zik, zok, hinv, hz, ok, a_r, a_g, a_b, b_r,
+                            b_g, b_b, f_r, f_g, f_b):
+    """(f_r, f_g, f_b) plus interface k's lobes at the first m cells of one row: its
+    directions' x, y, the spreads along them (roughness² covariances), the interface's own
+    h-space covariance, and the φh-independent part (refracted_row_interface_fixed)."""
+    sl = slice(0, m)
+    xi, yi, xo, yo = (np.asarray(v, np.float64)[sl] for v in (xi, yi, xo, yo))
+    hi = spread_to_h_abc(sai[sl], sbi[sl], sci[sl])
+    ho = spread_to_h_abc(sao[sl], sbo[sl], sco[sl])
+    ca, cb, cc = own_a + hi[0] + ho[0], own_b + hi[1] + ho[1], own_c + hi[2] + ho[2]
+    xik, yik, xok, yok = xi / n, yi / n, xo / n, yo / n
+    zik, zok, hinv, hz = zik[sl], zok[sl], hinv[sl], hz[sl]
+    hx, hy = (xik + xok) * hinv, (yik + yok) * hinv
+    l1, l2, cs, sn = cov_principal_abc(ca, cb, cc)
+    dg1 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, l1, l2, cs, sn)
+    dg2 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, 2.0 * l1, 2.0 * l2,
+                                cs, sn) if trapped else 0.0
+    out = [np.array(f, np.float64, copy=True) for f in (f_r, f_g, f_b)]
+    for o, wa, wb in zip(out, (a_r, a_g, a_b), (b_r, b_g, b_b)):
+        o[sl] += np.where(ok[sl], wa[sl] * dg1 + wb[sl] * dg2, 0.0)
     return tuple(out)
 
 
-def refracted_row_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cos_theta_h,
-                             sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d, sin_theta_d,
-                             cos_pd, sin_pd, n, f_r, f_g, f_b):
-    """(f_r, f_g, f_b) (n,) each plus the deeper lobes of the row's n cells
-    (refracted.refracted_deeper_brdf at the row's direction pairs, before row_finish)."""
+def refracted_rows_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cos_theta_h,
+                              sin_theta_h, cos_phi_h, sin_phi_h, n_rows, cos_theta_d,
+                              sin_theta_d, cos_pd, sin_pd, n, row_stride, f_r, f_g, f_b):
+    """(f_r, f_g, f_b), flat arrays holding row r's n cells at r·row_stride, plus the deeper
+    lobes (refracted.refracted_deeper_brdf before row_finish) of the n_rows rows of one
+    (θh, θd) at the φh samples (cos_phi_h[r], sin_phi_h[r]).  Cells with a direction at or
+    below the surface get none (the kernel leaves them out of its tiles)."""
     layers = np.asarray(layers, np.float64)[:n_layers]
     out = [np.array(f, np.float64, copy=True) for f in (f_r, f_g, f_b)]
     n_if = len(refracted_interfaces(layers))
     if n_if < 2:
         return tuple(out)
     trapped = (options & OPT_TRAPPED) != 0
-    xi, yi, zi, xo, yo, zo = row_cell_directions(
-        cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d, sin_theta_d,
+    xi0, yi0, zi, xo0, yo0, zo = row_cell_directions(
+        cos_theta_h, sin_theta_h, 1.0, 0.0, cos_theta_d, sin_theta_d,
         np.asarray(cos_pd, np.float64)[:n], np.asarray(sin_pd, np.float64)[:n])
-    ci, si = direction_azimuth_cs(xi, yi)
-    co, so = direction_azimuth_cs(xo, yo)
-    d = (np.zeros(n), np.zeros(n), np.zeros(n))
+    cell = np.flatnonzero((zi > 0.0) & (zo > 0.0))
+    xi0, yi0, zi, xo0, yo0, zo = (v[cell] for v in (xi0, yi0, zi, xo0, yo0, zo))
+    m = len(cell)
+    if m == 0:
+        return tuple(out)
+    turned = [(row_turn_phi_h(cos_phi_h[r], sin_phi_h[r], xi0, yi0),
+               row_turn_phi_h(cos_phi_h[r], sin_phi_h[r], xo0, yo0)) for r in range(n_rows)]
+    d = [(np.zeros(m), np.zeros(m), np.zeros(m)) for _ in range(n_rows)]
     for k in range(1, n_if):
-        sai = refracted_record_entry(cache, n_nodes, zi, k, REFR_ISO)
-        sao = refracted_record_entry(cache, n_nodes, zo, k, REFR_ISO)
-        sbi, sci, sbo, sco = np.zeros(n), sai.copy(), np.zeros(n), sao.copy()
-        for c in range(k):
-            lc = layers[interface_row(layers, n_layers, c)]
-            ax, ay = lc[LAYER_ALPHA_X], lc[LAYER_ALPHA_Y]
-            s_a, s_b, s_c = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
-                                             lc[LAYER_SIN_PHI])
-            fi = refracted_record_entry(cache, n_nodes, zi, k, REFR_P) \
-                * refracted_record_entry(cache, n_nodes, zi, c, REFR_Q)
-            fo = refracted_record_entry(cache, n_nodes, zo, k, REFR_P) \
-                * refracted_record_entry(cache, n_nodes, zo, c, REFR_Q)
-            sai, sbi, sci = spread_add_crossing(
-                fi, refracted_record_entry(cache, n_nodes, zi, c, REFR_KPAR),
-                refracted_record_entry(cache, n_nodes, zi, c, REFR_KPERP), ci, si, s_a, s_b,
-                s_c, sai, sbi, sci)
-            sao, sbo, sco = spread_add_crossing(
-                fo, refracted_record_entry(cache, n_nodes, zo, c, REFR_KPAR),
-                refracted_record_entry(cache, n_nodes, zo, c, REFR_KPERP), co, so, s_a, s_b,
-                s_c, sao, sbo, sco)
         layer = layers[interface_row(layers, n_layers, k)]
         n_k = medium_ior_above(layers, n_layers, k)
         own = cov_rotated_diag(roughness_to_variance(layer[LAYER_ALPHA_X]),
                                roughness_to_variance(layer[LAYER_ALPHA_Y]),
                                layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI])
         eta, kk = layer_eta(layer) / n_k, layer_k(layer) / n_k
-        d = refracted_row_interface(cache, n_nodes, ms, k, n_k, own[0], own[1], own[2], eta[0],
-                                    eta[1], eta[2], kk[0], kk[1], kk[2],
-                                    fresnel_case(eta, kk), trapped, n, xi, yi, zi, xo, yo,
-                                    zo, sai, sbi, sci, sao, sbo, sco, *d)
-    for ch in range(3):
-        cap = np.minimum(refracted_cap_channel(ms, xi, yi, zi, ch),
-                         refracted_cap_channel(ms, xo, yo, zo, ch))
-        out[ch] += d[ch] * cap
+        fixed = refracted_row_interface_fixed(cache, n_nodes, ms, k, n_k, eta[0], eta[1],
+                                              eta[2], kk[0], kk[1], kk[2],
+                                              fresnel_case(eta, kk), m, xi0, yi0, zi, xo0,
+                                              yo0, zo)
+        for r, ((xi, yi), (xo, yo)) in enumerate(turned):
+            ci, si = direction_azimuth_cs(xi, yi)
+            co, so = direction_azimuth_cs(xo, yo)
+            sai = refracted_record_entry(cache, n_nodes, zi, k, REFR_ISO)
+            sao = refracted_record_entry(cache, n_nodes, zo, k, REFR_ISO)
+            sbi, sci, sbo, sco = np.zeros(m), sai.copy(), np.zeros(m), sao.copy()
+            for c in range(k):
+                lc = layers[interface_row(layers, n_layers, c)]
+                ax, ay = lc[LAYER_ALPHA_X], lc[LAYER_ALPHA_Y]
+                s_a, s_b, s_c = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
+                                                 lc[LAYER_SIN_PHI])
+                fi = refracted_record_entry(cache, n_nodes, zi, k, REFR_P) \
+                    * refracted_record_entry(cache, n_nodes, zi, c, REFR_Q)
+                fo = refracted_record_entry(cache, n_nodes, zo, k, REFR_P) \
+                    * refracted_record_entry(cache, n_nodes, zo, c, REFR_Q)
+                sai, sbi, sci = spread_add_crossing(
+                    fi, refracted_record_entry(cache, n_nodes, zi, c, REFR_KPAR),
+                    refracted_record_entry(cache, n_nodes, zi, c, REFR_KPERP), ci, si, s_a,
+                    s_b, s_c, sai, sbi, sci)
+                sao, sbo, sco = spread_add_crossing(
+                    fo, refracted_record_entry(cache, n_nodes, zo, c, REFR_KPAR),
+                    refracted_record_entry(cache, n_nodes, zo, c, REFR_KPERP), co, so, s_a,
+                    s_b, s_c, sao, sbo, sco)
+            d[r] = refracted_row_interface(n_k, own[0], own[1], own[2], trapped, m, xi, yi,
+                                           xo, yo, sai, sbi, sci, sao, sbo, sco, *fixed,
+                                           *d[r])
+    for r, ((xi, yi), (xo, yo)) in enumerate(turned):
+        for ch in range(3):
+            cap = np.minimum(refracted_cap_channel(ms, xi, yi, zi, ch),
+                             refracted_cap_channel(ms, xo, yo, zo, ch))
+            out[ch][r * row_stride + cell] += d[r][ch] * cap
     return tuple(out)

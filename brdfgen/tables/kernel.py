@@ -37,10 +37,12 @@ from ..material import MAX_INTERFACES, Material
 from ..model import material_args, tabulate_lobe_cache
 from ..options import ModelOptions
 from ..reference.lobe_cache import LOBE_RECORD
+from ..reference.refracted_rows import REFR_ROW_BLOCK
 from ..reference.table_param import TABLE_PARAM_RUSINKIEWICZ
 from .spec import TableSpec
 
-__all__ = ["TableKernel", "table_evaluation", "row_chunk_cells", "EVALUATIONS"]
+__all__ = ["TableKernel", "table_evaluation", "row_chunk_cells", "refracted_row_items",
+           "EVALUATIONS"]
 
 EVALUATIONS = ("rows", "cells")
 
@@ -81,6 +83,7 @@ class TableKernel:
                              "refracted lobes, the statistical lobes and cosine = 'half', or "
                              "a single interface with the exact top lobe")
         self.evaluation = evaluation
+        self.refracted_rows = False
         self.queue = rt.queue
         self.dtype = rt.check_precision(precision)
         self.sizes = [int(n) for n in spec.logical_sizes()]
@@ -96,6 +99,7 @@ class TableKernel:
                                     fast_math=fast_math)
             self.fixed = self._refracted_row_args(rt, material, options, precision, luts,
                                                   trig)
+            self.refracted_rows = True
         else:
             self.kernel = rt.kernel("bake_table.cl", "bake_table_rows", precision,
                                     fast_math=fast_math)
@@ -186,7 +190,9 @@ class TableKernel:
             self._correct(start, n, out)
             return 0
         r0, r1 = start // self.row, -(-(start + n) // self.row)
-        self.kernel(self.queue, (r1 - r0,), None, np.uint32(r0), np.uint32(r1 - r0),
+        items = refracted_row_items(r0, r1 - r0, *self.sizes[1:3]) if self.refracted_rows \
+            else r1 - r0
+        self.kernel(self.queue, (items,), None, np.uint32(r0), np.uint32(r1 - r0),
                     *self.fixed, *out)
         self._correct(r0 * self.row, (r1 - r0) * self.row, out)
         return start - r0 * self.row
@@ -201,6 +207,19 @@ class TableKernel:
     def chunk_cells(self, cells_per_chunk: int) -> int:
         """cells_per_chunk rounded down to whole rows (:func:`row_chunk_cells`)."""
         return row_chunk_cells(cells_per_chunk, self.evaluation, self.row)
+
+
+def refracted_row_items(row_start: int, n_rows: int, n1: int, n2: int) -> int:
+    """Work items of bake_table_refracted_rows over rows [row_start, row_start + n_rows) of
+    a table with n1 φh and n2 θd samples: n2 per block of REFR_ROW_BLOCK φh samples (of one
+    θh) that holds one of the rows, the blocks counted from the one of row_start."""
+    per_th = -(-n1 // REFR_ROW_BLOCK)
+
+    def block(row):
+        q = row // n2
+        return (q // n1) * per_th + (q % n1) // REFR_ROW_BLOCK
+
+    return (block(row_start + n_rows - 1) - block(row_start) + 1) * n2
 
 
 def row_chunk_cells(cells_per_chunk: int, evaluation: str, row: int) -> int:
