@@ -74,8 +74,8 @@ __kernel void bake_table_rows(const uint row_start, const uint n_rows,
  * refracted_rows_add_deeper).  Work item g evaluates a block of up to REFR_ROW_BLOCK rows
  * that share (θh, θd) -- the φh samples i1 of block g / n2 of its θh (blocks of
  * REFR_ROW_BLOCK φh samples, counted from the block holding row_start), θd sample g % n2
- * -- less the rows outside the range (brdfgen/tables/kernel.py refracted_row_items: how many
- * work items cover it). */
+ * -- less the rows outside the range; items with none return (brdfgen/tables/kernel.py
+ * refracted_row_items: how many work items cover the range). */
 __kernel void bake_table_refracted_rows(const uint row_start, const uint n_rows,
                                         const uint n0, const uint n1, const uint n2,
                                         const uint n3, __global const real *restrict trig,

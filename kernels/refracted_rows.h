@@ -8,10 +8,14 @@
  * covariance, its IOR relative to the medium above and its Fresnel case.  The speed comes
  * from evaluating the rest -- records, spreads, refraction, Fresnel, the two lobes, the
  * energy cap -- for REFR_ROW_TILE cells at once in loops over cells whose bodies are scalar
- * arithmetic, selects, vsqrt/vexp/vlog (brdfgen_real.h) and gathers (PoCL widens such a loop; an OpenCL
- * builtin, a real3, an inner loop or an out-of-line call keeps it scalar: brdfgen_real.h,
+ * arithmetic, selects, vsqrt/vexp/vlog (brdfgen_real.h) and gathers (PoCL widens such a
+ * loop; an OpenCL builtin, a real3, an inner loop or an out-of-line call keeps it scalar: brdfgen_real.h,
  * docs/performance.md).  The loops over interfaces and over the crossings above one sit
- * outside the loops over cells.
+ * outside the loops over cells.  One call evaluates up to REFR_ROW_BLOCK rows of the same
+ * (θh, θd): turning a pair about z by φh keeps both cosines, so what depends on them alone
+ * (the records and weights, the refracted z, wi_k·h_k and the Fresnel) is computed once per
+ * tile for all of them, and a tile holds only cells with both directions above the surface
+ * (the others get no deeper lobe).
  *
  * Every function here is the per-cell function of refracted.h (or covariance.h,
  * microfacet_interface.h) it names, restated on scalars (one record entry, one covariance
@@ -274,9 +278,9 @@ BRDFGEN_INLINE real refracted_lobe_dg_abc(real xi, real yi, real zi, real xo, re
  * m cells of a tile of directions (xi.., xo..) at φh = 0: turning the pair about z by φh
  * keeps both cosines, so the records and weights gathered at them, the refracted z
  * components, |wi_k + wo_k| (as hinv) and wi_k·h_k (so the Fresnel) hold for every row of
- * the same (θh, θd) (docs/performance.md).  Writes per cell the refracted z (zik, zok),
- * 1 / |wi_k + wo_k| (hinv, 0 for opposite directions), the half vector's z (hz),
- * ok = both refract, and the lobes' weights a = w1 T F and b = w2 T F per channel (T the
+ * the same (θh, θd) (docs/accuracy.md "The bake-time trade").  Writes per cell the
+ * refracted z (zik, zok), 1 / |wi_k + wo_k| (hinv, 0 for opposite directions), the half
+ * vector's z (hz), ok = both refract, and the lobes' weights a = w1 T F and b = w2 T F per channel (T the
  * transmittance product / n², w1 / w2 refracted_ms_weight's, F at wi_k·h_k); n the
  * medium's IOR, eta/k the interface's IOR relative to it, fresnel_case its case. */
 BRDFGEN_INLINE void refracted_row_interface_fixed(

@@ -5,8 +5,10 @@ standard three-interface stack: agreement and the kernels' time per cell.
 
 Bakes N random rows of the table (the defaults, ModelOptions()) through both evaluations
 in float32 and float64 and prints the largest relative differences where the float64
-per-cell value exceeds 1e-6 of its maximum; then times each kernel alone (one launch over
-the first 2·10⁶ cells after a warm-up launch) beside PAPER_DEFAULTS' row kernel.
+per-cell value exceeds 1e-6 of its maximum; then times each kernel alone beside
+PAPER_DEFAULTS' row kernel: 2·10⁶ cells in 8 launches of whole rows spread evenly over the
+table (θh from 0 to 90°: the share of cells below the surface, which the refracted row
+kernel leaves out, grows with θh), after a warm-up launch.
 Run from the checkout (examples/scene.toml is read relative to the current folder).
 """
 
@@ -46,18 +48,24 @@ def bake_rows(rt, material, spec, options, precision, evaluation, starts, n3):
     return out
 
 
-def kernel_seconds_per_cell(rt, material, spec, options, evaluation, n):
+def kernel_seconds_per_cell(rt, material, spec, options, evaluation, n, launches=8):
+    """Seconds per cell of the kernel alone: n cells in ``launches`` launches of whole
+    rows starting evenly over the table."""
     import pyopencl as cl
     tk = TableKernel(rt, material, spec, options, "float32", lobe_cache_nodes=4096,
                      evaluation=evaluation)
-    bufs = [cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, 4 * tk.capacity(n))
+    row = int(spec.logical_sizes()[3])
+    each = max(n // launches // row, 1) * row
+    starts = [int(s) // row * row for s in np.linspace(0, spec.n_cells - each, launches)]
+    bufs = [cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, 4 * tk.capacity(each))
             for _ in range(3)]
-    tk.enqueue(0, n, bufs)
+    tk.enqueue(starts[0], each, bufs)
     rt.queue.finish()
     t = time.perf_counter()
-    tk.enqueue(0, n, bufs)
+    for s in starts:
+        tk.enqueue(s, each, bufs)
     rt.queue.finish()
-    return (time.perf_counter() - t) / n
+    return (time.perf_counter() - t) / (each * len(starts))
 
 
 def main(argv=None) -> None:

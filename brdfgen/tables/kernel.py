@@ -45,6 +45,11 @@ __all__ = ["TableKernel", "table_evaluation", "row_chunk_cells", "refracted_row_
            "EVALUATIONS"]
 
 EVALUATIONS = ("rows", "cells")
+#: Work-group size of bake_table_refracted_rows (the global size is rounded up to it; the
+#: kernel skips items past its rows).  A chunk of the standard table is ~1.7 k work items
+#: of very unequal cost; left to PoCL, the run used one of the two cores (measured on the
+#: 2-core machine: 57 ns per cell against 30 ns with groups of 8 to 90 items).
+REFRACTED_ROW_GROUP = 16
 
 
 def _cl():
@@ -190,9 +195,13 @@ class TableKernel:
             self._correct(start, n, out)
             return 0
         r0, r1 = start // self.row, -(-(start + n) // self.row)
-        items = refracted_row_items(r0, r1 - r0, *self.sizes[1:3]) if self.refracted_rows \
-            else r1 - r0
-        self.kernel(self.queue, (items,), None, np.uint32(r0), np.uint32(r1 - r0),
+        if self.refracted_rows:
+            items = refracted_row_items(r0, r1 - r0, *self.sizes[1:3])
+            items, local = -(-items // REFRACTED_ROW_GROUP) * REFRACTED_ROW_GROUP, \
+                (REFRACTED_ROW_GROUP,)
+        else:
+            items, local = r1 - r0, None
+        self.kernel(self.queue, (items,), local, np.uint32(r0), np.uint32(r1 - r0),
                     *self.fixed, *out)
         self._correct(r0 * self.row, (r1 - r0) * self.row, out)
         return start - r0 * self.row
