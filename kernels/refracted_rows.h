@@ -133,12 +133,13 @@ BRDFGEN_INLINE void cov_principal_abc(real a, real b, real c, real *lmax, real *
     *sin_psi = ok ? vy * inv : R(0.0);
 }
 
-/* covariance.h roughness_to_variance with vexp/vlog: h(α) = α^1.1 / (1 − α^1.1). */
-BRDFGEN_INLINE real roughness_to_variance_v(real alpha)
+/* covariance.h roughness_to_variance of α = √λ with vexp/vlog: h(√λ) = λ^0.55 / (1 − λ^0.55),
+ * λ clamped to [0, H_ALPHA_MAX²] (α^1.1 as exp(0.55 log λ): no square root). */
+BRDFGEN_INLINE real roughness2_to_variance_v(real lambda)
 {
-    real a = vfmin(vfmax(alpha, R(0.0)), H_ALPHA_MAX);
-    int pos = a > R(0.0);
-    real a11 = pos ? vexp(R(1.1) * vlog(pos ? a : R(1.0))) : R(0.0);
+    real l = vfmin(vfmax(lambda, R(0.0)), H_ALPHA_MAX * H_ALPHA_MAX);
+    int pos = l > R(0.0);
+    real a11 = pos ? vexp(R(0.55) * vlog(pos ? l : R(1.0))) : R(0.0);
     return a11 / (R(1.0) - a11);
 }
 
@@ -156,7 +157,7 @@ BRDFGEN_INLINE void spread_to_h_abc(real a, real b, real c, real *ha, real *hb, 
 {
     real l1, l2, cs, sn;
     cov_principal_abc(a, b, c, &l1, &l2, &cs, &sn);
-    real d1 = roughness_to_variance_v(vsqrt(l1)), d2 = roughness_to_variance_v(vsqrt(l2));
+    real d1 = roughness2_to_variance_v(l1), d2 = roughness2_to_variance_v(l2);
     real c2 = cs * cs, s2 = sn * sn, x = cs * sn;
     *ha = c2 * d1 + s2 * d2;
     *hb = x * (d1 - d2);

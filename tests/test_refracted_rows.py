@@ -73,6 +73,25 @@ def test01b_vexp_vlog_are_exp_and_log(runtime, precision, rng):
     assert np.all(np.abs(out["e"] - want_e)[:-1] <= tol * want_e[:-1])
 
 
+def test01c_roughness2_to_variance_is_h_of_the_root(runtime, precision, rng):
+    """roughness2_to_variance_v(λ) (λ^0.55 by vexp/vlog, no square root) is h(√λ) of
+    covariance.h's roughness_to_variance within float32 rounding, 0 at λ ≤ 0 and clamped
+    at α = H_ALPHA_MAX above it."""
+    lam = np.concatenate([10.0 ** rng.uniform(-12, 0, 5000), [0.0, -1e-3, 0.9998, 1.5]])
+    out = call_device(runtime, ["refracted_rows.h"],
+                      "v = roughness2_to_variance_v(l); w = roughness_to_variance(sqrt(l));",
+                      dict(l=np.maximum(lam, 0.0)), {"v": "real", "w": "real"}, precision)
+    lam_dt = np.maximum(lam, 0.0).astype(np.dtype(precision)).astype(np.float64)
+    want = rr.roughness2_to_variance_v(lam_dt)
+    tol = 2e-6 if precision == "float32" else 1e-13
+    # h grows like 1 / (1 − α^1.1) near α = 1: relative to h·(1 + h) (the condition number)
+    scale = want * (1.0 + want)
+    assert np.all(np.abs(out["v"] - want) <= tol * np.maximum(scale, 1e-30)), \
+        np.max(np.abs(out["v"] - want) / np.maximum(scale, 1e-30))
+    assert np.all(np.abs(out["v"] - out["w"]) <= 2 * tol * np.maximum(scale, 1e-30))
+    assert out["v"][-4] == 0.0 and out["v"][-3] == 0.0
+
+
 def test02_scalar_covariance_helpers_match_twins(runtime, precision, rng):
     """cov_principal_abc and spread_to_h_abc (vsqrt, selects) against the twins and against
     refracted.h's spread_to_h in the same precision, from isotropic to elongated

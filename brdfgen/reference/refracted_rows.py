@@ -75,9 +75,10 @@ def cov_principal_abc(a, b, c):
     return cov_principal(np.stack(np.broadcast_arrays(a, b, c), -1))
 
 
-def roughness_to_variance_v(alpha):
-    """h(α) = α^1.1 / (1 − α^1.1): covariance.roughness_to_variance."""
-    return roughness_to_variance(alpha)
+def roughness2_to_variance_v(lam):
+    """h(√λ) = λ^0.55 / (1 − λ^0.55), λ = α² clamped to [0, H_ALPHA_MAX²]:
+    covariance.roughness_to_variance of √λ."""
+    return roughness_to_variance(np.sqrt(np.maximum(np.asarray(lam, np.float64), 0.0)))
 
 
 def variance_to_roughness_v(v):
@@ -89,8 +90,8 @@ def spread_to_h_abc(a, b, c):
     """(ha, hb, hc): roughness² covariances (a, b, c) as h-space covariances, h(√λ) along
     each principal axis (refracted.spread_to_h)."""
     l1, l2, cs, sn = cov_principal_abc(a, b, c)
-    d1 = roughness_to_variance_v(np.sqrt(l1))
-    d2 = roughness_to_variance_v(np.sqrt(l2))
+    d1 = roughness2_to_variance_v(l1)
+    d2 = roughness2_to_variance_v(l2)
     return cs * cs * d1 + sn * sn * d2, cs * sn * (d1 - d2), sn * sn * d1 + cs * cs * d2
 
 
