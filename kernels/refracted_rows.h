@@ -432,8 +432,8 @@ inline void refracted_rows_add_deeper(__global const real *layers, int n_layers,
     for (;;) {
         /* The tile: the next REFR_ROW_TILE cells with both directions above the surface
          * (cos θ > 0 is the same for every φh).  The others get no deeper lobe (ok = 0 in
-         * refracted_row_interface: 0 added, then capped), so they are left out: about 38 %
-         * of a Rusinkiewicz table's cells. */
+         * refracted_row_interface: 0 added, then capped), so they are left out: 38 % of
+         * the cells of a uniform (θh, θd, φd) grid. */
         int m = 0;
         for (; next < n && m < REFR_ROW_TILE; ++next) {
             row_cell_directions(cos_theta_h, sin_theta_h, R(1.0), R(0.0), cos_theta_d,
