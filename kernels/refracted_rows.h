@@ -25,6 +25,11 @@
  * to the per-cell math must be made here too: tests/test_refracted_rows.py pins the row
  * path to the per-cell path (material_brdf) in float32 and float64 and fails otherwise.
  * Twin: brdfgen/reference/refracted_rows.py (same names, same argument order).
+ *
+ * Why one header of ~560 lines: it is one concept, the refracted lobes over table rows,
+ * and its functions are restatements of per-cell ones that must change together with them;
+ * kept side by side (and beside their one twin module) a change to the per-cell math is
+ * mirrored in one place, and the energy cap's restatement stays one local function.
  */
 #ifndef BRDFGEN_REFRACTED_ROWS_H
 #define BRDFGEN_REFRACTED_ROWS_H

@@ -12,7 +12,9 @@ Two evaluations:
   with the exact top lobe).  The refracted lobes (the defaults, ``lobes = "refracted"``)
   take ``bake_table_refracted_rows`` (kernels/refracted_rows.h): their lobes depend on both
   directions, so only the top lobe's D and Fresnel and each interface's constants are per
-  row, and the rest is evaluated for a tile of cells at once, vectorised along the row.
+  row, and the rest is evaluated for a tile of cells at once, vectorised along the row; a
+  work item takes a block of up to REFR_ROW_BLOCK rows of one (θh, θd) and computes what
+  depends on the two cosines alone once for all of them (:func:`refracted_row_items`).
 - ``"cells"`` (``bake_table``): every cell on its own through ``material_brdf``, the lobes
   from the lobe cache (layered.h; ``lobe_cache_nodes`` nodes, 0 = the exact recursion per
   cell) or the refracted lobes' tables.  Everything else: view-driven statistical
