@@ -22,6 +22,7 @@ from .model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, tabulate_
 from .options import OPT_EXACT_TOP, OPT_HALF_VECTOR, ModelOptions
 from .refracted import refracted_tables
 from .reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
+from .reference.refracted_rows import REFR_ROW_TILE
 
 __all__ = ["evaluate_layered", "evaluate_layered_pairs", "lobes", "Lobe",
            "LOBE_CACHE_MIN_PAIRS"]
@@ -88,10 +89,13 @@ def evaluate_layered_pairs(material: Material, wi, wo, precision, device, option
     check = dict(unit_bounds=unit_bounds, on_not_unit=on_not_unit)
     if options.lobes == "refracted":
         # the exact top lobe from the float64 half vector plus the deeper lobes from the
-        # material's refracted-lobe tables (eval_refracted_pairs)
+        # material's refracted-lobe tables, REFR_ROW_TILE pairs per work item
+        # (eval_refracted_pairs_tiled; the per-pair eval_refracted_pairs gives the same
+        # values to rounding, tests/test_refracted_rows.py)
         args = material_args(material, options, rt, precision, luts)
-        return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs", args.kernel_args(),
-                                wi, wo, precision, device, **check)
+        return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled",
+                                args.kernel_args(), wi, wo, precision, device,
+                                pairs_per_item=REFR_ROW_TILE, **check)
     if n < LOBE_CACHE_MIN_PAIRS:
         args = material_args(material, options, rt, precision, luts)
         return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs", args.recursion_args(),

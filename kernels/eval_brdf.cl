@@ -8,6 +8,7 @@
 #include "brdfgen_real.h"
 #include "layer_layout.h"
 #include "material.h"
+#include "refracted_rows.h"
 
 /* Any material stack (material.h): the exact per-pair path (the recursion in every pair)
  * for brdfgen.evaluate's small batches and the spherical tables' checks.  Writes f as n
@@ -147,6 +148,65 @@ __kernel void eval_refracted_pairs(__global const real *wi_x, __global const rea
     f[3 * i] = fr;
     f[3 * i + 1] = fg;
     f[3 * i + 2] = fb;
+}
+
+/* eval_refracted_pairs for REFR_ROW_TILE pairs per work item: work item g takes pairs
+ * [g·REFR_ROW_TILE, (g + 1)·REFR_ROW_TILE) ∩ [0, n), the exact top lobe per pair as
+ * eval_refracted_pairs renders it, the deeper lobes of the tile at once by
+ * refracted_rows.h refracted_tile_deeper (the same values to rounding: scalar arithmetic
+ * in loops over the tile, which PoCL widens, instead of refracted.h's per-pair real3
+ * code); 0 where a direction is at or below the horizon. */
+__kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
+                                         __global const real *restrict wi_y,
+                                         __global const real *restrict wi_z,
+                                         __global const real *restrict wo_x,
+                                         __global const real *restrict wo_y,
+                                         __global const real *restrict wo_z,
+                                         __global const real *restrict h_x,
+                                         __global const real *restrict h_y,
+                                         __global const real *restrict h_z, MATERIAL_PARAMS,
+                                         __global real *restrict f, const int n)
+{
+    int t0 = get_global_id(0) * REFR_ROW_TILE;
+    if (t0 >= n) return;
+    int m = n - t0 < REFR_ROW_TILE ? n - t0 : REFR_ROW_TILE;
+    int mp = (m + REFR_ROW_LANES - 1) / REFR_ROW_LANES * REFR_ROW_LANES;
+    real xi[REFR_ROW_TILE], yi[REFR_ROW_TILE], zi[REFR_ROW_TILE];
+    real xo[REFR_ROW_TILE], yo[REFR_ROW_TILE], zo[REFR_ROW_TILE];
+    real dr[1][REFR_ROW_TILE], dg[1][REFR_ROW_TILE], db[1][REFR_ROW_TILE];
+    /* one turn by 0: the tile as it is (row_turn_phi_h is exact for it) */
+    real no_turn_c[1] = {R(1.0)}, no_turn_s[1] = {R(0.0)};
+    for (int j = 0; j < mp; ++j) {
+        int c = t0 + (j < m ? j : m - 1);     /* padded by repeating the last pair */
+        xi[j] = wi_x[c];
+        yi[j] = wi_y[c];
+        zi[j] = wi_z[c];
+        xo[j] = wo_x[c];
+        yo[j] = wo_y[c];
+        zo[j] = wo_z[c];
+        dr[0][j] = dg[0][j] = db[0][j] = R(0.0);
+    }
+    int n_if = 0;
+    for (int l = 0; l < n_layers; ++l)
+        n_if += (int)layers[l * LAYER_STRIDE + LAYER_KIND] != LAYER_KIND_MEDIUM;
+    if (n_if >= 2)
+        refracted_tile_deeper(layers, n_layers, lobe_cache, lobe_cache_nodes, lobe_weights,
+                              options, n_if, mp, xi, yi, zi, xo, yo, zo, 1, no_turn_c,
+                              no_turn_s, dr, dg, db);
+    real3 eta = layer_eta(layers), k = layer_k(layers);
+    int fc = fresnel_case(eta, k);
+    for (int j = 0; j < m; ++j) {
+        int c = t0 + j;
+        real fr = R(0.0), fg = R(0.0), fb = R(0.0);
+        interface_reflection_rgb_xyz(xi[j], yi[j], zi[j], xo[j], yo[j], zo[j], h_x[c], h_y[c],
+                                     h_z[c], layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
+                                     layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI], eta.x,
+                                     eta.y, eta.z, k.x, k.y, k.z, fc, &fr, &fg, &fb);
+        int above = zi[j] > R(0.0) && zo[j] > R(0.0);
+        f[3 * c] = above ? fr + dr[0][j] : R(0.0);
+        f[3 * c + 1] = above ? fg + dg[0][j] : R(0.0);
+        f[3 * c + 2] = above ? fb + db[0][j] : R(0.0);
+    }
 }
 
 /* f(wi, wo) of a layered stack from its lobe cache (layered.h layered_brdf_cached, the

@@ -412,14 +412,140 @@ BRDFGEN_INLINE void refracted_row_interface(
     }
 }
 
+/* refracted.h refracted_deeper_brdf for the mp cells (a multiple of REFR_ROW_LANES) of
+ * one tile of directions (xi0, yi0, zi), (xo0, yo0, zo), turned about z to n_rows azimuths
+ * (cos_phi_h[r], sin_phi_h[r]) (n_rows ≤ REFR_ROW_BLOCK; one turn by 0 evaluates the tile
+ * as it is: row_turn_phi_h is then exact), written into dr[r], dg[r], db[r]: per interface
+ * k ≥ 1 its turn-independent part -- records, weights, Fresnel
+ * (refracted_row_interface_fixed) and the crossings' record entries -- once, and per turn
+ * the turned directions, the spreads (the crossings j < k one loop over the tile each) and
+ * the lobes (refracted_row_interface); then per turn the cap min(c(wi), c(wo)).  n_if ≥ 2:
+ * the stack's interfaces.  Cells with a direction at or below the surface get 0 before
+ * the cap (ok = 0). */
+inline void refracted_tile_deeper(__global const real *layers, int n_layers,
+                                  __global const real *cache, int n_nodes,
+                                  __global const real *ms, int options, int n_if, int mp,
+                                  const real *restrict xi0, const real *restrict yi0,
+                                  const real *restrict zi, const real *restrict xo0,
+                                  const real *restrict yo0, const real *restrict zo,
+                                  int n_rows, const real *restrict cos_phi_h,
+                                  const real *restrict sin_phi_h,
+                                  real (*restrict dr)[REFR_ROW_TILE],
+                                  real (*restrict dg)[REFR_ROW_TILE],
+                                  real (*restrict db)[REFR_ROW_TILE])
+{
+    int trapped = (options & OPT_TRAPPED) != 0;
+    /* one row of it */
+    real xi[REFR_ROW_TILE], yi[REFR_ROW_TILE], xo[REFR_ROW_TILE], yo[REFR_ROW_TILE];
+    real ci[REFR_ROW_TILE], si[REFR_ROW_TILE], co[REFR_ROW_TILE], so[REFR_ROW_TILE];
+    real sai[REFR_ROW_TILE], sbi[REFR_ROW_TILE], sci[REFR_ROW_TILE];
+    real sao[REFR_ROW_TILE], sbo[REFR_ROW_TILE], sco[REFR_ROW_TILE];
+    /* interface k's φh-independent part */
+    real zik[REFR_ROW_TILE], zok[REFR_ROW_TILE], hinv[REFR_ROW_TILE], hz[REFR_ROW_TILE];
+    int okk[REFR_ROW_TILE];
+    real a_r[REFR_ROW_TILE], a_g[REFR_ROW_TILE], a_b[REFR_ROW_TILE];
+    real b_r[REFR_ROW_TILE], b_g[REFR_ROW_TILE], b_b[REFR_ROW_TILE];
+    real iso_i[REFR_ROW_TILE], iso_o[REFR_ROW_TILE];
+    /* crossing c's record entries along wi and wo: p_k q_c, κ∥, κ⊥ */
+    real cr[MAX_INTERFACES - 1][6][REFR_ROW_TILE];
+    for (int r = 0; r < n_rows; ++r)
+        for (int j = 0; j < mp; ++j) {
+            dr[r][j] = R(0.0);
+            dg[r][j] = R(0.0);
+            db[r][j] = R(0.0);
+        }
+    for (int k = 1; k < n_if; ++k) {
+        for (int j = 0; j < mp; ++j) {
+            iso_i[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_ISO);
+            iso_o[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_ISO);
+        }
+        for (int c = 0; c < k; ++c)
+            for (int j = 0; j < mp; ++j) {
+                cr[c][0][j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_P)
+                    * refracted_record_entry(cache, n_nodes, zi[j], c, REFR_Q);
+                cr[c][1][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPAR);
+                cr[c][2][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPERP);
+                cr[c][3][j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_P)
+                    * refracted_record_entry(cache, n_nodes, zo[j], c, REFR_Q);
+                cr[c][4][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPAR);
+                cr[c][5][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPERP);
+            }
+        __global const real *l = layers + interface_row(layers, n_layers, k) * LAYER_STRIDE;
+        real nk = medium_ior_above(layers, n_layers, k);
+        real3 own = cov_rotated_diag(roughness_to_variance(l[LAYER_ALPHA_X]),
+                                     roughness_to_variance(l[LAYER_ALPHA_Y]),
+                                     l[LAYER_COS_PHI], l[LAYER_SIN_PHI]);
+        real inv = R(1.0) / nk;
+        real3 eta = layer_eta(l) * inv, kk = layer_k(l) * inv;
+        int fc = fresnel_case(eta, kk);
+        /* the case as a constant in each call: the loop over cells keeps no branch */
+        if (fc == FRESNEL_CASE_CONDUCTOR)
+            refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+                                          kk.x, kk.y, kk.z, FRESNEL_CASE_CONDUCTOR, mp,
+                                          xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv, hz,
+                                          okk, a_r, a_g, a_b, b_r, b_g, b_b);
+        else if (fc == FRESNEL_CASE_DIELECTRIC)
+            refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+                                          kk.x, kk.y, kk.z, FRESNEL_CASE_DIELECTRIC, mp,
+                                          xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv, hz,
+                                          okk, a_r, a_g, a_b, b_r, b_g, b_b);
+        else
+            refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+                                          kk.x, kk.y, kk.z, FRESNEL_CASE_DIELECTRIC_RGB,
+                                          mp, xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv,
+                                          hz, okk, a_r, a_g, a_b, b_r, b_g, b_b);
+        for (int r = 0; r < n_rows; ++r) {
+            real cph = cos_phi_h[r], sph = sin_phi_h[r];
+            for (int j = 0; j < mp; ++j) {
+                row_turn_phi_h(cph, sph, xi0[j], yi0[j], &xi[j], &yi[j]);
+                row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xo[j], &yo[j]);
+                direction_azimuth_cs(xi[j], yi[j], &ci[j], &si[j]);
+                direction_azimuth_cs(xo[j], yo[j], &co[j], &so[j]);
+                sai[j] = sci[j] = iso_i[j];
+                sao[j] = sco[j] = iso_o[j];
+                sbi[j] = sbo[j] = R(0.0);
+            }
+            for (int c = 0; c < k; ++c) {
+                __global const real *lc = layers + interface_row(layers, n_layers, c)
+                    * LAYER_STRIDE;
+                real ax = lc[LAYER_ALPHA_X], ay = lc[LAYER_ALPHA_Y];
+                real3 s = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
+                                           lc[LAYER_SIN_PHI]);
+                real s_a = s.x, s_b = s.y, s_c = s.z;
+                for (int j = 0; j < mp; ++j) {
+                    spread_add_crossing(cr[c][0][j], cr[c][1][j], cr[c][2][j], ci[j], si[j],
+                                        s_a, s_b, s_c, &sai[j], &sbi[j], &sci[j]);
+                    spread_add_crossing(cr[c][3][j], cr[c][4][j], cr[c][5][j], co[j], so[j],
+                                        s_a, s_b, s_c, &sao[j], &sbo[j], &sco[j]);
+                }
+            }
+            refracted_row_interface(nk, own.x, own.y, own.z, trapped, mp, xi, yi, xo, yo,
+                                    sai, sbi, sci, sao, sbo, sco, zik, zok, hinv, hz, okk,
+                                    a_r, a_g, a_b, b_r, b_g, b_b, dr[r], dg[r], db[r]);
+        }
+    }
+    for (int r = 0; r < n_rows; ++r) {
+        real cph = cos_phi_h[r], sph = sin_phi_h[r];
+        for (int j = 0; j < mp; ++j) {
+            real x, y, xq, yq;
+            row_turn_phi_h(cph, sph, xi0[j], yi0[j], &x, &y);
+            row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xq, &yq);
+            dr[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 0),
+                              refracted_cap_channel(ms, xq, yq, zo[j], 0));
+            dg[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 1),
+                              refracted_cap_channel(ms, xq, yq, zo[j], 1));
+            db[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 2),
+                              refracted_cap_channel(ms, xq, yq, zo[j], 2));
+        }
+    }
+}
+
 /* refracted.h refracted_deeper_brdf over n_rows rows of the same (θh, θd) at φh samples
  * (cos_phi_h[r], sin_phi_h[r]), added to their n cells; row r's cells at
- * f_x + r·row_stride.  For every tile of REFR_ROW_TILE cells: the directions at φh = 0,
- * then per interface k ≥ 1 its φh-independent part -- records, weights, Fresnel
- * (refracted_row_interface_fixed) and the crossings' record entries -- once, and per row
- * the turned directions, the spreads (the crossings j < k one loop over the tile each) and
- * the lobes (refracted_row_interface); then per row the cap min(c(wi), c(wo)).  Row angles
- * and cos_pd / sin_pd as table_rows.h row_add_lobe; n_rows ≤ REFR_ROW_BLOCK. */
+ * f_x + r·row_stride.  For every tile of REFR_ROW_TILE cells with both directions above
+ * the surface: their directions at φh = 0, then refracted_tile_deeper with the rows' φh as
+ * its turns.  Row angles and cos_pd / sin_pd as table_rows.h row_add_lobe; n_rows ≤
+ * REFR_ROW_BLOCK. */
 inline void refracted_rows_add_deeper(__global const real *layers, int n_layers,
                                       __global const real *cache, int n_nodes,
                                       __global const real *ms, int options,
@@ -437,23 +563,15 @@ inline void refracted_rows_add_deeper(__global const real *layers, int n_layers,
     for (int l = 0; l < n_layers; ++l)
         n_if += (int)layers[l * LAYER_STRIDE + LAYER_KIND] != LAYER_KIND_MEDIUM;
     if (n_if < 2) return;
-    int trapped = (options & OPT_TRAPPED) != 0;
     /* the tile at φh = 0 */
     real xi0[REFR_ROW_TILE], yi0[REFR_ROW_TILE], zi[REFR_ROW_TILE];
     real xo0[REFR_ROW_TILE], yo0[REFR_ROW_TILE], zo[REFR_ROW_TILE];
-    /* one row of it */
-    real xi[REFR_ROW_TILE], yi[REFR_ROW_TILE], xo[REFR_ROW_TILE], yo[REFR_ROW_TILE];
-    real ci[REFR_ROW_TILE], si[REFR_ROW_TILE], co[REFR_ROW_TILE], so[REFR_ROW_TILE];
-    real sai[REFR_ROW_TILE], sbi[REFR_ROW_TILE], sci[REFR_ROW_TILE];
-    real sao[REFR_ROW_TILE], sbo[REFR_ROW_TILE], sco[REFR_ROW_TILE];
-    /* interface k's φh-independent part */
-    real zik[REFR_ROW_TILE], zok[REFR_ROW_TILE], hinv[REFR_ROW_TILE], hz[REFR_ROW_TILE];
-    int okk[REFR_ROW_TILE];
-    real a_r[REFR_ROW_TILE], a_g[REFR_ROW_TILE], a_b[REFR_ROW_TILE];
-    real b_r[REFR_ROW_TILE], b_g[REFR_ROW_TILE], b_b[REFR_ROW_TILE];
-    real iso_i[REFR_ROW_TILE], iso_o[REFR_ROW_TILE];
-    /* crossing c's record entries along wi and wo: p_k q_c, κ∥, κ⊥ */
-    real cr[MAX_INTERFACES - 1][6][REFR_ROW_TILE];
+    /* the block's azimuths */
+    real cph[REFR_ROW_BLOCK], sph[REFR_ROW_BLOCK];
+    for (int r = 0; r < n_rows; ++r) {
+        cph[r] = cos_phi_h[r];
+        sph[r] = sin_phi_h[r];
+    }
     /* the rows' deeper lobes */
     real dr[REFR_ROW_BLOCK][REFR_ROW_TILE], dg[REFR_ROW_BLOCK][REFR_ROW_TILE];
     real db[REFR_ROW_BLOCK][REFR_ROW_TILE];
@@ -482,95 +600,9 @@ inline void refracted_rows_add_deeper(__global const real *layers, int n_layers,
             yo0[j] = yo0[m - 1];
             zo[j] = zo[m - 1];
         }
-        for (int r = 0; r < n_rows; ++r)
-            for (int j = 0; j < mp; ++j) {
-                dr[r][j] = R(0.0);
-                dg[r][j] = R(0.0);
-                db[r][j] = R(0.0);
-            }
-        for (int k = 1; k < n_if; ++k) {
-            for (int j = 0; j < mp; ++j) {
-                iso_i[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_ISO);
-                iso_o[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_ISO);
-            }
-            for (int c = 0; c < k; ++c)
-                for (int j = 0; j < mp; ++j) {
-                    cr[c][0][j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_P)
-                        * refracted_record_entry(cache, n_nodes, zi[j], c, REFR_Q);
-                    cr[c][1][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPAR);
-                    cr[c][2][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPERP);
-                    cr[c][3][j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_P)
-                        * refracted_record_entry(cache, n_nodes, zo[j], c, REFR_Q);
-                    cr[c][4][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPAR);
-                    cr[c][5][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPERP);
-                }
-            __global const real *l = layers + interface_row(layers, n_layers, k) * LAYER_STRIDE;
-            real nk = medium_ior_above(layers, n_layers, k);
-            real3 own = cov_rotated_diag(roughness_to_variance(l[LAYER_ALPHA_X]),
-                                         roughness_to_variance(l[LAYER_ALPHA_Y]),
-                                         l[LAYER_COS_PHI], l[LAYER_SIN_PHI]);
-            real inv = R(1.0) / nk;
-            real3 eta = layer_eta(l) * inv, kk = layer_k(l) * inv;
-            int fc = fresnel_case(eta, kk);
-            /* the case as a constant in each call: the loop over cells keeps no branch */
-            if (fc == FRESNEL_CASE_CONDUCTOR)
-                refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
-                                              kk.x, kk.y, kk.z, FRESNEL_CASE_CONDUCTOR, mp,
-                                              xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv, hz,
-                                              okk, a_r, a_g, a_b, b_r, b_g, b_b);
-            else if (fc == FRESNEL_CASE_DIELECTRIC)
-                refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
-                                              kk.x, kk.y, kk.z, FRESNEL_CASE_DIELECTRIC, mp,
-                                              xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv, hz,
-                                              okk, a_r, a_g, a_b, b_r, b_g, b_b);
-            else
-                refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
-                                              kk.x, kk.y, kk.z, FRESNEL_CASE_DIELECTRIC_RGB,
-                                              mp, xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv,
-                                              hz, okk, a_r, a_g, a_b, b_r, b_g, b_b);
-            for (int r = 0; r < n_rows; ++r) {
-                real cph = cos_phi_h[r], sph = sin_phi_h[r];
-                for (int j = 0; j < mp; ++j) {
-                    row_turn_phi_h(cph, sph, xi0[j], yi0[j], &xi[j], &yi[j]);
-                    row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xo[j], &yo[j]);
-                    direction_azimuth_cs(xi[j], yi[j], &ci[j], &si[j]);
-                    direction_azimuth_cs(xo[j], yo[j], &co[j], &so[j]);
-                    sai[j] = sci[j] = iso_i[j];
-                    sao[j] = sco[j] = iso_o[j];
-                    sbi[j] = sbo[j] = R(0.0);
-                }
-                for (int c = 0; c < k; ++c) {
-                    __global const real *lc = layers + interface_row(layers, n_layers, c)
-                        * LAYER_STRIDE;
-                    real ax = lc[LAYER_ALPHA_X], ay = lc[LAYER_ALPHA_Y];
-                    real3 s = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
-                                               lc[LAYER_SIN_PHI]);
-                    real s_a = s.x, s_b = s.y, s_c = s.z;
-                    for (int j = 0; j < mp; ++j) {
-                        spread_add_crossing(cr[c][0][j], cr[c][1][j], cr[c][2][j], ci[j], si[j],
-                                            s_a, s_b, s_c, &sai[j], &sbi[j], &sci[j]);
-                        spread_add_crossing(cr[c][3][j], cr[c][4][j], cr[c][5][j], co[j], so[j],
-                                            s_a, s_b, s_c, &sao[j], &sbo[j], &sco[j]);
-                    }
-                }
-                refracted_row_interface(nk, own.x, own.y, own.z, trapped, mp, xi, yi, xo, yo,
-                                        sai, sbi, sci, sao, sbo, sco, zik, zok, hinv, hz, okk,
-                                        a_r, a_g, a_b, b_r, b_g, b_b, dr[r], dg[r], db[r]);
-            }
-        }
+        refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, n_if, mp, xi0,
+                              yi0, zi, xo0, yo0, zo, n_rows, cph, sph, dr, dg, db);
         for (int r = 0; r < n_rows; ++r) {
-            real cph = cos_phi_h[r], sph = sin_phi_h[r];
-            for (int j = 0; j < mp; ++j) {
-                real x, y, xq, yq;
-                row_turn_phi_h(cph, sph, xi0[j], yi0[j], &x, &y);
-                row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xq, &yq);
-                dr[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 0),
-                                  refracted_cap_channel(ms, xq, yq, zo[j], 0));
-                dg[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 1),
-                                  refracted_cap_channel(ms, xq, yq, zo[j], 1));
-                db[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 2),
-                                  refracted_cap_channel(ms, xq, yq, zo[j], 2));
-            }
             __global real *pr = f_r + (size_t)r * row_stride;
             __global real *pg = f_g + (size_t)r * row_stride;
             __global real *pb = f_b + (size_t)r * row_stride;

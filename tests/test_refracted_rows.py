@@ -260,3 +260,29 @@ def test06_row_cap_is_refracted_cap(runtime, precision, rng):
     twin = np.stack([rr.refracted_cap_channel(ms, w[:, 0], w[:, 1], w[:, 2], c)
                      for c in range(3)], -1)
     np.testing.assert_allclose(twin, want, rtol=1e-13)
+
+
+@pytest.mark.parametrize("material", [THREE, COATED, ISO_COATED, CAPPED], ids=lambda m: m.name)
+def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material, rng):
+    """eval_refracted_pairs_tiled (REFR_ROW_TILE pairs per work item through
+    refracted_tile_deeper, what brdfgen.evaluate runs for the refracted lobes) against the
+    per-pair eval_refracted_pairs (refracted.h) on random pairs, below-horizon ones and a
+    count that leaves a partial tile included: float64 to 1e-11, float32 to 1e-5 (floored
+    at 1e-3 of the largest value); 0 below the horizon."""
+    from brdfgen.cl.launch import run_pairs_kernel
+    from brdfgen.model import material_args
+    options = ModelOptions()
+    args = material_args(material, options, runtime, precision, model_luts(options, material))
+    n = 32 * 40 + 7
+    wi, wo = (rng.normal(size=(n, 3)) for _ in range(2))
+    wi[:n - 50, 2], wo[:n - 50, 2] = np.abs(wi[:n - 50, 2]), np.abs(wo[:n - 50, 2])
+    wi, wo = (w / np.linalg.norm(w, axis=1, keepdims=True) for w in (wi, wo))
+    want = run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs", args.kernel_args(), wi,
+                            wo, precision)
+    got = run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled", args.kernel_args(),
+                           wi, wo, precision, pairs_per_item=rr.REFR_ROW_TILE)
+    below = (wi[:, 2] <= 0) | (wo[:, 2] <= 0)
+    assert below.any() and np.all(got[below] == 0)
+    tol = 1e-11 if precision == "float64" else 1e-5
+    floor = 1e-3 * np.max(np.abs(want))
+    np.testing.assert_allclose(got, want, rtol=tol, atol=tol * floor)

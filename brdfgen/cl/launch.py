@@ -25,6 +25,8 @@ CHUNK = 1 << 18
 #: Global sizes are rounded up to this (the surplus work items repeat the last pair), so
 #: the driver can always pick a wide work-group whatever N is.
 WORK_GROUP = 256
+#: Work-group size of the tiled pair kernels (pairs_per_item > 1).
+TILED_WORK_GROUP = 8
 
 
 def _round_up(n: int, m: int) -> int:
@@ -33,7 +35,8 @@ def _round_up(n: int, m: int) -> int:
 
 def run_pairs_kernel(source: str, kernel_name: str, middle_args, wi, wo, precision: str,
                      device=None, chunk: int = CHUNK, defines: dict | None = None,
-                     unit_bounds=None, on_not_unit=None) -> np.ndarray:
+                     unit_bounds=None, on_not_unit=None,
+                     pairs_per_item: int = 1) -> np.ndarray:
     """Run a pair kernel with signature (wi_x, wi_y, wi_z, wo_x, wo_y, wo_z, h_x, h_y, h_z,
     *middle_args, f, n) -- planar directions and their half vector as load_pairs
     (kernels/eval_pairs.cl) writes them, f: n rows of RGB -- over direction arrays, in
@@ -45,6 +48,8 @@ def run_pairs_kernel(source: str, kernel_name: str, middle_args, wi, wo, precisi
     unit_bounds: (lo², hi²) that |w|² must lie in, checked in the same pass that reads the
     arrays; a row outside calls ``on_not_unit(name, index)`` ("wi"/"wo", the first bad
     row) after the chunk, which is expected to raise.  None accepts every row.
+    pairs_per_item: pairs each work item of the kernel evaluates (a tiled kernel takes
+    pairs [g·k, (g + 1)·k) ∩ [0, n)).
     """
     import pyopencl as cl
 
@@ -97,7 +102,14 @@ def run_pairs_kernel(source: str, kernel_name: str, middle_args, wi, wo, precisi
             dst = cl.Buffer(ctx, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=rows)
         else:
             dst = cl.Buffer(ctx, mf.WRITE_ONLY, rows.nbytes)
-        kernel(q, (g,), None, *planar, *middle_args, dst, np.int32(n))
+        if pairs_per_item == 1:
+            kernel(q, (g,), None, *planar, *middle_args, dst, np.int32(n))
+        else:
+            # a tiled kernel holds a tile of private arrays per work item: small work
+            # groups, or PoCL's choice (thousands of items) overflows the threads' stacks
+            items = _round_up(-(-n // pairs_per_item), TILED_WORK_GROUP)
+            kernel(q, (items,), (TILED_WORK_GROUP,), *planar, *middle_args, dst,
+                   np.int32(n))
         if in_place:
             # the spec's way to see a USE_HOST_PTR buffer's contents; PoCL maps in place
             mapped, _ = cl.enqueue_map_buffer(q, dst, cl.map_flags.READ, 0, rows.shape,

@@ -211,18 +211,91 @@ def refracted_row_interface(n, own_a, own_b, own_c, trapped, m, xi, yi, xo, yo, 
     return tuple(out)
 
 
+def refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, n_if, mp, xi0, yi0,
+                          zi, xo0, yo0, zo, n_rows, cos_phi_h, sin_phi_h, dr=None, dg=None,
+                          db=None):
+    """[(dr, dg, db) (mp,) per turn r < n_rows]: the deeper lobes, cap applied, of the mp
+    cells of a tile of directions (xi0.., xo0..) turned about z by (cos_phi_h[r],
+    sin_phi_h[r]) (refracted.refracted_deeper_brdf at the turned pairs; 0 before the cap
+    where a direction does not refract); n_if ≥ 2 interfaces.  dr, dg, db: the kernel's
+    output arrays (ignored: the values are returned)."""
+    layers = np.asarray(layers, np.float64)[:n_layers]
+    xi0, yi0, zi, xo0, yo0, zo = (np.asarray(v, np.float64)[:mp]
+                                  for v in (xi0, yi0, zi, xo0, yo0, zo))
+    m = mp
+    trapped = (options & OPT_TRAPPED) != 0
+    turned = [(row_turn_phi_h(cos_phi_h[r], sin_phi_h[r], xi0, yi0),
+               row_turn_phi_h(cos_phi_h[r], sin_phi_h[r], xo0, yo0)) for r in range(n_rows)]
+    d = [(np.zeros(m), np.zeros(m), np.zeros(m)) for _ in range(n_rows)]
+    for k in range(1, n_if):
+        layer = layers[interface_row(layers, n_layers, k)]
+        n_k = medium_ior_above(layers, n_layers, k)
+        own = cov_rotated_diag(roughness_to_variance(layer[LAYER_ALPHA_X]),
+                               roughness_to_variance(layer[LAYER_ALPHA_Y]),
+                               layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI])
+        eta, kk = layer_eta(layer) / n_k, layer_k(layer) / n_k
+        fixed = refracted_row_interface_fixed(cache, n_nodes, ms, k, n_k, eta[0], eta[1],
+                                              eta[2], kk[0], kk[1], kk[2],
+                                              fresnel_case(eta, kk), m, xi0, yi0, zi, xo0,
+                                              yo0, zo)
+        for r, ((xi, yi), (xo, yo)) in enumerate(turned):
+            ci, si = direction_azimuth_cs(xi, yi)
+            co, so = direction_azimuth_cs(xo, yo)
+            sai = refracted_record_entry(cache, n_nodes, zi, k, REFR_ISO)
+            sao = refracted_record_entry(cache, n_nodes, zo, k, REFR_ISO)
+            sbi, sci, sbo, sco = np.zeros(m), sai.copy(), np.zeros(m), sao.copy()
+            for c in range(k):
+                lc = layers[interface_row(layers, n_layers, c)]
+                ax, ay = lc[LAYER_ALPHA_X], lc[LAYER_ALPHA_Y]
+                s_a, s_b, s_c = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
+                                                 lc[LAYER_SIN_PHI])
+                fi = refracted_record_entry(cache, n_nodes, zi, k, REFR_P) \
+                    * refracted_record_entry(cache, n_nodes, zi, c, REFR_Q)
+                fo = refracted_record_entry(cache, n_nodes, zo, k, REFR_P) \
+                    * refracted_record_entry(cache, n_nodes, zo, c, REFR_Q)
+                sai, sbi, sci = spread_add_crossing(
+                    fi, refracted_record_entry(cache, n_nodes, zi, c, REFR_KPAR),
+                    refracted_record_entry(cache, n_nodes, zi, c, REFR_KPERP), ci, si, s_a,
+                    s_b, s_c, sai, sbi, sci)
+                sao, sbo, sco = spread_add_crossing(
+                    fo, refracted_record_entry(cache, n_nodes, zo, c, REFR_KPAR),
+                    refracted_record_entry(cache, n_nodes, zo, c, REFR_KPERP), co, so, s_a,
+                    s_b, s_c, sao, sbo, sco)
+            d[r] = refracted_row_interface(n_k, own[0], own[1], own[2], trapped, m, xi, yi,
+                                           xo, yo, sai, sbi, sci, sao, sbo, sco, *fixed,
+                                           *d[r])
+    return [tuple(d[r][ch] * np.minimum(refracted_cap_channel(ms, xi, yi, zi, ch),
+                                        refracted_cap_channel(ms, xo, yo, zo, ch))
+                  for ch in range(3)) for r, ((xi, yi), (xo, yo)) in enumerate(turned)]
+
+
 def refracted_rows_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cos_theta_h,
                               sin_theta_h, cos_phi_h, sin_phi_h, n_rows, cos_theta_d,
                               sin_theta_d, cos_pd, sin_pd, n, row_stride, f_r, f_g, f_b):
     """(f_r, f_g, f_b), flat arrays holding row r's n cells at r·row_stride, plus the deeper
     lobes (refracted.refracted_deeper_brdf before row_finish) of the n_rows rows of one
-    (θh, θd) at the φh samples (cos_phi_h[r], sin_phi_h[r]).  Cells with a direction at or
-    below the surface get none (the kernel leaves them out of its tiles)."""
+    (θh, θd) at the φh samples (cos_phi_h[r], sin_phi_h[r]): the cells with both
+    directions above the surface at φh = 0, then refracted_tile_deeper with the rows' φh
+    as its turns.  Cells with a direction at or below the surface get none (the kernel
+    leaves them out of its tiles)."""
     layers = np.asarray(layers, np.float64)[:n_layers]
     out = [np.array(f, np.float64, copy=True) for f in (f_r, f_g, f_b)]
     n_if = len(refracted_interfaces(layers))
     if n_if < 2:
         return tuple(out)
+    xi0, yi0, zi, xo0, yo0, zo = row_cell_directions(
+        cos_theta_h, sin_theta_h, 1.0, 0.0, cos_theta_d, sin_theta_d,
+        np.asarray(cos_pd, np.float64)[:n], np.asarray(sin_pd, np.float64)[:n])
+    cell = np.flatnonzero((zi > 0.0) & (zo > 0.0))
+    if len(cell) == 0:
+        return tuple(out)
+    d = refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, n_if,
+                              len(cell), *(v[cell] for v in (xi0, yi0, zi, xo0, yo0, zo)),
+                              n_rows, cos_phi_h, sin_phi_h)
+    for r in range(n_rows):
+        for ch in range(3):
+            out[ch][r * row_stride + cell] += d[r][ch]
+    return tuple(out)
     trapped = (options & OPT_TRAPPED) != 0
     xi0, yi0, zi, xo0, yo0, zo = row_cell_directions(
         cos_theta_h, sin_theta_h, 1.0, 0.0, cos_theta_d, sin_theta_d,
