@@ -484,9 +484,11 @@ class TableBake:
                  for _ in range(min(2, len(chunks)))]
         # host planes: chunk k + 1 is copied into one set while chunk k is written from
         # another and the fingerprint may still read chunk k - 1 in place from a third
-        # (lent, brdfgen.manifest.Lease: no copy of the cells for the fingerprint)
+        # (lent, brdfgen.manifest.Lease: no copy of the cells for the fingerprint); two
+        # sets without a fingerprint
+        sets = HOST_SETS if self._stream is not None else HOST_SETS - 1
         hosts = [[np.empty(m, self.dtype) for _ in range(channels)]
-                 for _ in range(min(HOST_SETS, len(chunks)))]
+                 for _ in range(min(sets, len(chunks)))]
         leases = [None] * len(hosts)
 
         def submit(k):
