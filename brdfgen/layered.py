@@ -21,6 +21,7 @@ from .model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, tabulate_
     top_interface_args
 from .options import OPT_EXACT_TOP, OPT_HALF_VECTOR, ModelOptions
 from .refracted import refracted_tables
+from .statistical_cap import material_statistical_cap
 from .reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
 from .reference.refracted_rows import REFR_ROW_TILE
 
@@ -46,7 +47,8 @@ def evaluate_layered(material: Material, wi, wo, backend="opencl", precision="fl
                               cache.shape[0], ms, options.bits())
     if backend == "numpy":
         return layered_brdf(wi, wo, material.pack(), len(material.layers),
-                            luts.get("fgd", _dummy()), luts.get("tir", _dummy()), options.bits())
+                            luts.get("fgd", _dummy()), luts.get("tir", _dummy()), options.bits(),
+                            material_statistical_cap(material, options, luts))
     return device_brdf(material, wi, wo, options, precision, device, luts)
 
 
@@ -98,8 +100,9 @@ def evaluate_layered_pairs(material: Material, wi, wo, precision, device, option
                                 pairs_per_item=REFR_ROW_TILE, **check)
     if n < LOBE_CACHE_MIN_PAIRS:
         args = material_args(material, options, rt, precision, luts)
-        return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs", args.recursion_args(),
-                                wi, wo, precision, device, **check)
+        return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs",
+                                args.capped_recursion_args(), wi, wo, precision, device,
+                                **check)
     args = _lobe_cache(material, options, rt, precision, luts)
     top, case = top_interface_args(material, precision)
     bits = options.bits()
@@ -108,7 +111,8 @@ def evaluate_layered_pairs(material: Material, wi, wo, precision, device, option
                "BRDFGEN_FRESNEL_CASE": case}
     return run_pairs_kernel("eval_brdf.cl", "eval_layered_cached_pairs",
                             top + [np.int32(bool(bits & OPT_HALF_VECTOR)), args.lobe_cache,
-                                   args.lobe_cache_nodes], wi, wo, precision, device,
+                                   args.lobe_cache_nodes, args.lobe_weights], wi, wo,
+                            precision, device,
                             defines=defines, **check)
 
 

@@ -22,6 +22,7 @@ from .material import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LA
 from .options import OPT_REFRACTED, ModelOptions
 from .precision import check_precision_range, device_layers
 from .refracted import refracted_tables
+from .statistical_cap import material_statistical_cap
 from .reference.lobe_cache import LOBE_RECORD
 from .reference.refracted import REFR_MATCHED
 from .reference.microfacet_interface import FRESNEL_CASE_CONDUCTOR, \
@@ -88,9 +89,9 @@ class MaterialArgs:
     LUTs (1-element dummies when unused); options: the option bits (model_options.h);
     lobe_cache, lobe_cache_nodes: the tabulated lobes (a dummy and 0: the recursion runs
     per pair), or with the refracted lobes (OPT_REFRACTED) their direction cache
-    (refracted.h, always present); lobe_weights: the refracted lobes' weight table (a
-    dummy for the statistical lobes).  Buffers are pyopencl Buffers, scalars numpy
-    int32."""
+    (refracted.h, always present); lobe_weights: the refracted lobes' weight table, or the
+    statistical lobes' energy cap table (statistical_cap.h; a dummy where the recursion
+    does not run).  Buffers are pyopencl Buffers, scalars numpy int32."""
 
     layers: object
     n_layers: np.int32
@@ -110,6 +111,11 @@ class MaterialArgs:
         """(layers, n_layers, lut_fgd, lut_tir, options): what the kernels that run the
         recursion alone take (layered_lobe_table, layered_lobe_records_at)."""
         return (self.layers, self.n_layers, self.lut_fgd, self.lut_tir, self.options)
+
+    def capped_recursion_args(self) -> tuple:
+        """recursion_args and the statistical lobes' energy cap table: what
+        eval_layered_pairs takes."""
+        return self.recursion_args() + (self.lobe_weights,)
 
 
 def material_args(material: Material, options: ModelOptions | None, runtime, precision: str,
@@ -142,6 +148,9 @@ def material_args(material: Material, options: ModelOptions | None, runtime, pre
     # float32: refuse what it cannot hold, rewrite what it can exactly (brdfgen.precision)
     check_precision_range(material, precision)
     cache, nodes, weights = dummy, 0, dummy
+    if options.lobes == "statistical" and options.runs_recursion(material):
+        # the statistical lobes' energy cap table (kernels/statistical_cap.h)
+        weights = material_statistical_cap(material, options, luts)
     if options.lobes == "refracted" and options.runs_recursion(material):
         cache, weights = refracted_tables(material, options, luts)
         nodes = cache.shape[0]

@@ -15,6 +15,7 @@
 #include "table_param.h"
 #include "table_rows.h"
 #include "refracted_rows.h"
+#include "statistical_cap.h"
 
 /* f of cells [start, start + n) of a table with logical sizes n0..n3 (table_param.h). */
 __kernel void bake_table(const uint start, const int n, const int param,
@@ -39,14 +40,16 @@ __kernel void bake_table(const uint start, const int n, const int param,
  * not read otherwise), and, when `lobes` is non-zero, the statistical lobes of the node
  * row_lobes + i2 · (MAX_INTERFACES · LOBE_RECORD) (lobe_cache.h records), computed at
  * μ0 = cos θd of sample i2 (half-vector recursion; the host routes other options to
- * bake_table).  Both per θd sample, not per row: a conductor's Fresnel costs
- * more than a row of G2s. */
+ * bake_table), times their energy cap from the table cap (statistical_cap.h
+ * row_statistical_cap; read only with `lobes`).  Both per θd sample, not per row: a
+ * conductor's Fresnel costs more than a row of G2s. */
 __kernel void bake_table_rows(const uint row_start, const uint n_rows,
                               const uint n0, const uint n1, const uint n2, const uint n3,
                               __global const real *restrict trig,
                               __global const real *restrict layers, const int options,
                               __global const real *restrict top_fresnel,
                               __global const real *restrict row_lobes, const int lobes,
+                              __global const real *restrict cap,
                               __global real *restrict f_r, __global real *restrict f_g,
                               __global real *restrict f_b)
 {
@@ -60,9 +63,14 @@ __kernel void bake_table_rows(const uint row_start, const uint n_rows,
     real ctd = t2[i2], std = t2[n2 + i2];
     __global real *r = f_r + (size_t)g * n3, *gg = f_g + (size_t)g * n3, *b = f_b + (size_t)g * n3;
     row_clear(n3, r, gg, b);
-    row_sum_lobes(options, layers, top_fresnel + 3 * i2,
-                  row_lobes + i2 * (MAX_INTERFACES * LOBE_RECORD), lobes, cth, sth, cph, sph,
-                  ctd, std, t3, t3 + n3, n3, r, gg, b);
+    if (lobes) {
+        row_sum_lobes(options, row_lobes + i2 * (MAX_INTERFACES * LOBE_RECORD), cth, sth, cph,
+                      sph, ctd, std, t3, t3 + n3, n3, r, gg, b);
+        row_statistical_cap(cap, cth, sth, cph, sph, ctd, std, t3, t3 + n3, n3, r, gg, b);
+    }
+    if (options & OPT_EXACT_TOP)
+        row_add_top_lobe(layers, top_fresnel + 3 * i2, cth, sth, cph, sph, ctd, std, t3,
+                         t3 + n3, n3, r, gg, b);
     row_finish(cth, sth, ctd, std, t3, n3, r, gg, b);
 }
 

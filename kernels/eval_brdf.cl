@@ -74,8 +74,9 @@ BRDFGEN_INLINE void cached_lobe_brdf(real xi, real yi, real zi, real xo, real yo
 /* f(wi, wo) of a layered stack with the recursion run in every pair (layered.h
  * layered_brdf, the same values; what brdfgen.evaluate runs below LOBE_CACHE_MIN_PAIRS),
  * from planar wi, wo and h as load_pairs writes them: the lobes rendered by lobe_brdf_xyz
- * with the half vector formed from the caller's float64 directions (see load_pairs).
- * Material arguments as MATERIAL_PARAMS without the cache. */
+ * with the half vector formed from the caller's float64 directions (see load_pairs), the
+ * statistical ones times their energy cap from the table cap (statistical_cap.h).
+ * Material arguments as MATERIAL_PARAMS without the cache, then the cap table. */
 __kernel void eval_layered_pairs(__global const real *wi_x, __global const real *wi_y,
                                  __global const real *wi_z, __global const real *wo_x,
                                  __global const real *wo_y, __global const real *wo_z,
@@ -83,7 +84,7 @@ __kernel void eval_layered_pairs(__global const real *wi_x, __global const real 
                                  __global const real *h_z, __global const real *layers,
                                  const int n_layers, __global const real *lut_fgd,
                                  __global const real *lut_tir, const int options,
-                                 __global real *f, const int n)
+                                 __global const real *cap, __global real *f, const int n)
 {
     int i = get_global_id(0);
     if (i >= n) return;
@@ -91,6 +92,7 @@ __kernel void eval_layered_pairs(__global const real *wi_x, __global const real 
     real hx = h_x[i], hy = h_y[i], hz = h_z[i];
     real fr = R(0.0), fg = R(0.0), fb = R(0.0);
     if (zi > R(0.0) && zo > R(0.0)) {
+        real sr = R(0.0), sg = R(0.0), sb = R(0.0);
         real mu0 = (options & OPT_HALF_VECTOR) ? fabs(xi * hx + yi * hy + zi * hz) : zo;
         layer_lobe lobes[MAX_INTERFACES];
         int n_lobes = layered_lobes(layers, n_layers, mu0, options, lut_fgd, lut_tir, lobes);
@@ -107,8 +109,12 @@ __kernel void eval_layered_pairs(__global const real *wi_x, __global const real 
             ggx_lobe g = statistical_lobe(lobes[k]);
             lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, g.energy.x, g.energy.y,
                           g.energy.z, g.alpha_u, g.alpha_v, g.cos_psi, g.sin_psi,
-                          &fr, &fg, &fb);
+                          &sr, &sg, &sb);
         }
+        real3 c = statistical_cap(cap, (real3)(xi, yi, zi), (real3)(xo, yo, zo));
+        fr += c.x * sr;
+        fg += c.y * sg;
+        fb += c.z * sb;
     }
     f[3 * i] = fr;
     f[3 * i + 1] = fg;
@@ -215,7 +221,8 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
  * lobe loop has a fixed trip count and unrolls), BRDFGEN_FIRST_LOBE (1 with the exact top
  * lobe, rendered from the top interface's parameters given as scalars, else 0) and
  * BRDFGEN_FRESNEL_CASE (the top interface's, microfacet_interface.h); half_vector_mu0:
- * drive μ0 by |wi·h| (OPT_HALF_VECTOR), else by cos θo.  Vectorised across pairs like
+ * drive μ0 by |wi·h| (OPT_HALF_VECTOR), else by cos θo; cap: the statistical lobes' energy
+ * cap table (statistical_cap.h statistical_cap_pair).  Vectorised across pairs like
  * eval_interface_pairs (eval_pairs.cl): scalar code, no builtin calls, selects. */
 #ifdef BRDFGEN_N_LOBES
 __kernel void eval_layered_cached_pairs(__global const real *restrict wi_x,
@@ -233,8 +240,8 @@ __kernel void eval_layered_cached_pairs(__global const real *restrict wi_x,
                                         const real k_r, const real k_g, const real k_b,
                                         const int half_vector_mu0,
                                         __global const real *restrict cache,
-                                        const int n_nodes, __global real *restrict f,
-                                        const int n)
+                                        const int n_nodes, __global const real *restrict cap,
+                                        __global real *restrict f, const int n)
 {
     /* i: the work-item id itself (contiguous loads from the padded planar arrays, see
      * eval_pairs.cl); the padding items store nothing */
@@ -249,6 +256,7 @@ __kernel void eval_layered_cached_pairs(__global const real *restrict wi_x,
     __global const real *a = cache + j * (MAX_INTERFACES * LOBE_RECORD);
     __global const real *b = a + MAX_INTERFACES * LOBE_RECORD;
     real fr = R(0.0), fg = R(0.0), fb = R(0.0);
+    real sr = R(0.0), sg = R(0.0), sb = R(0.0);
 #if BRDFGEN_FIRST_LOBE
     interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y,
                                  cos_phi, sin_phi, eta_r, eta_g, eta_b, k_r, k_g, k_b,
@@ -257,7 +265,13 @@ __kernel void eval_layered_cached_pairs(__global const real *restrict wi_x,
 #pragma unroll
     for (int k = BRDFGEN_FIRST_LOBE; k < BRDFGEN_N_LOBES; ++k)
         cached_lobe_brdf(xi, yi, zi, xo, yo, zo, hx, hy, hz, a + k * LOBE_RECORD,
-                         b + k * LOBE_RECORD, w, &fr, &fg, &fb);
+                         b + k * LOBE_RECORD, w, &sr, &sg, &sb);
+    /* the statistical lobes' energy cap (statistical_cap.h), scalar and select-only */
+    real cr, cg, cb;
+    statistical_cap_pair(cap, xi, yi, zi, xo, yo, zo, &cr, &cg, &cb);
+    fr += cr * sr;
+    fg += cg * sg;
+    fb += cb * sb;
     int above = (zi > R(0.0)) & (zo > R(0.0));
     if (i < n) {
         f[3 * i] = above ? fr : R(0.0);

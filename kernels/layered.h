@@ -19,6 +19,7 @@
 #include "lut_lookup.h"
 #include "microfacet_interface.h"
 #include "model_options.h"
+#include "statistical_cap.h"
 
 /* Lower bound of the propagated cosine (HDRP ComputeAdding): d/μ and J stay finite. */
 #define MU_MIN R(1e-4)
@@ -197,10 +198,11 @@ inline ggx_lobe statistical_lobe(layer_lobe l)
 }
 
 /* f(wi, wo) of the stack: Σ_k e_k D_k G2_k / (4 cos θi cos θo) (docs/design.md §2), the
- * lobes from the recursion at this pair's μ0 (lobe_cache.h sum_lobes). */
+ * lobes from the recursion at this pair's μ0, the statistical ones times their energy cap
+ * from the table cap (statistical_cap.h; lobe_cache.h sum_lobes). */
 inline real3 layered_brdf(real3 wi, real3 wo, __global const real *layers, int n_layers,
                           __global const real *lut_fgd, __global const real *lut_tir,
-                          int options)
+                          int options, __global const real *cap)
 {
     if (!(wi.z > R(0.0)) || !(wo.z > R(0.0))) return (real3)(R(0.0), R(0.0), R(0.0));
     layer_lobe lobes[MAX_INTERFACES];
@@ -208,7 +210,7 @@ inline real3 layered_brdf(real3 wi, real3 wo, __global const real *layers, int n
                           lut_fgd, lut_tir, lobes);
     ggx_lobe g[MAX_INTERFACES];
     for (int k = first_statistical_lobe(options); k < n; ++k) g[k] = statistical_lobe(lobes[k]);
-    return sum_lobes(wi, wo, layers, options, g, n);
+    return sum_lobes(wi, wo, layers, options, g, n, statistical_cap(cap, wi, wo));
 }
 
 /* ---- Lobe cache ------------------------------------------------------------------
@@ -234,9 +236,11 @@ inline void layered_lobe_records(__global const real *layers, int n_layers, real
 }
 
 /* f(wi, wo) from the lobe cache (n_nodes ≥ 2 nodes of MAX_INTERFACES records each): the
- * lobes of the two nodes around this pair's μ0, interpolated (lobe_mix), summed. */
+ * lobes of the two nodes around this pair's μ0, interpolated (lobe_mix), summed, the
+ * statistical ones times their energy cap (as layered_brdf). */
 inline real3 layered_brdf_cached(real3 wi, real3 wo, __global const real *layers,
-                                 int options, __global const real *cache, int n_nodes)
+                                 int options, __global const real *cache, int n_nodes,
+                                 __global const real *cap)
 {
     if (!(wi.z > R(0.0)) || !(wo.z > R(0.0))) return (real3)(R(0.0), R(0.0), R(0.0));
     real t = clamp01(recursion_cosine(wi, wo, options)) * (real)(n_nodes - 1);
@@ -248,7 +252,7 @@ inline real3 layered_brdf_cached(real3 wi, real3 wo, __global const real *layers
     ggx_lobe g[MAX_INTERFACES];
     for (int k = first_statistical_lobe(options); k < n; ++k)
         g[k] = lobe_mix(lobe_read(a + k * LOBE_RECORD), lobe_read(b + k * LOBE_RECORD), w);
-    return sum_lobes(wi, wo, layers, options, g, n);
+    return sum_lobes(wi, wo, layers, options, g, n, statistical_cap(cap, wi, wo));
 }
 
 #endif

@@ -5,7 +5,8 @@
  * (energy e, roughness α_u, α_v along axes turned by ψ); the BRDF is
  *     f(wi, wo) = Σ_k e_k D_k G2_k / (4 cos θi cos θo)        (docs/design.md §2),
  * where, with OPT_EXACT_TOP, lobe 0 is replaced by the exact microfacet BRDF of the top
- * interface (Fresnel at the half vector).  That rule is written here once: sum_lobes for
+ * interface (Fresnel at the half vector), and the statistical lobes are scaled by their
+ * energy cap (statistical_cap.h).  That rule is written here once: sum_lobes for
  * direction pairs (layered.h, per pair or from the cache), and first_statistical_lobe /
  * lobe_has_energy for the row kernel (table_rows.h row_sum_lobes).
  *
@@ -119,16 +120,13 @@ inline real3 top_interface_brdf(real3 wi, real3 wo, __global const real *layers)
                                     layer_eta(layers), layer_k(layers));
 }
 
-/* f(wi, wo) of n lobes (surface frame): the exact top lobe (OPT_EXACT_TOP) plus
- * e_k D_k G2_k / (4 cos θi cos θo) of every statistical lobe k ≥ first_statistical_lobe
- * that carries energy. */
-inline real3 sum_lobes(real3 wi, real3 wo, __global const real *layers, int options,
-                       const ggx_lobe *lobes, int n)
+/* Σ e_k D_k G2_k / (4 cos θi cos θo) of the statistical lobes among n (surface frame):
+ * every lobe k ≥ first_statistical_lobe that carries energy. */
+inline real3 sum_statistical_lobes(real3 wi, real3 wo, int options, const ggx_lobe *lobes,
+                                   int n)
 {
     real3 f = (real3)(R(0.0), R(0.0), R(0.0));
-    int first = first_statistical_lobe(options);
-    if (first) f = top_interface_brdf(wi, wo, layers);
-    for (int k = first; k < n; ++k) {
+    for (int k = first_statistical_lobe(options); k < n; ++k) {
         if (!lobe_has_energy(lobes[k].energy)) continue;
         real c = lobes[k].cos_psi, s = lobes[k].sin_psi;
         real3 wm;
@@ -137,6 +135,16 @@ inline real3 sum_lobes(real3 wi, real3 wo, __global const real *layers, int opti
                                                         lobes[k].alpha_u, lobes[k].alpha_v,
                                                         &wm);
     }
+    return f;
+}
+
+/* f(wi, wo) of n lobes (surface frame): the exact top lobe (OPT_EXACT_TOP) plus cap (the
+ * statistical lobes' energy cap, statistical_cap.h; RGB) times sum_statistical_lobes. */
+inline real3 sum_lobes(real3 wi, real3 wo, __global const real *layers, int options,
+                       const ggx_lobe *lobes, int n, real3 cap)
+{
+    real3 f = cap * sum_statistical_lobes(wi, wo, options, lobes, n);
+    if (first_statistical_lobe(options)) f = top_interface_brdf(wi, wo, layers) + f;
     return f;
 }
 

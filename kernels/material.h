@@ -8,7 +8,8 @@
  * option bits (model_options.h); lobe_cache, lobe_cache_nodes: the tabulated lobes of
  * layered.h's lobe cache (lobe_cache.h records; nodes = 0: evaluate the recursion per
  * pair, exactly), or the refracted lobes' direction cache (refracted.h); lobe_weights: the
- * refracted lobes' weight table.  Twin: brdfgen/reference/material.py.
+ * refracted lobes' weight table, or the statistical lobes' energy cap table
+ * (statistical_cap.h).  Twin: brdfgen/reference/material.py.
  */
 #ifndef BRDFGEN_MATERIAL_H
 #define BRDFGEN_MATERIAL_H
@@ -30,7 +31,8 @@
 /* One interface with the exact top lobe: the exact microfacet BRDF (the layered model's
  * limit, computed without the recursion); otherwise the layered model: the refracted
  * lobes (refracted.h, from their direction cache in lobe_cache and weight table
- * lobe_weights) or the statistical lobes (layered.h). */
+ * lobe_weights) or the statistical lobes (layered.h, capped by the table in
+ * lobe_weights). */
 inline real3 material_brdf(real3 wi, real3 wo, MATERIAL_PARAMS)
 {
     if (n_layers > 1 && (options & OPT_REFRACTED))
@@ -38,8 +40,9 @@ inline real3 material_brdf(real3 wi, real3 wo, MATERIAL_PARAMS)
                               lobe_weights, options);
     if (n_layers > 1 || !(options & OPT_EXACT_TOP)) {
         if (lobe_cache_nodes > 1)
-            return layered_brdf_cached(wi, wo, layers, options, lobe_cache, lobe_cache_nodes);
-        return layered_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options);
+            return layered_brdf_cached(wi, wo, layers, options, lobe_cache, lobe_cache_nodes,
+                                       lobe_weights);
+        return layered_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options, lobe_weights);
     }
     return top_interface_brdf(wi, wo, layers);
 }

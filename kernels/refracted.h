@@ -35,6 +35,7 @@
 #include "lobe_cache.h"
 #include "microfacet_interface.h"
 #include "model_options.h"
+#include "energy_cap.h"
 
 /* Direction-cache nodes μ_j = j / (REFR_NODES − 1) and the record of one interface slot. */
 #define REFR_NODES 256
@@ -69,13 +70,6 @@
  * cos θ → 0), then A_deep (3 reals) on the u nodes and azimuths φ_j = π j / REFR_CAP_PHI
  * (the model is invariant under a turn by π about the normal); both bilinear, A_deep
  * periodic in φ. */
-#define REFR_CAP_MU 25
-#define REFR_CAP_T 17
-#define REFR_CAP_PHI 8
-#define REFR_CAP_FRAME 6
-#define REFR_CAP_TOP (REFR_CAP_FRAME)
-#define REFR_CAP_DEEP (REFR_CAP_FRAME + REFR_CAP_MU * REFR_CAP_T * 3)
-#define REFR_CAP_SIZE (REFR_CAP_DEEP + REFR_CAP_MU * REFR_CAP_PHI * 3)
 #define REFR_CAP_LATTICE 16
 #define REFR_CAP_TOP_LATTICE 32
 #define REFR_CAP_MU_MIN R(1e-5)
@@ -225,58 +219,25 @@ inline void refracted_ms_weight(__global const real *ms, real mu, int k, real3 *
 }
 
 /* The bound on the top lobe's directional albedo A_top(w) (RGB) from the cap table after
- * the weight table in ms: bilinear in (sqrt(cos θ), t), t the log-roughness coordinate of
- * w's azimuth in the top interface's frame (REFR_CAP_FRAME). */
+ * the weight table in ms (energy_cap.h energy_cap_top). */
 inline real3 refracted_cap_top(__global const real *ms, real3 w)
 {
-    __global const real *cap = ms + REFR_MS_SIZE;
-    real u = sqrt(clamp01(w.z)) * (real)(REFR_CAP_MU - 1);
-    int i = min((int)u, REFR_CAP_MU - 2);
-    real wu = u - (real)i;
-    real3 wl = to_layer_frame(w, cap[0], cap[1]);
-    real r2 = wl.x * wl.x + wl.y * wl.y;
-    real c2 = r2 > R(0.0) ? wl.x * wl.x / r2 : R(1.0);
-    real a2 = cap[2] * c2 + cap[3] * (R(1.0) - c2);
-    real t = clamp01((R(0.5) * log(a2) - cap[4]) * cap[5]) * (real)(REFR_CAP_T - 1);
-    int j = min((int)t, REFR_CAP_T - 2);
-    real wt = t - (real)j;
-    __global const real *top = cap + REFR_CAP_TOP;
-    real3 c00 = vload3(i * REFR_CAP_T + j, top), c01 = vload3(i * REFR_CAP_T + j + 1, top);
-    real3 c10 = vload3((i + 1) * REFR_CAP_T + j, top);
-    real3 c11 = vload3((i + 1) * REFR_CAP_T + j + 1, top);
-    return mix(mix(c00, c01, wt), mix(c10, c11, wt), wu);
+    return energy_cap_top(ms + REFR_MS_SIZE, w);
 }
 
-/* The bound on the deeper lobes' directional albedo A_deep(w) (RGB) from the cap table:
- * bilinear in (sqrt(cos θ), φ), periodic in φ with period π. */
+/* The bound on the deeper lobes' directional albedo A_deep(w) (RGB) from the cap table
+ * (energy_cap.h energy_cap_lobes). */
 inline real3 refracted_cap_deep(__global const real *ms, real3 w)
 {
-    __global const real *deep = ms + REFR_MS_SIZE + REFR_CAP_DEEP;
-    real u = sqrt(clamp01(w.z)) * (real)(REFR_CAP_MU - 1);
-    int i = min((int)u, REFR_CAP_MU - 2);
-    real wu = u - (real)i;
-    real phi = atan2(w.y, w.x);
-    real t = (phi < R(0.0) ? phi + R(3.14159265358979323846) : phi)
-        * (R(1.0) / R(3.14159265358979323846)) * (real)REFR_CAP_PHI;
-    int j = min((int)t, REFR_CAP_PHI - 1);
-    real wp = t - (real)j;
-    int j1 = (j + 1) % REFR_CAP_PHI;
-    real3 c00 = vload3(i * REFR_CAP_PHI + j, deep), c01 = vload3(i * REFR_CAP_PHI + j1, deep);
-    real3 c10 = vload3((i + 1) * REFR_CAP_PHI + j, deep);
-    real3 c11 = vload3((i + 1) * REFR_CAP_PHI + j1, deep);
-    return mix(mix(c00, c01, wp), mix(c10, c11, wp), wu);
+    return energy_cap_lobes(ms + REFR_MS_SIZE, w);
 }
 
 /* The energy cap c(w) (RGB) at direction w: min(1, max(0, 1 − A_top(w)) / A_deep(w)) from
- * the two bounds (refracted_cap_top, refracted_cap_deep; brdfgen/reference/refracted.py
+ * the two bounds (energy_cap.h energy_cap; brdfgen/reference/refracted.py
  * refracted_cap_table); 1 where the deeper lobes fit in the room the top one leaves. */
 inline real3 refracted_cap(__global const real *ms, real3 w)
 {
-    real3 room = fmax(R(1.0) - refracted_cap_top(ms, w), R(0.0));
-    real3 deep = refracted_cap_deep(ms, w);
-    return (real3)(deep.x > room.x ? room.x / deep.x : R(1.0),
-                   deep.y > room.y ? room.y / deep.y : R(1.0),
-                   deep.z > room.z ? room.z / deep.z : R(1.0));
+    return energy_cap(ms + REFR_MS_SIZE, w);
 }
 
 /* The deeper interfaces' part of the refracted-lobe model: for every interface k ≥ 1,

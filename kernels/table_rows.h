@@ -84,14 +84,11 @@ inline void row_add_lobe(real3 e, real alpha_u, real alpha_v, real cos_psi, real
     }
 }
 
-/* Add the row's lobes to its n cells: the exact top lobe (OPT_EXACT_TOP) -- the top
- * interface's GGX (layers[0]) with energy top_fresnel[0..2], its Fresnel RGB at this row's
- * cos θd (read only then) -- and, when `lobes` is non-zero, every statistical lobe of the lobe-cache node `node`
- * (records computed at this row's μ0 = cos θd) from first_statistical_lobe on that
- * carries energy (lobe_cache.h: the sum_lobes rule, one row at a time). */
-inline void row_sum_lobes(int options, __global const real *restrict layers,
-                          __global const real *restrict top_fresnel,
-                          __global const real *restrict node, int lobes,
+/* Add the row's statistical lobes to its n cells: every lobe of the lobe-cache node
+ * `node` (records computed at this row's μ0 = cos θd) from first_statistical_lobe on that
+ * carries energy (lobe_cache.h: the sum_lobes rule, one row at a time; statistical_cap.h
+ * row_statistical_cap then caps them, row_add_top_lobe adds the exact top lobe). */
+inline void row_sum_lobes(int options, __global const real *restrict node,
                           real cos_theta_h, real sin_theta_h, real cos_phi_h, real sin_phi_h,
                           real cos_theta_d, real sin_theta_d,
                           __global const real *restrict cos_pd,
@@ -99,21 +96,31 @@ inline void row_sum_lobes(int options, __global const real *restrict layers,
                           __global real *restrict f_r, __global real *restrict f_g,
                           __global real *restrict f_b)
 {
-    int first = first_statistical_lobe(options);
-    if (first)
-        row_add_lobe((real3)(top_fresnel[0], top_fresnel[1], top_fresnel[2]), layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
-                     layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI], cos_theta_h, sin_theta_h,
-                     cos_phi_h, sin_phi_h, cos_theta_d, sin_theta_d, cos_pd, sin_pd, n,
-                     f_r, f_g, f_b);
-    if (!lobes) return;
     int n_lobes = lobe_count(node);
-    for (int k = first; k < n_lobes; ++k) {
+    for (int k = first_statistical_lobe(options); k < n_lobes; ++k) {
         ggx_lobe g = lobe_read(node + k * LOBE_RECORD);
         if (!lobe_has_energy(g.energy)) continue;
         row_add_lobe(g.energy, g.alpha_u, g.alpha_v, g.cos_psi, g.sin_psi, cos_theta_h,
                      sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d, sin_theta_d, cos_pd,
                      sin_pd, n, f_r, f_g, f_b);
     }
+}
+
+/* Add the exact top lobe (OPT_EXACT_TOP) to the row's n cells: the top interface's GGX
+ * (layers[0]) with energy top_fresnel[0..2], its Fresnel RGB at this row's cos θd. */
+inline void row_add_top_lobe(__global const real *restrict layers,
+                             __global const real *restrict top_fresnel, real cos_theta_h,
+                             real sin_theta_h, real cos_phi_h, real sin_phi_h,
+                             real cos_theta_d, real sin_theta_d,
+                             __global const real *restrict cos_pd,
+                             __global const real *restrict sin_pd, uint n,
+                             __global real *restrict f_r, __global real *restrict f_g,
+                             __global real *restrict f_b)
+{
+    row_add_lobe((real3)(top_fresnel[0], top_fresnel[1], top_fresnel[2]),
+                 layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y], layers[LAYER_COS_PHI],
+                 layers[LAYER_SIN_PHI], cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h,
+                 cos_theta_d, sin_theta_d, cos_pd, sin_pd, n, f_r, f_g, f_b);
 }
 
 /* What the table stores (table_param.h table_value): TABLE_INVALID where wi or wo is at

@@ -83,19 +83,20 @@ def cap_at() -> None:
 
 def issue() -> None:
     """Every option set on the issue's stack (coat 1.5 α 0.01 over n 1, k 1000, α 0.3) at
-    89° and 89.9° (φ 0.3)."""
+    89°, 89.9° and 89.99° (φ 0.3)."""
     from test_energy import ISSUE_STACK, OPTION_SETS, _incident, _oid, max_albedos
     from brdfgen.options import PAPER_DEFAULTS
-    wi = _incident([89.0, 89.9], 0.3)
+    angles = [89.0, 89.9, 89.99]
+    wi = _incident(angles, 0.3)
     stat = []
     for o in OPTION_SETS:
         a = max_albedos(ISSUE_STACK, wi, o)
         stat += [a] if o.lobes == "statistical" else []
-        print(f"{_oid(o):45s} 89°: {a[0]:.4f}  89.9°: {a[1]:.4f}"
+        print(f"{_oid(o):45s} " + "  ".join(f"{t}°: {x:.4f}" for t, x in zip(angles, a))
               + ("  PAPER_DEFAULTS" if o == PAPER_DEFAULTS else ""))
     s = np.array(stat)
-    print(f"statistical sets: 89° {s[:, 0].min():.3f} … {s[:, 0].max():.3f}, "
-          f"89.9° {s[:, 1].min():.3f} … {s[:, 1].max():.3f}")
+    print("statistical sets: " + ", ".join(f"{t}° {s[:, i].min():.3f} … {s[:, i].max():.3f}"
+                                           for i, t in enumerate(angles)))
 
 
 def near_matched() -> None:

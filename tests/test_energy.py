@@ -9,10 +9,11 @@ them:
   opaque medium leaves the coat alone; a single interface is the exact microfacet BRDF;
 - reciprocity wherever ``options.reciprocal`` says so.
 
-The paper's statistical lobes (Belcour 2018 with Yamaguchi et al. 2019's covariances) do
-not meet the energy requirement (any of their 24 sets): those cases are marked as strict
-expected failures naming the measured excess, so that they are reported on every run and
-a change that makes them pass is noticed.  The index-matched coat holds for every set:
+The paper's statistical lobes (Belcour 2018 with Yamaguchi et al. 2019's covariances)
+create energy at grazing light by themselves (the issue's stack: 1.23 … 1.59 at 89° over
+their 24 sets); every statistical set meets the bound through their energy cap
+(kernels/statistical_cap.h), as the refracted sets through theirs.  The index-matched coat
+holds for every set:
 brdfgen.model.optical_stack removes optically absent interfaces before any model sees the
 stack (docs/accuracy.md "Energy and limits").
 """
@@ -53,18 +54,6 @@ def _oid(o: ModelOptions) -> str:
     return f"statistical-{o.energy}-{o.s_mode}-{o.cosine}-{'top' if o.exact_top else 'stat'}"
 
 
-def _statistical_fails(why, which=lambda o: True):
-    """Every option set, the statistical ones for which ``which`` holds as strict expected
-    failures (measured: ``why``)."""
-    return [pytest.param(o, id=_oid(o), marks=pytest.mark.xfail(strict=True, reason=why))
-            if o.lobes == "statistical" and which(o) else pytest.param(o, id=_oid(o))
-            for o in OPTION_SETS]
-
-
-ENERGY_XFAIL = ("the statistical lobes create energy at grazing light (their energies "
-                "follow |wi·h| or the view, not the light that enters): coat 1.5 α 0.01 "
-                "over k = 1000 α 0.3 at 89° gives 1.23 … 1.59 over the 24 statistical sets "
-                "(PAPER_DEFAULTS 1.36), 1.29 … 1.69 at 89.99°")
 # -- energy --------------------------------------------------------------------------------
 alphas = st.floats(-3.0, 0.0).map(lambda e: 10.0 ** e)
 rotations = st.floats(-180.0, 180.0)
@@ -98,7 +87,8 @@ def stacks(draw):
 #: θ drawn towards the horizon (up to 89.99°) as often as elsewhere
 thetas = st.one_of(st.floats(0.0, 89.99), st.sampled_from([85.0, 89.0, 89.9, 89.99]))
 #: the issue's example (coat 1.5 α 0.01 over n = 1, k = 1000, α 0.3): every statistical
-#: set exceeds 1 there at 89° (measured 1.23 … 1.59; 1.29 … 1.69 at 89.99°)
+#: set exceeded 1 there at 89° without the statistical lobes' energy cap (measured 1.23 …
+#: 1.59; 1.29 … 1.69 at 89.99°)
 ISSUE_STACK = [{"type": "dielectric", "ior": 1.5, "alpha": 0.01},
                {"type": "conductor", "ior": [1.0] * 3, "k": [1000.0] * 3, "alpha": 0.3}]
 
@@ -122,7 +112,7 @@ def _energy_case(options, layers, wi):
     assert np.all(a <= 1.0 + ENERGY_TOL), (layers, wi[np.argmax(a)].tolist(), float(a.max()))
 
 
-@pytest.mark.parametrize("options", _statistical_fails(ENERGY_XFAIL))
+@pytest.mark.parametrize("options", OPTION_SETS, ids=_oid)
 @settings(max_examples=10, deadline=None, database=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(layers=stacks(), theta=thetas, phi=st.floats(0.0, 2 * np.pi))
@@ -131,12 +121,21 @@ def test01_directional_albedo_at_most_one(options, layers, theta, phi):
     _energy_case(options, layers, _incident(theta, phi)[None])
 
 
-def test02_the_issue_example_is_bounded_under_the_defaults():
-    """The issue's example: 1.36 at 89° under the paper's lobes; the defaults stay below
-    1 at every angle."""
+#: the statistical set that created the most energy on the issue's stack before the cap
+#: (1.592 at 89°, 1.666 at 89.9°: scripts/energy_limits.py issue on 544a331)
+WORST_STATISTICAL = ModelOptions(lobes="statistical", energy="fresnel", s_mode="normal",
+                                 cosine="view", exact_top=True)
+
+
+@pytest.mark.parametrize("options", [ModelOptions(), PAPER_DEFAULTS, WORST_STATISTICAL],
+                         ids=["defaults", "paper", "worst-statistical"])
+def test02_the_issue_example_is_bounded(options):
+    """The issue's example (1.36 at 89° under the paper's lobes before their energy cap)
+    stays below 1 at every angle under the defaults, PAPER_DEFAULTS and the statistical set
+    that exceeded it most."""
     wi = _incident([0.0, 60.0, 89.0, 89.9, 89.99], 0.3)
-    assert np.all(max_albedos(ISSUE_STACK, wi, ModelOptions()) <= 1.0 + ENERGY_TOL)
-    assert max_albedos(ISSUE_STACK, wi[2:3], PAPER_DEFAULTS)[0] > 1.3     # the paper's excess
+    a = max_albedos(ISSUE_STACK, wi, options)
+    assert np.all(a <= 1.0 + ENERGY_TOL), a.tolist()
 
 
 #: the first slow draw's counterexample under the defaults (albedo 1.029 at 89.59° with
@@ -168,17 +167,14 @@ SLOW_DIRECTIONS = 64
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("options", [o for o in OPTION_SETS if o.lobes == "refracted"],
-                         ids=_oid)
+@pytest.mark.parametrize("options", OPTION_SETS, ids=_oid)
 @settings(max_examples=SLOW_STACKS, deadline=None, database=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(layers=stacks(), seed=st.integers(0, 2 ** 32 - 1))
 @example(layers=ISSUE_STACK, seed=0)
 def test03_directional_albedo_large_draw(options, layers, seed):
     """SLOW_STACKS stacks × SLOW_DIRECTIONS incident directions (a quarter of them within
-    1° of the horizon, down to 89.99°) = 1 048 576 cases per option set by default, for
-    the option sets that promise the bound (the statistical ones fail it on the issue's
-    example already: test01 marks them)."""
+    1° of the horizon, down to 89.99°) = 1 048 576 cases per option set by default."""
     rng = np.random.default_rng(seed)
     theta = np.concatenate([rng.uniform(0.0, 89.0, 3 * SLOW_DIRECTIONS // 4),
                             89.99 - rng.uniform(0.0, 0.99, SLOW_DIRECTIONS // 4)])

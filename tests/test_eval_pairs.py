@@ -19,6 +19,7 @@ from brdfgen.reference import layered as L
 from brdfgen.reference import microfacet_interface as mi
 from brdfgen.reference.frame import half_vector
 from brdfgen.reference.lobe_cache import LOBE_RECORD, top_interface_brdf
+from brdfgen.statistical_cap import material_statistical_cap
 from conftest import random_directions
 
 SCENE = "examples/scene.toml"
@@ -145,7 +146,8 @@ def test08_large_layered_batches_use_the_lobe_cache(runtime, rng, opts):
                                TABLE_LOBE_CACHE_NODES)
     rec = np.empty((TABLE_LOBE_CACHE_NODES, MAX_INTERFACES, LOBE_RECORD))
     cl.enqueue_copy(runtime.queue, rec, args.lobe_cache)
-    want = L.layered_brdf_cached(wi, wo, m.pack(), opts.bits(), rec)
+    want = L.layered_brdf_cached(wi, wo, m.pack(), opts.bits(), rec,
+                                 material_statistical_cap(m, opts))
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
     exact = brdfgen.evaluate(m, wi[:4000], wo[:4000], options=opts)
     assert np.max(np.abs(got[:4000] - exact) / np.maximum(exact, 1e-2)) < 1e-2
@@ -154,8 +156,8 @@ def test08_large_layered_batches_use_the_lobe_cache(runtime, rng, opts):
 
 
 def test09_cached_lobe_twin_sums_to_the_cached_brdf(runtime, rng):
-    """layered_brdf_cached = exact top + Σ_k cached_lobe_brdf (the twin of the per-lobe
-    step of eval_layered_cached_pairs)."""
+    """layered_brdf_cached without a cap = exact top + Σ_k cached_lobe_brdf (the twin of
+    the per-lobe step of eval_layered_cached_pairs)."""
     m = brdfgen.Material.from_toml(SCENE, "car_paint")
     opts = PAPER_DEFAULTS
     luts = model_luts(opts, m)

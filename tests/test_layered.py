@@ -12,6 +12,7 @@ from brdfgen.options import PAPER_DEFAULTS as PAPER, ModelOptions
 from brdfgen.reference import layered as L
 from brdfgen.lut import model_luts
 from brdfgen.reference.covariance import roughness_to_variance
+from brdfgen.statistical_cap import material_statistical_cap
 from conftest import random_directions
 from layered_stacks import random_stack
 
@@ -107,7 +108,9 @@ def test04_index_matched_coat_vanishes(options, rng):
     b = brdfgen.evaluate(alone, wi, wo, backend="numpy", options=options)
     np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-14)
     dummy = np.zeros(1)
-    a = L.layered_brdf(wi, wo, coated.pack(), 2, dummy, dummy, options.bits())
+    # both capped by the base's table (the coat's top lobe reflects nothing: A_top = 0)
+    a = L.layered_brdf(wi, wo, coated.pack(), 2, dummy, dummy, options.bits(),
+                       material_statistical_cap(alone, stat))
     b = brdfgen.evaluate(alone, wi, wo, backend="numpy", options=stat)
     np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-14)
     w = spherical_to_direction(0.7, 2.0)

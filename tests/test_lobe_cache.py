@@ -16,6 +16,7 @@ from brdfgen.model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, \
 from brdfgen.options import PAPER_DEFAULTS, ModelOptions
 from brdfgen.reference import layered as L
 from brdfgen.reference import lobe_cache as C
+from brdfgen.statistical_cap import material_statistical_cap
 from conftest import random_directions
 
 
@@ -112,7 +113,8 @@ def test06_cached_brdf_kernel_matches_twin(runtime, opts, rng):
     nodes = 64
     wi, wo = random_directions(rng, 5000, 0), random_directions(rng, 5000, 0)
     rec = _device_records(runtime, m, opts, nodes)
-    want = L.layered_brdf_cached(wi, wo, m.pack(), opts.bits(), rec)
+    want = L.layered_brdf_cached(wi, wo, m.pack(), opts.bits(), rec,
+                                 material_statistical_cap(m, opts))
     np.testing.assert_allclose(_cached(m, opts, runtime, wi, wo, nodes), want, rtol=1e-9,
                                atol=1e-12)
 
@@ -153,8 +155,8 @@ def test07_record_functions_match_twin(runtime, precision, rng):
 
 @pytest.mark.parametrize("exact_top", [True, False])
 def test08_sum_lobes_matches_twin(runtime, precision, rng, exact_top):
-    """sum_lobes (the exact top lobe + the statistical lobes that carry energy) on the
-    device against its twin, for the same lobes."""
+    """sum_lobes (the exact top lobe + the statistical lobes that carry energy, times a
+    cap: random, 0 or 1 per pair) on the device against its twin, for the same lobes."""
     m = brdfgen.Material.from_toml("examples/scene.toml", "double_coated_brushed_gold")
     n, k = 5000, 3
     node = _random_records(rng, n, k)
@@ -162,13 +164,14 @@ def test08_sum_lobes_matches_twin(runtime, precision, rng, exact_top):
     bits = ModelOptions(lobes="statistical", s_mode="angular", exact_top=exact_top).bits()
     body = ("ggx_lobe g[MAX_INTERFACES]; int cnt = lobe_count(node); "
             "for (int j = 0; j < cnt; ++j) g[j] = lobe_read(node + j * LOBE_RECORD); "
-            "f = sum_lobes(wi, wo, layers, (int)opt, g, cnt);")
-    got = call_device(runtime, ["lobe_cache.h"], body, {"wi": wi, "wo": wo,
+            "f = sum_lobes(wi, wo, layers, (int)opt, g, cnt, cap);")
+    cap = rng.uniform(0.0, 1.0, (n, 3)) * (rng.random((n, 1)) > 0.3) + (rng.random((n, 1)) < 0.3)
+    got = call_device(runtime, ["lobe_cache.h"], body, {"wi": wi, "wo": wo, "cap": cap,
                                                          "opt": np.full(n, bits)},
                       {"f": "real3"}, precision,
                       rows={"node": node.reshape(n, -1), "layers": np.tile(m.pack()[0], (n, 1))})
     lobes = [C.lobe_read(node[:, j]) for j in range(k)]
-    want = C.sum_lobes(wi, wo, m.pack(), bits, lobes, C.lobe_count(node[0]))
+    want = C.sum_lobes(wi, wo, m.pack(), bits, lobes, C.lobe_count(node[0]), cap)
     rtol = 2e-3 if precision == "float32" else 1e-10
     np.testing.assert_allclose(got["f"], want, rtol=rtol, atol=rtol * want.max())
     assert C.first_statistical_lobe(bits) == int(exact_top)

@@ -17,6 +17,7 @@ from brdfgen.options import ModelOptions
 from brdfgen.reference.layered import layered_lobe_records
 from brdfgen.reference.material import material_brdf
 from brdfgen.refracted import refracted_tables
+from brdfgen.statistical_cap import material_statistical_cap
 from conftest import random_directions
 
 GOOD = {"layers": [
@@ -140,6 +141,8 @@ def test08_material_brdf_kernel_matches_twin(runtime, rng, name, options, nodes)
         cache = layered_lobe_records(m.pack(), np.arange(nodes) / (nodes - 1), opts.bits(),
                                      fgd, tir)
     weights = np.zeros(1)
+    if opts.lobes == "statistical" and opts.runs_recursion(m):
+        weights = material_statistical_cap(m, opts)
     if opts.lobes == "refracted" and opts.runs_recursion(m):
         cache, weights = refracted_tables(m, opts)
         nodes = cache.shape[0]

@@ -16,7 +16,9 @@ from brdfgen.reference.layer_layout import layer_eta, layer_k
 from brdfgen.reference.layered import layered_brdf, layered_lobe_records
 from brdfgen.reference.microfacet_interface import interface_fresnel_rgb, \
     interface_reflection_rgb
+from brdfgen.reference.statistical_cap import row_statistical_cap
 from brdfgen.reference.table_param import half_diff_cs_to_directions, table_value
+from brdfgen.statistical_cap import material_statistical_cap
 from brdfgen.tables import table_spec
 from brdfgen.tables.kernel import TableKernel, table_evaluation
 
@@ -40,19 +42,21 @@ def _row_angles(rng, n):
 
 
 def twin_row(material, options, ct, st, cp, sp, cd, sd, cos_pd, sin_pd):
-    """One row through the twin, as the kernel bake_table_rows assembles it: the top
-    Fresnel and the lobe records at μ0 = cos θd (its side tables), row_sum_lobes."""
+    """One row through the twin, as the kernel bake_table_rows assembles it: the lobe
+    records at μ0 = cos θd and the top Fresnel (its side tables), row_sum_lobes times
+    row_statistical_cap (the statistical lobes' energy cap table), row_add_top_lobe."""
     p = material.pack()
     f = tr.row_clear(len(cos_pd))
-    top_fresnel = interface_fresnel_rgb(cd, layer_eta(p[0]), layer_k(p[0]))
-    lobes = options.runs_recursion(material)
-    node = np.zeros(1)
-    if lobes:
+    angles = (ct, st, cp, sp, cd, sd, cos_pd, sin_pd)
+    if options.runs_recursion(material):
         luts = model_luts(options, material)
         node = layered_lobe_records(p, np.array([cd]), options.bits(), luts.get("fgd"),
                                     luts.get("tir"))[0]
-    f = tr.row_sum_lobes(options.bits(), p, top_fresnel, node, lobes, ct, st, cp, sp, cd, sd,
-                         cos_pd, sin_pd, f)
+        f = tr.row_sum_lobes(options.bits(), node, *angles, f)
+        f = row_statistical_cap(material_statistical_cap(material, options), *angles, f)
+    if options.exact_top:
+        top_fresnel = interface_fresnel_rgb(cd, layer_eta(p[0]), layer_k(p[0]))
+        f = tr.row_add_top_lobe(p, top_fresnel, *angles, f)
     return tr.row_finish(ct, st, cd, sd, cos_pd, f)
 
 
@@ -80,7 +84,8 @@ def test02_twin_row_is_the_per_cell_model(material, rng):
             want = interface_reflection_rgb(wi, wo, p[7], p[8], p[9], p[10], p[1:4], p[4:7])
         else:
             want = layered_brdf(wi, wo, material.pack(), len(material.layers),
-                                luts.get("fgd"), luts.get("tir"), options.bits())
+                                luts.get("fgd"), luts.get("tir"), options.bits(),
+                                material_statistical_cap(material, options))
         want = table_value(want, wi, wo).T
         got = twin_row(material, options, ct, st, cp, sp, cd, sd, cos_pd, sin_pd)
         np.testing.assert_array_equal(got < 0, want < 0)

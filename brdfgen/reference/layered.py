@@ -29,7 +29,8 @@ from .microfacet_interface import interface_fresnel_rgb
 
 __all__ = ["MU_MIN", "avg3", "recursion_cosine", "transmitted_roughness_scale",
            "medium_transmittance", "interface_energy", "layered_lobes", "lobe_to_ggx",
-           "statistical_lobe", "layered_brdf", "layered_lobe_records", "layered_brdf_cached"]
+           "statistical_lobe", "layered_brdf", "layered_lobe_records", "layered_cached_lobes",
+           "layered_brdf_cached"]
 
 #: Lower bound of the propagated cosine between layers (HDRP's ComputeAdding): keeps d/μ
 #: and the Jacobians finite for grazing central paths (kernels/layered.h).
@@ -198,11 +199,13 @@ def statistical_lobe(energy, cov) -> GgxLobe:
     return GgxLobe(energy, *lobe_to_ggx(cov))
 
 
-def layered_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options):
+def layered_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options, cap=None):
     """f(wi, wo) (N, 3) of a stack: Σ_k e_k D_k G2_k / (4 cos θi cos θo), each lobe an
     anisotropic GGX in its principal frame, the lobes from the recursion at each pair's μ0
     (:func:`brdfgen.reference.lobe_cache.sum_lobes`; with OPT_EXACT_TOP lobe 0 is the
-    exact microfacet BRDF of the top interface)."""
+    exact microfacet BRDF of the top interface), the statistical ones times their energy
+    cap from the table ``cap`` (statistical_cap.py; None: uncapped, the lobes as the
+    recursion gives them)."""
     wi = np.asarray(wi, np.float64)
     wo = np.asarray(wo, np.float64)
     layers = np.asarray(layers, np.float64)[:n_layers]
@@ -212,7 +215,16 @@ def layered_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options):
     n = energy.shape[1]
     lobes = [statistical_lobe(energy[:, k], cov[:, k]) if k >= first_statistical_lobe(options)
              else None for k in range(n)]
-    return np.where(above[:, None], sum_lobes(wi, wo, layers, options, lobes, n), 0.0)
+    f = sum_lobes(wi, wo, layers, options, lobes, n, _cap(cap, wi, wo))
+    return np.where(above[:, None], f, 0.0)
+
+
+def _cap(cap, wi, wo):
+    """statistical_cap of the pairs, 1 without a table."""
+    if cap is None:
+        return 1.0
+    from .statistical_cap import statistical_cap
+    return statistical_cap(cap, wi, wo)
 
 
 def layered_lobe_records(layers, mu0, options, lut_fgd=None, lut_tir=None):
@@ -228,20 +240,29 @@ def layered_lobe_records(layers, mu0, options, lut_fgd=None, lut_tir=None):
     return node
 
 
-def layered_brdf_cached(wi, wo, layers, options, cache):
-    """f(wi, wo) (N, 3) from lobe-cache nodes ``cache`` (n_nodes, MAX_INTERFACES,
-    LOBE_RECORD) at μ0_j = j/(n_nodes − 1), the two nodes around each pair's μ0
-    interpolated (:func:`~brdfgen.reference.lobe_cache.lobe_mix`) and summed."""
-    wi = np.asarray(wi, np.float64)
-    wo = np.asarray(wo, np.float64)
+def layered_cached_lobes(wi, wo, options, cache):
+    """The lobes (a list of n GgxLobe of per-pair arrays, None for an exact top lobe) and
+    their count n of each pair (wi, wo) (N, 3) from lobe-cache nodes ``cache`` (n_nodes,
+    MAX_INTERFACES, LOBE_RECORD) at μ0_j = j/(n_nodes − 1): the two nodes around the
+    pair's μ0 interpolated (:func:`~brdfgen.reference.lobe_cache.lobe_mix`)."""
     cache = np.asarray(cache, np.float64)
     n_nodes = cache.shape[0]
-    above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
     t = np.clip(recursion_cosine(wi, wo, options), 0.0, 1.0) * (n_nodes - 1)
     j = np.minimum(t.astype(np.int64), n_nodes - 2)
     w = t - j
-    a, b = cache[j], cache[j + 1]
     n = lobe_count(cache[0])
-    lobes = [lobe_mix(lobe_read(a[:, k]), lobe_read(b[:, k]), w)
-             if k >= first_statistical_lobe(options) else None for k in range(n)]
-    return np.where(above[:, None], sum_lobes(wi, wo, layers, options, lobes, n), 0.0)
+    return [lobe_mix(lobe_read(cache[j, k]), lobe_read(cache[j + 1, k]), w)
+            if k >= first_statistical_lobe(options) else None for k in range(n)], n
+
+
+def layered_brdf_cached(wi, wo, layers, options, cache, cap=None):
+    """f(wi, wo) (N, 3) from lobe-cache nodes ``cache`` (n_nodes, MAX_INTERFACES,
+    LOBE_RECORD) at μ0_j = j/(n_nodes − 1), the two nodes around each pair's μ0
+    interpolated (layered_cached_lobes) and summed, the statistical ones times their
+    energy cap (as layered_brdf)."""
+    wi = np.asarray(wi, np.float64)
+    wo = np.asarray(wo, np.float64)
+    above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
+    lobes, n = layered_cached_lobes(wi, wo, options, cache)
+    f = sum_lobes(wi, wo, layers, options, lobes, n, _cap(cap, wi, wo))
+    return np.where(above[:, None], f, 0.0)

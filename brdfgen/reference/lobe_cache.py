@@ -24,7 +24,7 @@ from .microfacet_interface import interface_reflection_rgb, microfacet_reflectio
 __all__ = ["LOBE_RECORD", "LOBE_ENERGY", "LOBE_ALPHA_U", "LOBE_ALPHA_V", "LOBE_COS_PSI",
            "LOBE_SIN_PSI", "LOBE_COUNT", "GgxLobe", "lobe_count", "lobe_read", "unused_lobe",
            "lobe_write", "lobe_mix", "lobe_has_energy", "first_statistical_lobe",
-           "top_interface_brdf", "sum_lobes"]
+           "top_interface_brdf", "sum_statistical_lobes", "sum_lobes"]
 
 _H = header_defines("lobe_cache.h")
 LOBE_RECORD = _H["LOBE_RECORD"]
@@ -107,20 +107,27 @@ def top_interface_brdf(wi, wo, layers):
                                     layer_k(top))
 
 
-def sum_lobes(wi, wo, layers, options, lobes, n):
-    """f(wi, wo) (..., 3) of lobes[0 .. n) (GgxLobe of per-pair arrays): the exact top lobe
-    (OPT_EXACT_TOP) plus e_k D_k G2_k / (4 cos θi cos θo) of every statistical lobe
-    k ≥ first_statistical_lobe that carries energy."""
+def sum_statistical_lobes(wi, wo, options, lobes, n):
+    """Σ e_k D_k G2_k / (4 cos θi cos θo) (..., 3) of the statistical lobes: every lobe
+    k ≥ first_statistical_lobe of lobes[0 .. n) (GgxLobe of per-pair arrays) that carries
+    energy."""
     wi = np.asarray(wi, np.float64)
     wo = np.asarray(wo, np.float64)
     f = np.zeros(wi.shape[:-1] + (3,))
-    first = first_statistical_lobe(options)
-    if first:
-        f += top_interface_brdf(wi, wo, layers)
-    for k in range(first, n):
+    for k in range(first_statistical_lobe(options), n):
         g = lobes[k]
         dg, _ = microfacet_reflection_dg(to_layer_frame(wi, g.cos_psi, g.sin_psi),
                                          to_layer_frame(wo, g.cos_psi, g.sin_psi),
                                          g.alpha_u, g.alpha_v)
         f += np.where(lobe_has_energy(g.energy)[..., None], g.energy * dg[..., None], 0.0)
+    return f
+
+
+def sum_lobes(wi, wo, layers, options, lobes, n, cap=1.0):
+    """f(wi, wo) (..., 3) of lobes[0 .. n) (GgxLobe of per-pair arrays): the exact top lobe
+    (OPT_EXACT_TOP) plus ``cap`` (..., 3) (the statistical lobes' energy cap,
+    statistical_cap.py; 1: none) times sum_statistical_lobes."""
+    f = np.asarray(cap, np.float64) * sum_statistical_lobes(wi, wo, options, lobes, n)
+    if first_statistical_lobe(options):
+        f = top_interface_brdf(wi, wo, layers) + f
     return f

@@ -5,7 +5,8 @@ Arguments in the order of the kernel's MATERIAL_PARAMS: ``layers`` is ``Material
 ``lut_fgd``/``lut_tir`` the packed LUTs (a 1-element dummy when unused), ``options`` the
 option bits, ``lobe_cache`` lobe-cache nodes (n_nodes, MAX_INTERFACES, LOBE_RECORD) used
 when ``lobe_cache_nodes`` > 1 (else the recursion runs per pair), or with the refracted
-lobes their direction cache, ``lobe_weights`` their weight table (brdfgen.refracted).
+lobes their direction cache, ``lobe_weights`` their weight table (brdfgen.refracted), or
+the statistical lobes' energy cap table (statistical_cap.py; None: uncapped).
 """
 
 from __future__ import annotations
@@ -22,12 +23,13 @@ def material_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options, lobe_cach
                   lobe_cache_nodes, lobe_weights=None):
     """f(wi, wo) (N, 3): the exact microfacet BRDF of a single interface with the exact top
     lobe (the layered model's limit, without the recursion), else the layered model
-    (refracted lobes with OPT_REFRACTED, else statistical)."""
+    (refracted lobes with OPT_REFRACTED, else statistical, capped by the table
+    lobe_weights)."""
     if n_layers > 1 and options & OPT_REFRACTED:
         return refracted_brdf(wi, wo, layers, n_layers, lobe_cache, lobe_cache_nodes,
                               lobe_weights, options)
     if n_layers > 1 or not options & OPT_EXACT_TOP:
         if lobe_cache_nodes > 1:
-            return layered_brdf_cached(wi, wo, layers, options, lobe_cache)
-        return layered_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options)
+            return layered_brdf_cached(wi, wo, layers, options, lobe_cache, lobe_weights)
+        return layered_brdf(wi, wo, layers, n_layers, lut_fgd, lut_tir, options, lobe_weights)
     return top_interface_brdf(wi, wo, layers)

@@ -22,6 +22,8 @@ from ..cl.headers import header_defines
 from ..conventions import ALPHA_MAX, ALPHA_MIN
 from ..options import OPT_ENERGY_FRESNEL, OPT_ENERGY_MASK, OPT_S_ANGULAR, OPT_S_MEASURED, \
     OPT_S_RMS, OPT_TRAPPED
+from .energy_cap import REFR_CAP_DEEP, REFR_CAP_FRAME, REFR_CAP_MU, REFR_CAP_PHI, \
+    REFR_CAP_SIZE, REFR_CAP_T, REFR_CAP_TOP, energy_cap, energy_cap_lobes, energy_cap_top
 from .covariance import cov_principal, cov_rotated_diag, hg_variance, roughness_to_variance, \
     variance_to_roughness
 from .frame import dot, from_layer_frame, half_vector, reflect, to_layer_frame
@@ -41,7 +43,9 @@ __all__ = ["REFR_NODES", "REFR_RECORD", "REFR_MS_NODES", "refracted_interfaces",
            "refract_into", "spread_covariance", "spread_to_h", "refracted_lobe_dg",
            "refracted_lobe_terms", "refracted_ms_weight", "refracted_cap", "refracted_cap_top",
            "refracted_cap_deep", "REFR_CAP_SIZE", "refracted_deeper_brdf",
-           "refracted_brdf", "refracted_cap_table", "REFR_MS_SIZE", "refracted_ms_node",
+           "refracted_brdf", "refracted_cap_table", "refracted_cap_top_table",
+           "refracted_cap_cosines", "refracted_cap_directions", "refracted_curvature_bound",
+           "refracted_neighbour_max", "REFR_MS_SIZE", "refracted_ms_node",
            "refracted_balance", "refracted_ms_table", "refracted_lobe_energies",
            "refracted_lobe_moments"]
 
@@ -55,14 +59,7 @@ REFR_MS_NODES, REFR_MS_LATTICE, REFR_MS_RULE = _H["REFR_MS_NODES"], _H["REFR_MS_
     _H["REFR_MS_RULE"]
 REFR_MS_RECORD, REFR_BALANCE_ITERATIONS = _H["REFR_MS_RECORD"], _H["REFR_BALANCE_ITERATIONS"]
 REFR_MS_MU_MIN = _H["REFR_MS_MU_MIN"]
-REFR_CAP_MU, REFR_CAP_PHI, REFR_CAP_LATTICE = _H["REFR_CAP_MU"], _H["REFR_CAP_PHI"], \
-    _H["REFR_CAP_LATTICE"]
-REFR_CAP_T, REFR_CAP_FRAME, REFR_CAP_TOP_LATTICE = _H["REFR_CAP_T"], _H["REFR_CAP_FRAME"], \
-    _H["REFR_CAP_TOP_LATTICE"]
-#: offsets of the two bound tables in the cap table, and its size (kernels/refracted.h)
-REFR_CAP_TOP = REFR_CAP_FRAME
-REFR_CAP_DEEP = REFR_CAP_FRAME + REFR_CAP_MU * REFR_CAP_T * 3
-REFR_CAP_SIZE = REFR_CAP_DEEP + REFR_CAP_MU * REFR_CAP_PHI * 3
+REFR_CAP_LATTICE, REFR_CAP_TOP_LATTICE = _H["REFR_CAP_LATTICE"], _H["REFR_CAP_TOP_LATTICE"]
 REFR_CAP_MU_MIN = _H["REFR_CAP_MU_MIN"]
 #: reals of the weight table at the start of the ms buffer (the cap table follows)
 REFR_MS_SIZE = REFR_MS_NODES * MAX_INTERFACES * REFR_MS_RECORD
@@ -376,65 +373,27 @@ def refracted_ms_weight(ms, mu, k):
     return v[:, 0:3], v[:, 3:6]
 
 
-def _cap_u(w):
-    """Fractional node (...) of sqrt(cos θ) on the cap table's REFR_CAP_MU nodes, its cell."""
-    u = np.sqrt(np.clip(w[..., 2], 0.0, 1.0)) * (REFR_CAP_MU - 1)
-    i = np.minimum(u.astype(np.int64), REFR_CAP_MU - 2)
-    return i, (u - i)[..., None]
-
-
 def refracted_cap_top(ms, w):
     """The bound on the top lobe's directional albedo A_top (N, 3) at directions w (N, 3)
-    from the cap table after the weight table in ms: bilinear in u = sqrt(cos θ) and the
-    log-roughness coordinate t = (ln α(φ') − ln α_y) / (ln α_x − ln α_y) of w's azimuth φ'
-    in the top interface's frame, α(φ')² = α_x² cos² φ' + α_y² sin² φ' (0 if isotropic)."""
-    cap = np.asarray(ms, np.float64).ravel()[REFR_MS_SIZE:]
-    w = np.asarray(w, np.float64)
-    i, wu = _cap_u(w)
-    wl = to_layer_frame(w, cap[0], cap[1])
-    r2 = wl[..., 0] ** 2 + wl[..., 1] ** 2
-    c2 = np.where(r2 > 0.0, wl[..., 0] ** 2 / np.where(r2 > 0.0, r2, 1.0), 1.0)
-    a2 = cap[2] * c2 + cap[3] * (1.0 - c2)
-    t = np.clip((0.5 * np.log(a2) - cap[4]) * cap[5], 0.0, 1.0) * (REFR_CAP_T - 1)
-    j = np.minimum(t.astype(np.int64), REFR_CAP_T - 2)
-    wt = (t - j)[..., None]
-    top = cap[REFR_CAP_TOP:REFR_CAP_DEEP].reshape(REFR_CAP_MU, REFR_CAP_T, 3)
-    lo = top[i, j] + (top[i, j + 1] - top[i, j]) * wt
-    hi = top[i + 1, j] + (top[i + 1, j + 1] - top[i + 1, j]) * wt
-    return lo + (hi - lo) * wu
+    from the cap table after the weight table in ms (energy_cap.energy_cap_top)."""
+    return energy_cap_top(np.asarray(ms, np.float64).ravel()[REFR_MS_SIZE:], w)
 
 
 def refracted_cap_deep(ms, w):
     """The bound on the deeper lobes' directional albedo A_deep (N, 3) at directions w
-    (N, 3) from the cap table: bilinear in u = sqrt(cos θ) and φ ∈ [0, π), periodic in
-    φ."""
-    cap = np.asarray(ms, np.float64).ravel()[REFR_MS_SIZE:]
-    w = np.asarray(w, np.float64)
-    i, wu = _cap_u(w)
-    deep = cap[REFR_CAP_DEEP:REFR_CAP_SIZE].reshape(REFR_CAP_MU, REFR_CAP_PHI, 3)
-    phi = np.arctan2(w[..., 1], w[..., 0])
-    t = np.where(phi < 0.0, phi + np.pi, phi) * (1.0 / np.pi) * REFR_CAP_PHI
-    j = np.minimum(t.astype(np.int64), REFR_CAP_PHI - 1)
-    wp = (t - j)[..., None]
-    j1 = (j + 1) % REFR_CAP_PHI
-    lo = deep[i, j] + (deep[i, j1] - deep[i, j]) * wp
-    hi = deep[i + 1, j] + (deep[i + 1, j1] - deep[i + 1, j]) * wp
-    return lo + (hi - lo) * wu
+    (N, 3) from the cap table (energy_cap.energy_cap_lobes)."""
+    return energy_cap_lobes(np.asarray(ms, np.float64).ravel()[REFR_MS_SIZE:], w)
 
 
 def refracted_cap(ms, w):
     """The energy cap c(w) (N, 3) at directions w (N, 3): min(1, max(0, 1 − A_top) /
-    A_deep) from the bounds refracted_cap_top and refracted_cap_deep; 1 where ms holds no
-    cap table."""
+    A_deep) from the bounds refracted_cap_top and refracted_cap_deep (energy_cap.energy_cap);
+    1 where ms holds no cap table."""
     ms = np.asarray(ms, np.float64).ravel()
     w = np.asarray(w, np.float64)
     if ms.size == REFR_MS_SIZE:
         return np.ones(w.shape[:-1] + (3,))
-    room = np.maximum(1.0 - refracted_cap_top(ms, w), 0.0)
-    deep = refracted_cap_deep(ms, w)
-    # divided only where the deeper lobes exceed the room (deep > room >= 0 there): a
-    # denormal deep elsewhere would overflow the quotient it does not use
-    return np.divide(room, deep, out=np.ones_like(deep), where=deep > room)
+    return energy_cap(ms[REFR_MS_SIZE:], w)
 
 
 def refracted_deeper_brdf(wi, wo, layers, n_layers, cache, n_nodes, ms, options):
@@ -672,11 +631,11 @@ def refracted_lobe_energies(layers, n_layers, cache, ms, options, w, lattice=64)
     return energy, covs, iors
 
 
-#: safety factor on the curvature margin of the cap's bounds (_curvature_bound)
+#: safety factor on the curvature margin of the cap's bounds (refracted_curvature_bound)
 REFR_CAP_CURVATURE_SAFETY = 2.0
 
 
-def _neighbour_max(table):
+def refracted_neighbour_max(table):
     """Each node (M, P, 3) of a table replaced by the largest of it and its neighbours
     along the second axis (clamped at its ends)."""
     p = table.shape[1]
@@ -686,7 +645,7 @@ def _neighbour_max(table):
     return out
 
 
-def _curvature_bound(table, axis, periodic):
+def refracted_curvature_bound(table, axis, periodic):
     """table (M, P, 3) raised so that its linear interpolation along ``axis`` stays above
     the function it samples between the nodes: where the function is concave, the chord
     of a cell falls below it by up to h² |f''| / 8 (at the cell's middle), h² f'' estimated
@@ -721,14 +680,55 @@ def _cap_frame(layer):
                      1.0 / span if span != 0.0 else 0.0])
 
 
+def refracted_cap_directions(mu, phi, c=1.0, s=0.0):
+    """Unit directions (M·P, 3) at cosines mu (M,) × azimuths phi (P,) (cosine-major) in
+    the frame turned by (c, s) from the surface's."""
+    mu, phi = (x.ravel() for x in np.meshgrid(mu, phi, indexing="ij"))
+    sn = np.sqrt(np.maximum(1.0 - mu * mu, 0.0))
+    return from_layer_frame(np.stack([sn * np.cos(phi), sn * np.sin(phi), mu], -1), c, s)
+
+
+def refracted_cap_cosines():
+    """The cosines (REFR_CAP_MU,) of the cap tables' node rows: u_i², the first raised to
+    REFR_CAP_MU_MIN."""
+    return np.maximum((np.arange(REFR_CAP_MU) / (REFR_CAP_MU - 1)) ** 2, REFR_CAP_MU_MIN)
+
+
+def refracted_cap_top_table(top, top_lattice=REFR_CAP_TOP_LATTICE):
+    """The top interface's part of an energy cap table: its frame (_cap_frame) and the
+    upper bound (REFR_CAP_MU, REFR_CAP_T, 3) of its exact lobe's directional albedo A_top
+    at cos θ = u_i² and the log-roughness coordinates t_j of the azimuth in its frame
+    (refracted_cap_top), each node the largest of it and its neighbours in t and raised by
+    the curvature margins (refracted_curvature_bound) in u and t; by refracted_lobe_energies on
+    top_lattice² visible normals.  top: the top interface's packed row (LAYER_STRIDE,).
+    Shared by the refracted lobes' cap (refracted_cap_table) and the statistical lobes'
+    (brdfgen/reference/statistical_cap.py): the same exact top lobe."""
+    top = np.asarray(top, np.float64)[None]
+    frame = _cap_frame(top[0])
+    u_mu = refracted_cap_cosines()
+    # A_top at the t nodes: α(φ') = exp(ln α_y + t / inv), cos² φ' from it
+    n_t = REFR_CAP_T if frame[5] != 0.0 else 1
+    t = np.arange(n_t) / (REFR_CAP_T - 1)
+    a2 = np.exp(2.0 * (frame[4] + t / frame[5])) if frame[5] != 0.0 else frame[3:4]
+    c2 = np.clip((a2 - frame[3]) / (frame[2] - frame[3]), 0.0, 1.0) if frame[5] != 0.0 \
+        else np.ones(1)
+    w_top = refracted_cap_directions(u_mu, np.arccos(np.sqrt(c2)), frame[0], frame[1])
+    # one interface: refracted_lobe_energies reads neither a direction cache nor weights
+    e_top, _, _ = refracted_lobe_energies(top, 1, None, None, 0, w_top, top_lattice)
+    a_top = np.broadcast_to(e_top[:, 0].reshape(REFR_CAP_MU, n_t, 3),
+                            (REFR_CAP_MU, REFR_CAP_T, 3))
+    return frame, refracted_curvature_bound(refracted_neighbour_max(refracted_curvature_bound(a_top, 0, False)), 1, False)
+
+
 def refracted_cap_table(layers, n_layers, cache, ms, options, lattice=REFR_CAP_LATTICE,
                         top_lattice=REFR_CAP_TOP_LATTICE):
     """The energy cap table (REFR_CAP_SIZE,): the top interface's frame (_cap_frame), then
     upper bounds of A_top (REFR_CAP_MU, REFR_CAP_T, 3) -- the exact top lobe's directional
     albedo at cos θ = u_i², the log-roughness coordinates t_j of the azimuth in its frame
-    (refracted_cap_top) -- and of A_deep (REFR_CAP_MU, REFR_CAP_PHI, 3) -- the deeper
-    lobes' at cos θ = u_i², φ_j = π j / REFR_CAP_PHI --, each node the largest of it and its
-    neighbours, so that the bilinear bounds between nodes stay above the albedos there.
+    (refracted_cap_top; refracted_cap_top_table) -- and of A_deep (REFR_CAP_MU,
+    REFR_CAP_PHI, 3) -- the deeper lobes' at cos θ = u_i², φ_j = π j / REFR_CAP_PHI --,
+    each node the largest of it and its neighbours, so that the bilinear bounds between
+    nodes stay above the albedos there.
     By refracted_lobe_energies on top_lattice² (top) and lattice² (deeper lobes) visible
     normals, ms the weight table without a cap.  The first node row is evaluated at
     cos θ = REFR_CAP_MU_MIN; an isotropic stack does not depend on φ (one azimuth is
@@ -746,36 +746,17 @@ def refracted_cap_table(layers, n_layers, cache, ms, options, lattice=REFR_CAP_L
     layers = np.asarray(layers, np.float64)[:n_layers]
     ms = np.asarray(ms, np.float64).ravel()[:REFR_MS_SIZE]
     rows = refracted_interfaces(layers)
-    top = layers[rows[0]]
-    frame = _cap_frame(top)
-    u_mu = np.maximum((np.arange(REFR_CAP_MU) / (REFR_CAP_MU - 1)) ** 2, REFR_CAP_MU_MIN)
-
-    def directions(mu, phi, c=1.0, s=0.0):
-        mu, phi = (x.ravel() for x in np.meshgrid(mu, phi, indexing="ij"))
-        sn = np.sqrt(np.maximum(1.0 - mu * mu, 0.0))
-        return from_layer_frame(np.stack([sn * np.cos(phi), sn * np.sin(phi), mu], -1), c, s)
-
-    # A_top at the t nodes: α(φ') = exp(ln α_y + t / inv), cos² φ' from it
-    n_t = REFR_CAP_T if frame[5] != 0.0 else 1
-    t = np.arange(n_t) / (REFR_CAP_T - 1)
-    a2 = np.exp(2.0 * (frame[4] + t / frame[5])) if frame[5] != 0.0 else frame[3:4]
-    c2 = np.clip((a2 - frame[3]) / (frame[2] - frame[3]), 0.0, 1.0) if frame[5] != 0.0 \
-        else np.ones(1)
-    w_top = directions(u_mu, np.arccos(np.sqrt(c2)), frame[0], frame[1])
-    e_top, _, _ = refracted_lobe_energies(layers[:rows[0] + 1], rows[0] + 1, cache, ms,
-                                          options, w_top, top_lattice)
-    a_top = np.broadcast_to(e_top[:, 0].reshape(REFR_CAP_MU, n_t, 3),
-                            (REFR_CAP_MU, REFR_CAP_T, 3))
+    frame, top_bound = refracted_cap_top_table(layers[rows[0]], top_lattice)
+    u_mu = refracted_cap_cosines()
     # A_deep at the (u, φ) nodes
     iso = all(layers[r, LAYER_ALPHA_X] == layers[r, LAYER_ALPHA_Y] for r in rows)
     n_phi = 1 if iso else REFR_CAP_PHI
     e, _, _ = refracted_lobe_energies(layers, n_layers, cache, ms, options,
-                                      directions(u_mu, np.pi * np.arange(n_phi) / REFR_CAP_PHI),
-                                      lattice)
+                                      refracted_cap_directions(u_mu, np.pi * np.arange(n_phi)
+                                                      / REFR_CAP_PHI), lattice)
     a_deep = np.broadcast_to(np.sum(e[:, 1:], axis=1).reshape(REFR_CAP_MU, n_phi, 3),
                              (REFR_CAP_MU, REFR_CAP_PHI, 3))
-    top_bound = _curvature_bound(_neighbour_max(_curvature_bound(a_top, 0, False)), 1, False)
-    deep_bound = _curvature_bound(_curvature_bound(a_deep, 0, False), 1, True)
+    deep_bound = refracted_curvature_bound(refracted_curvature_bound(a_deep, 0, False), 1, True)
     return np.concatenate([frame, top_bound.ravel(), deep_bound.ravel()])
 
 

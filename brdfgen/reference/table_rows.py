@@ -16,7 +16,8 @@ from .lobe_cache import LOBE_RECORD, first_statistical_lobe, lobe_count, lobe_ha
 from .microfacet_ggx import ggx_d
 from .table_param import TABLE_INVALID
 
-__all__ = ["row_half_vector", "row_clear", "row_add_lobe", "row_sum_lobes", "row_finish"]
+__all__ = ["row_half_vector", "row_clear", "row_add_lobe", "row_sum_lobes", "row_add_top_lobe",
+           "row_finish"]
 
 
 def row_half_vector(cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h):
@@ -55,27 +56,30 @@ def row_add_lobe(e, alpha_u, alpha_v, cos_psi, sin_psi, cos_theta_h, sin_theta_h
     return f + (np.asarray(e, np.float64) * d)[:, None] * g[None, :]
 
 
-def row_sum_lobes(options, layers, top_fresnel, node, lobes, cos_theta_h, sin_theta_h,
-                  cos_phi_h, sin_phi_h, cos_theta_d, sin_theta_d, cos_pd, sin_pd, f):
-    """f (3, n) plus the row's lobes: the exact top lobe (OPT_EXACT_TOP; the top layer's
-    GGX with energy top_fresnel (3,), its Fresnel at the row's cos θd) and, when ``lobes``,
-    the statistical lobes of the lobe-cache node (MAX_INTERFACES, LOBE_RECORD) from
-    first_statistical_lobe on that carry energy; returns the new f."""
-    top = np.asarray(layers, np.float64)[0]
+def row_sum_lobes(options, node, cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h,
+                  cos_theta_d, sin_theta_d, cos_pd, sin_pd, f):
+    """f (3, n) plus the row's statistical lobes: those of the lobe-cache node
+    (MAX_INTERFACES, LOBE_RECORD) from first_statistical_lobe on that carry energy;
+    returns the new f."""
     angles = (cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d, sin_theta_d,
               cos_pd, sin_pd)
-    first = first_statistical_lobe(options)
-    if first:
-        f = row_add_lobe(np.asarray(top_fresnel, np.float64)[:3], top[LAYER_ALPHA_X],
-                         top[LAYER_ALPHA_Y], top[LAYER_COS_PHI], top[LAYER_SIN_PHI], *angles, f)
-    if not lobes:
-        return f
     node = np.asarray(node, np.float64).reshape(-1, LOBE_RECORD)
-    for k in range(first, lobe_count(node)):
+    for k in range(first_statistical_lobe(options), lobe_count(node)):
         g = lobe_read(node[k])
         if lobe_has_energy(g.energy):
             f = row_add_lobe(g.energy, g.alpha_u, g.alpha_v, g.cos_psi, g.sin_psi, *angles, f)
     return f
+
+
+def row_add_top_lobe(layers, top_fresnel, cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h,
+                     cos_theta_d, sin_theta_d, cos_pd, sin_pd, f):
+    """f (3, n) plus the exact top lobe: the top layer's GGX with energy top_fresnel (3,),
+    its Fresnel at the row's cos θd; returns the new f."""
+    top = np.asarray(layers, np.float64)[0]
+    return row_add_lobe(np.asarray(top_fresnel, np.float64)[:3], top[LAYER_ALPHA_X],
+                        top[LAYER_ALPHA_Y], top[LAYER_COS_PHI], top[LAYER_SIN_PHI],
+                        cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d,
+                        sin_theta_d, cos_pd, sin_pd, f)
 
 
 def row_finish(cos_theta_h, sin_theta_h, cos_theta_d, sin_theta_d, cos_pd, f):

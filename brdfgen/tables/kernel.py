@@ -179,9 +179,11 @@ class TableKernel:
                 self.row_lobes)
         else:
             self.row_lobes = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY, item)
+        # the statistical lobes' energy cap table (a dummy without lobes: not read)
         return [np.uint32(n) for n in self.sizes] + [self._buffer(rt, trig), args.layers,
                                                      args.options, self.top_fresnel,
-                                                     self.row_lobes, np.int32(lobes)]
+                                                     self.row_lobes, np.int32(lobes),
+                                                     args.lobe_weights]
 
     def capacity(self, n: int) -> int:
         """Cells per channel the output buffers need for chunks of up to n cells."""
