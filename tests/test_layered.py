@@ -57,9 +57,11 @@ def test01_self_consistency_vector():
 @pytest.mark.parametrize("options", ALL_OPTIONS, ids=_oid)
 def test02_kernel_matches_twin(options, precision):
     """≥ 10⁴ random stacks × directions per precision and option set (every energy
-    back-end, s mode, recursion cosine and top-lobe choice)."""
+    back-end, s mode, recursion cosine and top-lobe choice).  Each new stack costs its
+    energy cap table (brdfgen/statistical_cap.py, 0.2–3 s): 10 stacks (5 with the LUT
+    back-ends) of 10⁴ / n pairs, not 50 (25) of 200 (400)."""
     rng = np.random.default_rng(2 * options.bits() + (precision == "float64"))
-    n_stacks = 50 if options.energy == "fresnel" else 25   # 25 × 400 pairs = 10⁴
+    n_stacks = 10 if options.energy == "fresnel" else 5   # 5 × 2000 pairs = 10⁴
     worst = 0.0
     for _ in range(n_stacks):
         m = random_stack(rng)
