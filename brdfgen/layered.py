@@ -14,13 +14,14 @@ import numpy as np
 from .directions import check_directions
 from .errors import InputError
 from .lut.model import model_luts
-from .material import Material
+from .material import Interface, Material
 from .cl.launch import run_pairs_kernel
 from .cl.runtime import get_runtime
 from .model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, tabulate_lobe_cache, \
-    top_interface_args
+    optical_layers, optical_stack, top_interface_args
 from .options import OPT_EXACT_TOP, OPT_HALF_VECTOR, ModelOptions
 from .refracted import refracted_tables
+from .reference.covariance import cov_rotated_diag, roughness_to_variance
 from .reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
 from .reference.refracted_rows import REFR_ROW_TILE
 
@@ -154,6 +155,13 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     """
     material = Material.coerce(material)
     options = ModelOptions.coerce(options)
+    kept = optical_layers(material)
+    if len(kept) < len(material.layers):
+        # the models see the stack without its optically absent interfaces (as evaluate
+        # and the table baker do: brdfgen.model.optical_stack), so the lobes are that
+        # stack's, numbered by the original interfaces
+        seen = lobes(optical_stack(material), w, options, backend, lut_names)
+        return _with_absent_interfaces(material, kept, seen)
     w = check_directions(w, "w").reshape(-1, 3)
     if w.shape[0] != 1:
         raise InputError("w", "give one direction (3,)")
@@ -186,6 +194,28 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
             lobe.alpha_u, lobe.alpha_v, lobe.orientation_deg = r.alpha_u, r.alpha_v, \
                 r.orientation_deg
             lobe.disc_covariance = disc
+        out.append(lobe)
+    return out
+
+
+def _with_absent_interfaces(material, kept, seen) -> list:
+    """The lobes ``seen`` of material's optical stack (the layers ``kept``), one per
+    interface of ``material``: an optically absent interface reflects nothing, so its
+    lobe has zero energy and its own roughness and orientation."""
+    out, it = [], iter(seen)
+    for k, i in enumerate(j for j, x in enumerate(material.layers)
+                          if isinstance(x, Interface)):
+        if i in kept:
+            lobe = next(it)
+            lobe.interface = k
+        else:
+            x = material.layers[i]
+            rot = np.radians(x.rotation_deg)
+            cov = cov_rotated_diag(roughness_to_variance(x.alpha_x),
+                                   roughness_to_variance(x.alpha_y), np.cos(rot), np.sin(rot))
+            lobe = Lobe(k, np.zeros(3), float(x.alpha_x), float(x.alpha_y),
+                        float((x.rotation_deg + 90.0) % 180.0 - 90.0), np.asarray(cov),
+                        float(np.mean(x.eta)))
         out.append(lobe)
     return out
 

@@ -31,7 +31,7 @@ from .reference.microfacet_interface import FRESNEL_CASE_CONDUCTOR, \
 #: reported by the accuracy benchmark and bounded in tests/test_lobe_cache.py).
 TABLE_LOBE_CACHE_NODES = 4096
 
-__all__ = ["MaterialArgs", "material_args", "optical_stack", "index_matched", "tabulate_lobe_cache", "device_brdf",
+__all__ = ["MaterialArgs", "material_args", "optical_stack", "optical_layers", "index_matched", "tabulate_lobe_cache", "device_brdf",
            "device_interface_brdf", "top_interface_args", "TABLE_LOBE_CACHE_NODES"]
 
 
@@ -57,20 +57,32 @@ def index_matched(material: Material, i: int) -> bool:
     return all(abs(e / n_above - 1.0) < REFR_MATCHED for e in layer.eta)
 
 
+def optical_layers(material: Material) -> tuple:
+    """Indices (into ``material.layers``) of the layers :func:`optical_stack` keeps, in
+    order: the optically absent interfaces (:func:`index_matched`) removed one at a time
+    from the top, since removing one changes the medium above the next."""
+    kept = list(range(len(material.layers)))
+    while True:
+        stack = Material([material.layers[i] for i in kept]) if len(kept) < \
+            len(material.layers) else material
+        drop = next((i for i in range(len(kept)) if index_matched(stack, i)), None)
+        if drop is None:
+            return tuple(kept)
+        del kept[drop]
+
+
 def optical_stack(material: Material) -> Material:
     """``material`` without its optically absent interfaces (:func:`index_matched`): an
     index-matched interface neither reflects nor refracts, so the light meets the stack
     below it as if it were not there -- removed before any model sees the stack, every
     option set meets the index-matched limit exactly (issue 13; docs/accuracy.md "Energy
-    and limits").  ``material`` itself (same object) where nothing is removed; removed one
-    at a time from the top, since removing one changes the medium above the next."""
-    while True:
-        drop = next((i for i in range(len(material.layers)) if index_matched(material, i)),
-                    None)
-        if drop is None:
-            return material
-        material = Material(material.layers[:drop] + material.layers[drop + 1:],
-                            name=material.name, description=material.description)
+    and limits").  ``material`` itself (same object) where nothing is removed
+    (:func:`optical_layers` says which layers stay)."""
+    kept = optical_layers(material)
+    if len(kept) == len(material.layers):
+        return material
+    return Material([material.layers[i] for i in kept], name=material.name,
+                    description=material.description)
 
 
 def _cl():

@@ -235,6 +235,34 @@ def test04b_which_interfaces_are_optically_absent():
     assert optical_stack(m) is m
 
 
+@pytest.mark.parametrize("options", [ModelOptions(), PAPER_DEFAULTS,
+                                     ModelOptions.from_dict({**PAPER_DEFAULTS.to_dict(),
+                                                             "cosine": "view"})],
+                         ids=_oid)
+def test04c_lobes_and_tables_see_the_optical_stack(options):
+    """brdfgen.lobes and the table baker's choice of evaluation see the stack without an
+    index-matched coat, as evaluate does: the lobes are the stack's below (numbered by
+    the original interfaces, the coat's with zero energy), and a coat over one interface
+    bakes by rows (before: the coat's lobe was drawn from the model's own, discontinuous
+    matched limit, and a view-driven set baked cells)."""
+    from brdfgen.tables import table_spec
+    from brdfgen.tables.kernel import table_evaluation
+    coat = {"type": "dielectric", "ior": 1.0, "alpha": [0.2, 0.05], "rotation_deg": -10}
+    w = np.array([0.4, -0.2, np.sqrt(0.8)])
+    coated = Material.from_dict({"layers": [coat, BASE]})
+    alone = Material.from_dict({"layers": [BASE]})
+    a, b = brdfgen.lobes(coated, w, options), brdfgen.lobes(alone, w, options)
+    assert [x.interface for x in a] == [0, 1]
+    np.testing.assert_array_equal(a[0].energy, 0.0)
+    assert (a[0].alpha_u, a[0].alpha_v, a[0].orientation_deg) == (0.2, 0.05, -10.0)
+    np.testing.assert_array_equal(a[1].energy, b[0].energy)
+    assert (a[1].alpha_u, a[1].alpha_v, a[1].orientation_deg) == \
+        (b[0].alpha_u, b[0].alpha_v, b[0].orientation_deg)
+    spec = table_spec(coated, (4, 8, 4, 8), options=options, format="merl4d")
+    assert table_evaluation(coated, spec, options, 64) == \
+        table_evaluation(alone, spec, options, 64) == "rows"
+
+
 @pytest.mark.parametrize("options", OPTION_SETS, ids=_oid)
 def test05_opaque_medium_leaves_the_coat(options, rng):
     coat = {"type": "dielectric", "ior": 1.5, "alpha": [0.1, 0.3], "rotation_deg": 15}

@@ -63,7 +63,11 @@ def _cl():
 def table_evaluation(material: Material, spec: TableSpec, options: ModelOptions,
                      lobe_cache_nodes: int) -> str:
     """"rows" where bake_table_rows computes this table exactly, else "cells".
-    lobe_cache_nodes = 0 asks for the exact recursion in every cell ("cells")."""
+    lobe_cache_nodes = 0 asks for the exact recursion in every cell ("cells").  Decided on
+    the stack the kernel bakes, without its optically absent interfaces
+    (brdfgen.model.optical_stack): an index-matched coat over one interface is that
+    interface's exact BRDF, whose rows apply."""
+    material = optical_stack(material)
     if not lobe_cache_nodes or spec.param_code != TABLE_PARAM_RUSINKIEWICZ:
         return "cells"
     if not options.runs_recursion(material) or options.lobes == "refracted":
