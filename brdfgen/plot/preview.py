@@ -357,8 +357,16 @@ class _GGXStrategy:
         return np.where(ok, p / (4.0 * np.where(ok, odh, 1.0)), 0.0)
 
 
-#: cos θo nodes of the per-pixel lobe table (nearest node per pixel).
-_LOBE_COS = np.linspace(0.01, 1.0, 64)
+#: cos θo nodes of the per-pixel lobe table (nearest node per pixel).  The lobes only
+#: shape importance-sampling strategies (the balance heuristic keeps the estimate
+#: unbiased whatever their shape), so 16 nodes do: each brdfgen.lobes call of a refracted
+#: stack fits the deeper lobes' outside roughness (0.1-0.2 s), and 64 nodes made that
+#: fit 80 % of an environment preview's time.
+_LOBE_COS = np.linspace(0.01, 1.0, 16)
+#: lobe tables of the last materials previewed (a render_preview and a preview of the
+#: same material, or a figure grid's analytic and reference panels, share one)
+_LOBE_TABLES: dict = {}
+_LOBE_TABLES_KEPT = 8
 #: Lobes whose energy never reaches this (channel mean) get no samples.
 _LOBE_MIN_ENERGY = 1e-3
 
@@ -370,17 +378,31 @@ def _lobe_material(src):
     return src.material, getattr(src, "options", None)
 
 
+def _lobe_table(material, options) -> list:
+    """brdfgen.lobes of ``material`` at each node of _LOBE_COS (w in the xz plane), kept
+    for the last _LOBE_TABLES_KEPT (material, options)."""
+    from ..layered import lobes
+    from ..options import ModelOptions
+    key = (material.canonical_json(), ModelOptions.coerce(options))
+    table = _LOBE_TABLES.pop(key, None)
+    if table is None:
+        table = []
+        for c in _LOBE_COS:
+            w = np.array([math.sqrt(max(0.0, 1.0 - c * c)), 0.0, c])
+            table.append(lobes(material, w / np.linalg.norm(w), options))
+    _LOBE_TABLES[key] = table
+    while len(_LOBE_TABLES) > _LOBE_TABLES_KEPT:
+        _LOBE_TABLES.pop(next(iter(_LOBE_TABLES)))
+    return table
+
+
 def _lobe_strategies(src, wo_l):
     """GGX strategies shaped like the analytic model's lobes of the source's material at
     each pixel's cos θo (:func:`brdfgen.lobes`); [] without a material."""
     material, options = _lobe_material(src)
     if material is None:
         return []
-    from ..layered import lobes
-    table = []
-    for c in _LOBE_COS:
-        w = np.array([math.sqrt(max(0.0, 1.0 - c * c)), 0.0, c])
-        table.append(lobes(material, w / np.linalg.norm(w), options))
+    table = _lobe_table(material, options)
     k_idx = np.clip(np.rint((wo_l[:, 2] - _LOBE_COS[0]) / (_LOBE_COS[1] - _LOBE_COS[0])), 0,
                     _LOBE_COS.size - 1).astype(np.int64)
     out = []
