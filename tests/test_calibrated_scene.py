@@ -152,3 +152,26 @@ def test06_eval_and_plot_sources(baked, calib_cache, capsys):
     assert "calibration.samples" in capsys.readouterr().err
     with pytest.raises(brdfgen.InputError):
         load_source(scene, "coated", calibration={"samples": 16384})
+
+
+def test07_the_plan_counts_the_calibration_once(tmp_path, capsys):
+    """brdfgen bake --dry-run prints the calibration's estimated time beside a calibrated
+    output (walks × SECONDS_PER_WALK; before: the plan left it out), and the total counts
+    one calibration for two outputs of the same material and settings."""
+    from brdfgen.calibrated.settings import SECONDS_PER_WALK, CalibrationSettings
+    from brdfgen.scene import calibration_seconds, estimated_seconds, load_scene
+    text = SCENE.replace('path = "out/analytic.npy"', 'path = "out/analytic.npy"\n'
+                         'model = "calibrated"\n'
+                         'calibration = { samples = 16384, nodes = [4, 1], bins = [8, 16] }')
+    (tmp_path / "scene.toml").write_text(text)
+    assert main(["bake", str(tmp_path / "scene.toml"), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    s = load_scene(tmp_path / "scene.toml")
+    want = CalibrationSettings(samples=16384, nodes=[4, 1], bins=[8, 16]).walks(True) \
+        * SECONDS_PER_WALK
+    assert calibration_seconds(s.outputs[0]) == pytest.approx(want) and want > 0
+    assert "; calibration about " in lines[0] and "unless cached" in lines[0]
+    total = estimated_seconds(s.outputs[0]) + estimated_seconds(s.outputs[1]) + want
+    from brdfgen.scene.plan import format_seconds
+    assert f"(about {format_seconds(total)})" in lines[-1], lines[-1]
+    assert not (tmp_path / "out").exists()

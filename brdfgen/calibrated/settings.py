@@ -18,7 +18,7 @@ from ..errors import InputError
 from ..montecarlo import _check_int as _int
 
 __all__ = ["CalibrationSettings", "DEFAULT_SAMPLES", "DEFAULT_NODES", "DEFAULT_BINS",
-           "DEFAULT_SEED", "THETA_MAX_DEG", "WALK_BLOCK", "theta_nodes_deg"]
+           "DEFAULT_SEED", "THETA_MAX_DEG", "WALK_BLOCK", "SECONDS_PER_WALK", "theta_nodes_deg"]
 
 #: Walks per incident node (the benchmark's pick, docs/calibrated.md "Choosing the
 #: settings").
@@ -38,6 +38,13 @@ THETA_MAX_DEG = 88.0
 #: Walks are reduced in canonical blocks (brdfgen.montecarlo.RECORD_BLOCK), so a node's
 #: sample count is a whole number of blocks.
 WALK_BLOCK = 4096
+
+#: Seconds per Monte Carlo walk of a calibration on the 2-core reference machine (PoCL CPU
+#: device), walks, the analytic bins and the energy fit together: 16.8 s for the 1.05e7
+#: walks of an isotropic stack, 153.4 s for the 7.65e7 of an anisotropic rotated one
+#: (1.6 and 2.0 µs; docs/calibrated.md "Cost", `brdfgen bench calibration`).  A guide for
+#: the scene plan's estimate, not a limit.
+SECONDS_PER_WALK = 2.0e-6
 
 _LIMITS = {"samples": (WALK_BLOCK, 1 << 30), "theta_nodes": (2, 64), "phi_nodes": (1, 64),
            "theta_bins": (1, 128), "phi_bins": (1, 256)}
@@ -129,6 +136,11 @@ class CalibrationSettings:
     def walks(self, isotropic: bool) -> int:
         """Total Monte Carlo walks of a calibration."""
         return self.samples * self.walked_nodes(isotropic)
+
+    def estimated_seconds(self, isotropic: bool) -> float:
+        """About how long a calibration with these settings takes on the reference
+        machine (:data:`SECONDS_PER_WALK` per walk)."""
+        return self.walks(isotropic) * SECONDS_PER_WALK
 
     def describe(self) -> str:
         return (f"{self.nodes[0]}×{self.nodes[1]} nodes, {self.bins[0]}×{self.bins[1]} bins, "

@@ -79,7 +79,7 @@ from .load import LUT_FORMATS, LUT_KEYS, RGL_KEYS, SCENE_KEYS, TABLE_KEYS, TOLER
     Scene, default_manifest_path, load_scene, lock_path, plan_outputs, read_scene
 from .outputs import KINDS, PRECISIONS, LutOutput, RGLOutput, TableOutput, code_identity, \
     content_hash, content_parts
-from .plan import Plan, Step, estimated_seconds, format_plan, plan_bake
+from .plan import Plan, Step, calibration_seconds, estimated_seconds, format_plan, plan_bake
 from .record import read_manifest
 from .verify import VerifyResult, output_from_recipe, verify_manifest
 
@@ -91,4 +91,5 @@ __all__ = ["SceneError", "Scene", "TableOutput", "RGLOutput", "LutOutput", "RGL_
            "SCENE_KEYS", "TABLE_KEYS", "LUT_KEYS", "LUT_FORMATS", "BakeReport",
            "ModelLuts", "device_identity", "code_identity", "content_hash",
            "output_from_recipe", "KINDS", "PRECISIONS", "TOLERANCE_KEYS", "WriteError",
-           "orphans", "remove_orphans", "lock_path", "read_manifest", "estimated_seconds"]
+           "orphans", "remove_orphans", "lock_path", "read_manifest", "estimated_seconds",
+           "calibration_seconds"]

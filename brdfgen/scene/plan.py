@@ -29,7 +29,7 @@ from .outputs import RGLOutput, TableOutput, content_hash, content_parts
 from .record import read_manifest
 
 __all__ = ["Step", "Plan", "plan_bake", "format_plan", "local_state", "format_size",
-           "estimated_seconds", "format_seconds"]
+           "estimated_seconds", "calibration_seconds", "format_seconds"]
 
 
 @dataclass
@@ -187,6 +187,19 @@ def estimated_seconds(out) -> float:
     return out.spec.estimate().seconds if out.spec is not None else 0.0
 
 
+def calibration_seconds(out) -> float:
+    """About how long the calibration of a calibrated table output takes when it is not
+    cached yet (brdfgen.calibrated.settings.SECONDS_PER_WALK); 0 for any other output."""
+    if not isinstance(out, TableOutput) or out.model != "calibrated":
+        return 0.0
+    return out.calibration.estimated_seconds(out.material.is_isotropic)
+
+
+def _calibration_key(out) -> tuple:
+    """What makes two outputs share one calibration (computed once, then cached)."""
+    return (out.material.canonical_json(), out.calibration, out.options)
+
+
 def format_seconds(s: float) -> str:
     """A duration as the plan prints it: "under 0.1 s", else
     :func:`brdfgen.estimate.format_seconds` ("0.4 s", "12 s", "3.5 min", "2.1 h",
@@ -241,6 +254,9 @@ def format_plan(plan: Plan) -> list:
         what = out.describe()
         if s.action == "bake":
             extra = f"; needs model LUT {', '.join(s.needs)}" if s.needs else ""
+            cal = calibration_seconds(out)
+            if cal:
+                extra += f"; calibration about {format_seconds(cal)} unless cached"
             lines.append(f"{head}: bake ({s.reason}); {what}, about "
                          f"{format_size(out.estimated_bytes())} and "
                          f"{format_seconds(estimated_seconds(out))}{extra}")
@@ -253,7 +269,11 @@ def format_plan(plan: Plan) -> list:
             lines.append(f"{head}: skip, {s.reason}")
     for name, labels in plan.model_luts.items():
         lines.append(f"model LUT {name}: computed once, in memory, for {', '.join(labels)}")
-    total = sum(estimated_seconds(s.output) for s in plan.steps if s.action == "bake")
+    bakes = [s.output for s in plan.steps if s.action == "bake"]
+    # each distinct calibration once: the outputs after the first find it cached
+    calibrations = {_calibration_key(o): calibration_seconds(o) for o in bakes
+                    if calibration_seconds(o)}
+    total = sum(estimated_seconds(o) for o in bakes) + sum(calibrations.values())
     lines.append(f"plan: {plan.count('bake')} to bake, {plan.count('copy')} to copy, "
                  f"{plan.count('skip')} up to date"
                  + (f" (about {format_seconds(total)})" if plan.count("bake") else "")
