@@ -11,20 +11,18 @@ arithmetic's rounding.
 
 from __future__ import annotations
 
-import threading
-
 import numpy as np
 
+from .host_tables import HOST_TABLES_KEPT, cached_host_tables
 from .lut.model import model_luts
 from .material import Material
 from .options import ModelOptions
 
 __all__ = ["refracted_tables", "REFRACTED_TABLES_KEPT"]
 
-#: Materials (with their options and LUTs) whose tables are kept.
-REFRACTED_TABLES_KEPT = 16
-_TABLES: dict = {}
-_LOCK = threading.Lock()
+#: Materials (with their options and LUTs) whose tables are kept in memory (they are
+#: also cached on disk: brdfgen.host_tables).
+REFRACTED_TABLES_KEPT = HOST_TABLES_KEPT
 
 
 def refracted_tables(material: Material, options: ModelOptions, luts: dict | None = None):
@@ -36,24 +34,20 @@ def refracted_tables(material: Material, options: ModelOptions, luts: dict | Non
     if luts is None:
         luts = model_luts(options)
     dummy = np.zeros(1)
+    # the packed model LUTs are read-only float64 already: asarray keeps the object (the
+    # host-table key hashes each read-only array once per process)
     fgd, fgt, spread = (np.asarray(luts.get(n, dummy), np.float64)
                         for n in ("fgd", "fgt", "spread"))
     packed = material.pack()
-    key = (packed.tobytes(), options.bits(), fgd.tobytes()[:64], fgd.size, fgt.size,
-           spread.size, hash(fgt.tobytes()), hash(spread.tobytes()), hash(fgd.tobytes()))
-    with _LOCK:
-        tables = _TABLES.pop(key, None)
-        if tables is None:
-            cache = refracted_cache(packed, options.bits(), fgd, fgt, spread)
-            weights = refracted_ms_table(packed, len(material.layers), cache, options.bits(),
-                                         fgd, fgt)
-            cap = refracted_cap_table(packed, len(material.layers), cache, weights,
-                                      options.bits())
-            ms = np.concatenate([weights.ravel(), cap.ravel()])
-            cache.setflags(write=False)
-            ms.setflags(write=False)
-            tables = (cache, ms)
-        _TABLES[key] = tables
-        while len(_TABLES) > REFRACTED_TABLES_KEPT:
-            _TABLES.pop(next(iter(_TABLES)))
+
+    def compute():
+        cache = refracted_cache(packed, options.bits(), fgd, fgt, spread)
+        weights = refracted_ms_table(packed, len(material.layers), cache, options.bits(),
+                                     fgd, fgt)
+        cap = refracted_cap_table(packed, len(material.layers), cache, weights,
+                                  options.bits())
+        return cache, np.concatenate([weights.ravel(), cap.ravel()])
+
+    tables = cached_host_tables("refracted", (packed, options.bits(), fgd, fgt, spread),
+                                ("cache", "ms"), compute, __file__)
     return tables
