@@ -58,8 +58,9 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
     float32 and float64 arrays are read in place.  backend: "opencl" or "numpy" (float64
     reference; ``precision`` then only sets the output dtype).  precision: "float32" or
     "float64".  device: OpenCL device spec (see :mod:`brdfgen.cl.runtime`).  options:
-    :class:`brdfgen.options.ModelOptions` or a dict of its fields (layered stacks only).
-    Pairs with either direction at or below the horizon give 0.  Memory beyond the inputs
+    :class:`brdfgen.options.ModelOptions` or a dict of its fields (layered stacks only;
+    None: ModelOptions(), or for the calibrated model its base,
+    brdfgen.calibrated.BASE_OPTIONS).  Pairs with either direction at or below the horizon give 0.  Memory beyond the inputs
     and the result is bounded (both back-ends work in chunks).  Layered stacks in batches
     of LOBE_CACHE_MIN_PAIRS or more are rendered from the lobe cache
     (:func:`brdfgen.layered.evaluate_layered_pairs`).  model: "analytic" (the layered
@@ -72,12 +73,13 @@ def evaluate(material, wi, wo, backend: str = "opencl", precision: str = "float6
     # the stack as the models see it: index-matched interfaces removed (docs/accuracy.md
     # "Energy and limits"), on both back-ends alike
     material = optical_stack(Material.coerce(material))
-    options = ModelOptions.coerce(options)
+    from .calibrated import base_options, check_model
+    check_model(model)
+    # None: the model's own defaults (the calibrated model corrects its base options)
+    options = base_options(options, model)
     if backend not in BACKENDS:
         raise InputError("backend", f"{backend!r} is not one of {', '.join(BACKENDS)}")
     dtype = precision_dtype(precision)
-    from .calibrated import check_model
-    check_model(model)
     wi, wo = direction_array(wi, "wi"), direction_array(wo, "wo")
     try:
         shape = np.broadcast_shapes(wi.shape[:-1], wo.shape[:-1])
@@ -139,10 +141,10 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     paths whose deepest interface is the lobe's), interpolated between incident nodes; the
     shapes stay the analytic ones.  calibration: as for :func:`evaluate`.
     """
-    from .calibrated import resolve_model
+    from .calibrated import base_options, check_model, resolve_model
     from .layered import lobes as analytic_lobes
     material = Material.coerce(material)
-    options = ModelOptions.coerce(options)
+    options = base_options(options, check_model(model))
     cal = resolve_model(material, options, model, calibration)
     out = analytic_lobes(material, w, options, backend, lut_names)
     if cal is None:

@@ -10,7 +10,8 @@ import pytest
 
 import brdfgen
 from brdfgen import InputError, Material
-from brdfgen.calibrated import Calibration, CalibrationSettings, calibrate, calibration_key
+from brdfgen.calibrated import BASE_OPTIONS, Calibration, CalibrationSettings, calibrate, \
+    calibration_key
 from brdfgen.calibrated import build, cache as cache_mod
 from brdfgen.calibrated.walks import tally_nodes
 from brdfgen.options import PAPER_DEFAULTS, ModelOptions
@@ -197,9 +198,32 @@ def test08_tables_match_evaluate(runtime, cache, small_scale_grid, material, tmp
             0.05 * np.median(want)
 
 
+def test08b_the_calibrated_model_corrects_its_base_options(runtime, cache):
+    """Without options the calibrated model corrects BASE_OPTIONS (the spread's RMS
+    Jacobian), not ModelOptions(): calibrate, evaluate and lobes agree on it, and the
+    analytic model keeps ModelOptions()."""
+    base = ModelOptions.from_dict(BASE_OPTIONS)
+    assert base != ModelOptions()
+    settings = {"samples": 1 << 12, "nodes": [3, 1], "bins": [4, 8]}
+    cal = calibrate(ISO, settings, progress=False)
+    assert cal.key == calibrate(ISO, settings, options=base, progress=False).key
+    assert cal.key != calibrate(ISO, settings, options=ModelOptions(), progress=False).key
+    rng = np.random.default_rng(3)
+    wi, wo = random_directions(rng, 64), random_directions(rng, 64)
+    a = brdfgen.evaluate(ISO, wi, wo, model="calibrated", calibration=settings)
+    b = brdfgen.evaluate(ISO, wi, wo, model="calibrated", calibration=cal, options=base)
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(InputError, match="calibration"):
+        brdfgen.evaluate(ISO, wi, wo, model="calibrated", calibration=cal,
+                         options=ModelOptions())
+    np.testing.assert_array_equal(brdfgen.evaluate(ISO, wi, wo),
+                                  brdfgen.evaluate(ISO, wi, wo, options=ModelOptions()))
+
+
 def test09_calibrated_lobes_carry_the_measured_energies(runtime, cache, small_scale_grid):
     cal = calibrate(ANISO, SMALL, progress=False)
-    ana = brdfgen.lobes(ANISO, [0, 0, 1])
+    # the shapes are those of the analytic model the calibration corrects (its base)
+    ana = brdfgen.lobes(ANISO, [0, 0, 1], options=BASE_OPTIONS)
     got = brdfgen.lobes(ANISO, [0, 0, 1], model="calibrated", calibration=cal)
     assert [lb.alpha_u for lb in got] == [lb.alpha_u for lb in ana]
     np.testing.assert_array_equal(np.array([lb.energy for lb in got]), cal.lobe_energy[0, 0])

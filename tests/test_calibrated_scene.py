@@ -65,6 +65,12 @@ def test01_recipe_hash_and_file_record_the_model(baked, calib_cache):
     assert cal["recipe"]["calibration"] == {"samples": 16384, "nodes": [4, 1],
                                             "bins": [8, 16], "seed": 0}
     assert "model" not in ana["recipe"]
+    # no options given: the calibrated output corrects the calibrated model's base, the
+    # analytic one is ModelOptions()
+    from brdfgen.calibrated import BASE_OPTIONS
+    from brdfgen.options import ModelOptions
+    assert cal["recipe"]["options"] == ModelOptions.from_dict(BASE_OPTIONS).to_dict()
+    assert ana["recipe"]["options"] == ModelOptions().to_dict()
     assert cal["spec_hash"] != ana["spec_hash"]
     a, c = read(baked / "out/analytic.npy"), read(baked / "out/calibrated.npy")
     assert c.meta["model"] == "calibrated" and a.meta["model"] == "analytic"

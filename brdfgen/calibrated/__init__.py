@@ -10,14 +10,15 @@ reads from the on-disk cache) the :class:`Calibration` of a material for given
 from .build import calibrate, resolve_calibration
 from .cache import cache_dir, cache_path, calibration_key
 from .model import calibrated_lobes, calibrated_pairs
-from .settings import DEFAULT_BINS, DEFAULT_NODES, DEFAULT_SAMPLES, CalibrationSettings, \
-    theta_nodes_deg
+from .settings import BASE_OPTIONS, DEFAULT_BINS, DEFAULT_NODES, DEFAULT_SAMPLES, \
+    CalibrationSettings, base_options, theta_nodes_deg
 from .table import Calibration
 
 __all__ = ["calibrate", "resolve_calibration", "Calibration", "CalibrationSettings",
            "calibrated_pairs", "calibrated_lobes", "cache_dir", "cache_path",
            "calibration_key", "theta_nodes_deg", "MODELS", "DEFAULT_SAMPLES",
-           "DEFAULT_NODES", "DEFAULT_BINS", "check_model", "resolve_model"]
+           "DEFAULT_NODES", "DEFAULT_BINS", "check_model", "resolve_model", "BASE_OPTIONS",
+           "base_options"]
 
 #: The models of ``brdfgen.evaluate`` / ``lobes`` / scene outputs.
 MODELS = ("analytic", "calibrated")

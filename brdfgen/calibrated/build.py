@@ -32,7 +32,7 @@ from ..material import Material, Medium
 from ..options import ModelOptions
 from .cache import cache_path, calibration_key
 from .quadrature import half_bin_quadrature, top_lobe_quadrature
-from .settings import CalibrationSettings, theta_nodes_deg
+from .settings import CalibrationSettings, base_options, theta_nodes_deg
 from .table import Calibration
 from .walks import tally_nodes
 
@@ -284,14 +284,15 @@ def _compute(material, settings, options, device, key, progress) -> Calibration:
 def calibrate(material, settings=None, options=None, device=None, progress: bool = True,
               cache: bool = True) -> Calibration:
     """The calibration of ``material`` (a Material or its dict) for the analytic model
-    with ``options`` (ModelOptions or dict; default the defaults): from memory, else from
+    with ``options`` (ModelOptions or dict; default the calibrated model's base,
+    settings.BASE_OPTIONS): from memory, else from
     the on-disk cache, else computed (and cached unless ``cache`` is False).
     settings: CalibrationSettings or a dict of its fields.  progress: a progress bar on
     stderr while the walks run (after 2 s)."""
     from ..cl.runtime import get_runtime
     material = Material.coerce(material)
     settings = CalibrationSettings.coerce(settings)
-    options = ModelOptions.coerce(options)
+    options = base_options(options)
     rt = get_runtime(device)
     key = calibration_key(material, settings, options, rt.name)
     path = cache_path(key)
@@ -321,7 +322,7 @@ def compute_calibration(material, settings=None, options=None, device=None,
     from ..cl.runtime import get_runtime
     material = Material.coerce(material)
     settings = CalibrationSettings.coerce(settings)
-    options = ModelOptions.coerce(options)
+    options = base_options(options)
     key = calibration_key(material, settings, options, get_runtime(device).name)
     return _compute(material, settings, options, device, key, progress)
 

@@ -18,7 +18,8 @@ from ..errors import InputError
 from ..montecarlo import _check_int as _int
 
 __all__ = ["CalibrationSettings", "DEFAULT_SAMPLES", "DEFAULT_NODES", "DEFAULT_BINS",
-           "DEFAULT_SEED", "THETA_MAX_DEG", "WALK_BLOCK", "SECONDS_PER_WALK", "theta_nodes_deg"]
+           "DEFAULT_SEED", "THETA_MAX_DEG", "WALK_BLOCK", "SECONDS_PER_WALK", "BASE_OPTIONS",
+           "base_options", "theta_nodes_deg"]
 
 #: Walks per incident node (the benchmark's pick, docs/calibrated.md "Choosing the
 #: settings").
@@ -39,12 +40,30 @@ THETA_MAX_DEG = 88.0
 #: sample count is a whole number of blocks.
 WALK_BLOCK = 4096
 
+#: The analytic model the calibrated model corrects when no options are given: the
+#: refracted defaults with the spread's RMS Jacobian (s_mode="measured_rms", docs/accuracy.md
+#: "The spread's Jacobian").  Chosen by the held-out comparison of the two bases on the 14
+#: stacks of docs/calibrated.md "Accuracy" (same walks, same references; the worst stack,
+#: a rough anisotropic coat over a mirror, 18.0 -> 10.3 % lobe rRMSE): the residual
+#: corrects energy and the smooth deeper part, not a lobe one bin off.
+BASE_OPTIONS = {"s_mode": "measured_rms"}
+
 #: Seconds per Monte Carlo walk of a calibration on the 2-core reference machine (PoCL CPU
 #: device), walks, the analytic bins and the energy fit together: 16.8 s for the 1.05e7
 #: walks of an isotropic stack, 153.4 s for the 7.65e7 of an anisotropic rotated one
 #: (1.6 and 2.0 µs; docs/calibrated.md "Cost", `brdfgen bench calibration`).  A guide for
 #: the scene plan's estimate, not a limit.
 SECONDS_PER_WALK = 2.0e-6
+
+def base_options(options, model: str = "calibrated"):
+    """The ModelOptions ``model`` runs with: ``options`` (ModelOptions or a dict of its
+    fields) when given; else the model's own defaults -- :data:`BASE_OPTIONS` for the
+    calibrated model, ModelOptions() for the analytic one."""
+    from ..options import ModelOptions
+    if options is None and model == "calibrated":
+        return ModelOptions.from_dict(BASE_OPTIONS)
+    return ModelOptions.coerce(options)
+
 
 _LIMITS = {"samples": (WALK_BLOCK, 1 << 30), "theta_nodes": (2, 64), "phi_nodes": (1, 64),
            "theta_bins": (1, 128), "phi_bins": (1, 256)}

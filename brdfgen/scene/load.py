@@ -286,7 +286,9 @@ def _table_output(file, materials, entry, i, root, allow_outside, chunk_bytes, m
     tolerance = _tolerance(file, entry, where)
     model, calibration = model_entry(file, entry, where)
     try:
-        options = ModelOptions.from_dict(opts)
+        # no options: the model's own defaults (the calibrated model corrects its base)
+        from ..calibrated import base_options
+        options = base_options(opts if "options" in entry else None, model)
         with warnings.catch_warnings():
             # allow_inexact_fold warns here and again when the table is baked
             warnings.simplefilter("ignore")

@@ -556,7 +556,8 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
 
     spec: a :class:`TableSpec` (:func:`brdfgen.tables.table_spec`; None: the default spec
     for the format).  format: "merl4d", "merl" (isotropic, MERL's fixed layout), "exr" or
-    "npy".  options: :class:`~brdfgen.options.ModelOptions` or a dict.  precision:
+    "npy".  options: :class:`~brdfgen.options.ModelOptions` or a dict (None: the model's
+    defaults, brdfgen.calibrated.base_options).  precision:
     "float32" | "float64", the kernel's and the file's (MERL always stores float64).
     chunk_bytes: budget for the chunk buffers (device + host, both slots); peak memory is
     about this plus the process's fixed footprint (OpenEXR: plus the whole table).
@@ -582,7 +583,9 @@ def bake_table(material, spec, path, format, options=None, precision: str = "flo
     if lobe_cache_nodes is None:
         lobe_cache_nodes = TABLE_LOBE_CACHE_NODES
     material = Material.coerce(material)
-    options = _options(options)
+    from ..calibrated import base_options, check_model
+    # None: the model's own defaults (the calibrated model corrects its base options)
+    options = base_options(options, check_model(model))
     if format not in FORMATS:
         raise InputError("format", f"{format!r} is not one of {', '.join(FORMATS)}")
     luts = model_luts(options, material) if luts is None else luts
