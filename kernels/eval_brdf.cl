@@ -150,12 +150,40 @@ __kernel void eval_refracted_pairs(__global const real *wi_x, __global const rea
     f[3 * i + 2] = fb;
 }
 
+/* The exact top lobe (interface_reflection_rgb_xyz) plus the deeper lobes (dr, dg, db) of
+ * the mp pairs of a tile (xi.., h..), written to (fr, fg, fb); 0 where a direction is at
+ * or below the horizon.  fresnel_case is a constant at each call (no branch left in the
+ * loop over the tile, which PoCL widens). */
+BRDFGEN_INLINE void tile_top_lobe(int mp, const real *restrict xi, const real *restrict yi,
+                                  const real *restrict zi, const real *restrict xo,
+                                  const real *restrict yo, const real *restrict zo,
+                                  const real *restrict hx, const real *restrict hy,
+                                  const real *restrict hz, real alpha_x, real alpha_y,
+                                  real cos_phi, real sin_phi, real eta_r, real eta_g,
+                                  real eta_b, real k_r, real k_g, real k_b, int fresnel_case,
+                                  const real *restrict dr, const real *restrict dg,
+                                  const real *restrict db, real *restrict fr,
+                                  real *restrict fg, real *restrict fb)
+{
+    for (int j = 0; j < mp; ++j) {
+        real r, g, b;
+        interface_reflection_rgb_xyz(xi[j], yi[j], zi[j], xo[j], yo[j], zo[j], hx[j], hy[j],
+                                     hz[j], alpha_x, alpha_y, cos_phi, sin_phi, eta_r, eta_g,
+                                     eta_b, k_r, k_g, k_b, fresnel_case, &r, &g, &b);
+        int above = (zi[j] > R(0.0)) & (zo[j] > R(0.0));
+        fr[j] = above ? r + dr[j] : R(0.0);
+        fg[j] = above ? g + dg[j] : R(0.0);
+        fb[j] = above ? b + db[j] : R(0.0);
+    }
+}
+
 /* eval_refracted_pairs for REFR_ROW_TILE pairs per work item: work item g takes pairs
  * [g·REFR_ROW_TILE, (g + 1)·REFR_ROW_TILE) ∩ [0, n), the exact top lobe per pair as
  * eval_refracted_pairs renders it, the deeper lobes of the tile at once by
  * refracted_rows.h refracted_tile_deeper (the same values to rounding: scalar arithmetic
  * in loops over the tile, which PoCL widens, instead of refracted.h's per-pair real3
- * code); 0 where a direction is at or below the horizon. */
+ * code); 0 where a direction is at or below the horizon.  The tile is padded to a multiple
+ * of REFR_ROW_LANES by repeating its last pair, so every loop over it is whole vectors. */
 __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
                                          __global const real *restrict wi_y,
                                          __global const real *restrict wi_z,
@@ -173,18 +201,37 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
     int mp = (m + REFR_ROW_LANES - 1) / REFR_ROW_LANES * REFR_ROW_LANES;
     real xi[REFR_ROW_TILE], yi[REFR_ROW_TILE], zi[REFR_ROW_TILE];
     real xo[REFR_ROW_TILE], yo[REFR_ROW_TILE], zo[REFR_ROW_TILE];
+    real hx[REFR_ROW_TILE], hy[REFR_ROW_TILE], hz[REFR_ROW_TILE];
     real dr[1][REFR_ROW_TILE], dg[1][REFR_ROW_TILE], db[1][REFR_ROW_TILE];
+    real fr[REFR_ROW_TILE], fg[REFR_ROW_TILE], fb[REFR_ROW_TILE];
     /* one turn by 0: the tile as it is (row_turn_phi_h is exact for it) */
     real no_turn_c[1] = {R(1.0)}, no_turn_s[1] = {R(0.0)};
-    for (int j = 0; j < mp; ++j) {
-        int c = t0 + (j < m ? j : m - 1);     /* padded by repeating the last pair */
-        xi[j] = wi_x[c];
-        yi[j] = wi_y[c];
-        zi[j] = wi_z[c];
-        xo[j] = wo_x[c];
-        yo[j] = wo_y[c];
-        zo[j] = wo_z[c];
-        dr[0][j] = dg[0][j] = db[0][j] = R(0.0);
+    if (m == REFR_ROW_TILE) {
+        /* a whole tile: contiguous loads */
+        for (int j = 0; j < REFR_ROW_TILE; ++j) {
+            xi[j] = wi_x[t0 + j];
+            yi[j] = wi_y[t0 + j];
+            zi[j] = wi_z[t0 + j];
+            xo[j] = wo_x[t0 + j];
+            yo[j] = wo_y[t0 + j];
+            zo[j] = wo_z[t0 + j];
+            hx[j] = h_x[t0 + j];
+            hy[j] = h_y[t0 + j];
+            hz[j] = h_z[t0 + j];
+        }
+    } else {
+        for (int j = 0; j < mp; ++j) {
+            int c = t0 + (j < m ? j : m - 1);     /* padded by repeating the last pair */
+            xi[j] = wi_x[c];
+            yi[j] = wi_y[c];
+            zi[j] = wi_z[c];
+            xo[j] = wo_x[c];
+            yo[j] = wo_y[c];
+            zo[j] = wo_z[c];
+            hx[j] = h_x[c];
+            hy[j] = h_y[c];
+            hz[j] = h_z[c];
+        }
     }
     int n_if = 0;
     for (int l = 0; l < n_layers; ++l)
@@ -193,19 +240,30 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
         refracted_tile_deeper(layers, n_layers, lobe_cache, lobe_cache_nodes, lobe_weights,
                               options, n_if, mp, xi, yi, zi, xo, yo, zo, 1, no_turn_c,
                               no_turn_s, dr, dg, db);
+    else
+        for (int j = 0; j < mp; ++j)
+            dr[0][j] = dg[0][j] = db[0][j] = R(0.0);
     real3 eta = layer_eta(layers), k = layer_k(layers);
+    real ax = layers[LAYER_ALPHA_X], ay = layers[LAYER_ALPHA_Y];
+    real cphi = layers[LAYER_COS_PHI], sphi = layers[LAYER_SIN_PHI];
     int fc = fresnel_case(eta, k);
+    /* the case as a constant in each call: the loop over the tile keeps no branch */
+    if (fc == FRESNEL_CASE_CONDUCTOR)
+        tile_top_lobe(mp, xi, yi, zi, xo, yo, zo, hx, hy, hz, ax, ay, cphi, sphi, eta.x,
+                      eta.y, eta.z, k.x, k.y, k.z, FRESNEL_CASE_CONDUCTOR, dr[0], dg[0],
+                      db[0], fr, fg, fb);
+    else if (fc == FRESNEL_CASE_DIELECTRIC)
+        tile_top_lobe(mp, xi, yi, zi, xo, yo, zo, hx, hy, hz, ax, ay, cphi, sphi, eta.x,
+                      eta.y, eta.z, k.x, k.y, k.z, FRESNEL_CASE_DIELECTRIC, dr[0], dg[0],
+                      db[0], fr, fg, fb);
+    else
+        tile_top_lobe(mp, xi, yi, zi, xo, yo, zo, hx, hy, hz, ax, ay, cphi, sphi, eta.x,
+                      eta.y, eta.z, k.x, k.y, k.z, FRESNEL_CASE_DIELECTRIC_RGB, dr[0],
+                      dg[0], db[0], fr, fg, fb);
     for (int j = 0; j < m; ++j) {
-        int c = t0 + j;
-        real fr = R(0.0), fg = R(0.0), fb = R(0.0);
-        interface_reflection_rgb_xyz(xi[j], yi[j], zi[j], xo[j], yo[j], zo[j], h_x[c], h_y[c],
-                                     h_z[c], layers[LAYER_ALPHA_X], layers[LAYER_ALPHA_Y],
-                                     layers[LAYER_COS_PHI], layers[LAYER_SIN_PHI], eta.x,
-                                     eta.y, eta.z, k.x, k.y, k.z, fc, &fr, &fg, &fb);
-        int above = zi[j] > R(0.0) && zo[j] > R(0.0);
-        f[3 * c] = above ? fr + dr[0][j] : R(0.0);
-        f[3 * c + 1] = above ? fg + dg[0][j] : R(0.0);
-        f[3 * c + 2] = above ? fb + db[0][j] : R(0.0);
+        f[3 * (t0 + j)] = fr[j];
+        f[3 * (t0 + j) + 1] = fg[j];
+        f[3 * (t0 + j) + 2] = fb[j];
     }
 }
 

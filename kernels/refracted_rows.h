@@ -80,9 +80,9 @@ BRDFGEN_INLINE real refracted_record_entry(__global const real *cache, int n_nod
     int j = (int)t;
     j = j < n_nodes - 2 ? j : n_nodes - 2;
     real w = t - (real)j;
-    __global const real *a = cache + j * (MAX_INTERFACES * REFR_RECORD) + slot * REFR_RECORD
-        + field;
-    real lo = a[0], hi = a[MAX_INTERFACES * REFR_RECORD];
+    /* one int offset per node (the gathers then take 32-bit indices: twice as wide) */
+    int o = j * (MAX_INTERFACES * REFR_RECORD) + slot * REFR_RECORD + field;
+    real lo = cache[o], hi = cache[o + MAX_INTERFACES * REFR_RECORD];
     return lo + (hi - lo) * w;
 }
 
@@ -115,11 +115,11 @@ BRDFGEN_INLINE void spread_add_crossing(real f, real kpar, real kperp, real cos_
     *c += f * m22;
 }
 
-/* covariance.h cov_principal on scalars: hypot(x, y) as vsqrt(x² + y²) (the covariances
- * here are roughness² and h-space variances, far from float32's over- and underflow),
- * rsqrt as 1 / vsqrt, the branch as selects. */
-BRDFGEN_INLINE void cov_principal_abc(real a, real b, real c, real *lmax, real *lmin,
-                                      real *cos_psi, real *sin_psi)
+/* covariance.h cov_principal's eigenvalues and unnormalised λmax eigenvector (vx, vy) on
+ * scalars: hypot(x, y) as vsqrt(x² + y²) (the covariances here are roughness² and h-space
+ * variances, far from float32's over- and underflow), the branch as selects. */
+BRDFGEN_INLINE void cov_principal_axis_abc(real a, real b, real c, real *lmax, real *lmin,
+                                           real *vx, real *vy)
 {
     real m = R(0.5) * (a + c);
     real det = vfmax(a * c - b * b, R(0.0));
@@ -127,13 +127,22 @@ BRDFGEN_INLINE void cov_principal_abc(real a, real b, real c, real *lmax, real *
     real l1 = m + vsqrt(hd * hd + b * b);
     int pos = l1 > R(0.0);
     real l2 = pos ? vfmin(det / (pos ? l1 : R(1.0)), m) : R(0.0);
-    real vx = a < c ? b : l1 - c;
-    real vy = a < c ? l1 - a : b;
+    *vx = a < c ? b : l1 - c;
+    *vy = a < c ? l1 - a : b;
+    *lmax = l1;
+    *lmin = vfmax(l2, R(0.0));
+}
+
+/* covariance.h cov_principal on scalars: cov_principal_axis_abc's axis normalised, rsqrt
+ * as 1 / vsqrt, (1, 0) for an isotropic covariance. */
+BRDFGEN_INLINE void cov_principal_abc(real a, real b, real c, real *lmax, real *lmin,
+                                      real *cos_psi, real *sin_psi)
+{
+    real vx, vy;
+    cov_principal_axis_abc(a, b, c, lmax, lmin, &vx, &vy);
     real n2 = vx * vx + vy * vy;
     int ok = n2 > R(0.0);
     real inv = R(1.0) / vsqrt(ok ? n2 : R(1.0));
-    *lmax = l1;
-    *lmin = vfmax(l2, R(0.0));
     *cos_psi = ok ? vx * inv : R(1.0);
     *sin_psi = ok ? vy * inv : R(0.0);
 }
@@ -148,35 +157,73 @@ BRDFGEN_INLINE real roughness2_to_variance_v(real lambda)
     return a11 / (R(1.0) - a11);
 }
 
-/* covariance.h variance_to_roughness with vexp/vlog: (v / (1 + v))^(1/1.1). */
+/* covariance.h variance_to_roughness with vexp/vlog: (v / (1 + v))^(1/1.1) (the division
+ * by 1.1 as a product with its reciprocal: one rounding more, no division). */
 BRDFGEN_INLINE real variance_to_roughness_v(real v)
 {
     v = vfmax(v, R(0.0));
     real x = v / (R(1.0) + v);
     int pos = x > R(0.0);
-    return pos ? vexp(vlog(pos ? x : R(1.0)) / R(1.1)) : R(0.0);
+    return pos ? vexp(vlog(pos ? x : R(1.0)) * (R(1.0) / R(1.1))) : R(0.0);
 }
 
-/* refracted.h spread_to_h on scalars: h(√λ) along each principal axis of (a, b, c). */
+/* y^(1/1.1) for y in [1, 2]: in float32 a degree-7 polynomial in 2y − 3 (the Chebyshev
+ * fit of y^(1/1.1) on [1, 2], rewritten in powers; 1.1e-8 relative in exact arithmetic,
+ * 1.1e-7 evaluated in float32); float64 keeps exp and log. */
+BRDFGEN_INLINE real roughness_ratio_root(real y)
+{
+#if BRDFGEN_DOUBLE
+    return exp(log(y) / R(1.1));
+#else
+    real t = R(2.0) * y - R(3.0);
+    return ((((((R(1.8430793237e-6) * t - R(7.3971350355e-6)) * t + R(2.8705578635e-5)) * t
+               - R(1.3969715716e-4)) * t + R(8.0463121885e-4)) * t - R(6.6379056706e-3)) * t
+            + R(4.3809572939e-1)) * t + R(1.4457159204);
+#endif
+}
+
+/* variance_to_roughness_v of v and of 2v: α(2v) = α(v) (2 / (1 + x))^(1/1.1) with
+ * x = v / (1 + v) = α(v)^1.1, since 2v / (1 + 2v) = 2x / (1 + x) (the trapped light's
+ * lobe has twice the variance, refracted.h refracted_lobe_dg): one vexp/vlog pair for
+ * both; 2 / (1 + x) is in [1, 2]. */
+BRDFGEN_INLINE void variance_to_roughness_twice_v(real v, real *alpha, real *alpha2)
+{
+    v = vfmax(v, R(0.0));
+    real x = v / (R(1.0) + v);
+    int pos = x > R(0.0);
+    real a = pos ? vexp(vlog(pos ? x : R(1.0)) * (R(1.0) / R(1.1))) : R(0.0);
+    *alpha = a;
+    *alpha2 = a * roughness_ratio_root(R(2.0) / (R(1.0) + x));
+}
+
+/* refracted.h spread_to_h on scalars: h(√λ) along each principal axis of (a, b, c); the
+ * axis enters only as cos², sin² and cos sin, so as (vx², vy², vx vy) / |v|² (no root). */
 BRDFGEN_INLINE void spread_to_h_abc(real a, real b, real c, real *ha, real *hb, real *hc)
 {
-    real l1, l2, cs, sn;
-    cov_principal_abc(a, b, c, &l1, &l2, &cs, &sn);
+    real l1, l2, vx, vy;
+    cov_principal_axis_abc(a, b, c, &l1, &l2, &vx, &vy);
+    real n2 = vx * vx + vy * vy;
+    int ok = n2 > R(0.0);
+    real inv2 = R(1.0) / (ok ? n2 : R(1.0));
     real d1 = roughness2_to_variance_v(l1), d2 = roughness2_to_variance_v(l2);
-    real c2 = cs * cs, s2 = sn * sn, x = cs * sn;
+    real c2 = ok ? vx * vx * inv2 : R(1.0), s2 = ok ? vy * vy * inv2 : R(0.0);
+    real x = ok ? vx * vy * inv2 : R(0.0);
     *ha = c2 * d1 + s2 * d2;
     *hb = x * (d1 - d2);
     *hc = s2 * d1 + c2 * d2;
 }
 
 /* refracted.h refract_into on scalars: (*xn, *yn, *zn) = w refracted into a medium of IOR
- * n; returns 0 where n sin θ cannot be matched or z ≤ 0. */
+ * n; returns 0 where n sin θ cannot be matched or z ≤ 0.  The divisions by n and n² as
+ * products with their reciprocals (one rounding more each; n is the same for a whole loop,
+ * so the reciprocals are computed once per loop). */
 BRDFGEN_INLINE int refract_into_xyz(real x, real y, real z, real n, real *xn, real *yn,
                                     real *zn)
 {
-    real z2 = ((n - R(1.0)) * (n + R(1.0)) + z * z) / (n * n);
-    *xn = x / n;
-    *yn = y / n;
+    real inv = R(1.0) / n;
+    real z2 = ((n - R(1.0)) * (n + R(1.0)) + z * z) * (R(1.0) / (n * n));
+    *xn = x * inv;
+    *yn = y * inv;
     *zn = vsqrt(vfmax(z2, R(0.0)));
     return (z2 > R(0.0)) & (z > R(0.0));
 }
@@ -212,16 +259,17 @@ BRDFGEN_INLINE real refracted_ms_entry(__global const real *ms, real mu, int k, 
     int j = (int)t;
     j = j < REFR_MS_NODES - 2 ? j : REFR_MS_NODES - 2;
     real w = t - (real)j;
-    __global const real *p = ms + (j * MAX_INTERFACES + k) * REFR_MS_RECORD + field;
-    real lo = p[0], hi = p[MAX_INTERFACES * REFR_MS_RECORD];
+    int o = (j * MAX_INTERFACES + k) * REFR_MS_RECORD + field;
+    real lo = ms[o], hi = ms[o + MAX_INTERFACES * REFR_MS_RECORD];
     return lo + (hi - lo) * w;
 }
 
 /* atan2(y, x) in (−π, π] without the call in float32 (PoCL has no vector atan2): Cephes'
  * atanf reduction to |t| ≤ tan(π/8) and its degree-9 odd polynomial (Moshier 1989,
  * "Methods and Programs for Mathematical Functions", atanf.c; 1.2e-7 relative), then the
- * quadrant; atan2(0, 0) = 0 as the builtin.  float64 keeps the builtin (its bakes are not
- * the speed target; the polynomial would need twice the degree). */
+ * quadrant; atan2(0, 0) = 0 as the builtin.  The reduced argument is one division: lo / hi,
+ * or (lo − hi) / (lo + hi) = (q − 1) / (q + 1) above tan(π/8).  float64 keeps the builtin
+ * (its bakes are not the speed target; the polynomial would need twice the degree). */
 BRDFGEN_INLINE real row_atan2(real y, real x)
 {
 #if BRDFGEN_DOUBLE
@@ -229,9 +277,9 @@ BRDFGEN_INLINE real row_atan2(real y, real x)
 #else
     real ax = vfabs(x), ay = vfabs(y);
     real hi = vfmax(ax, ay), lo = vfmin(ax, ay);
-    real q = lo / (hi > R(0.0) ? hi : R(1.0));          /* in [0, 1] */
-    int big = q > R(0.41421356237309504880);            /* tan(π/8) */
-    real t = big ? (q - R(1.0)) / (q + R(1.0)) : q;
+    int big = lo > R(0.41421356237309504880) * hi;      /* q = lo / hi > tan(π/8) */
+    real num = big ? lo - hi : lo, den = big ? lo + hi : hi;
+    real t = num / (den > R(0.0) ? den : R(1.0));
     real z = t * t;
     real p = (((R(8.05374449538e-2) * z - R(1.38776856032e-1)) * z + R(1.99777106478e-1))
               * z - R(3.33329491539e-1)) * z * t + t;
@@ -242,20 +290,21 @@ BRDFGEN_INLINE real row_atan2(real y, real x)
 #endif
 }
 
-/* refracted.h refracted_cap for one channel (0..2) at direction (x, y, z):
+/* refracted.h refracted_cap, RGB, at direction (x, y, z): per channel
  * min(1, max(0, 1 − A_top) / A_deep) from the cap table's two bounds after the weight table
  * (refracted_cap_top: bilinear over u = sqrt(cos θ) and the log-roughness coordinate t of
  * the azimuth in the top interface's frame; refracted_cap_deep: over u and φ ∈ [0, π),
- * periodic in φ), in scalar arithmetic with vlog and selects. */
-BRDFGEN_INLINE real refracted_cap_channel(__global const real *ms, real x, real y, real z,
-                                          int channel)
+ * periodic in φ), in scalar arithmetic with vlog and selects; the table coordinates are
+ * found once for the three channels. */
+BRDFGEN_INLINE void refracted_cap_rgb(__global const real *ms, real x, real y, real z,
+                                      real *c_r, real *c_g, real *c_b)
 {
     __global const real *cap = ms + REFR_MS_SIZE;
     real u = vsqrt(clamp01(z)) * (real)(REFR_CAP_MU - 1);
     int i = (int)u;
     i = i < REFR_CAP_MU - 2 ? i : REFR_CAP_MU - 2;
     real wu = u - (real)i;
-    /* A_top's bound (refracted_cap_top) */
+    /* A_top's coordinates (refracted_cap_top) */
     real xl = cap[0] * x + cap[1] * y, yl = -cap[1] * x + cap[0] * y;
     real r2 = xl * xl + yl * yl;
     real c2 = r2 > R(0.0) ? xl * xl / (r2 > R(0.0) ? r2 : R(1.0)) : R(1.0);
@@ -264,13 +313,8 @@ BRDFGEN_INLINE real refracted_cap_channel(__global const real *ms, real x, real 
     int jt = (int)t;
     jt = jt < REFR_CAP_T - 2 ? jt : REFR_CAP_T - 2;
     real wt = t - (real)jt;
-    __global const real *top = cap + REFR_CAP_TOP + channel;
-    real t00 = top[3 * (i * REFR_CAP_T + jt)], t01 = top[3 * (i * REFR_CAP_T + jt + 1)];
-    real t10 = top[3 * ((i + 1) * REFR_CAP_T + jt)];
-    real t11 = top[3 * ((i + 1) * REFR_CAP_T + jt + 1)];
-    real tlo = t00 + (t01 - t00) * wt, thi = t10 + (t11 - t10) * wt;
-    real a_top = tlo + (thi - tlo) * wu;
-    /* A_deep's bound (refracted_cap_deep) */
+    int t00 = 3 * (i * REFR_CAP_T + jt), t10 = t00 + 3 * REFR_CAP_T;
+    /* A_deep's coordinates (refracted_cap_deep) */
     real phi = row_atan2(y, x);
     real tp = (phi < R(0.0) ? phi + R(3.14159265358979323846) : phi)
         * (R(1.0) / R(3.14159265358979323846)) * (real)REFR_CAP_PHI;
@@ -278,31 +322,74 @@ BRDFGEN_INLINE real refracted_cap_channel(__global const real *ms, real x, real 
     j = j < REFR_CAP_PHI - 1 ? j : REFR_CAP_PHI - 1;
     real wp = tp - (real)j;
     int j1 = j + 1 < REFR_CAP_PHI ? j + 1 : 0;
-    __global const real *deep = cap + REFR_CAP_DEEP + channel;
-    real c00 = deep[3 * (i * REFR_CAP_PHI + j)], c01 = deep[3 * (i * REFR_CAP_PHI + j1)];
-    real c10 = deep[3 * ((i + 1) * REFR_CAP_PHI + j)];
-    real c11 = deep[3 * ((i + 1) * REFR_CAP_PHI + j1)];
-    real lo = c00 + (c01 - c00) * wp, hi = c10 + (c11 - c10) * wp;
-    real a_deep = lo + (hi - lo) * wu;
-    real room = R(1.0) - a_top;
-    room = room > R(0.0) ? room : R(0.0);
-    /* divided only where the deeper lobes exceed the room (a_deep > room ≥ 0 there) */
-    real q = room / (a_deep > room ? a_deep : R(1.0));
-    return a_deep > room ? q : R(1.0);
+    int d00 = 3 * (i * REFR_CAP_PHI + j), d01 = 3 * (i * REFR_CAP_PHI + j1);
+    __global const real *top = cap + REFR_CAP_TOP, *deep = cap + REFR_CAP_DEEP;
+    /* channel ch: the two bounds, then the room left by the top and the deeper lobes'
+     * share of it (divided only where the deeper lobes exceed the room, a_deep > room ≥ 0) */
+#define REFR_CAP_OF(ch, out)                                                                  \
+    {                                                                                        \
+        real tlo = top[t00 + ch] + (top[t00 + 3 + ch] - top[t00 + ch]) * wt;                 \
+        real thi = top[t10 + ch] + (top[t10 + 3 + ch] - top[t10 + ch]) * wt;                 \
+        real a_top = tlo + (thi - tlo) * wu;                                                 \
+        int e00 = d00 + ch, e01 = d01 + ch, e10 = d00 + 3 * REFR_CAP_PHI + ch;              \
+        int e11 = d01 + 3 * REFR_CAP_PHI + ch;                                              \
+        real lo = deep[e00] + (deep[e01] - deep[e00]) * wp;                                  \
+        real hi = deep[e10] + (deep[e11] - deep[e10]) * wp;                                  \
+        real a_deep = lo + (hi - lo) * wu;                                                   \
+        real room = vfmax(R(1.0) - a_top, R(0.0));                                           \
+        real q = room / (a_deep > room ? a_deep : R(1.0));                                   \
+        *(out) = a_deep > room ? q : R(1.0);                                                 \
+    }
+    REFR_CAP_OF(0, c_r)
+    REFR_CAP_OF(1, c_g)
+    REFR_CAP_OF(2, c_b)
+#undef REFR_CAP_OF
+}
+
+/* microfacet_interface.h microfacet_reflection_dg_xyz (GGX D G2 / (4 cos θi cos θo), the
+ * axes turned by ψ) with its four divisions as two: D = 1 / (π αu αv t²) with
+ * t = (hu² αv² + hv² αu²) / (αu² αv²) + hz², and D G2 / (4 cos cos) =
+ * 0.5 / (π αu αv t² (cos θo s_i + cos θi s_o)) over one division (s the G2 roots).  The
+ * callers' α ≥ REFR_ALPHA_MIN keeps αu² αv² and the product normal in float32. */
+BRDFGEN_INLINE real refracted_ggx_dg_xyz(real xi, real yi, real zi, real xo, real yo,
+                                         real zo, real hx, real hy, real hz, real alpha_u,
+                                         real alpha_v, real cos_psi, real sin_psi)
+{
+    real c = cos_psi, s = sin_psi;
+    real hu = c * hx + s * hy, hv = c * hy - s * hx;
+    real au2 = alpha_u * alpha_u, av2 = alpha_v * alpha_v;
+    real t = (hu * hu * av2 + hv * hv * au2) / (au2 * av2) + hz * hz;
+    real xiu = c * xi + s * yi, xiv = c * yi - s * xi;
+    real xou = c * xo + s * yo, xov = c * yo - s * xo;
+    real si = vsqrt(zi * zi + au2 * (xiu * xiu) + av2 * (xiv * xiv));
+    real so = vsqrt(zo * zo + au2 * (xou * xou) + av2 * (xov * xov));
+    real den = BRDFGEN_PI * alpha_u * alpha_v * t * t * (zo * si + zi * so);
+    int ok = (zi > R(0.0)) & (zo > R(0.0)) & (hz > R(0.0)) & (den > R(0.0));
+    real dg = R(0.5) / (ok ? den : R(1.0));
+    return ok ? dg : R(0.0);
 }
 
 /* The D G2 / (4 cos cos) of refracted_lobe_dg at refracted directions wi_k, wo_k (and
  * their unit half vector h) for the principal roughness² l1, l2 (already scaled) and axis
  * (cos ψ, sin ψ) of the lobe's h-space covariance, α clamped to [REFR_ALPHA_MIN,
- * REFR_ALPHA_MAX]. */
-BRDFGEN_INLINE real refracted_lobe_dg_abc(real xi, real yi, real zi, real xo, real yo,
+ * REFR_ALPHA_MAX]: *dg1 for (l1, l2), *dg2 for (2 l1, 2 l2) (the trapped light's lobe:
+ * 2Σ has Σ's axes and twice its eigenvalues). */
+BRDFGEN_INLINE void refracted_lobe_dg_abc(real xi, real yi, real zi, real xo, real yo,
                                           real zo, real hx, real hy, real hz, real l1,
-                                          real l2, real cos_psi, real sin_psi)
+                                          real l2, real cos_psi, real sin_psi, real *dg1,
+                                          real *dg2)
 {
-    real au = vfmin(vfmax(variance_to_roughness_v(l1), REFR_ALPHA_MIN), REFR_ALPHA_MAX);
-    real av = vfmin(vfmax(variance_to_roughness_v(l2), REFR_ALPHA_MIN), REFR_ALPHA_MAX);
-    return microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, au, av, cos_psi,
-                                        sin_psi);
+    real au, au2, av, av2;
+    variance_to_roughness_twice_v(l1, &au, &au2);
+    variance_to_roughness_twice_v(l2, &av, &av2);
+    au = vfmin(vfmax(au, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
+    av = vfmin(vfmax(av, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
+    au2 = vfmin(vfmax(au2, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
+    av2 = vfmin(vfmax(av2, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
+    *dg1 = refracted_ggx_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, au, av, cos_psi,
+                                sin_psi);
+    *dg2 = refracted_ggx_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, au2, av2, cos_psi,
+                                sin_psi);
 }
 
 /* The φh-independent part of interface k's lobes (refracted_deeper_brdf's term k) at the
@@ -385,23 +472,23 @@ BRDFGEN_INLINE void refracted_row_interface(
     const real *a_g, const real *a_b, const real *b_r, const real *b_g, const real *b_b,
     real *f_r, real *f_g, real *f_b)
 {
+    real inv_n = R(1.0) / n;    /* refract_into_xyz's reciprocal */
     for (int j = 0; j < m; ++j) {
         real hia, hib, hic, hoa, hob, hoc;
         spread_to_h_abc(sai[j], sbi[j], sci[j], &hia, &hib, &hic);
         spread_to_h_abc(sao[j], sbo[j], sco[j], &hoa, &hob, &hoc);
         real ca = own_a + hia + hoa, cb = own_b + hib + hob, cc = own_c + hic + hoc;
         /* refract_into_xyz's x and y; z from the tile */
-        real xik = xi[j] / n, yik = yi[j] / n, xok = xo[j] / n, yok = yo[j] / n;
+        real xik = xi[j] * inv_n, yik = yi[j] * inv_n, xok = xo[j] * inv_n;
+        real yok = yo[j] * inv_n;
         real zik = zik_[j], zok = zok_[j], hinv = hinv_[j];
         real hx = (xik + xok) * hinv, hy = (yik + yok) * hinv, hz = hz_[j];
         real l1, l2, cs, sn;
         cov_principal_abc(ca, cb, cc, &l1, &l2, &cs, &sn);
-        real dg1 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, l1, l2, cs,
-                                         sn);
-        /* 2Σ has Σ's axes and twice its eigenvalues (exact in binary floating point) */
-        real dg2 = trapped ? refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz,
-                                                   R(2.0) * l1, R(2.0) * l2, cs, sn)
-                           : R(0.0);
+        real dg1, dg2;
+        refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, l1, l2, cs, sn, &dg1,
+                              &dg2);
+        dg2 = trapped ? dg2 : R(0.0);
         real l_r = a_r[j] * dg1 + b_r[j] * dg2;
         real l_g = a_g[j] * dg1 + b_g[j] * dg2;
         real l_b = a_b[j] * dg1 + b_b[j] * dg2;
@@ -445,8 +532,9 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
     int okk[REFR_ROW_TILE];
     real a_r[REFR_ROW_TILE], a_g[REFR_ROW_TILE], a_b[REFR_ROW_TILE];
     real b_r[REFR_ROW_TILE], b_g[REFR_ROW_TILE], b_b[REFR_ROW_TILE];
-    real iso_i[REFR_ROW_TILE], iso_o[REFR_ROW_TILE];
-    /* crossing c's record entries along wi and wo: p_k q_c, κ∥, κ⊥ */
+    real iso_i[REFR_ROW_TILE], iso_o[REFR_ROW_TILE], p_i[REFR_ROW_TILE], p_o[REFR_ROW_TILE];
+    /* crossing c's record entries along wi and wo: q_c, κ∥, κ⊥ (the same for every deeper
+     * interface k, so gathered once, at k = c + 1; the factor p_k is interface k's) */
     real cr[MAX_INTERFACES - 1][6][REFR_ROW_TILE];
     for (int r = 0; r < n_rows; ++r)
         for (int j = 0; j < mp; ++j) {
@@ -458,23 +546,25 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
         for (int j = 0; j < mp; ++j) {
             iso_i[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_ISO);
             iso_o[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_ISO);
+            p_i[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_P);
+            p_o[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_P);
         }
-        for (int c = 0; c < k; ++c)
-            for (int j = 0; j < mp; ++j) {
-                cr[c][0][j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_P)
-                    * refracted_record_entry(cache, n_nodes, zi[j], c, REFR_Q);
-                cr[c][1][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPAR);
-                cr[c][2][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPERP);
-                cr[c][3][j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_P)
-                    * refracted_record_entry(cache, n_nodes, zo[j], c, REFR_Q);
-                cr[c][4][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPAR);
-                cr[c][5][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPERP);
-            }
+        for (int j = 0, c = k - 1; j < mp; ++j) {
+            cr[c][0][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_Q);
+            cr[c][1][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPAR);
+            cr[c][2][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPERP);
+            cr[c][3][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_Q);
+            cr[c][4][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPAR);
+            cr[c][5][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPERP);
+        }
         __global const real *l = layers + interface_row(layers, n_layers, k) * LAYER_STRIDE;
         real nk = medium_ior_above(layers, n_layers, k);
-        real3 own = cov_rotated_diag(roughness_to_variance(l[LAYER_ALPHA_X]),
-                                     roughness_to_variance(l[LAYER_ALPHA_Y]),
-                                     l[LAYER_COS_PHI], l[LAYER_SIN_PHI]);
+        /* roughness_to_variance as roughness2_to_variance_v of α²: the same h(α) without
+         * libm's scalar exp and log calls (once per tile, but called out of line) */
+        real own_ax = l[LAYER_ALPHA_X], own_ay = l[LAYER_ALPHA_Y];
+        real3 own = cov_rotated_diag(roughness2_to_variance_v(own_ax * own_ax),
+                                     roughness2_to_variance_v(own_ay * own_ay), l[LAYER_COS_PHI],
+                                     l[LAYER_SIN_PHI]);
         real inv = R(1.0) / nk;
         real3 eta = layer_eta(l) * inv, kk = layer_k(l) * inv;
         int fc = fresnel_case(eta, kk);
@@ -513,10 +603,10 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
                                            lc[LAYER_SIN_PHI]);
                 real s_a = s.x, s_b = s.y, s_c = s.z;
                 for (int j = 0; j < mp; ++j) {
-                    spread_add_crossing(cr[c][0][j], cr[c][1][j], cr[c][2][j], ci[j], si[j],
-                                        s_a, s_b, s_c, &sai[j], &sbi[j], &sci[j]);
-                    spread_add_crossing(cr[c][3][j], cr[c][4][j], cr[c][5][j], co[j], so[j],
-                                        s_a, s_b, s_c, &sao[j], &sbo[j], &sco[j]);
+                    spread_add_crossing(p_i[j] * cr[c][0][j], cr[c][1][j], cr[c][2][j], ci[j],
+                                        si[j], s_a, s_b, s_c, &sai[j], &sbi[j], &sci[j]);
+                    spread_add_crossing(p_o[j] * cr[c][3][j], cr[c][4][j], cr[c][5][j], co[j],
+                                        so[j], s_a, s_b, s_c, &sao[j], &sbo[j], &sco[j]);
                 }
             }
             refracted_row_interface(nk, own.x, own.y, own.z, trapped, mp, xi, yi, xo, yo,
@@ -530,12 +620,12 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
             real x, y, xq, yq;
             row_turn_phi_h(cph, sph, xi0[j], yi0[j], &x, &y);
             row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xq, &yq);
-            dr[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 0),
-                              refracted_cap_channel(ms, xq, yq, zo[j], 0));
-            dg[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 1),
-                              refracted_cap_channel(ms, xq, yq, zo[j], 1));
-            db[r][j] *= vfmin(refracted_cap_channel(ms, x, y, zi[j], 2),
-                              refracted_cap_channel(ms, xq, yq, zo[j], 2));
+            real ci_r, ci_g, ci_b, co_r, co_g, co_b;
+            refracted_cap_rgb(ms, x, y, zi[j], &ci_r, &ci_g, &ci_b);
+            refracted_cap_rgb(ms, xq, yq, zo[j], &co_r, &co_g, &co_b);
+            dr[r][j] *= vfmin(ci_r, co_r);
+            dg[r][j] *= vfmin(ci_g, co_g);
+            db[r][j] *= vfmin(ci_b, co_b);
         }
     }
 }

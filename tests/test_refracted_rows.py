@@ -92,8 +92,70 @@ def test01c_roughness2_to_variance_is_h_of_the_root(runtime, precision, rng):
     assert out["v"][-4] == 0.0 and out["v"][-3] == 0.0
 
 
+def test01d_trapped_roughness_from_the_lobes(runtime, precision, rng):
+    """roughness_ratio_root (float32: a degree-7 polynomial) within 2e-7 relative of
+    y^(1/1.1) on [1, 2], ends included; variance_to_roughness_twice_v's α(v) and α(2v)
+    (the second from the first and that ratio) within rounding (3e-7 |log x| relative, x =
+    v / (1 + v): what exp(log x / 1.1) carries) of variance_to_roughness of v and 2v, from
+    1e-12 to 1e3 and at 0."""
+    y = np.concatenate([rng.uniform(1.0, 2.0, 20000), [1.0, 2.0, 1.5]])
+    v = np.concatenate([10.0 ** rng.uniform(-12, 3, 20000), [0.0, 1e-30, 1.0]])
+    out = call_device(runtime, ["refracted_rows.h"],
+                      "r = roughness_ratio_root(y); variance_to_roughness_twice_v(v, &a, &a2);"
+                      " w = variance_to_roughness(v); w2 = variance_to_roughness(2 * v);",
+                      dict(y=y, v=v), {k: "real" for k in ("r", "a", "a2", "w", "w2")},
+                      precision)
+    dt = np.dtype(precision)
+    y, v = y.astype(dt).astype(np.float64), v.astype(dt).astype(np.float64)
+    tol = 2e-7 if precision == "float32" else 1e-15
+    assert np.all(np.abs(out["r"] / rr.roughness_ratio_root(y) - 1.0) <= tol)
+    want, want2 = rr.variance_to_roughness_twice_v(v)
+    # exp(log(x) / 1.1) carries log x's rounding: relative error ~ ε |log x| (both kernels)
+    cond = np.maximum(1.0, np.abs(np.log(np.maximum(v / (1.0 + v), 1e-300))))
+    tol = 3e-7 if precision == "float32" else 1e-15
+    for got, w, dev in ((out["a"], want, out["w"]), (out["a2"], want2, out["w2"])):
+        assert np.all(np.abs(got - w) <= tol * cond * w)
+        assert np.all(np.abs(got - dev) <= 2 * tol * cond * w)
+    assert out["a"][-3] == 0.0 and out["a2"][-3] == 0.0
+
+
+def test01e_merged_divisions_dg_is_microfacet_dg(runtime, precision, rng):
+    """refracted_ggx_dg_xyz (D G2 / (4 cos cos) over two divisions) against the twin
+    (microfacet_reflection_dg_xyz in float64): float64 to 1e-12, float32 no further from it
+    than microfacet_interface.h's microfacet_reflection_dg_xyz in float32, α from REFR_ALPHA_MIN to REFR_ALPHA_MAX, anisotropic and turned, directions down
+    to grazing and below the horizon (0 there)."""
+    n = 20000
+    w = rng.normal(size=(2, n, 3))
+    w[:, :, 2] = np.abs(w[:, :, 2])
+    w[:, :200, 2] *= 1e-3
+    w[0, -50:, 2] *= -1.0
+    w /= np.linalg.norm(w, axis=-1, keepdims=True)
+    h = w[0] + w[1]
+    h /= np.linalg.norm(h, axis=-1, keepdims=True)
+    au, av = 10.0 ** rng.uniform(np.log10(rr.REFR_ALPHA_MIN), 0, (2, n))
+    psi = rng.uniform(0, 2 * math.pi, n)
+    args = dict(xi=w[0, :, 0], yi=w[0, :, 1], zi=w[0, :, 2], xo=w[1, :, 0], yo=w[1, :, 1],
+                zo=w[1, :, 2], hx=h[:, 0], hy=h[:, 1], hz=h[:, 2], au=au, av=av,
+                c=np.cos(psi), s=np.sin(psi))
+    call = "(xi, yi, zi, xo, yo, zo, hx, hy, hz, au, av, c, s)"
+    out = call_device(runtime, ["refracted_rows.h"],
+                      f"d = refracted_ggx_dg_xyz{call}; m = microfacet_reflection_dg_xyz{call};",
+                      args, {"d": "real", "m": "real"}, precision)
+    assert np.all(out["d"][-50:] == 0.0) and np.all(out["d"][:-50] > 0.0)
+    dt = np.dtype(precision)
+    want = rr.refracted_ggx_dg_xyz(*(np.asarray(args[k], dt).astype(np.float64) for k in args))
+    if precision == "float64":
+        np.testing.assert_allclose(out["d"], want, rtol=1e-12, atol=0.0)
+        return
+    # float32: no further from the float64 value than microfacet_reflection_dg_xyz is (its
+    # error at α ~ 1e-4 is the inputs' rounding amplified by h/α, up to 7e-5), within 2×
+    err_d, err_m = np.abs(out["d"] - want), np.abs(out["m"] - want)
+    assert np.all(err_d <= 2.0 * err_m + 1e-6 * want)
+
+
 def test02_scalar_covariance_helpers_match_twins(runtime, precision, rng):
-    """cov_principal_abc and spread_to_h_abc (vsqrt, selects) against the twins and against
+    """cov_principal_abc, cov_principal_axis_abc and spread_to_h_abc (vsqrt, selects) against
+    the twins and against
     refracted.h's spread_to_h in the same precision, from isotropic to elongated
     covariances (roughness² up to 0.5: h(α) grows without bound as α → 1, where float32
     rounding of λ is amplified alike in both kernels)."""
@@ -105,15 +167,25 @@ def test02_scalar_covariance_helpers_match_twins(runtime, precision, rng):
     c = np.sin(psi) ** 2 * l1 + np.cos(psi) ** 2 * l2
     out = call_device(runtime, ["refracted_rows.h"],
                       "cov_principal_abc(a, b, c, &p, &q, &cs, &sn);"
+                      "cov_principal_axis_abc(a, b, c, &p2, &q2, &vx, &vy);"
                       "spread_to_h_abc(a, b, c, &ha, &hb, &hc);"
                       "h = spread_to_h((real3)(a, b, c));",
                       dict(a=a, b=b, c=c),
-                      {**{k: "real" for k in ("p", "q", "cs", "sn", "ha", "hb", "hc")},
+                      {**{k: "real" for k in ("p", "q", "cs", "sn", "ha", "hb", "hc", "p2",
+                                              "q2", "vx", "vy")},
                        "h": "real3"}, precision)
     p, q, cs, sn = cov_principal(np.stack([a, b, c], -1))
     tol = 2e-5 if precision == "float32" else 1e-12
     np.testing.assert_allclose(out["p"], p, rtol=tol, atol=tol * 1e-3)
     np.testing.assert_allclose(out["q"], q, rtol=tol, atol=tol * 1e-3)
+    assert np.array_equal(out["p2"], out["p"]) and np.array_equal(out["q2"], out["q"])
+    ax = rr.cov_principal_axis_abc(a, b, c)
+    np.testing.assert_allclose(out["p2"], ax[0], rtol=tol, atol=tol * 1e-3)
+    nv = np.hypot(out["vx"], out["vy"])
+    axis = nv > 0.0
+    assert axis[100:].all()
+    np.testing.assert_allclose(out["vx"][axis] / nv[axis], out["cs"][axis], atol=tol)
+    np.testing.assert_allclose(out["vy"][axis] / nv[axis], out["sn"][axis], atol=tol)
     elongated = l1 > 1.01 * l2 + 1e-3
     np.testing.assert_allclose(np.abs(out["cs"] * cs + out["sn"] * sn)[elongated], 1.0,
                                atol=tol * 10)
@@ -233,7 +305,7 @@ CAPPED = Material.from_dict({"layers": [
 
 
 def test06_row_cap_is_refracted_cap(runtime, precision, rng):
-    """refracted_cap_channel (the row kernel's scalar cap, per channel) against refracted.h's
+    """refracted_cap_rgb (the row kernel's scalar cap, the three channels) against refracted.h's
     refracted_cap twin on a stack where the cap binds (below 0.99 on three of the 48
     directions or more), grazing directions included, in both precisions."""
     options = ModelOptions()
@@ -247,9 +319,7 @@ def test06_row_cap_is_refracted_cap(runtime, precision, rng):
     want = refracted_cap(ms, w)
     assert np.count_nonzero(np.min(want, axis=1) < 0.99) >= 3
     out = call_device(runtime, ["refracted_rows.h"],
-                      "r = refracted_cap_channel(ms, x, y, z, 0);"
-                      " g = refracted_cap_channel(ms, x, y, z, 1);"
-                      " b = refracted_cap_channel(ms, x, y, z, 2);",
+                      "refracted_cap_rgb(ms, x, y, z, &r, &g, &b);",
                       dict(x=w[:, 0], y=w[:, 1], z=w[:, 2]),
                       {"r": "real", "g": "real", "b": "real"}, precision,
                       rows={"ms": np.broadcast_to(np.asarray(ms, np.float64).ravel(),
@@ -257,8 +327,7 @@ def test06_row_cap_is_refracted_cap(runtime, precision, rng):
     got = np.stack([out["r"], out["g"], out["b"]], -1)
     tol = 2e-5 if precision == "float32" else 1e-12
     np.testing.assert_allclose(got, want, rtol=tol, atol=tol)
-    twin = np.stack([rr.refracted_cap_channel(ms, w[:, 0], w[:, 1], w[:, 2], c)
-                     for c in range(3)], -1)
+    twin = np.stack(rr.refracted_cap_rgb(ms, w[:, 0], w[:, 1], w[:, 2]), -1)
     np.testing.assert_allclose(twin, want, rtol=1e-13)
 
 

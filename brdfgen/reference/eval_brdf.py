@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .microfacet_interface import microfacet_reflection_dg_xyz
+from .microfacet_interface import interface_reflection_rgb_xyz, microfacet_reflection_dg_xyz
 
-__all__ = ["lobe_brdf_xyz", "cached_lobe_brdf"]
+__all__ = ["lobe_brdf_xyz", "cached_lobe_brdf", "tile_top_lobe"]
 
 
 def lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, e_r, e_g, e_b, alpha_u, alpha_v,
@@ -33,3 +33,19 @@ def cached_lobe_brdf(xi, yi, zi, xo, yo, zo, hx, hy, hz, ra, rb, w):
     s = np.where(ok, r[..., 6] * inv, 0.0)
     return lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, r[..., 0], r[..., 1], r[..., 2],
                          r[..., 3], r[..., 4], c, s)
+
+
+def tile_top_lobe(mp, xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y, cos_phi, sin_phi,
+                  eta_r, eta_g, eta_b, k_r, k_g, k_b, fresnel_case, dr, dg, db):
+    """(fr, fg, fb) (mp,): the exact top lobe (interface_reflection_rgb_xyz) plus the
+    deeper lobes (dr, dg, db) of the first mp pairs of a tile; 0 where a direction is at
+    or below the horizon."""
+    sl = slice(0, mp)
+    xi, yi, zi, xo, yo, zo, hx, hy, hz = (np.asarray(v, np.float64)[sl]
+                                          for v in (xi, yi, zi, xo, yo, zo, hx, hy, hz))
+    top = interface_reflection_rgb_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y,
+                                       cos_phi, sin_phi, eta_r, eta_g, eta_b, k_r, k_g, k_b,
+                                       fresnel_case)
+    above = (zi > 0.0) & (zo > 0.0)
+    return tuple(np.where(above, t + np.asarray(d, np.float64)[sl], 0.0)
+                 for t, d in zip(top, (dr, dg, db)))

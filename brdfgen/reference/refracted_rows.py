@@ -71,6 +71,19 @@ def spread_add_crossing(f, kpar, kperp, cos_phi, sin_phi, s_a, s_b, s_c, a, b, c
     return a + f * m11, b + f * m12, c + f * m22
 
 
+def cov_principal_axis_abc(a, b, c):
+    """(λmax, λmin, vx, vy): the eigenvalues of covariances (a, b, c) and their λmax
+    eigenvector unnormalised (covariance.cov_principal before its normalisation)."""
+    a, b, c = (np.asarray(v, np.float64) for v in np.broadcast_arrays(a, b, c))
+    m = 0.5 * (a + c)
+    det = np.maximum(a * c - b * b, 0.0)
+    lmax = m + np.hypot(0.5 * (a - c), b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lmin = np.where(lmax > 0.0, np.minimum(det / lmax, m), 0.0)
+    return lmax, np.maximum(lmin, 0.0), np.where(a < c, b, lmax - c), \
+        np.where(a < c, lmax - a, b)
+
+
 def cov_principal_abc(a, b, c):
     """(λmax, λmin, cos ψ, sin ψ) of covariances (a, b, c): covariance.cov_principal."""
     return cov_principal(np.stack(np.broadcast_arrays(a, b, c), -1))
@@ -85,6 +98,18 @@ def roughness2_to_variance_v(lam):
 def variance_to_roughness_v(v):
     """h⁻¹(v) = (v / (1 + v))^(1/1.1): covariance.variance_to_roughness."""
     return variance_to_roughness(v)
+
+
+def roughness_ratio_root(y):
+    """y^(1/1.1) for y in [1, 2] (the kernel's float32 polynomial approximates it to
+    1.1e-7 relative)."""
+    return np.asarray(y, np.float64) ** (1.0 / 1.1)
+
+
+def variance_to_roughness_twice_v(v):
+    """(α(v), α(2v)): variance_to_roughness_v of v and of 2v."""
+    v = np.asarray(v, np.float64)
+    return variance_to_roughness_v(v), variance_to_roughness_v(2.0 * v)
 
 
 def spread_to_h_abc(a, b, c):
@@ -131,28 +156,41 @@ def row_atan2(y, x):
     return np.arctan2(y, x)
 
 
-def refracted_cap_channel(ms, x, y, z, channel):
-    """Channel `channel` of the energy cap at directions (x, y, z) (refracted.refracted_cap:
-    min(1, max(0, 1 − A_top) / A_deep) from the cap table's two bounds); 1 where ms holds
-    no cap table."""
+def refracted_cap_rgb(ms, x, y, z):
+    """(c_r, c_g, c_b): the energy cap at directions (x, y, z) (refracted.refracted_cap:
+    per channel min(1, max(0, 1 − A_top) / A_deep) from the cap table's two bounds); 1
+    where ms holds no cap table."""
     ms = np.asarray(ms, np.float64).ravel()
     z = np.asarray(z, np.float64)
     if ms.size == REFR_MS_SIZE:
-        return np.ones(z.shape)
+        return tuple(np.ones(np.broadcast(x, y, z).shape) for _ in range(3))
     w = np.stack(np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(y, np.float64),
                                      z), -1)
-    room = np.maximum(1.0 - refracted_cap_top(ms, w)[..., channel], 0.0)
-    deep = refracted_cap_deep(ms, w)[..., channel]
-    return np.where(deep > room, room / np.where(deep > room, deep, 1.0), 1.0)
+    room = np.maximum(1.0 - refracted_cap_top(ms, w), 0.0)
+    deep = refracted_cap_deep(ms, w)
+    cap = np.where(deep > room, room / np.where(deep > room, deep, 1.0), 1.0)
+    return cap[..., 0], cap[..., 1], cap[..., 2]
+
+
+def refracted_ggx_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_u, alpha_v, cos_psi,
+                         sin_psi):
+    """GGX D G2 / (4 cos θi cos θo) with the axes turned by ψ:
+    microfacet_interface.microfacet_reflection_dg_xyz (the kernel merges its divisions)."""
+    return microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_u, alpha_v,
+                                        cos_psi, sin_psi)
 
 
 def refracted_lobe_dg_abc(xi, yi, zi, xo, yo, zo, hx, hy, hz, l1, l2, cos_psi, sin_psi):
-    """D G2 / (4 cos cos) of the GGX lobe of principal h-space variances l1, l2 along
-    (cos ψ, sin ψ) at refracted directions with unit half vector h (refracted_lobe_dg)."""
-    au = np.clip(variance_to_roughness_v(l1), REFR_ALPHA_MIN, REFR_ALPHA_MAX)
-    av = np.clip(variance_to_roughness_v(l2), REFR_ALPHA_MIN, REFR_ALPHA_MAX)
-    return microfacet_reflection_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, au, av, cos_psi,
-                                        sin_psi)
+    """(dg1, dg2): D G2 / (4 cos cos) of the GGX lobe of principal h-space variances l1, l2
+    along (cos ψ, sin ψ) at refracted directions with unit half vector h
+    (refracted_lobe_dg), and of the lobe with 2 l1, 2 l2 (the trapped light's)."""
+    au, au2 = (np.clip(a, REFR_ALPHA_MIN, REFR_ALPHA_MAX)
+               for a in variance_to_roughness_twice_v(l1))
+    av, av2 = (np.clip(a, REFR_ALPHA_MIN, REFR_ALPHA_MAX)
+               for a in variance_to_roughness_twice_v(l2))
+    return (refracted_ggx_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, au, av, cos_psi, sin_psi),
+            refracted_ggx_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, au2, av2, cos_psi,
+                                 sin_psi))
 
 
 def refracted_row_interface_fixed(cache, n_nodes, ms, k, n, eta_r, eta_g, eta_b, k_r, k_g,
@@ -202,9 +240,8 @@ def refracted_row_interface(n, own_a, own_b, own_c, trapped, m, xi, yi, xo, yo, 
     zik, zok, hinv, hz = zik[sl], zok[sl], hinv[sl], hz[sl]
     hx, hy = (xik + xok) * hinv, (yik + yok) * hinv
     l1, l2, cs, sn = cov_principal_abc(ca, cb, cc)
-    dg1 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, l1, l2, cs, sn)
-    dg2 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, 2.0 * l1, 2.0 * l2,
-                                cs, sn) if trapped else 0.0
+    dg1, dg2 = refracted_lobe_dg_abc(xik, yik, zik, xok, yok, zok, hx, hy, hz, l1, l2, cs, sn)
+    dg2 = dg2 if trapped else 0.0
     out = [np.array(f, np.float64, copy=True) for f in (f_r, f_g, f_b)]
     for o, wa, wb in zip(out, (a_r, a_g, a_b), (b_r, b_g, b_b)):
         o[sl] += np.where(ok[sl], wa[sl] * dg1 + wb[sl] * dg2, 0.0)
@@ -264,9 +301,11 @@ def refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, n_if, m
             d[r] = refracted_row_interface(n_k, own[0], own[1], own[2], trapped, m, xi, yi,
                                            xo, yo, sai, sbi, sci, sao, sbo, sco, *fixed,
                                            *d[r])
-    return [tuple(d[r][ch] * np.minimum(refracted_cap_channel(ms, xi, yi, zi, ch),
-                                        refracted_cap_channel(ms, xo, yo, zo, ch))
-                  for ch in range(3)) for r, ((xi, yi), (xo, yo)) in enumerate(turned)]
+    out = []
+    for r, ((xi, yi), (xo, yo)) in enumerate(turned):
+        ci, co = refracted_cap_rgb(ms, xi, yi, zi), refracted_cap_rgb(ms, xo, yo, zo)
+        out.append(tuple(d[r][ch] * np.minimum(ci[ch], co[ch]) for ch in range(3)))
+    return out
 
 
 def refracted_rows_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cos_theta_h,
