@@ -20,7 +20,7 @@ from .cl.runtime import get_runtime
 from .model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, tabulate_lobe_cache, \
     top_interface_args
 from .options import OPT_EXACT_TOP, OPT_HALF_VECTOR, ModelOptions
-from .refracted import refracted_tables
+from .refracted import refracted_cap_binds, refracted_tables
 from .reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
 from .reference.refracted_rows import REFR_ROW_TILE
 
@@ -55,19 +55,26 @@ def evaluate_layered(material: Material, wi, wo, backend="opencl", precision="fl
 #: lobes' D G2); smaller ones run the recursion in every pair.  The interpolation error is
 #: the tables' (tests/test_lobe_cache.py bounds it; docs/performance.md).
 LOBE_CACHE_MIN_PAIRS = 1 << 15
-#: Lobe caches kept on the device for the materials evaluated last: a renderer evaluates
-#: one material many times, and a cache costs 4096 recursions to rebuild.
+#: Lobe caches (the refracted lobes: their tables) kept on the device for the materials
+#: evaluated last: a renderer evaluates one material many times, and a cache costs 4096
+#: recursions to rebuild (the refracted tables' look-up, hashing the LUTs it was built
+#: from, and their upload took 7-14 ms a call: a tenth of a 2^21-pair evaluate).
 LOBE_CACHES_KEPT = 8
 _LOBE_CACHES: dict = {}
 
 
 def _lobe_cache(material, options, rt, precision, luts):
-    """The material's lobe cache on rt's device (MaterialArgs with it), built or reused."""
+    """The material's lobe cache on rt's device (MaterialArgs with it), built or reused;
+    with the refracted lobes the arguments of eval_refracted_pairs_tiled (MATERIAL_PARAMS
+    with the material's tables, and whether their energy cap binds)."""
     key = (id(rt), material.pack().tobytes(), options.bits(), precision)
     args = _LOBE_CACHES.pop(key, None)
     if args is None:
         args = tabulate_lobe_cache(material_args(material, options, rt, precision, luts), rt,
                                    precision, TABLE_LOBE_CACHE_NODES)
+        if options.lobes == "refracted":
+            binds = refracted_cap_binds(refracted_tables(material, options, luts)[1])
+            args = (*args.kernel_args(), np.int32(binds))
     _LOBE_CACHES[key] = args           # most recently used last
     while len(_LOBE_CACHES) > LOBE_CACHES_KEPT:
         _LOBE_CACHES.pop(next(iter(_LOBE_CACHES)))
@@ -89,13 +96,12 @@ def evaluate_layered_pairs(material: Material, wi, wo, precision, device, option
     check = dict(unit_bounds=unit_bounds, on_not_unit=on_not_unit)
     if options.lobes == "refracted":
         # the exact top lobe from the float64 half vector plus the deeper lobes from the
-        # material's refracted-lobe tables, REFR_ROW_TILE pairs per work item
-        # (eval_refracted_pairs_tiled; the per-pair eval_refracted_pairs gives the same
-        # values to rounding, tests/test_refracted_rows.py)
-        args = material_args(material, options, rt, precision, luts)
+        # material's refracted-lobe tables (kept on the device), REFR_ROW_TILE pairs per
+        # work item (eval_refracted_pairs_tiled; the per-pair eval_refracted_pairs gives the
+        # same values to rounding, tests/test_refracted_rows.py)
         return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled",
-                                args.kernel_args(), wi, wo, precision, device,
-                                pairs_per_item=REFR_ROW_TILE, **check)
+                                _lobe_cache(material, options, rt, precision, luts), wi, wo,
+                                precision, device, pairs_per_item=REFR_ROW_TILE, **check)
     if n < LOBE_CACHE_MIN_PAIRS:
         args = material_args(material, options, rt, precision, luts)
         return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs", args.recursion_args(),

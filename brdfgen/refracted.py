@@ -19,7 +19,7 @@ from .lut.model import model_luts
 from .material import Material
 from .options import ModelOptions
 
-__all__ = ["refracted_tables", "REFRACTED_TABLES_KEPT"]
+__all__ = ["refracted_tables", "refracted_cap_binds", "REFRACTED_TABLES_KEPT"]
 
 #: Materials (with their options and LUTs) whose tables are kept.
 REFRACTED_TABLES_KEPT = 16
@@ -57,3 +57,30 @@ def refracted_tables(material: Material, options: ModelOptions, luts: dict | Non
         while len(_TABLES) > REFRACTED_TABLES_KEPT:
             _TABLES.pop(next(iter(_TABLES)))
     return tables
+
+
+#: Slack below which refracted_cap_binds reports the cap as binding: far above the
+#: rounding of the kernels' bilinear look-ups (float32: ~1e-7), so where it reports 0 the
+#: kernels' cap is exactly 1.
+CAP_FREE_MARGIN = 1e-4
+
+
+def refracted_cap_binds(ms) -> bool:
+    """Whether the energy cap of the tables ``ms`` (refracted_tables' second array) can be
+    below 1 at some direction.  The cap (kernels/refracted.h refracted_cap) is
+    min(1, max(0, 1 − A_top) / A_deep) of two bilinear look-ups in u = sqrt(cos θ) that
+    share their u cell, so on a cell it is 1 wherever the largest A_deep of the cell's two
+    u rows is below 1 minus their largest A_top; False when that holds, by
+    CAP_FREE_MARGIN, on every cell and channel (the pair kernel then skips the cap:
+    refracted_rows.h refracted_tile_deeper)."""
+    from .reference.refracted import REFR_CAP_DEEP, REFR_CAP_MU, REFR_CAP_PHI, \
+        REFR_CAP_SIZE, REFR_CAP_T, REFR_CAP_TOP, REFR_MS_SIZE
+    ms = np.asarray(ms, np.float64).ravel()
+    if ms.size == REFR_MS_SIZE:
+        return False                    # no cap table: the cap is 1
+    cap = ms[REFR_MS_SIZE:REFR_MS_SIZE + REFR_CAP_SIZE]
+    top = cap[REFR_CAP_TOP:REFR_CAP_DEEP].reshape(REFR_CAP_MU, REFR_CAP_T, 3).max(axis=1)
+    deep = cap[REFR_CAP_DEEP:].reshape(REFR_CAP_MU, REFR_CAP_PHI, 3).max(axis=1)
+    top_cell = np.maximum(top[:-1], top[1:])
+    deep_cell = np.maximum(deep[:-1], deep[1:])
+    return not bool(np.all(deep_cell < 1.0 - top_cell - CAP_FREE_MARGIN))

@@ -183,7 +183,8 @@ BRDFGEN_INLINE void tile_top_lobe(int mp, const real *restrict xi, const real *r
  * refracted_rows.h refracted_tile_deeper (the same values to rounding: scalar arithmetic
  * in loops over the tile, which PoCL widens, instead of refracted.h's per-pair real3
  * code); 0 where a direction is at or below the horizon.  The tile is padded to a multiple
- * of REFR_ROW_LANES by repeating its last pair, so every loop over it is whole vectors. */
+ * of REFR_ROW_LANES by repeating its last pair, so every loop over it is whole vectors.
+ * cap_binds: 0 where the energy cap is 1 at every direction (refracted_tile_deeper). */
 __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
                                          __global const real *restrict wi_y,
                                          __global const real *restrict wi_z,
@@ -193,7 +194,8 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
                                          __global const real *restrict h_x,
                                          __global const real *restrict h_y,
                                          __global const real *restrict h_z, MATERIAL_PARAMS,
-                                         __global real *restrict f, const int n)
+                                         const int cap_binds, __global real *restrict f,
+                                         const int n)
 {
     int t0 = get_global_id(0) * REFR_ROW_TILE;
     if (t0 >= n) return;
@@ -238,8 +240,8 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
         n_if += (int)layers[l * LAYER_STRIDE + LAYER_KIND] != LAYER_KIND_MEDIUM;
     if (n_if >= 2)
         refracted_tile_deeper(layers, n_layers, lobe_cache, lobe_cache_nodes, lobe_weights,
-                              options, n_if, mp, xi, yi, zi, xo, yo, zo, 1, no_turn_c,
-                              no_turn_s, dr, dg, db);
+                              options, cap_binds, n_if, mp, xi, yi, zi, xo, yo, zo, 1,
+                              no_turn_c, no_turn_s, dr, dg, db);
     else
         for (int j = 0; j < mp; ++j)
             dr[0][j] = dg[0][j] = db[0][j] = R(0.0);

@@ -508,10 +508,12 @@ BRDFGEN_INLINE void refracted_row_interface(
  * the turned directions, the spreads (the crossings j < k one loop over the tile each) and
  * the lobes (refracted_row_interface); then per turn the cap min(c(wi), c(wo)).  n_if ≥ 2:
  * the stack's interfaces.  Cells with a direction at or below the surface get 0 before
- * the cap (ok = 0). */
+ * the cap (ok = 0).  cap_binds = 0: the host found that the cap is 1 at every direction
+ * (brdfgen.refracted.refracted_cap_binds), so it is not evaluated (the same values). */
 inline void refracted_tile_deeper(__global const real *layers, int n_layers,
                                   __global const real *cache, int n_nodes,
-                                  __global const real *ms, int options, int n_if, int mp,
+                                  __global const real *ms, int options, int cap_binds,
+                                  int n_if, int mp,
                                   const real *restrict xi0, const real *restrict yi0,
                                   const real *restrict zi, const real *restrict xo0,
                                   const real *restrict yo0, const real *restrict zo,
@@ -614,6 +616,7 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
                                     a_r, a_g, a_b, b_r, b_g, b_b, dr[r], dg[r], db[r]);
         }
     }
+    if (!cap_binds) return;
     for (int r = 0; r < n_rows; ++r) {
         real cph = cos_phi_h[r], sph = sin_phi_h[r];
         for (int j = 0; j < mp; ++j) {
@@ -690,7 +693,7 @@ inline void refracted_rows_add_deeper(__global const real *layers, int n_layers,
             yo0[j] = yo0[m - 1];
             zo[j] = zo[m - 1];
         }
-        refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, n_if, mp, xi0,
+        refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, 1, n_if, mp, xi0,
                               yi0, zi, xo0, yo0, zo, n_rows, cph, sph, dr, dg, db);
         for (int r = 0; r < n_rows; ++r) {
             __global real *pr = f_r + (size_t)r * row_stride;

@@ -18,9 +18,10 @@ from brdfgen.reference import table_rows as tr
 from brdfgen.reference.covariance import cov_principal
 from brdfgen.reference.layer_layout import layer_eta, layer_k
 from brdfgen.reference.microfacet_interface import interface_fresnel_rgb
-from brdfgen.reference.refracted import refracted_brdf, refracted_cap
+from brdfgen.reference.refracted import REFR_CAP_DEEP, REFR_CAP_PHI, REFR_MS_SIZE, \
+    refracted_brdf, refracted_cap
 from brdfgen.reference.table_param import half_diff_cs_to_directions, table_value
-from brdfgen.refracted import refracted_tables
+from brdfgen.refracted import refracted_cap_binds, refracted_tables
 from brdfgen.tables import table_spec
 from brdfgen.tables.kernel import TableKernel, table_evaluation
 
@@ -332,12 +333,44 @@ def test06_row_cap_is_refracted_cap(runtime, precision, rng):
 
 
 @pytest.mark.parametrize("material", [THREE, COATED, ISO_COATED, CAPPED], ids=lambda m: m.name)
+def test06b_cap_binds_flag(runtime, precision, material, rng):
+    """refracted_cap_binds is False only where the cap is 1: refracted_cap_rgb is exactly 1
+    at 4000 directions (uniform in u = sqrt(cos θ), grazing ones included) for the stacks
+    it clears, and below 1 somewhere for CAPPED (which it flags); a table with its cap's
+    A_deep raised to 1 on one entry is flagged."""
+    _, _, ms = _tables(material, ModelOptions())
+    n = 4000
+    u = np.concatenate([rng.uniform(0, 1, n - 4), [0.0, 1e-4, 1.0, 0.5]])
+    z, phi = u * u, rng.uniform(0, 2 * math.pi, n)
+    s = np.sqrt(1 - z * z)
+    w = np.stack([s * np.cos(phi), s * np.sin(phi), z], -1)
+    out = call_device(runtime, ["refracted_rows.h"],
+                      "refracted_cap_rgb(ms, x, y, z, &r, &g, &b);",
+                      dict(x=w[:, 0], y=w[:, 1], z=w[:, 2]),
+                      {"r": "real", "g": "real", "b": "real"}, precision,
+                      rows={"ms": np.broadcast_to(np.asarray(ms, np.float64).ravel(),
+                                                  (n, np.asarray(ms).size))})
+    cap = np.stack([out["r"], out["g"], out["b"]], -1)
+    binds = refracted_cap_binds(ms)
+    assert binds == (material is CAPPED)
+    if binds:
+        assert np.min(cap) < 0.99
+    else:
+        assert np.all(cap == 1.0)
+        raised = np.array(ms, np.float64)
+        raised[REFR_MS_SIZE + REFR_CAP_DEEP + 3 * REFR_CAP_PHI * 7 + 1] = 1.0
+        assert refracted_cap_binds(raised)
+
+
+@pytest.mark.parametrize("material", [THREE, COATED, ISO_COATED, CAPPED], ids=lambda m: m.name)
 def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material, rng):
     """eval_refracted_pairs_tiled (REFR_ROW_TILE pairs per work item through
     refracted_tile_deeper, what brdfgen.evaluate runs for the refracted lobes) against the
     per-pair eval_refracted_pairs (refracted.h) on random pairs, below-horizon ones and a
     count that leaves a partial tile included: float64 to 1e-11, float32 to 1e-5 (floored
-    at 1e-3 of the largest value); 0 below the horizon."""
+    at 1e-3 of the largest value); 0 below the horizon.  The cap flag as brdfgen.evaluate
+    passes it (refracted_cap_binds: CAPPED's binds, the others' do not), and with the cap
+    evaluated regardless the same values to the last bit where it does not bind."""
     from brdfgen.cl.launch import run_pairs_kernel
     from brdfgen.model import material_args
     options = ModelOptions()
@@ -348,8 +381,16 @@ def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material
     wi, wo = (w / np.linalg.norm(w, axis=1, keepdims=True) for w in (wi, wo))
     want = run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs", args.kernel_args(), wi,
                             wo, precision)
-    got = run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled", args.kernel_args(),
-                           wi, wo, precision, pairs_per_item=rr.REFR_ROW_TILE)
+    binds = refracted_cap_binds(_tables(material, options)[2])
+    assert binds == (material is CAPPED)
+
+    def tiled(cap_binds):
+        return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled",
+                                (*args.kernel_args(), np.int32(cap_binds)), wi, wo, precision,
+                                pairs_per_item=rr.REFR_ROW_TILE)
+    got = tiled(binds)
+    if not binds:
+        np.testing.assert_array_equal(tiled(True), got)
     below = (wi[:, 2] <= 0) | (wo[:, 2] <= 0)
     assert below.any() and np.all(got[below] == 0)
     tol = 1e-11 if precision == "float64" else 1e-5

@@ -248,14 +248,15 @@ def refracted_row_interface(n, own_a, own_b, own_c, trapped, m, xi, yi, xo, yo, 
     return tuple(out)
 
 
-def refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, n_if, mp, xi0, yi0,
-                          zi, xo0, yo0, zo, n_rows, cos_phi_h, sin_phi_h, dr=None, dg=None,
-                          db=None):
+def refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, cap_binds, n_if, mp,
+                          xi0, yi0, zi, xo0, yo0, zo, n_rows, cos_phi_h, sin_phi_h, dr=None,
+                          dg=None, db=None):
     """[(dr, dg, db) (mp,) per turn r < n_rows]: the deeper lobes, cap applied, of the mp
     cells of a tile of directions (xi0.., xo0..) turned about z by (cos_phi_h[r],
     sin_phi_h[r]) (refracted.refracted_deeper_brdf at the turned pairs; 0 before the cap
-    where a direction does not refract); n_if ≥ 2 interfaces.  dr, dg, db: the kernel's
-    output arrays (ignored: the values are returned)."""
+    where a direction does not refract); n_if ≥ 2 interfaces; cap_binds false: the cap is
+    1 everywhere (brdfgen.refracted.refracted_cap_binds) and not applied.  dr, dg, db: the
+    kernel's output arrays (ignored: the values are returned)."""
     layers = np.asarray(layers, np.float64)[:n_layers]
     xi0, yi0, zi, xo0, yo0, zo = (np.asarray(v, np.float64)[:mp]
                                   for v in (xi0, yi0, zi, xo0, yo0, zo))
@@ -301,6 +302,8 @@ def refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, n_if, m
             d[r] = refracted_row_interface(n_k, own[0], own[1], own[2], trapped, m, xi, yi,
                                            xo, yo, sai, sbi, sci, sao, sbo, sco, *fixed,
                                            *d[r])
+    if not cap_binds:
+        return d
     out = []
     for r, ((xi, yi), (xo, yo)) in enumerate(turned):
         ci, co = refracted_cap_rgb(ms, xi, yi, zi), refracted_cap_rgb(ms, xo, yo, zo)
@@ -328,7 +331,7 @@ def refracted_rows_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cos
     cell = np.flatnonzero((zi > 0.0) & (zo > 0.0))
     if len(cell) == 0:
         return tuple(out)
-    d = refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, n_if,
+    d = refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, True, n_if,
                               len(cell), *(v[cell] for v in (xi0, yi0, zi, xo0, yo0, zo)),
                               n_rows, cos_phi_h, sin_phi_h)
     for r in range(n_rows):
