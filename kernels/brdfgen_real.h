@@ -74,6 +74,20 @@ typedef float4 real4;
 #define vfmax(a, b) fmax(a, b)
 #endif
 
+/* Loops over a tile of cells or pairs (refracted_rows.h, eval_brdf.cl's tiled pair kernel)
+ * and the functions that hold them.  On a CPU with AVX-512 clang's loop pragma asks for 16
+ * float lanes and min_vector_width(512) lets LLVM keep them in one 512-bit register (PoCL's
+ * LLVM otherwise vectorises with 256-bit registers there, 8 floats); measured 16 % less
+ * time per pair and 15-30 % per table cell (docs/performance.md).  Elsewhere (float64,
+ * other CPUs, other compilers) both are empty. */
+#if defined(__clang__) && defined(__AVX512F__) && !BRDFGEN_DOUBLE
+#define BRDFGEN_TILE_LOOP _Pragma("clang loop vectorize_width(16)")
+#define BRDFGEN_TILE_FUNCTION __attribute__((min_vector_width(512)))
+#else
+#define BRDFGEN_TILE_LOOP
+#define BRDFGEN_TILE_FUNCTION
+#endif
+
 /* For the small functions the per-pair loops are built of.  PoCL's inliner leaves a large
  * callee that is called from several work-item loop copies out of line, and a call inside
  * the work-item loop keeps the whole loop scalar (measured: an out-of-line per-pair helper

@@ -154,6 +154,7 @@ __kernel void eval_refracted_pairs(__global const real *wi_x, __global const rea
  * the mp pairs of a tile (xi.., h..), written to (fr, fg, fb); 0 where a direction is at
  * or below the horizon.  fresnel_case is a constant at each call (no branch left in the
  * loop over the tile, which PoCL widens). */
+BRDFGEN_TILE_FUNCTION
 BRDFGEN_INLINE void tile_top_lobe(int mp, const real *restrict xi, const real *restrict yi,
                                   const real *restrict zi, const real *restrict xo,
                                   const real *restrict yo, const real *restrict zo,
@@ -165,6 +166,7 @@ BRDFGEN_INLINE void tile_top_lobe(int mp, const real *restrict xi, const real *r
                                   const real *restrict db, real *restrict fr,
                                   real *restrict fg, real *restrict fb)
 {
+    BRDFGEN_TILE_LOOP
     for (int j = 0; j < mp; ++j) {
         real r, g, b;
         interface_reflection_rgb_xyz(xi[j], yi[j], zi[j], xo[j], yo[j], zo[j], hx[j], hy[j],
@@ -185,6 +187,7 @@ BRDFGEN_INLINE void tile_top_lobe(int mp, const real *restrict xi, const real *r
  * code); 0 where a direction is at or below the horizon.  The tile is padded to a multiple
  * of REFR_ROW_LANES by repeating its last pair, so every loop over it is whole vectors.
  * cap_binds: 0 where the energy cap is 1 at every direction (refracted_tile_deeper). */
+BRDFGEN_TILE_FUNCTION
 __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
                                          __global const real *restrict wi_y,
                                          __global const real *restrict wi_z,
@@ -210,6 +213,7 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
     real no_turn_c[1] = {R(1.0)}, no_turn_s[1] = {R(0.0)};
     if (m == REFR_ROW_TILE) {
         /* a whole tile: contiguous loads */
+        BRDFGEN_TILE_LOOP
         for (int j = 0; j < REFR_ROW_TILE; ++j) {
             xi[j] = wi_x[t0 + j];
             yi[j] = wi_y[t0 + j];
@@ -222,6 +226,7 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
             hz[j] = h_z[t0 + j];
         }
     } else {
+        BRDFGEN_TILE_LOOP
         for (int j = 0; j < mp; ++j) {
             int c = t0 + (j < m ? j : m - 1);     /* padded by repeating the last pair */
             xi[j] = wi_x[c];
@@ -243,6 +248,7 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
                               options, cap_binds, n_if, mp, xi, yi, zi, xo, yo, zo, 1,
                               no_turn_c, no_turn_s, dr, dg, db);
     else
+        BRDFGEN_TILE_LOOP
         for (int j = 0; j < mp; ++j)
             dr[0][j] = dg[0][j] = db[0][j] = R(0.0);
     real3 eta = layer_eta(layers), k = layer_k(layers);
@@ -262,6 +268,7 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
         tile_top_lobe(mp, xi, yi, zi, xo, yo, zo, hx, hy, hz, ax, ay, cphi, sphi, eta.x,
                       eta.y, eta.z, k.x, k.y, k.z, FRESNEL_CASE_DIELECTRIC_RGB, dr[0],
                       dg[0], db[0], fr, fg, fb);
+    BRDFGEN_TILE_LOOP
     for (int j = 0; j < m; ++j) {
         f[3 * (t0 + j)] = fr[j];
         f[3 * (t0 + j) + 1] = fg[j];

@@ -43,12 +43,13 @@
 #include "table_rows.h"
 
 /* Cells evaluated together: the private per-cell arrays of one tile (about 20 arrays).  A
- * tile's cells are padded to a multiple of REFR_ROW_LANES (the widest vector of reals
- * PoCL uses here, 8 floats in a 256-bit register) by repeating its last cell: a row of 90
- * cells otherwise leaves two cells per row to the scalar remainder loop of every loop
- * over cells (measured: 18 % of the time). */
+ * tile's cells are padded to a multiple of REFR_ROW_LANES (the widest vector of reals the
+ * loops over a tile use, 16 floats in a 512-bit register with AVX-512, BRDFGEN_TILE_LOOP;
+ * a multiple of 8, the 256-bit width, too) by repeating its last cell: a row of 90 cells
+ * otherwise leaves two cells per row to the scalar remainder loop of every loop over
+ * cells (measured: 18 % of the time). */
 #define REFR_ROW_TILE 32
-#define REFR_ROW_LANES 8
+#define REFR_ROW_LANES 16
 /* Rows of the same (θh, θd) one call of refracted_rows_add_deeper evaluates: the φh
  * samples that share a tile's φh-independent part (its records, weights and Fresnel). */
 #define REFR_ROW_BLOCK 16
@@ -409,6 +410,7 @@ BRDFGEN_INLINE void refracted_row_interface_fixed(
     real *a_g, real *a_b, real *b_r, real *b_g, real *b_b)
 {
     real inv_n2 = R(1.0) / (n * n);
+    BRDFGEN_TILE_LOOP
     for (int j = 0; j < m; ++j) {
         real xik, yik, zik, xok, yok, zok;
         int ok = refract_into_xyz(xi[j], yi[j], zi[j], n, &xik, &yik, &zik);
@@ -473,6 +475,7 @@ BRDFGEN_INLINE void refracted_row_interface(
     real *f_r, real *f_g, real *f_b)
 {
     real inv_n = R(1.0) / n;    /* refract_into_xyz's reciprocal */
+    BRDFGEN_TILE_LOOP
     for (int j = 0; j < m; ++j) {
         real hia, hib, hic, hoa, hob, hoc;
         spread_to_h_abc(sai[j], sbi[j], sci[j], &hia, &hib, &hic);
@@ -510,6 +513,7 @@ BRDFGEN_INLINE void refracted_row_interface(
  * the stack's interfaces.  Cells with a direction at or below the surface get 0 before
  * the cap (ok = 0).  cap_binds = 0: the host found that the cap is 1 at every direction
  * (brdfgen.refracted.refracted_cap_binds), so it is not evaluated (the same values). */
+BRDFGEN_TILE_FUNCTION
 inline void refracted_tile_deeper(__global const real *layers, int n_layers,
                                   __global const real *cache, int n_nodes,
                                   __global const real *ms, int options, int cap_binds,
@@ -539,18 +543,21 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
      * interface k, so gathered once, at k = c + 1; the factor p_k is interface k's) */
     real cr[MAX_INTERFACES - 1][6][REFR_ROW_TILE];
     for (int r = 0; r < n_rows; ++r)
+        BRDFGEN_TILE_LOOP
         for (int j = 0; j < mp; ++j) {
             dr[r][j] = R(0.0);
             dg[r][j] = R(0.0);
             db[r][j] = R(0.0);
         }
     for (int k = 1; k < n_if; ++k) {
+        BRDFGEN_TILE_LOOP
         for (int j = 0; j < mp; ++j) {
             iso_i[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_ISO);
             iso_o[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_ISO);
             p_i[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_P);
             p_o[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_P);
         }
+        BRDFGEN_TILE_LOOP
         for (int j = 0, c = k - 1; j < mp; ++j) {
             cr[c][0][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_Q);
             cr[c][1][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPAR);
@@ -565,8 +572,8 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
          * libm's scalar exp and log calls (once per tile, but called out of line) */
         real own_ax = l[LAYER_ALPHA_X], own_ay = l[LAYER_ALPHA_Y];
         real3 own = cov_rotated_diag(roughness2_to_variance_v(own_ax * own_ax),
-                                     roughness2_to_variance_v(own_ay * own_ay), l[LAYER_COS_PHI],
-                                     l[LAYER_SIN_PHI]);
+                                     roughness2_to_variance_v(own_ay * own_ay),
+                                     l[LAYER_COS_PHI], l[LAYER_SIN_PHI]);
         real inv = R(1.0) / nk;
         real3 eta = layer_eta(l) * inv, kk = layer_k(l) * inv;
         int fc = fresnel_case(eta, kk);
@@ -588,6 +595,7 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
                                           hz, okk, a_r, a_g, a_b, b_r, b_g, b_b);
         for (int r = 0; r < n_rows; ++r) {
             real cph = cos_phi_h[r], sph = sin_phi_h[r];
+            BRDFGEN_TILE_LOOP
             for (int j = 0; j < mp; ++j) {
                 row_turn_phi_h(cph, sph, xi0[j], yi0[j], &xi[j], &yi[j]);
                 row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xo[j], &yo[j]);
@@ -604,6 +612,7 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
                 real3 s = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
                                            lc[LAYER_SIN_PHI]);
                 real s_a = s.x, s_b = s.y, s_c = s.z;
+                BRDFGEN_TILE_LOOP
                 for (int j = 0; j < mp; ++j) {
                     spread_add_crossing(p_i[j] * cr[c][0][j], cr[c][1][j], cr[c][2][j], ci[j],
                                         si[j], s_a, s_b, s_c, &sai[j], &sbi[j], &sci[j]);
@@ -619,6 +628,7 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
     if (!cap_binds) return;
     for (int r = 0; r < n_rows; ++r) {
         real cph = cos_phi_h[r], sph = sin_phi_h[r];
+        BRDFGEN_TILE_LOOP
         for (int j = 0; j < mp; ++j) {
             real x, y, xq, yq;
             row_turn_phi_h(cph, sph, xi0[j], yi0[j], &x, &y);
@@ -639,6 +649,7 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
  * the surface: their directions at φh = 0, then refracted_tile_deeper with the rows' φh as
  * its turns.  Row angles and cos_pd / sin_pd as table_rows.h row_add_lobe; n_rows ≤
  * REFR_ROW_BLOCK. */
+BRDFGEN_TILE_FUNCTION
 inline void refracted_rows_add_deeper(__global const real *layers, int n_layers,
                                       __global const real *cache, int n_nodes,
                                       __global const real *ms, int options,

@@ -102,7 +102,8 @@ def test01d_trapped_roughness_from_the_lobes(runtime, precision, rng):
     y = np.concatenate([rng.uniform(1.0, 2.0, 20000), [1.0, 2.0, 1.5]])
     v = np.concatenate([10.0 ** rng.uniform(-12, 3, 20000), [0.0, 1e-30, 1.0]])
     out = call_device(runtime, ["refracted_rows.h"],
-                      "r = roughness_ratio_root(y); variance_to_roughness_twice_v(v, &a, &a2);"
+                      "r = roughness_ratio_root(y);"
+                      " variance_to_roughness_twice_v(v, &a, &a2);"
                       " w = variance_to_roughness(v); w2 = variance_to_roughness(2 * v);",
                       dict(y=y, v=v), {k: "real" for k in ("r", "a", "a2", "w", "w2")},
                       precision)
@@ -123,8 +124,9 @@ def test01d_trapped_roughness_from_the_lobes(runtime, precision, rng):
 def test01e_merged_divisions_dg_is_microfacet_dg(runtime, precision, rng):
     """refracted_ggx_dg_xyz (D G2 / (4 cos cos) over two divisions) against the twin
     (microfacet_reflection_dg_xyz in float64): float64 to 1e-12, float32 no further from it
-    than microfacet_interface.h's microfacet_reflection_dg_xyz in float32, α from REFR_ALPHA_MIN to REFR_ALPHA_MAX, anisotropic and turned, directions down
-    to grazing and below the horizon (0 there)."""
+    than microfacet_interface.h's microfacet_reflection_dg_xyz in float32; α from
+    REFR_ALPHA_MIN to REFR_ALPHA_MAX, anisotropic and turned, directions down to grazing
+    and below the horizon (0 there)."""
     n = 20000
     w = rng.normal(size=(2, n, 3))
     w[:, :, 2] = np.abs(w[:, :, 2])
@@ -139,12 +141,13 @@ def test01e_merged_divisions_dg_is_microfacet_dg(runtime, precision, rng):
                 zo=w[1, :, 2], hx=h[:, 0], hy=h[:, 1], hz=h[:, 2], au=au, av=av,
                 c=np.cos(psi), s=np.sin(psi))
     call = "(xi, yi, zi, xo, yo, zo, hx, hy, hz, au, av, c, s)"
-    out = call_device(runtime, ["refracted_rows.h"],
-                      f"d = refracted_ggx_dg_xyz{call}; m = microfacet_reflection_dg_xyz{call};",
-                      args, {"d": "real", "m": "real"}, precision)
+    body = f"d = refracted_ggx_dg_xyz{call}; m = microfacet_reflection_dg_xyz{call};"
+    out = call_device(runtime, ["refracted_rows.h"], body, args, {"d": "real", "m": "real"},
+                      precision)
     assert np.all(out["d"][-50:] == 0.0) and np.all(out["d"][:-50] > 0.0)
     dt = np.dtype(precision)
-    want = rr.refracted_ggx_dg_xyz(*(np.asarray(args[k], dt).astype(np.float64) for k in args))
+    want = rr.refracted_ggx_dg_xyz(*(np.asarray(v, dt).astype(np.float64)
+                                     for v in args.values()))
     if precision == "float64":
         np.testing.assert_allclose(out["d"], want, rtol=1e-12, atol=0.0)
         return
