@@ -20,13 +20,16 @@
  * Every function here is the per-cell function of refracted.h (or covariance.h,
  * microfacet_interface.h) it names, restated on scalars (one record entry, one covariance
  * (a, b, c), one channel) with the same operations up to rounding: hypot as the vsqrt of
- * the sum of squares, rsqrt as 1 / vsqrt, the lobe's half vector formed before the turn
- * into its frame (microfacet_reflection_dg_xyz), a polynomial atan2 in float32.  A change
+ * the sum of squares, rsqrt as 1 / vsqrt, divisions by one value as products with its
+ * reciprocal and D G2's divisions merged (refracted_ggx_dg_xyz), the lobe's half vector
+ * formed before the turn into its frame (microfacet_reflection_dg_xyz), in float32 a
+ * polynomial atan2 and the trapped lobe's roughness from the lobe's by a polynomial ratio
+ * (variance_to_roughness_twice_v).  A change
  * to the per-cell math must be made here too: tests/test_refracted_rows.py pins the row
  * path to the per-cell path (material_brdf) in float32 and float64 and fails otherwise.
  * Twin: brdfgen/reference/refracted_rows.py (same names, same argument order).
  *
- * Why one header of ~560 lines: it is one concept, the refracted lobes over table rows,
+ * Why one header of ~720 lines: it is one concept, the refracted lobes over table rows,
  * and its functions are restatements of per-cell ones that must change together with them;
  * kept side by side (and beside their one twin module) a change to the per-cell math is
  * mirrored in one place, and the energy cap's restatement stays one local function.
