@@ -77,9 +77,9 @@ typedef float4 real4;
 /* Loops over a tile of cells or pairs (refracted_rows.h, eval_brdf.cl's tiled pair kernel)
  * and the functions that hold them.  On a CPU with AVX-512 clang's loop pragma asks for 16
  * float lanes and min_vector_width(512) lets LLVM keep them in one 512-bit register (PoCL's
- * LLVM otherwise vectorises with 256-bit registers there, 8 floats); measured 16 % less
- * time per pair and 15-30 % per table cell (docs/performance.md).  Elsewhere (float64,
- * other CPUs, other compilers) both are empty. */
+ * LLVM otherwise vectorises with 256-bit registers there, 8 floats); measured 14 % less
+ * time per pair (docs/performance.md "Third pass"), and the refracted row kernel's tiles
+ * gain alike.  Elsewhere (float64, other CPUs, other compilers) both are empty. */
 #if defined(__clang__) && defined(__AVX512F__) && !BRDFGEN_DOUBLE
 #define BRDFGEN_TILE_LOOP _Pragma("clang loop vectorize_width(16)")
 #define BRDFGEN_TILE_FUNCTION __attribute__((min_vector_width(512)))
