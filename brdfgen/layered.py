@@ -64,28 +64,42 @@ _LOBE_CACHES: dict = {}
 
 
 def _lobe_cache(material, options, rt, precision, luts):
-    """The material's lobe cache on rt's device (MaterialArgs with it), built or reused;
-    with the refracted lobes the arguments of eval_refracted_pairs_tiled (MATERIAL_PARAMS
-    with the material's tables, and whether their energy cap binds)."""
+    """The material's lobe cache on rt's device (MaterialArgs with it; with the refracted
+    lobes MaterialArgs with the material's tables), built or reused."""
     key = (id(rt), material.pack().tobytes(), options.bits(), precision)
     args = _LOBE_CACHES.pop(key, None)
     if args is None:
         args = tabulate_lobe_cache(material_args(material, options, rt, precision, luts), rt,
                                    precision, TABLE_LOBE_CACHE_NODES)
-        if options.lobes == "refracted":
-            binds = refracted_cap_binds(refracted_tables(material, options, luts)[1])
-            args = (*args.kernel_args(), np.int32(binds))
     _LOBE_CACHES[key] = args           # most recently used last
     while len(_LOBE_CACHES) > LOBE_CACHES_KEPT:
         _LOBE_CACHES.pop(next(iter(_LOBE_CACHES)))
     return args
 
 
+_CAP_BINDS: dict = {}
+
+
+def _refracted_pair_args(material, options, rt, precision, luts) -> tuple:
+    """The arguments of eval_refracted_pairs_tiled between the pairs and the result:
+    MATERIAL_PARAMS with the material's tables (_lobe_cache) and whether their energy cap
+    binds (brdfgen.refracted.refracted_cap_binds, found once per material)."""
+    args = _lobe_cache(material, options, rt, precision, luts)
+    key = (material.pack().tobytes(), options.bits())
+    binds = _CAP_BINDS.pop(key, None)
+    if binds is None:
+        binds = refracted_cap_binds(refracted_tables(material, options, luts)[1])
+    _CAP_BINDS[key] = binds
+    while len(_CAP_BINDS) > LOBE_CACHES_KEPT:
+        _CAP_BINDS.pop(next(iter(_CAP_BINDS)))
+    return (*args.kernel_args(), np.int32(binds))
+
+
 def evaluate_layered_pairs(material: Material, wi, wo, precision, device, options,
                            unit_bounds=None, on_not_unit=None) -> np.ndarray:
     """f(wi, wo) (N, 3) of a layered stack on the OpenCL device by the pair kernels of
-    kernels/eval_brdf.cl: the refracted lobes by eval_refracted_pairs from the material's
-    tables; the statistical lobes with the recursion per pair below LOBE_CACHE_MIN_PAIRS
+    kernels/eval_brdf.cl: the refracted lobes by eval_refracted_pairs_tiled from the
+    material's tables; the statistical lobes with the recursion per pair below LOBE_CACHE_MIN_PAIRS
     pairs (eval_layered_pairs), else from the lobe cache (eval_layered_cached_pairs,
     vectorised).
     wi, wo: (N, 3) or (1, 3) direction rows read in place and checked against unit_bounds
@@ -100,8 +114,9 @@ def evaluate_layered_pairs(material: Material, wi, wo, precision, device, option
         # work item (eval_refracted_pairs_tiled; the per-pair eval_refracted_pairs gives the
         # same values to rounding, tests/test_refracted_rows.py)
         return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled",
-                                _lobe_cache(material, options, rt, precision, luts), wi, wo,
-                                precision, device, pairs_per_item=REFR_ROW_TILE, **check)
+                                _refracted_pair_args(material, options, rt, precision, luts),
+                                wi, wo, precision, device, pairs_per_item=REFR_ROW_TILE,
+                                **check)
     if n < LOBE_CACHE_MIN_PAIRS:
         args = material_args(material, options, rt, precision, luts)
         return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs", args.recursion_args(),
