@@ -308,6 +308,18 @@ CAPPED = Material.from_dict({"layers": [
     "capped")
 
 
+def _device_cap(runtime, precision, ms, w):
+    """refracted_cap_rgb of the tables ms at directions w (n, 3), as (n, 3)."""
+    n = len(w)
+    out = call_device(runtime, ["refracted_rows.h"],
+                      "refracted_cap_rgb(ms, x, y, z, &r, &g, &b);",
+                      dict(x=w[:, 0], y=w[:, 1], z=w[:, 2]),
+                      {"r": "real", "g": "real", "b": "real"}, precision,
+                      rows={"ms": np.broadcast_to(np.asarray(ms, np.float64).ravel(),
+                                                  (n, np.asarray(ms).size))})
+    return np.stack([out["r"], out["g"], out["b"]], -1)
+
+
 def test06_row_cap_is_refracted_cap(runtime, precision, rng):
     """refracted_cap_rgb (the row kernel's scalar cap, the three channels) against refracted.h's
     refracted_cap twin on a stack where the cap binds (below 0.99 on three of the 48
@@ -322,13 +334,7 @@ def test06_row_cap_is_refracted_cap(runtime, precision, rng):
     w = np.stack([s * np.cos(phi), s * np.sin(phi), z], -1)
     want = refracted_cap(ms, w)
     assert np.count_nonzero(np.min(want, axis=1) < 0.99) >= 3
-    out = call_device(runtime, ["refracted_rows.h"],
-                      "refracted_cap_rgb(ms, x, y, z, &r, &g, &b);",
-                      dict(x=w[:, 0], y=w[:, 1], z=w[:, 2]),
-                      {"r": "real", "g": "real", "b": "real"}, precision,
-                      rows={"ms": np.broadcast_to(np.asarray(ms, np.float64).ravel(),
-                                                  (n, np.asarray(ms).size))})
-    got = np.stack([out["r"], out["g"], out["b"]], -1)
+    got = _device_cap(runtime, precision, ms, w)
     tol = 2e-5 if precision == "float32" else 1e-12
     np.testing.assert_allclose(got, want, rtol=tol, atol=tol)
     twin = np.stack(rr.refracted_cap_rgb(ms, w[:, 0], w[:, 1], w[:, 2]), -1)
@@ -347,13 +353,7 @@ def test06b_cap_binds_flag(runtime, precision, material, rng):
     z, phi = u * u, rng.uniform(0, 2 * math.pi, n)
     s = np.sqrt(1 - z * z)
     w = np.stack([s * np.cos(phi), s * np.sin(phi), z], -1)
-    out = call_device(runtime, ["refracted_rows.h"],
-                      "refracted_cap_rgb(ms, x, y, z, &r, &g, &b);",
-                      dict(x=w[:, 0], y=w[:, 1], z=w[:, 2]),
-                      {"r": "real", "g": "real", "b": "real"}, precision,
-                      rows={"ms": np.broadcast_to(np.asarray(ms, np.float64).ravel(),
-                                                  (n, np.asarray(ms).size))})
-    cap = np.stack([out["r"], out["g"], out["b"]], -1)
+    cap = _device_cap(runtime, precision, ms, w)
     binds = refracted_cap_binds(ms)
     assert binds == (material is CAPPED)
     if binds:
