@@ -12,11 +12,14 @@ from brdfgen import Material
 from brdfgen.cl.device_call import call_device
 from brdfgen.lut import model_luts
 from brdfgen.options import ModelOptions
+from brdfgen.reference import eval_brdf as EB
 from brdfgen.reference import refracted_rows as rr
 from brdfgen.reference.refracted_rows import REFR_ROW_BLOCK
 from brdfgen.reference import table_rows as tr
 from brdfgen.reference.covariance import cov_principal
-from brdfgen.reference.layer_layout import layer_eta, layer_k
+from brdfgen.reference.layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, \
+    LAYER_SIN_PHI, layer_eta, layer_k
+from brdfgen.reference.microfacet_interface import fresnel_case
 from brdfgen.reference.microfacet_interface import interface_fresnel_rgb
 from brdfgen.reference.refracted import REFR_CAP_DEEP, REFR_CAP_PHI, REFR_MS_SIZE, \
     refracted_brdf, refracted_cap
@@ -373,7 +376,8 @@ def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material
     count that leaves a partial tile included: float64 to 1e-11, float32 to 1e-5 (floored
     at 1e-3 of the largest value); 0 below the horizon.  The cap flag as brdfgen.evaluate
     passes it (refracted_cap_binds: CAPPED's binds, the others' do not), and with the cap
-    evaluated regardless the same values to the last bit where it does not bind."""
+    evaluated regardless the same values to the last bit where it does not bind; and
+    against the twins of its two steps."""
     from brdfgen.cl.launch import run_pairs_kernel
     from brdfgen.model import material_args
     options = ModelOptions()
@@ -399,3 +403,18 @@ def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material
     tol = 1e-11 if precision == "float64" else 1e-5
     floor = 1e-3 * np.max(np.abs(want))
     np.testing.assert_allclose(got, want, rtol=tol, atol=tol * floor)
+    # the twins of the kernel's two steps (refracted_tile_deeper, eval_brdf.tile_top_lobe)
+    # over all pairs as one tile, with the flag as passed
+    cache, n_nodes, ms = _tables(material, options)
+    p = material.pack()
+    h = wi + wo
+    h /= np.linalg.norm(h, axis=1, keepdims=True)
+    h *= np.where(h[:, 2:] < 0, -1.0, 1.0)
+    deeper = rr.refracted_tile_deeper(p, len(p), cache, n_nodes, ms, options.bits(), binds,
+                                      len(material.interfaces), n, *wi.T, *wo.T, 1, [1.0],
+                                      [0.0])[0]
+    eta, k = layer_eta(p[0]), layer_k(p[0])
+    twin = EB.tile_top_lobe(n, *wi.T, *wo.T, *h.T, p[0][LAYER_ALPHA_X], p[0][LAYER_ALPHA_Y],
+                            p[0][LAYER_COS_PHI], p[0][LAYER_SIN_PHI], *eta, *k,
+                            fresnel_case(eta, k), *deeper)
+    np.testing.assert_allclose(got, np.stack(twin, -1), rtol=tol, atol=tol * floor)
