@@ -20,7 +20,7 @@ from .cl.runtime import get_runtime
 from .model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, tabulate_lobe_cache, \
     optical_layers, optical_stack, top_interface_args
 from .options import OPT_EXACT_TOP, OPT_HALF_VECTOR, ModelOptions
-from .refracted import refracted_tables
+from .refracted import refracted_cap_binds, refracted_tables
 from .reference.covariance import cov_rotated_diag, roughness_to_variance
 from .reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
 from .reference.refracted_rows import REFR_ROW_TILE
@@ -56,14 +56,17 @@ def evaluate_layered(material: Material, wi, wo, backend="opencl", precision="fl
 #: lobes' D G2); smaller ones run the recursion in every pair.  The interpolation error is
 #: the tables' (tests/test_lobe_cache.py bounds it; docs/performance.md).
 LOBE_CACHE_MIN_PAIRS = 1 << 15
-#: Lobe caches kept on the device for the materials evaluated last: a renderer evaluates
-#: one material many times, and a cache costs 4096 recursions to rebuild.
+#: Lobe caches (the refracted lobes: their tables) kept on the device for the materials
+#: evaluated last: a renderer evaluates one material many times, and a cache costs 4096
+#: recursions to rebuild (the refracted tables' look-up, hashing the LUTs it was built
+#: from, and their upload took 7-14 ms a call: a tenth of a 2^21-pair evaluate).
 LOBE_CACHES_KEPT = 8
 _LOBE_CACHES: dict = {}
 
 
 def _lobe_cache(material, options, rt, precision, luts):
-    """The material's lobe cache on rt's device (MaterialArgs with it), built or reused."""
+    """The material's lobe cache on rt's device (MaterialArgs with it; with the refracted
+    lobes MaterialArgs with the material's tables), built or reused."""
     key = (id(rt), material.pack().tobytes(), options.bits(), precision)
     args = _LOBE_CACHES.pop(key, None)
     if args is None:
@@ -75,11 +78,29 @@ def _lobe_cache(material, options, rt, precision, luts):
     return args
 
 
+_CAP_BINDS: dict = {}
+
+
+def _refracted_pair_args(material, options, rt, precision, luts) -> tuple:
+    """The arguments of eval_refracted_pairs_tiled between the pairs and the result:
+    MATERIAL_PARAMS with the material's tables (_lobe_cache) and whether their energy cap
+    binds (brdfgen.refracted.refracted_cap_binds, found once per material)."""
+    args = _lobe_cache(material, options, rt, precision, luts)
+    key = (material.pack().tobytes(), options.bits())
+    binds = _CAP_BINDS.pop(key, None)
+    if binds is None:
+        binds = refracted_cap_binds(refracted_tables(material, options, luts)[1])
+    _CAP_BINDS[key] = binds
+    while len(_CAP_BINDS) > LOBE_CACHES_KEPT:
+        _CAP_BINDS.pop(next(iter(_CAP_BINDS)))
+    return (*args.kernel_args(), np.int32(binds))
+
+
 def evaluate_layered_pairs(material: Material, wi, wo, precision, device, options,
                            unit_bounds=None, on_not_unit=None) -> np.ndarray:
     """f(wi, wo) (N, 3) of a layered stack on the OpenCL device by the pair kernels of
-    kernels/eval_brdf.cl: the refracted lobes by eval_refracted_pairs from the material's
-    tables; the statistical lobes with the recursion per pair below LOBE_CACHE_MIN_PAIRS
+    kernels/eval_brdf.cl: the refracted lobes by eval_refracted_pairs_tiled from the
+    material's tables; the statistical lobes with the recursion per pair below LOBE_CACHE_MIN_PAIRS
     pairs (eval_layered_pairs), else from the lobe cache (eval_layered_cached_pairs,
     vectorised).
     wi, wo: (N, 3) or (1, 3) direction rows read in place and checked against unit_bounds
@@ -90,13 +111,13 @@ def evaluate_layered_pairs(material: Material, wi, wo, precision, device, option
     check = dict(unit_bounds=unit_bounds, on_not_unit=on_not_unit)
     if options.lobes == "refracted":
         # the exact top lobe from the float64 half vector plus the deeper lobes from the
-        # material's refracted-lobe tables, REFR_ROW_TILE pairs per work item
-        # (eval_refracted_pairs_tiled; the per-pair eval_refracted_pairs gives the same
-        # values to rounding, tests/test_refracted_rows.py)
-        args = material_args(material, options, rt, precision, luts)
+        # material's refracted-lobe tables (kept on the device), REFR_ROW_TILE pairs per
+        # work item (eval_refracted_pairs_tiled; the per-pair eval_refracted_pairs gives the
+        # same values to rounding, tests/test_refracted_rows.py)
         return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled",
-                                args.kernel_args(), wi, wo, precision, device,
-                                pairs_per_item=REFR_ROW_TILE, **check)
+                                _refracted_pair_args(material, options, rt, precision, luts),
+                                wi, wo, precision, device, pairs_per_item=REFR_ROW_TILE,
+                                **check)
     if n < LOBE_CACHE_MIN_PAIRS:
         args = material_args(material, options, rt, precision, luts)
         return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs", args.recursion_args(),
