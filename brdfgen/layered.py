@@ -14,13 +14,14 @@ import numpy as np
 from .directions import check_directions
 from .errors import InputError
 from .lut.model import model_luts
-from .material import Material
+from .material import Interface, Material
 from .cl.launch import run_pairs_kernel
 from .cl.runtime import get_runtime
 from .model import TABLE_LOBE_CACHE_NODES, device_brdf, material_args, tabulate_lobe_cache, \
-    top_interface_args
+    optical_layers, optical_stack, top_interface_args
 from .options import OPT_EXACT_TOP, OPT_HALF_VECTOR, ModelOptions
-from .refracted import refracted_tables
+from .refracted import refracted_cap_binds, refracted_tables
+from .reference.covariance import cov_rotated_diag, roughness_to_variance
 from .statistical_cap import material_statistical_cap
 from .reference.layered import layered_brdf, layered_lobes, lobe_to_ggx
 from .reference.refracted_rows import REFR_ROW_TILE
@@ -57,14 +58,17 @@ def evaluate_layered(material: Material, wi, wo, backend="opencl", precision="fl
 #: lobes' D G2); smaller ones run the recursion in every pair.  The interpolation error is
 #: the tables' (tests/test_lobe_cache.py bounds it; docs/performance.md).
 LOBE_CACHE_MIN_PAIRS = 1 << 15
-#: Lobe caches kept on the device for the materials evaluated last: a renderer evaluates
-#: one material many times, and a cache costs 4096 recursions to rebuild.
+#: Lobe caches (the refracted lobes: their tables) kept on the device for the materials
+#: evaluated last: a renderer evaluates one material many times, and a cache costs 4096
+#: recursions to rebuild (the refracted tables' look-up, hashing the LUTs it was built
+#: from, and their upload took 7-14 ms a call: a tenth of a 2^21-pair evaluate).
 LOBE_CACHES_KEPT = 8
 _LOBE_CACHES: dict = {}
 
 
 def _lobe_cache(material, options, rt, precision, luts):
-    """The material's lobe cache on rt's device (MaterialArgs with it), built or reused."""
+    """The material's lobe cache on rt's device (MaterialArgs with it; with the refracted
+    lobes MaterialArgs with the material's tables), built or reused."""
     key = (id(rt), material.pack().tobytes(), options.bits(), precision)
     args = _LOBE_CACHES.pop(key, None)
     if args is None:
@@ -76,11 +80,29 @@ def _lobe_cache(material, options, rt, precision, luts):
     return args
 
 
+_CAP_BINDS: dict = {}
+
+
+def _refracted_pair_args(material, options, rt, precision, luts) -> tuple:
+    """The arguments of eval_refracted_pairs_tiled between the pairs and the result:
+    MATERIAL_PARAMS with the material's tables (_lobe_cache) and whether their energy cap
+    binds (brdfgen.refracted.refracted_cap_binds, found once per material)."""
+    args = _lobe_cache(material, options, rt, precision, luts)
+    key = (material.pack().tobytes(), options.bits())
+    binds = _CAP_BINDS.pop(key, None)
+    if binds is None:
+        binds = refracted_cap_binds(refracted_tables(material, options, luts)[1])
+    _CAP_BINDS[key] = binds
+    while len(_CAP_BINDS) > LOBE_CACHES_KEPT:
+        _CAP_BINDS.pop(next(iter(_CAP_BINDS)))
+    return (*args.kernel_args(), np.int32(binds))
+
+
 def evaluate_layered_pairs(material: Material, wi, wo, precision, device, options,
                            unit_bounds=None, on_not_unit=None) -> np.ndarray:
     """f(wi, wo) (N, 3) of a layered stack on the OpenCL device by the pair kernels of
-    kernels/eval_brdf.cl: the refracted lobes by eval_refracted_pairs from the material's
-    tables; the statistical lobes with the recursion per pair below LOBE_CACHE_MIN_PAIRS
+    kernels/eval_brdf.cl: the refracted lobes by eval_refracted_pairs_tiled from the
+    material's tables; the statistical lobes with the recursion per pair below LOBE_CACHE_MIN_PAIRS
     pairs (eval_layered_pairs), else from the lobe cache (eval_layered_cached_pairs,
     vectorised).
     wi, wo: (N, 3) or (1, 3) direction rows read in place and checked against unit_bounds
@@ -91,13 +113,13 @@ def evaluate_layered_pairs(material: Material, wi, wo, precision, device, option
     check = dict(unit_bounds=unit_bounds, on_not_unit=on_not_unit)
     if options.lobes == "refracted":
         # the exact top lobe from the float64 half vector plus the deeper lobes from the
-        # material's refracted-lobe tables, REFR_ROW_TILE pairs per work item
-        # (eval_refracted_pairs_tiled; the per-pair eval_refracted_pairs gives the same
-        # values to rounding, tests/test_refracted_rows.py)
-        args = material_args(material, options, rt, precision, luts)
+        # material's refracted-lobe tables (kept on the device), REFR_ROW_TILE pairs per
+        # work item (eval_refracted_pairs_tiled; the per-pair eval_refracted_pairs gives the
+        # same values to rounding, tests/test_refracted_rows.py)
         return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled",
-                                args.kernel_args(), wi, wo, precision, device,
-                                pairs_per_item=REFR_ROW_TILE, **check)
+                                _refracted_pair_args(material, options, rt, precision, luts),
+                                wi, wo, precision, device, pairs_per_item=REFR_ROW_TILE,
+                                **check)
     if n < LOBE_CACHE_MIN_PAIRS:
         args = material_args(material, options, rt, precision, luts)
         return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs",
@@ -158,6 +180,13 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     """
     material = Material.coerce(material)
     options = ModelOptions.coerce(options)
+    kept = optical_layers(material)
+    if len(kept) < len(material.layers):
+        # the models see the stack without its optically absent interfaces (as evaluate
+        # and the table baker do: brdfgen.model.optical_stack), so the lobes are that
+        # stack's, numbered by the original interfaces
+        seen = lobes(optical_stack(material), w, options, backend, lut_names)
+        return _with_absent_interfaces(material, kept, seen)
     w = check_directions(w, "w").reshape(-1, 3)
     if w.shape[0] != 1:
         raise InputError("w", "give one direction (3,)")
@@ -190,6 +219,28 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
             lobe.alpha_u, lobe.alpha_v, lobe.orientation_deg = r.alpha_u, r.alpha_v, \
                 r.orientation_deg
             lobe.disc_covariance = disc
+        out.append(lobe)
+    return out
+
+
+def _with_absent_interfaces(material, kept, seen) -> list:
+    """The lobes ``seen`` of material's optical stack (the layers ``kept``), one per
+    interface of ``material``: an optically absent interface reflects nothing, so its
+    lobe has zero energy and its own roughness and orientation."""
+    out, it = [], iter(seen)
+    for k, i in enumerate(j for j, x in enumerate(material.layers)
+                          if isinstance(x, Interface)):
+        if i in kept:
+            lobe = next(it)
+            lobe.interface = k
+        else:
+            x = material.layers[i]
+            rot = np.radians(x.rotation_deg)
+            cov = cov_rotated_diag(roughness_to_variance(x.alpha_x),
+                                   roughness_to_variance(x.alpha_y), np.cos(rot), np.sin(rot))
+            lobe = Lobe(k, np.zeros(3), float(x.alpha_x), float(x.alpha_y),
+                        float((x.rotation_deg + 90.0) % 180.0 - 90.0), np.asarray(cov),
+                        float(np.mean(x.eta)))
         out.append(lobe)
     return out
 

@@ -8,19 +8,19 @@ lobe), is the refracted lobes' own bound table of the same top interface
 closed form -- their energies and shapes change with wo through μ0 (|wi·h| or cos θo) --
 so it is integrated per node by a deterministic balance-heuristic quadrature
 (:func:`statistical_albedo`) and raised by a margin and the curvature margins of the
-refracted cap's bounds.  The tables of the materials evaluated last are kept
-(STATISTICAL_CAPS_KEPT), the A_top bound per top interface (the same for every option set
-with the exact top lobe).
+refracted cap's bounds.  The tables are cached in memory and on disk like the refracted
+lobes' (brdfgen.host_tables), the A_top bound per top interface in memory (the same for
+every option set with the exact top lobe).
 """
 
 from __future__ import annotations
 
 import functools
-import threading
 
 import numpy as np
 
 from .conventions import ALPHA_MAX, ALPHA_MIN
+from .host_tables import HOST_TABLES_KEPT, cached_host_tables
 from .material import Material
 from .options import ModelOptions
 from .reference.energy_cap import REFR_CAP_MU, REFR_CAP_PHI, REFR_CAP_T
@@ -38,10 +38,9 @@ from .reference.statistical_cap import STAT_CAP_LATTICE, STAT_CAP_MARGIN
 __all__ = ["statistical_albedo", "statistical_cap_threshold", "statistical_cap_table",
            "material_statistical_cap", "STATISTICAL_CAPS_KEPT"]
 
-#: Materials (with their options and LUTs) whose cap tables are kept.
-STATISTICAL_CAPS_KEPT = 16
-_TABLES: dict = {}
-_LOCK = threading.Lock()
+#: A_top tables (one per top interface) kept in memory; the cap tables themselves are kept
+#: by brdfgen.host_tables (memory and disk).
+STATISTICAL_CAPS_KEPT = HOST_TABLES_KEPT
 
 #: isotropic roughness ladder of the quadrature's lobe components (factor 4 apart: any lobe
 #: width from 2.5e-4 to 1 lies within a factor 2 of one) and the widening factors of the
@@ -179,23 +178,18 @@ def statistical_cap_table(layers, n_layers, lut_fgd, lut_tir, options,
 def material_statistical_cap(material: Material, options: ModelOptions,
                              luts: dict | None = None) -> np.ndarray:
     """The cap table (STAT_CAP_SIZE,) float64, read-only, of ``material`` under the
-    statistical ``options`` (statistical_cap_table), kept for the materials evaluated last;
-    luts: name -> packed model LUT (None: the model's own)."""
+    statistical ``options`` (statistical_cap_table), kept in memory and on disk like the
+    refracted lobes' tables (brdfgen.host_tables); luts: name -> packed model LUT (None:
+    the model's own)."""
     from .lut.model import model_luts
     if luts is None:
         luts = model_luts(options)
     dummy = np.zeros(1)
     fgd, tir = (np.asarray(luts.get(n, dummy), np.float64) for n in ("fgd", "tir"))
     packed = material.pack()
-    key = (packed.tobytes(), options.bits(), fgd.size, tir.size, hash(fgd.tobytes()),
-           hash(tir.tobytes()))
-    with _LOCK:
-        table = _TABLES.pop(key, None)
-        if table is None:
-            table = statistical_cap_table(packed, len(material.layers), fgd, tir,
-                                          options.bits())
-            table.setflags(write=False)
-        _TABLES[key] = table
-        while len(_TABLES) > STATISTICAL_CAPS_KEPT:
-            _TABLES.pop(next(iter(_TABLES)))
-    return table
+
+    def compute():
+        return (statistical_cap_table(packed, len(material.layers), fgd, tir, options.bits()),)
+
+    return cached_host_tables("statistical-cap", (packed, options.bits(), fgd, tir),
+                              ("cap",), compute, __file__)[0]
