@@ -8,6 +8,7 @@ Usage (from the repository root)::
     .venv/bin/python scripts/energy_limits.py issue            # every set on the issue's stack
     .venv/bin/python scripts/energy_limits.py near-matched     # coats of IOR 1.001 and 1.01
     .venv/bin/python scripts/energy_limits.py cap-time         # refracted_cap_table per material
+    .venv/bin/python scripts/energy_limits.py stat-cap-time    # the statistical cap's table
 
 The albedos are tests/albedo_quadrature.py's at tests/test_energy.py's ALBEDO_N (the same
 quadrature the tests judge by); the stacks are the test file's.
@@ -162,8 +163,34 @@ def cap_time() -> None:
         print(f"{name:16s} {min(best):.3f} s")
 
 
+def stat_cap_time() -> None:
+    """Seconds (best of 2) of the statistical lobes' cap table (brdfgen.statistical_cap
+    statistical_cap_table, A_top's table included) under PAPER_DEFAULTS for the issue's
+    (isotropic) stack, car_paint, double_coated_brushed_gold and the slow draw's stack."""
+    from test_energy import ISSUE_STACK, SLOW_DRAW_STACK
+    import brdfgen.statistical_cap as S
+    from brdfgen.lut.model import model_luts
+    from brdfgen.material import Material
+    from brdfgen.options import PAPER_DEFAULTS
+    luts = model_luts(PAPER_DEFAULTS)
+    fgd, tir = (np.asarray(luts.get(n, np.zeros(1)), np.float64) for n in ("fgd", "tir"))
+    scene = str(ROOT / "examples" / "scene.toml")
+    for name, m in (("issue", Material.from_dict({"layers": ISSUE_STACK})),
+                    ("car_paint", Material.from_toml(scene, "car_paint")),
+                    ("double_coated_brushed_gold",
+                     Material.from_toml(scene, "double_coated_brushed_gold")),
+                    ("slow-draw", Material.from_dict({"layers": SLOW_DRAW_STACK}))):
+        best = []
+        for _ in range(2):
+            S._top_table.cache_clear()
+            t = time.perf_counter()
+            S.statistical_cap_table(m.pack(), len(m.layers), fgd, tir, PAPER_DEFAULTS.bits())
+            best.append(time.perf_counter() - t)
+        print(f"{name:28s} {min(best):.2f} s")
+
+
 COMMANDS = {"counterexample": counterexample, "cap-at": cap_at, "issue": issue, "near-matched": near_matched,
-            "cap-time": cap_time}
+            "cap-time": cap_time, "stat-cap-time": stat_cap_time}
 
 
 def main() -> None:
