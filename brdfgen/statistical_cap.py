@@ -25,8 +25,8 @@ from .material import Material
 from .options import ModelOptions
 from .reference.energy_cap import REFR_CAP_MU, REFR_CAP_PHI, REFR_CAP_T
 from .reference.frame import from_layer_frame, reflect, to_layer_frame
-from .reference.layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_KIND, \
-    LAYER_KIND_MEDIUM
+from .reference.layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_KIND, \
+    LAYER_KIND_MEDIUM, LAYER_SIN_PHI
 from .reference.layered import layered_cached_lobes, layered_lobe_records, layered_lobes, \
     lobe_to_ggx
 from .reference.lobe_cache import first_statistical_lobe, sum_statistical_lobes
@@ -139,6 +139,15 @@ def statistical_cap_threshold(top_bound, stat_bound) -> float:
     return 0.0 if i0 == 0 else ((i0 + 1e-3) / (REFR_CAP_MU - 1)) ** 2
 
 
+def _turned_back(layers, rows, c, s):
+    """The packed stack with every interface (rows) turned by minus the angle (c, s)."""
+    out = np.array(layers, np.float64)
+    cp, sp = out[rows, LAYER_COS_PHI].copy(), out[rows, LAYER_SIN_PHI].copy()
+    out[rows, LAYER_COS_PHI] = cp * c + sp * s
+    out[rows, LAYER_SIN_PHI] = sp * c - cp * s
+    return out
+
+
 @functools.lru_cache(maxsize=STATISTICAL_CAPS_KEPT)
 def _top_table(top: bytes):
     """refracted_cap_top_table of the packed top interface (bytes of its row): the same for
@@ -149,30 +158,36 @@ def _top_table(top: bytes):
 def statistical_cap_table(layers, n_layers, lut_fgd, lut_tir, options,
                           lattice=STAT_CAP_LATTICE) -> np.ndarray:
     """The cap table (STAT_CAP_SIZE,) of kernels/statistical_cap.h for the packed stack
-    ``layers`` under option bits ``options``: the top interface's frame
+    ``layers`` under option bits ``options``, over directions in the top interface's frame:
+    that frame's cap entry (the identity)
     and the bound of A_top (refracted_cap_top_table; zeros without OPT_EXACT_TOP: then
     every lobe is statistical and capped); the bound of A_stat (REFR_CAP_MU, REFR_CAP_PHI,
     3) -- statistical_albedo at cos θ = u_i², φ_j = π j / REFR_CAP_PHI (one azimuth for a
     stack of isotropic interfaces, whose lobes are isotropic) times 1 + STAT_CAP_MARGIN,
     raised by the curvature margins in u and φ (refracted_curvature_bound) --; the
-    threshold cosine (statistical_cap_threshold)."""
+    threshold cosine (statistical_cap_threshold); the top interface's (cos φ, sin φ)."""
     layers = np.asarray(layers, np.float64)[:n_layers]
+    turn = layers[0, LAYER_COS_PHI], layers[0, LAYER_SIN_PHI]
     if first_statistical_lobe(options):
         frame, top_bound = _top_table(layers[0].tobytes())
+        frame = np.concatenate([[1.0, 0.0], frame[2:]])     # directions come turned
     else:
         frame = np.array([1.0, 0.0, 1.0, 1.0, 0.0, 0.0])
         top_bound = np.zeros((REFR_CAP_MU, REFR_CAP_T, 3))
     rows = [r for r in range(n_layers) if int(layers[r, LAYER_KIND]) != LAYER_KIND_MEDIUM]
     iso = all(layers[r, LAYER_ALPHA_X] == layers[r, LAYER_ALPHA_Y] for r in rows)
     n_phi = 1 if iso else REFR_CAP_PHI
-    w = refracted_cap_directions(refracted_cap_cosines(), np.pi * np.arange(n_phi) / REFR_CAP_PHI)
-    a = statistical_albedo(layers, n_layers, lut_fgd, lut_tir, options, w, lattice)
+    # in the top interface's frame (statistical_cap turns w into it): the stack turned by
+    # minus the top's angle, so that turning every layer leaves the table as it is
+    phis = np.pi * np.arange(n_phi) / REFR_CAP_PHI
+    w = refracted_cap_directions(refracted_cap_cosines(), phis)
+    a = statistical_albedo(_turned_back(layers, rows, *turn), n_layers, lut_fgd, lut_tir,
+                           options, w, lattice)
     a = np.broadcast_to(a.reshape(REFR_CAP_MU, n_phi, 3), (REFR_CAP_MU, REFR_CAP_PHI, 3))
     stat_bound = refracted_curvature_bound(
         refracted_curvature_bound(a * (1.0 + STAT_CAP_MARGIN), 0, False), 1, True)
-    return np.concatenate([frame, top_bound.ravel(),
-                           stat_bound.ravel(), [statistical_cap_threshold(top_bound,
-                                                                          stat_bound)]])
+    return np.concatenate([frame, top_bound.ravel(), stat_bound.ravel(),
+                           [statistical_cap_threshold(top_bound, stat_bound)], turn])
 
 
 def material_statistical_cap(material: Material, options: ModelOptions,

@@ -14,14 +14,15 @@
  * A_top the exact top lobe's directional albedo (0 without OPT_EXACT_TOP: then every
  * lobe is capped), A_stat an upper bound of the statistical lobes' albedo at w: ∫ f cos θo
  * dωo ≤ A_top(wi) + c(wi) A_stat(wi) ≤ 1, and min(c(wi), c(wo)) keeps f reciprocal where
- * the lobes are.  The table is an energy_cap.h table (the top interface's frame, the A_top
- * bound over (√cos θ, log-roughness azimuth), the A_stat bound over (√cos θ, φ)), then one
- * real, the cosine STAT_CAP_THRESHOLD above which c = 1 in every direction (the bounds of
- * every node row above it sum to at most 1), which lets the row kernel
- * skip whole rows.  brdfgen/statistical_cap.py statistical_cap_table builds it (per
- * material, float64).  The vectorised loops (the row kernel, the cached pair kernel) read
- * it through statistical_cap_pair (statistical_cap_rgb: energy_cap restated in scalars).
- * Twin: brdfgen/reference/statistical_cap.py.
+ * the lobes are.  The table is an energy_cap.h table over directions in the top
+ * interface's frame (its frame entry the identity; the A_top bound over (√cos θ,
+ * log-roughness azimuth), the A_stat bound over (√cos θ, φ)), then the cosine
+ * STAT_CAP_THRESHOLD above which c = 1 in every direction (the bounds of every node row
+ * above it sum to at most 1), which lets the row kernel skip whole rows, and the top
+ * interface's (cos φ, sin φ).  brdfgen/statistical_cap.py statistical_cap_table builds it
+ * (per material, float64).  The vectorised loops (the row kernel, the cached pair
+ * kernel) read it through statistical_cap_pair (statistical_cap_rgb: energy_cap restated
+ * in scalars).  Twin: brdfgen/reference/statistical_cap.py.
  */
 #ifndef BRDFGEN_STATISTICAL_CAP_H
 #define BRDFGEN_STATISTICAL_CAP_H
@@ -29,31 +30,43 @@
 #include "energy_cap.h"
 #include "refracted_rows.h"
 
-/* Offset of the threshold cosine in the table, and the table's size in reals. */
+/* Offsets of the threshold cosine and of the top interface's (cos φ, sin φ) in the table,
+ * and the table's size in reals. */
 #define STAT_CAP_THRESHOLD (REFR_CAP_SIZE)
-#define STAT_CAP_SIZE (STAT_CAP_THRESHOLD + 1)
+#define STAT_CAP_FRAME (REFR_CAP_SIZE + 1)
+#define STAT_CAP_SIZE (REFR_CAP_SIZE + 3)
 /* Visible normals per axis and quadrature component of A_stat's quadrature, and the
  * relative margin on it (measured against 64²: docs/accuracy.md "Energy and limits"). */
 #define STAT_CAP_LATTICE 16
 #define STAT_CAP_MARGIN R(0.05)
 
 /* min(c(wi), c(wo)) (RGB) of the pair from the table cap: exactly 1 where both cosines
- * are at least the table's threshold, else energy_cap.h energy_cap at both. */
+ * are at least the table's threshold, else energy_cap.h energy_cap at both, in the top
+ * interface's frame (the table's azimuths are that frame's, so that turning every layer
+ * turns f). */
 inline real3 statistical_cap(__global const real *cap, real3 wi, real3 wo)
 {
     real thr = cap[STAT_CAP_THRESHOLD];
     if (wi.z >= thr && wo.z >= thr) return (real3)(R(1.0), R(1.0), R(1.0));
-    return fmin(energy_cap(cap, wi), energy_cap(cap, wo));
+    real c = cap[STAT_CAP_FRAME], s = cap[STAT_CAP_FRAME + 1];
+    return fmin(energy_cap(cap, to_layer_frame(wi, c, s)),
+                energy_cap(cap, to_layer_frame(wo, c, s)));
 }
 
-/* energy_cap.h energy_cap of the table (RGB into *c_r, *c_g, *c_b) at
- * direction (x, y, z), in scalar arithmetic, vsqrt / vlog / row_atan2 and selects for the
- * loops PoCL vectorises: refracted_rows.h refracted_cap_channel's operations, with the
- * coordinates (u, the log-roughness t, φ) computed once for the three channels. */
+/* energy_cap.h energy_cap of the table (RGB into *c_r, *c_g, *c_b) at direction (x, y, z)
+ * turned into the top interface's frame, in scalar arithmetic, vsqrt / vlog / row_atan2
+ * and selects for the loops PoCL vectorises: refracted_rows.h refracted_cap_channel's
+ * operations, with the coordinates (u, the log-roughness t, φ) computed once for the
+ * three channels. */
 BRDFGEN_INLINE void statistical_cap_rgb(__global const real *cap, real x, real y, real z,
                                         real *c_r, real *c_g, real *c_b)
 {
     __global const real *tab = cap;
+    /* into the top interface's frame (statistical_cap) */
+    real fc = cap[STAT_CAP_FRAME], fs = cap[STAT_CAP_FRAME + 1];
+    real xf = fc * x + fs * y;
+    y = -fs * x + fc * y;
+    x = xf;
     real u = vsqrt(clamp01(z)) * (real)(REFR_CAP_MU - 1);
     int i = (int)u;
     i = i < REFR_CAP_MU - 2 ? i : REFR_CAP_MU - 2;

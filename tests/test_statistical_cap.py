@@ -17,6 +17,7 @@ from brdfgen.options import PAPER_DEFAULTS, ModelOptions
 from brdfgen.reference import statistical_cap as S
 from brdfgen.reference.energy_cap import REFR_CAP_PHI, energy_cap_lobes, energy_cap_top
 from brdfgen.model import TABLE_LOBE_CACHE_NODES
+from brdfgen.reference.frame import to_layer_frame
 from brdfgen.reference.layered import layered_brdf, layered_brdf_cached, layered_lobe_records
 from brdfgen.reference.refracted import refracted_cap_directions
 from brdfgen.reference.table_param import half_diff_cs_to_directions
@@ -60,7 +61,8 @@ def test01_pair_cap_matches_twin(runtime, precision, material, rng):
     body = ("c = statistical_cap(cap, wi, wo);"
             " real r0, g0, b0; statistical_cap_pair(cap, wi.x, wi.y, wi.z, wo.x, wo.y, wo.z,"
             " &r0, &g0, &b0); p = (real3)(r0, g0, b0);"
-            " statistical_cap_rgb(cap, wi.x, wi.y, wi.z, &r0, &g0, &b0); one = (real3)(r0, g0, b0);")
+            " statistical_cap_rgb(cap, wi.x, wi.y, wi.z, &r0, &g0, &b0);"
+            " one = (real3)(r0, g0, b0);")
     out = call_device(runtime, ["statistical_cap.h"], body, {"wi": wi, "wo": wo},
                       {"c": "real3", "p": "real3", "one": "real3"}, precision,
                       rows={"cap": _rows(cap, n)})
@@ -130,7 +132,8 @@ def test03_table_bounds_the_albedos(material, options, rng):
     fine = statistical_albedo(material.pack(), len(material.layers), luts.get("fgd", dummy),
                               luts.get("tir", dummy), options.bits(), w, 48)
     table = cap[:S.STAT_CAP_THRESHOLD]
-    assert np.all(energy_cap_lobes(table, w) >= fine)
+    turned = to_layer_frame(w, cap[S.STAT_CAP_FRAME], cap[S.STAT_CAP_FRAME + 1])
+    assert np.all(energy_cap_lobes(table, turned) >= fine)
     thr = cap[S.STAT_CAP_THRESHOLD]
     above = refracted_cap_directions(np.linspace(thr, 1.0, 9),
                                      np.linspace(0, np.pi, REFR_CAP_PHI + 1))

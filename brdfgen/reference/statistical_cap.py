@@ -11,16 +11,20 @@ import numpy as np
 
 from ..cl.headers import header_defines
 from .energy_cap import REFR_CAP_SIZE, energy_cap
+from .frame import to_layer_frame
 from .table_param import half_diff_cs_to_directions
 
-__all__ = ["STAT_CAP_THRESHOLD", "STAT_CAP_SIZE", "STAT_CAP_LATTICE", "STAT_CAP_MARGIN",
+__all__ = ["STAT_CAP_THRESHOLD", "STAT_CAP_FRAME", "STAT_CAP_SIZE", "STAT_CAP_LATTICE",
+           "STAT_CAP_MARGIN",
            "STAT_CAP_ROW_BLOCK",
            "statistical_cap", "statistical_cap_rgb",
            "statistical_cap_pair", "row_statistical_cap"]
 
-#: offset of the threshold cosine in the table, and the table's size (kernels/statistical_cap.h)
+#: offsets of the threshold cosine and of the top interface's (cos φ, sin φ) in the table,
+#: and the table's size (kernels/statistical_cap.h)
 STAT_CAP_THRESHOLD = REFR_CAP_SIZE
-STAT_CAP_SIZE = STAT_CAP_THRESHOLD + 1
+STAT_CAP_FRAME = REFR_CAP_SIZE + 1
+STAT_CAP_SIZE = REFR_CAP_SIZE + 3
 _H = header_defines("statistical_cap.h")
 STAT_CAP_LATTICE, STAT_CAP_MARGIN = _H["STAT_CAP_LATTICE"], _H["STAT_CAP_MARGIN"]
 #: cells of a row whose caps row_statistical_cap looks up together (kernel only: the twin
@@ -30,21 +34,26 @@ STAT_CAP_ROW_BLOCK = _H["STAT_CAP_ROW_BLOCK"]
 
 def statistical_cap(cap, wi, wo):
     """min(c(wi), c(wo)) (N, 3) of pairs wi, wo (N, 3) from the table cap: exactly 1 where
-    both cosines are at least the table's threshold, else energy_cap at both."""
+    both cosines are at least the table's threshold, else energy_cap at both in the top
+    interface's frame."""
     cap = np.asarray(cap, np.float64).ravel()
     wi, wo = np.asarray(wi, np.float64), np.asarray(wo, np.float64)
     thr = cap[STAT_CAP_THRESHOLD]
     table = cap[:STAT_CAP_THRESHOLD]
     both = (wi[..., 2] >= thr) & (wo[..., 2] >= thr)
-    c = np.minimum(energy_cap(table, wi), energy_cap(table, wo))
+    fc, fs = cap[STAT_CAP_FRAME], cap[STAT_CAP_FRAME + 1]
+    c = np.minimum(energy_cap(table, to_layer_frame(wi, fc, fs)),
+                   energy_cap(table, to_layer_frame(wo, fc, fs)))
     return np.where(both[..., None], 1.0, c)
 
 
 def statistical_cap_rgb(cap, x, y, z):
     """energy_cap (c_r, c_g, c_b) of the table at directions (x, y, z) (arrays of one
-    shape)."""
+    shape) turned into the top interface's frame."""
+    cap = np.asarray(cap, np.float64).ravel()
     w = np.stack(np.broadcast_arrays(*(np.asarray(v, np.float64) for v in (x, y, z))), -1)
-    c = energy_cap(np.asarray(cap, np.float64).ravel()[:STAT_CAP_THRESHOLD], w)
+    w = to_layer_frame(w, cap[STAT_CAP_FRAME], cap[STAT_CAP_FRAME + 1])
+    c = energy_cap(cap[:STAT_CAP_THRESHOLD], w)
     return c[..., 0], c[..., 1], c[..., 2]
 
 
