@@ -6,4 +6,4 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 bash "$root/scripts/setup.sh"
 cd "$root"
 export VTK_DEFAULT_OPENGL_WINDOW=vtkEGLRenderWindow PYVISTA_OFF_SCREEN=true
-exec "$root/.venv/bin/python" -m pytest -q "$@"
+exec "$root/.venv/bin/python" -m pytest -q --durations=25 "$@"
