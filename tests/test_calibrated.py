@@ -348,3 +348,29 @@ def test13_energy_cap_keeps_every_albedo_below_one(rng, nsp):
     albedo = a_top + at * np.einsum("rgc,gc->rc", op, s)
     assert np.all(albedo <= 1.0 - energy.MARGIN + 1e-12), albedo.max()
     assert albedo.max() > 0.99 and worst > 1.0
+
+
+def test16_the_cache_key_follows_the_analytic_bases_host_code():
+    """A calibration's residual is measured against the analytic model, so the code that
+    computes its host tables (the refracted lobes' and the statistical cap's, brdfgen/
+    reference/) is part of the cache key's code digest (before: only this package, the
+    Monte Carlo driver and two twins were)."""
+    from pathlib import Path
+    from unittest import mock
+    from brdfgen.calibrated import cache
+    import brdfgen
+    root = Path(brdfgen.__file__).resolve().parent
+    before = cache.code_digest()
+    for rel in ("reference/refracted.py", "statistical_cap.py", "refracted.py",
+                "reference/statistical_cap.py"):
+        target = root / rel
+        real = Path.read_bytes
+
+        def patched(self, target=target, real=real):
+            data = real(self)
+            return data + b"\n# changed" if self.resolve() == target else data
+        cache.code_digest.cache_clear()
+        with mock.patch.object(Path, "read_bytes", patched):
+            assert cache.code_digest() != before, rel
+        cache.code_digest.cache_clear()
+    assert cache.code_digest() == before

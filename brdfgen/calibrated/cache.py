@@ -36,12 +36,14 @@ def cache_path(key: str) -> Path:
 @functools.lru_cache(maxsize=1)
 def code_digest() -> str:
     """SHA-256 of the code a calibration's numbers come from besides the kernels: this
-    package, the walks' twin tables and the Monte Carlo driver."""
-    from .. import montecarlo
-    from ..reference import calibration, mc_layered
+    package, the Monte Carlo driver, every twin in brdfgen/reference/ (the walks' tables
+    and the analytic base's host tables: a residual is measured against the analytic
+    model as these compute it) and the modules that build those host tables."""
+    from .. import host_tables, montecarlo, refracted, statistical_cap
     h = hashlib.sha256(__version__.encode())
     files = sorted(Path(__file__).resolve().parent.glob("*.py"))
-    files += [Path(m.__file__) for m in (montecarlo, calibration, mc_layered)]
+    files += [Path(m.__file__) for m in (montecarlo, refracted, statistical_cap, host_tables)]
+    files += sorted((Path(__file__).resolve().parents[1] / "reference").glob("*.py"))
     for p in files:
         h.update(p.name.encode())
         h.update(p.read_bytes())
