@@ -261,9 +261,9 @@ def _albedo(material, w, cal=None, options=None):
 @pytest.mark.parametrize("base_alpha", [0.1, 0.02])
 def test10_energy_matches_the_walks_and_stays_at_most_one(runtime, cache, base_alpha):
     """A coat over a lossless conductor (k = 1000), calibrated for the paper's statistical
-    lobes (PAPER_DEFAULTS): with the rougher base their albedo exceeds 1 at grazing light
-    (issue 13; the defaults' refracted lobes do not), the smoother one reflects 99.5 % at
-    normal incidence.  The calibrated model's albedo equals the walks' at the nodes and
+    lobes (PAPER_DEFAULTS): with the rougher base their uncapped albedo exceeded 1 at
+    grazing light (issue 13; their energy cap, kernels/statistical_cap.h, now bounds it),
+    the smoother one reflects 99.5 % at normal incidence.  The calibrated model's albedo equals the walks' at the nodes and
     stays at or below 1 + 1e-3 at every incident angle up to 89.99°, between nodes and
     beyond the last."""
     m = Material.from_dict({"layers": [
@@ -283,8 +283,8 @@ def test10_energy_matches_the_walks_and_stays_at_most_one(runtime, cache, base_a
         if k.size:
             np.testing.assert_allclose(a, cal.albedo[k[0], 0], atol=3e-3)
     assert 0.9 < worst <= 1.0 + 1e-3, worst
-    if base_alpha == 0.1:
-        assert worst_analytic > 1.05            # the analytic model creates energy here
+    # the analytic base is bounded too (the statistical lobes' energy cap)
+    assert worst_analytic <= 1.0 + 1e-3, worst_analytic
 
 
 @pytest.mark.slow
