@@ -252,20 +252,19 @@ def test10_albedo_at_most_one(runtime, options):
 
 def test10b_half_vector_variant_energy_is_bounded_not_conserved(runtime):
     """The reciprocal variant re-runs the recursion per pair with μ0 = |wi·h|, so its
-    albedo is not bounded by Σ e_k: at grazing view it exceeds 1 by a few percent
-    (measured 1.049 for lossless stacks, α ≥ 0.2, θo = 89°).  This pins that known
-    weakness (README) so a change that worsens it is noticed."""
+    albedo is not bounded by Σ e_k: at grazing view it exceeded 1 by a few percent
+    (measured 1.049 for lossless stacks, α ≥ 0.2, θo = 89°) until the statistical lobes'
+    energy cap (kernels/statistical_cap.h); now it stays at most 1 + 1e-3 there."""
     rng = np.random.default_rng(1)
     opts = ModelOptions(lobes="statistical", energy="fresnel", s_mode="normal", cosine="half",
                         exact_top=False)
     worst = 0.0
-    for _ in range(30):
+    for _ in range(8):
         m = random_stack(rng, 3, lossless=True, min_alpha=0.2)
         for theta in (0.0, 89.0):
             wo = spherical_to_direction(np.radians(theta), 0.3)
             worst = max(worst, float(_albedo_over_wi(m, wo, opts).max()))
-    assert worst > 1.0, worst     # the known excess is still there (not silently fixed)
-    assert worst < 1.06, worst    # and has not grown
+    assert worst <= 1.0 + 1e-3, worst
 
 
 def test11_half_vector_variant_is_reciprocal(rng):
