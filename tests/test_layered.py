@@ -284,7 +284,11 @@ def test12_stability_extreme_parameters(options, precision):
     """θ to 90°, α from 1e-4, IOR ratios 1.0001…4 and below 1 (TIR), κ to 10, thick media:
     finite and non-negative."""
     rng = np.random.default_rng(12 + options.bits())
-    for _ in range(40 if options.energy == "fresnel" else 15):
+    # every new statistical stack builds its energy-cap table (0.2-3 s for these 4-layer
+    # extreme stacks), so the statistical sets draw fewer stacks here; the slow stress
+    # draw (tests/test_stress.py test02) covers many more
+    n = 40 if options.energy == "fresnel" else 15
+    for _ in range(n if options.lobes == "refracted" else max(3, n // 5)):
         m = random_stack(rng, 4, extreme=True)
         wi = random_directions(rng, 250, grazing_fraction=0.4)
         wo = random_directions(rng, 250, grazing_fraction=0.4)
