@@ -294,21 +294,23 @@ BRDFGEN_INLINE real row_atan2(real y, real x)
 #endif
 }
 
-/* refracted.h refracted_cap, RGB, at direction (x, y, z): per channel
- * min(1, max(0, 1 − A_top) / A_deep) from the cap table's two bounds after the weight table
- * (refracted_cap_top: bilinear over u = sqrt(cos θ) and the log-roughness coordinate t of
- * the azimuth in the top interface's frame; refracted_cap_deep: over u and φ ∈ [0, π),
- * periodic in φ), in scalar arithmetic with vlog and selects; the table coordinates are
- * found once for the three channels. */
-BRDFGEN_INLINE void refracted_cap_rgb(__global const real *ms, real x, real y, real z,
-                                      real *c_r, real *c_g, real *c_b)
+/* energy_cap.h energy_cap, RGB, of the cap table cap at direction (x, y, z) (in the frame
+ * the table's azimuths are measured in): per channel min(1, max(0, 1 − A_top) / A_lobes)
+ * from the table's two bounds (energy_cap_top: bilinear over u = sqrt(cos θ) and the
+ * log-roughness coordinate t of the azimuth in the top interface's frame;
+ * energy_cap_lobes: over u and φ ∈ [0, π), periodic in φ), in scalar arithmetic with vlog,
+ * row_atan2 and selects for the loops PoCL vectorises; the table coordinates are found once
+ * for the three channels.  The refracted lobes' cap (refracted_cap_rgb) and the
+ * statistical lobes' (statistical_cap.h statistical_cap_rgb) read their tables through
+ * it. */
+BRDFGEN_INLINE void energy_cap_rgb(__global const real *cap, real x, real y, real z,
+                                   real *c_r, real *c_g, real *c_b)
 {
-    __global const real *cap = ms + REFR_MS_SIZE;
     real u = vsqrt(clamp01(z)) * (real)(REFR_CAP_MU - 1);
     int i = (int)u;
     i = i < REFR_CAP_MU - 2 ? i : REFR_CAP_MU - 2;
     real wu = u - (real)i;
-    /* A_top's coordinates (refracted_cap_top) */
+    /* A_top's coordinates (energy_cap_top) */
     real xl = cap[0] * x + cap[1] * y, yl = -cap[1] * x + cap[0] * y;
     real r2 = xl * xl + yl * yl;
     real c2 = r2 > R(0.0) ? xl * xl / (r2 > R(0.0) ? r2 : R(1.0)) : R(1.0);
@@ -318,7 +320,7 @@ BRDFGEN_INLINE void refracted_cap_rgb(__global const real *ms, real x, real y, r
     jt = jt < REFR_CAP_T - 2 ? jt : REFR_CAP_T - 2;
     real wt = t - (real)jt;
     int t00 = 3 * (i * REFR_CAP_T + jt), t10 = t00 + 3 * REFR_CAP_T;
-    /* A_deep's coordinates (refracted_cap_deep) */
+    /* A_lobes' coordinates (energy_cap_lobes) */
     real phi = row_atan2(y, x);
     real tp = (phi < R(0.0) ? phi + R(3.14159265358979323846) : phi)
         * (R(1.0) / R(3.14159265358979323846)) * (real)REFR_CAP_PHI;
@@ -328,26 +330,34 @@ BRDFGEN_INLINE void refracted_cap_rgb(__global const real *ms, real x, real y, r
     int j1 = j + 1 < REFR_CAP_PHI ? j + 1 : 0;
     int d00 = 3 * (i * REFR_CAP_PHI + j), d01 = 3 * (i * REFR_CAP_PHI + j1);
     __global const real *top = cap + REFR_CAP_TOP, *deep = cap + REFR_CAP_DEEP;
-    /* channel ch: the two bounds, then the room left by the top and the deeper lobes'
-     * share of it (divided only where the deeper lobes exceed the room, a_deep > room ≥ 0) */
-#define REFR_CAP_OF(ch, out)                                                                  \
-    {                                                                                        \
-        real tlo = top[t00 + ch] + (top[t00 + 3 + ch] - top[t00 + ch]) * wt;                 \
-        real thi = top[t10 + ch] + (top[t10 + 3 + ch] - top[t10 + ch]) * wt;                 \
-        real a_top = tlo + (thi - tlo) * wu;                                                 \
-        int e00 = d00 + ch, e01 = d01 + ch, e10 = d00 + 3 * REFR_CAP_PHI + ch;              \
-        int e11 = d01 + 3 * REFR_CAP_PHI + ch;                                              \
-        real lo = deep[e00] + (deep[e01] - deep[e00]) * wp;                                  \
-        real hi = deep[e10] + (deep[e11] - deep[e10]) * wp;                                  \
-        real a_deep = lo + (hi - lo) * wu;                                                   \
-        real room = vfmax(R(1.0) - a_top, R(0.0));                                           \
-        real q = room / (a_deep > room ? a_deep : R(1.0));                                   \
-        *(out) = a_deep > room ? q : R(1.0);                                                 \
+    /* channel ch: the two bounds, then the room left by the top and the lobes'
+     * share of it (divided only where the lobes exceed the room, a_lobes > room ≥ 0) */
+#define ENERGY_CAP_OF(ch, out)                                                            \
+    {                                                                                     \
+        real tlo = top[t00 + ch] + (top[t00 + 3 + ch] - top[t00 + ch]) * wt;              \
+        real thi = top[t10 + ch] + (top[t10 + 3 + ch] - top[t10 + ch]) * wt;              \
+        real a_top = tlo + (thi - tlo) * wu;                                              \
+        int e00 = d00 + ch, e01 = d01 + ch, e10 = d00 + 3 * REFR_CAP_PHI + ch;            \
+        int e11 = d01 + 3 * REFR_CAP_PHI + ch;                                            \
+        real lo = deep[e00] + (deep[e01] - deep[e00]) * wp;                               \
+        real hi = deep[e10] + (deep[e11] - deep[e10]) * wp;                               \
+        real a_lobes = lo + (hi - lo) * wu;                                               \
+        real room = vfmax(R(1.0) - a_top, R(0.0));                                        \
+        real q = room / (a_lobes > room ? a_lobes : R(1.0));                              \
+        *(out) = a_lobes > room ? q : R(1.0);                                             \
     }
-    REFR_CAP_OF(0, c_r)
-    REFR_CAP_OF(1, c_g)
-    REFR_CAP_OF(2, c_b)
-#undef REFR_CAP_OF
+    ENERGY_CAP_OF(0, c_r)
+    ENERGY_CAP_OF(1, c_g)
+    ENERGY_CAP_OF(2, c_b)
+#undef ENERGY_CAP_OF
+}
+
+/* refracted.h refracted_cap, RGB, at direction (x, y, z): energy_cap_rgb of the cap table
+ * after the weight table in ms. */
+BRDFGEN_INLINE void refracted_cap_rgb(__global const real *ms, real x, real y, real z,
+                                      real *c_r, real *c_g, real *c_b)
+{
+    energy_cap_rgb(ms + REFR_MS_SIZE, x, y, z, c_r, c_g, c_b);
 }
 
 /* microfacet_interface.h microfacet_reflection_dg_xyz (GGX D G2 / (4 cos θi cos θo), the

@@ -21,8 +21,8 @@
  * above it sum to at most 1), which lets the row kernel skip whole rows, and the top
  * interface's (cos φ, sin φ).  brdfgen/statistical_cap.py statistical_cap_table builds it
  * (per material, float64).  The vectorised loops (the row kernel, the cached pair
- * kernel) read it through statistical_cap_pair (statistical_cap_rgb: energy_cap restated
- * in scalars).  Twin: brdfgen/reference/statistical_cap.py.
+ * kernel) read it through statistical_cap_pair (statistical_cap_rgb: refracted_rows.h
+ * energy_cap_rgb, energy_cap in scalars).  Twin: brdfgen/reference/statistical_cap.py.
  */
 #ifndef BRDFGEN_STATISTICAL_CAP_H
 #define BRDFGEN_STATISTICAL_CAP_H
@@ -54,58 +54,14 @@ inline real3 statistical_cap(__global const real *cap, real3 wi, real3 wo)
 }
 
 /* energy_cap.h energy_cap of the table (RGB into *c_r, *c_g, *c_b) at direction (x, y, z)
- * turned into the top interface's frame, in scalar arithmetic, vsqrt / vlog / row_atan2
- * and selects for the loops PoCL vectorises: refracted_rows.h refracted_cap_channel's
- * operations, with the coordinates (u, the log-roughness t, φ) computed once for the
- * three channels. */
+ * turned into the top interface's frame: refracted_rows.h energy_cap_rgb, the scalar form
+ * for the loops PoCL vectorises. */
 BRDFGEN_INLINE void statistical_cap_rgb(__global const real *cap, real x, real y, real z,
                                         real *c_r, real *c_g, real *c_b)
 {
-    __global const real *tab = cap;
     /* into the top interface's frame (statistical_cap) */
     real fc = cap[STAT_CAP_FRAME], fs = cap[STAT_CAP_FRAME + 1];
-    real xf = fc * x + fs * y;
-    y = -fs * x + fc * y;
-    x = xf;
-    real u = vsqrt(clamp01(z)) * (real)(REFR_CAP_MU - 1);
-    int i = (int)u;
-    i = i < REFR_CAP_MU - 2 ? i : REFR_CAP_MU - 2;
-    real wu = u - (real)i;
-    real xl = tab[0] * x + tab[1] * y, yl = -tab[1] * x + tab[0] * y;
-    real r2 = xl * xl + yl * yl;
-    real c2 = r2 > R(0.0) ? xl * xl / (r2 > R(0.0) ? r2 : R(1.0)) : R(1.0);
-    real a2 = tab[2] * c2 + tab[3] * (R(1.0) - c2);
-    real t = clamp01((R(0.5) * vlog(a2) - tab[4]) * tab[5]) * (real)(REFR_CAP_T - 1);
-    int jt = (int)t;
-    jt = jt < REFR_CAP_T - 2 ? jt : REFR_CAP_T - 2;
-    real wt = t - (real)jt;
-    real phi = row_atan2(y, x);
-    real tp = (phi < R(0.0) ? phi + R(3.14159265358979323846) : phi)
-        * (R(1.0) / R(3.14159265358979323846)) * (real)REFR_CAP_PHI;
-    int j = (int)tp;
-    j = j < REFR_CAP_PHI - 1 ? j : REFR_CAP_PHI - 1;
-    real wp = tp - (real)j;
-    int j1 = j + 1 < REFR_CAP_PHI ? j + 1 : 0;
-    __global const real *t00 = tab + REFR_CAP_TOP + 3 * (i * REFR_CAP_T + jt);
-    __global const real *t10 = t00 + 3 * REFR_CAP_T;
-    __global const real *l0 = tab + REFR_CAP_DEEP + 3 * (i * REFR_CAP_PHI);
-    __global const real *l1 = l0 + 3 * REFR_CAP_PHI;
-    real c[3];
-    for (int ch = 0; ch < 3; ++ch) {
-        real tlo = t00[ch] + (t00[3 + ch] - t00[ch]) * wt;
-        real thi = t10[ch] + (t10[3 + ch] - t10[ch]) * wt;
-        real a_top = tlo + (thi - tlo) * wu;
-        real lo = l0[3 * j + ch] + (l0[3 * j1 + ch] - l0[3 * j + ch]) * wp;
-        real hi = l1[3 * j + ch] + (l1[3 * j1 + ch] - l1[3 * j + ch]) * wp;
-        real a_lobes = lo + (hi - lo) * wu;
-        real room = R(1.0) - a_top;
-        room = room > R(0.0) ? room : R(0.0);
-        real q = room / (a_lobes > room ? a_lobes : R(1.0));
-        c[ch] = a_lobes > room ? q : R(1.0);
-    }
-    *c_r = c[0];
-    *c_g = c[1];
-    *c_b = c[2];
+    energy_cap_rgb(cap, fc * x + fs * y, -fs * x + fc * y, z, c_r, c_g, c_b);
 }
 
 /* statistical_cap for surface-frame wi = (xi, yi, zi), wo = (xo, yo, zo) (RGB into *c_r,

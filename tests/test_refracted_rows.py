@@ -17,6 +17,7 @@ from brdfgen.reference import refracted_rows as rr
 from brdfgen.reference.refracted_rows import REFR_ROW_BLOCK
 from brdfgen.reference import table_rows as tr
 from brdfgen.reference.covariance import cov_principal
+from brdfgen.reference.energy_cap import energy_cap
 from brdfgen.reference.layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, \
     LAYER_SIN_PHI, layer_eta, layer_k
 from brdfgen.reference.microfacet_interface import fresnel_case
@@ -342,6 +343,32 @@ def test06_row_cap_is_refracted_cap(runtime, precision, rng):
     np.testing.assert_allclose(got, want, rtol=tol, atol=tol)
     twin = np.stack(rr.refracted_cap_rgb(ms, w[:, 0], w[:, 1], w[:, 2]), -1)
     np.testing.assert_allclose(twin, want, rtol=1e-13)
+
+
+def test06a_energy_cap_rgb_reads_any_cap_table(runtime, precision, rng):
+    """energy_cap_rgb, the scalar cap look-up the refracted lobes (refracted_cap_rgb) and
+    the statistical lobes (statistical_cap.h statistical_cap_rgb) share, on the cap table
+    alone: equal to energy_cap.h energy_cap's twin, its own twin, and bit for bit to
+    refracted_cap_rgb on the tables it follows."""
+    _, _, ms = _tables(CAPPED, ModelOptions())
+    cap = np.asarray(ms, np.float64).ravel()[rr.REFR_MS_SIZE:]
+    n = 256
+    u = np.concatenate([rng.uniform(0, 1, n // 2), rng.uniform(0, 0.1, n - n // 2)])
+    z, phi = u * u, rng.uniform(0, 2 * math.pi, n)
+    s = np.sqrt(1 - z * z)
+    w = np.stack([s * np.cos(phi), s * np.sin(phi), z], -1)
+    out = call_device(runtime, ["refracted_rows.h"],
+                      "energy_cap_rgb(cap, x, y, z, &r, &g, &b);",
+                      dict(x=w[:, 0], y=w[:, 1], z=w[:, 2]),
+                      {"r": "real", "g": "real", "b": "real"}, precision,
+                      rows={"cap": np.broadcast_to(cap, (n, cap.size))})
+    got = np.stack([out["r"], out["g"], out["b"]], -1)
+    want = energy_cap(cap, w)
+    assert np.count_nonzero(np.min(want, axis=1) < 0.99) >= 3
+    tol = 2e-5 if precision == "float32" else 1e-12
+    np.testing.assert_allclose(got, want, rtol=tol, atol=tol)
+    np.testing.assert_array_equal(np.stack(rr.energy_cap_rgb(cap, *w.T), -1), want)
+    np.testing.assert_array_equal(got, _device_cap(runtime, precision, ms, w))
 
 
 @pytest.mark.parametrize("material", [THREE, COATED, ISO_COATED, CAPPED], ids=lambda m: m.name)

@@ -11,6 +11,7 @@ from ..cl.headers import header_defines
 from ..options import OPT_TRAPPED
 from .covariance import cov_principal, cov_rotated_diag, roughness_to_variance, \
     variance_to_roughness
+from .energy_cap import REFR_CAP_SIZE, energy_cap
 from .fresnel import fresnel_conductor, fresnel_dielectric
 from .layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_SIN_PHI, \
     MAX_INTERFACES, layer_eta, layer_k
@@ -18,8 +19,7 @@ from .microfacet_interface import FRESNEL_CASE_CONDUCTOR, FRESNEL_CASE_DIELECTRI
     fresnel_case, microfacet_reflection_dg_xyz
 from .refracted import REFR_ALPHA_MAX, REFR_ALPHA_MIN, REFR_ISO, \
     REFR_KPAR, REFR_KPERP, REFR_MS_NODES, REFR_MS_RECORD, REFR_MS_SIZE, REFR_P, REFR_Q, \
-    REFR_RECORD, REFR_T, interface_row, medium_ior_above, refracted_cap_deep, \
-    refracted_cap_top, refracted_interfaces
+    REFR_RECORD, REFR_T, interface_row, medium_ior_above, refracted_interfaces
 
 _DEFINES = header_defines("refracted_rows.h")
 REFR_ROW_TILE, REFR_ROW_LANES = _DEFINES["REFR_ROW_TILE"], _DEFINES["REFR_ROW_LANES"]
@@ -156,20 +156,23 @@ def row_atan2(y, x):
     return np.arctan2(y, x)
 
 
+def energy_cap_rgb(cap, x, y, z):
+    """(c_r, c_g, c_b): energy_cap.energy_cap of the cap table cap (REFR_CAP_SIZE reals) at
+    directions (x, y, z) (arrays of one shape; in the frame of the table's azimuths): per
+    channel min(1, max(0, 1 − A_top) / A_lobes)."""
+    w = np.stack(np.broadcast_arrays(*(np.asarray(v, np.float64) for v in (x, y, z))), -1)
+    c = energy_cap(np.asarray(cap, np.float64).ravel()[:REFR_CAP_SIZE], w)
+    return c[..., 0], c[..., 1], c[..., 2]
+
+
 def refracted_cap_rgb(ms, x, y, z):
     """(c_r, c_g, c_b): the energy cap at directions (x, y, z) (refracted.refracted_cap:
-    per channel min(1, max(0, 1 − A_top) / A_deep) from the cap table's two bounds); 1
-    where ms holds no cap table."""
+    energy_cap_rgb of the cap table after the weight table); 1 where ms holds no cap
+    table."""
     ms = np.asarray(ms, np.float64).ravel()
-    z = np.asarray(z, np.float64)
     if ms.size == REFR_MS_SIZE:
         return tuple(np.ones(np.broadcast(x, y, z).shape) for _ in range(3))
-    w = np.stack(np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(y, np.float64),
-                                     z), -1)
-    room = np.maximum(1.0 - refracted_cap_top(ms, w), 0.0)
-    deep = refracted_cap_deep(ms, w)
-    cap = np.where(deep > room, room / np.where(deep > room, deep, 1.0), 1.0)
-    return cap[..., 0], cap[..., 1], cap[..., 2]
+    return energy_cap_rgb(ms[REFR_MS_SIZE:], x, y, z)
 
 
 def refracted_ggx_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_u, alpha_v, cos_psi,
