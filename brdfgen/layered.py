@@ -173,7 +173,9 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     incident direction; each lobe's energy is its directional albedo for w.  Statistical
     lobes: the direction whose cosine μ0 = w·n starts the recursion -- in "half" mode
     μ0 = |wi·h| (= cos θd), so pass any w with w·n = cos θd (for the specular configuration
-    h = n, w = wo); in "view" mode pass the viewer direction wo.  Returns one
+    h = n, w = wo); in "view" mode pass the viewer direction wo; their energies include the
+    energy cap that evaluate applies to the specular pair (w, w mirrored about the normal;
+    docs/accuracy.md "Energy and limits").  Returns one
     :class:`Lobe` per interface, top first.  The numpy twin computes them.  The analytic
     model's lobes; ``brdfgen.lobes`` (:func:`brdfgen.evaluate.lobes`) adds the calibrated
     model's.
@@ -207,6 +209,7 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
     else:
         energy, cov = layered_lobes(material.pack(), w[:, 2], options.bits(),
                                     luts.get("fgd", _dummy()), luts.get("tir", _dummy()))
+        energy = _capped_energies(material, options, luts, energy, w[0])
     au, av, c, s = lobe_to_ggx(cov)
     out = []
     for k in range(energy.shape[1]):
@@ -220,6 +223,20 @@ def lobes(material, w, options: ModelOptions | dict | None = None, backend: str 
                 r.orientation_deg
             lobe.disc_covariance = disc
         out.append(lobe)
+    return out
+
+
+def _capped_energies(material, options, luts, energy, w) -> np.ndarray:
+    """The statistical lobes' energies (1, n, 3) scaled as evaluate scales them: by their
+    energy cap (kernels/statistical_cap.h) of the specular pair (w, its mirror image about
+    the normal), every lobe from first_statistical_lobe on (the exact top lobe is not
+    capped)."""
+    from .reference.lobe_cache import first_statistical_lobe
+    from .reference.statistical_cap import statistical_cap
+    cap = statistical_cap(material_statistical_cap(material, options, luts), w[None],
+                          (w * np.array([-1.0, -1.0, 1.0]))[None])[0]
+    out = np.array(energy, np.float64)
+    out[:, first_statistical_lobe(options.bits()):] *= cap
     return out
 
 

@@ -18,7 +18,8 @@ from brdfgen.reference import statistical_cap as S
 from brdfgen.reference.energy_cap import REFR_CAP_PHI, energy_cap_lobes, energy_cap_top
 from brdfgen.model import TABLE_LOBE_CACHE_NODES
 from brdfgen.reference.frame import to_layer_frame
-from brdfgen.reference.layered import layered_brdf, layered_brdf_cached, layered_lobe_records
+from brdfgen.reference.layered import layered_brdf, layered_brdf_cached, layered_lobe_records, \
+    layered_lobes
 from brdfgen.reference.refracted import refracted_cap_directions
 from brdfgen.reference.table_param import half_diff_cs_to_directions
 from brdfgen.statistical_cap import material_statistical_cap, statistical_albedo
@@ -196,3 +197,36 @@ def test05_row_tables_are_the_cell_tables(runtime, precision):
     ok = cells > 1e-6 * cells.max()
     rel = np.abs(rows - cells)[ok] / cells[ok]
     assert rel.max() < (2e-3 if precision == "float32" else 1e-4)
+
+
+@pytest.mark.parametrize("material", [ISSUE, BRUSHED], ids=lambda m: m.name)
+@pytest.mark.parametrize("options", [PAPER_DEFAULTS, VIEW], ids=["paper", "view"])
+def test06_lobes_carry_the_cap(material, options):
+    """brdfgen.lobes reports the statistical lobes' energies as evaluate renders them: the
+    recursion's energies times the cap's factor at the specular pair (w mirrored about the
+    normal, w), i.e. the ratio of the capped to the uncapped statistical part of f there;
+    the exact top lobe is not capped.  On the issue's stack at 89° the cap binds (a factor
+    below 0.9; before, the energies were the uncapped ones at every angle)."""
+    luts = model_luts(options)
+    fgd, tir = (luts.get(n, np.zeros(1)) for n in ("fgd", "tir"))
+    cap = material_statistical_cap(material, options, luts)
+    packed, n = material.pack(), len(material.layers)
+    top_only = Material.from_dict({"layers": [material.to_dict()["layers"][0]]})
+    factors = []
+    for theta in (30.0, 85.0, 89.0):
+        t, p = math.radians(theta), 0.3
+        w = np.array([math.sin(t) * math.cos(p), math.sin(t) * math.sin(p), math.cos(t)])
+        wi = (w * [-1.0, -1.0, 1.0])[None]
+        lobes = brdfgen.lobes(material, w, options)
+        raw, _ = layered_lobes(packed, w[None, 2], options.bits(), fgd, tir)
+        top = brdfgen.evaluate(top_only, wi, w[None], options=options, backend="numpy")
+        f_cap = layered_brdf(wi, w[None], packed, n, fgd, tir, options.bits(), cap) - top
+        f_raw = layered_brdf(wi, w[None], packed, n, fgd, tir, options.bits(), None) - top
+        factor = (f_cap / f_raw)[0]
+        np.testing.assert_allclose(lobes[0].energy, raw[0, 0], rtol=1e-12)
+        for k in range(1, len(lobes)):
+            np.testing.assert_allclose(lobes[k].energy, raw[0, k] * factor, rtol=1e-9)
+        factors.append(factor.min())
+    assert factors[0] > 0.999, factors
+    if material is ISSUE:
+        assert factors[2] < 0.9, factors
