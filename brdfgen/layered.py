@@ -85,8 +85,9 @@ _CAP_BINDS: dict = {}
 
 def _refracted_pair_args(material, options, rt, precision, luts) -> tuple:
     """The arguments of eval_refracted_pairs_tiled between the pairs and the result:
-    MATERIAL_PARAMS with the material's tables (_lobe_cache) and whether their energy cap
-    binds (brdfgen.refracted.refracted_cap_binds, found once per material)."""
+    MATERIAL_PARAMS with the material's tables (_lobe_cache), their tile records and
+    whether their energy cap binds (brdfgen.refracted.refracted_cap_binds, found once per
+    material)."""
     args = _lobe_cache(material, options, rt, precision, luts)
     key = (material.pack().tobytes(), options.bits())
     binds = _CAP_BINDS.pop(key, None)
@@ -95,7 +96,7 @@ def _refracted_pair_args(material, options, rt, precision, luts) -> tuple:
     _CAP_BINDS[key] = binds
     while len(_CAP_BINDS) > LOBE_CACHES_KEPT:
         _CAP_BINDS.pop(next(iter(_CAP_BINDS)))
-    return (*args.kernel_args(), np.int32(binds))
+    return (*args.kernel_args(), args.tile_records, np.int32(binds))
 
 
 def evaluate_layered_pairs(material: Material, wi, wo, precision, device, options,

@@ -21,7 +21,7 @@ from .material import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_ETA, LA
     LAYER_SIN_PHI, MAX_INTERFACES, Interface, Material
 from .options import OPT_REFRACTED, ModelOptions
 from .precision import check_precision_range, device_layers
-from .refracted import refracted_tables
+from .refracted import refracted_tables, refracted_tile_records
 from .statistical_cap import material_statistical_cap
 from .reference.lobe_cache import LOBE_RECORD
 from .reference.refracted import REFR_MATCHED
@@ -103,7 +103,10 @@ class MaterialArgs:
     per pair), or with the refracted lobes (OPT_REFRACTED) their direction cache
     (refracted.h, always present); lobe_weights: the refracted lobes' weight table, or the
     statistical lobes' energy cap table (statistical_cap.h; a dummy where the recursion
-    does not run).  Buffers are pyopencl Buffers, scalars numpy int32."""
+    does not run); tile_records: with the refracted lobes the direction cache and weight
+    table laid out for the tile kernels (refracted_rows.h, brdfgen.refracted
+    refracted_tile_records), else a dummy.  Buffers are pyopencl Buffers, scalars numpy
+    int32."""
 
     layers: object
     n_layers: np.int32
@@ -113,6 +116,7 @@ class MaterialArgs:
     lobe_cache: object
     lobe_cache_nodes: np.int32
     lobe_weights: object
+    tile_records: object
 
     def kernel_args(self) -> tuple:
         """MATERIAL_PARAMS in order, to splice into a kernel call."""
@@ -159,7 +163,7 @@ def material_args(material: Material, options: ModelOptions | None, runtime, pre
     dummy = np.zeros(1)
     # float32: refuse what it cannot hold, rewrite what it can exactly (brdfgen.precision)
     check_precision_range(material, precision)
-    cache, nodes, weights = dummy, 0, dummy
+    cache, nodes, weights, tile = dummy, 0, dummy, dummy
     if options.lobes == "statistical" and options.runs_recursion(material):
         # the statistical lobes' energy cap table (kernels/statistical_cap.h)
         weights = material_statistical_cap(material, options, luts)
@@ -173,9 +177,11 @@ def material_args(material: Material, options: ModelOptions | None, runtime, pre
             # b_i b_o times D G2 stays finite; what is clipped carries < 1e-12 of its
             # target in float64 and is 0 in float32 anyway.
             weights = np.clip(weights, -F32_WEIGHT_MAX, F32_WEIGHT_MAX)
+        tile = refracted_tile_records(cache, weights)
     return MaterialArgs(buf(device_layers(material, precision)), np.int32(len(material.layers)),
                         buf(luts.get("fgd", dummy)), buf(luts.get("tir", dummy)),
-                        np.int32(options.bits()), buf(cache), np.int32(nodes), buf(weights))
+                        np.int32(options.bits()), buf(cache), np.int32(nodes), buf(weights),
+                        buf(tile))
 
 
 def tabulate_lobe_cache(args: MaterialArgs, runtime, precision: str,

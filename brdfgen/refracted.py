@@ -18,7 +18,8 @@ from .lut.model import model_luts
 from .material import Material
 from .options import ModelOptions
 
-__all__ = ["refracted_tables", "refracted_cap_binds", "REFRACTED_TABLES_KEPT"]
+__all__ = ["refracted_tables", "refracted_tile_records", "refracted_cap_binds",
+           "REFRACTED_TABLES_KEPT"]
 
 #: Materials (with their options and LUTs) whose tables are kept in memory (they are
 #: also cached on disk: brdfgen.host_tables).
@@ -51,6 +52,40 @@ def refracted_tables(material: Material, options: ModelOptions, luts: dict | Non
     tables = cached_host_tables("refracted", (packed, options.bits(), fgd, fgt, spread),
                                 ("cache", "ms"), compute, __file__)
     return tables
+
+
+def refracted_tile_records(cache, weights) -> np.ndarray:
+    """The tile records (kernels/refracted_rows.h "The tile records") of a direction cache
+    ``cache`` (n_nodes, MAX_INTERFACES, REFR_RECORD) and a weight table ``weights`` (the
+    first REFR_MS_SIZE reals of refracted_tables' second array; what follows, the cap
+    table, is not read): per interval j of each table and slot k, REFR_TILE_FIELDS pairs
+    (value at node j, value at node j + 1 minus it), slot-major (a slot's intervals
+    contiguous), the weight table's part first; flat float64.  The same values as the two tables' linear interpolation, rounding
+    apart (the difference is formed in float64 before the upload's rounding).  NumPy on
+    ~20 kB: microseconds, so built with the device arguments rather than cached."""
+    from .reference.layer_layout import MAX_INTERFACES
+    from .reference.refracted import REFR_ISO, REFR_KPAR, REFR_KPERP, REFR_MS_NODES, \
+        REFR_MS_RECORD, REFR_MS_SIZE, REFR_P, REFR_Q, REFR_RECORD, REFR_T
+    from .reference.refracted_rows import REFR_TILE_FIELDS, REFR_TILE_ISO, REFR_TILE_KPAR, \
+        REFR_TILE_KPERP, REFR_TILE_P, REFR_TILE_Q, REFR_TILE_T
+    cache = np.asarray(cache, np.float64).reshape(-1, MAX_INTERFACES, REFR_RECORD)
+    ms = np.asarray(weights, np.float64).ravel()[:REFR_MS_SIZE].reshape(
+        REFR_MS_NODES, MAX_INTERFACES, REFR_MS_RECORD)
+    rec = np.zeros(cache.shape[:2] + (REFR_TILE_FIELDS,))
+    rec[:, :, REFR_TILE_T:REFR_TILE_T + 3] = cache[:, :, REFR_T:REFR_T + 3]
+    rec[:, :, REFR_TILE_P] = cache[:, :, REFR_P]
+    rec[:, :, REFR_TILE_ISO] = cache[:, :, REFR_ISO]
+    # slot k holds the crossing above it (slot k - 1); slot 0 has none
+    for tile_field, field in ((REFR_TILE_Q, REFR_Q), (REFR_TILE_KPAR, REFR_KPAR),
+                              (REFR_TILE_KPERP, REFR_KPERP)):
+        rec[:, 1:, tile_field] = cache[:, :-1, field]
+    w = np.zeros(ms.shape[:2] + (REFR_TILE_FIELDS,))
+    w[:, :, :REFR_MS_RECORD] = ms
+
+    def pairs(t):
+        # (node, slot, field) -> (slot, interval, field, (value, difference))
+        return np.stack([t[:-1], t[1:] - t[:-1]], -1).transpose(1, 0, 2, 3).ravel()
+    return np.concatenate([pairs(w), pairs(rec)])
 
 
 #: Slack below which refracted_cap_binds reports the cap as binding: far above the

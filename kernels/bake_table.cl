@@ -77,8 +77,9 @@ __kernel void bake_table_rows(const uint row_start, const uint n_rows,
 /* Rows [row_start, row_start + n_rows) of a Rusinkiewicz table under the refracted-lobe
  * model (refracted.h refracted_brdf), laid out as bake_table_rows' (row row_start + i at
  * i·n3 of the output planes): the exact top lobe with its Fresnel RGB at cos θd of sample
- * i2 from top_fresnel + 3 i2 (table_rows.h row_add_lobe), the deeper lobes from the
- * direction cache (n_nodes nodes) and the weight and cap tables ms (refracted_rows.h
+ * i2 from top_fresnel + 3 i2 (table_rows.h row_add_lobe), the deeper lobes from the tile
+ * records of the direction cache (n_nodes nodes) and the weight table (refracted_rows.h;
+ * brdfgen/refracted.py refracted_tile_records) and the cap table in ms (refracted_rows.h
  * refracted_rows_add_deeper).  Work item g evaluates a block of up to REFR_ROW_BLOCK rows
  * that share (θh, θd) -- the φh samples i1 of block g / n2 of its θh (blocks of
  * REFR_ROW_BLOCK φh samples, counted from the block holding row_start), θd sample g % n2
@@ -90,7 +91,7 @@ __kernel void bake_table_refracted_rows(const uint row_start, const uint n_rows,
                                         __global const real *restrict layers,
                                         const int n_layers, const int options,
                                         __global const real *restrict top_fresnel,
-                                        __global const real *restrict cache,
+                                        __global const real *restrict tile,
                                         const int n_nodes,
                                         __global const real *restrict ms,
                                         __global real *restrict f_r,
@@ -121,7 +122,7 @@ __kernel void bake_table_refracted_rows(const uint row_start, const uint n_rows,
                      cth, sth, t1[i1], t1[n1 + i1], ctd, std, t3, t3 + n3, n3, f_r + o,
                      f_g + o, f_b + o);
     }
-    refracted_rows_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cth, sth,
+    refracted_rows_add_deeper(layers, n_layers, tile, n_nodes, ms, options, cth, sth,
                               t1 + i1a, t1 + n1 + i1a, (int)(i1b - i1a), ctd, std, t3,
                               t3 + n3, n3, stride, f_r + out0, f_g + out0, f_b + out0);
     for (uint i1 = i1a; i1 < i1b; ++i1) {

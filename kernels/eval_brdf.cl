@@ -192,7 +192,9 @@ BRDFGEN_INLINE void tile_top_lobe(int mp, const real *restrict xi, const real *r
  * in loops over the tile, which PoCL widens, instead of refracted.h's per-pair real3
  * code); 0 where a direction is at or below the horizon.  The tile is padded to a multiple
  * of REFR_ROW_LANES by repeating its last pair, so every loop over it is whole vectors.
- * cap_binds: 0 where the energy cap is 1 at every direction (refracted_tile_deeper). */
+ * tile: the material's tile records (refracted_rows.h, from lobe_cache and lobe_weights:
+ * brdfgen/refracted.py refracted_tile_records); cap_binds: 0 where the energy cap is 1 at
+ * every direction (refracted_tile_deeper). */
 BRDFGEN_TILE_FUNCTION
 __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
                                          __global const real *restrict wi_y,
@@ -203,6 +205,7 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
                                          __global const real *restrict h_x,
                                          __global const real *restrict h_y,
                                          __global const real *restrict h_z, MATERIAL_PARAMS,
+                                         __global const real *restrict tile,
                                          const int cap_binds, __global real *restrict f,
                                          const int n)
 {
@@ -250,7 +253,7 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
     for (int l = 0; l < n_layers; ++l)
         n_if += (int)layers[l * LAYER_STRIDE + LAYER_KIND] != LAYER_KIND_MEDIUM;
     if (n_if >= 2)
-        refracted_tile_deeper(layers, n_layers, lobe_cache, lobe_cache_nodes, lobe_weights,
+        refracted_tile_deeper(layers, n_layers, tile, lobe_cache_nodes, lobe_weights,
                               options, cap_binds, n_if, mp, xi, yi, zi, xo, yo, zo, 1,
                               no_turn_c, no_turn_s, dr, dg, db);
     else

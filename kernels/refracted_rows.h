@@ -75,19 +75,80 @@ BRDFGEN_INLINE void row_cell_directions(real cos_theta_h, real sin_theta_h, real
     *yo = sin_phi_h * axo - cos_phi_h * dy;
 }
 
-/* One entry (slot, field) of refracted_record's records at cosine μ (clamped to [0, 1]):
- * the direction cache's nodes either side mixed linearly. */
-BRDFGEN_INLINE real refracted_record_entry(__global const real *cache, int n_nodes, real mu,
-                                           int slot, int field)
+/* The tile records: the direction cache's and the weight table's entries that the tile
+ * code reads, laid out for its gathers (brdfgen/refracted.py refracted_tile_records builds
+ * them on the host from the two tables, once per material).  Both tables are linear
+ * between nodes; a record of interval j (nodes j, j + 1) and slot k holds REFR_TILE_FIELDS
+ * pairs (value at node j, value at node j + 1 minus it), so one 64-bit gather of adjacent
+ * reals serves both nodes and the mix is value + difference · w (one fma), and a pair's
+ * eight entries of one cosine and slot share one 64-byte line; the two nodes' records
+ * were REFR_RECORD · MAX_INTERFACES reals apart (two lines, two 32-bit gathers per entry).
+ * Slot-major: slot k's records of all intervals are contiguous, so the loop over a tile
+ * for interface k reads 16 kB (float32) of the direction cache's part, which stays in L1,
+ * instead of a stride over every slot (139 kB).  First the weight table's part, per slot
+ * its (REFR_MS_NODES − 1) intervals (fields 0..5: b RGB, a RGB, refracted_ms_weight's;
+ * 6, 7 unused), then the direction cache's, per slot its (n_nodes − 1) intervals: slot k
+ * holds its t RGB, p_k and iso_k and the crossing above it (slot k − 1)'s q, κ∥, κ⊥ --
+ * what interface k's lobes read (refracted_tile_deeper). */
+#define REFR_TILE_FIELDS 8
+#define REFR_TILE_T 0         /* 3: t RGB of slot k (REFR_T) */
+#define REFR_TILE_P 3         /* p_k (REFR_P) */
+#define REFR_TILE_ISO 4       /* iso_k (REFR_ISO) */
+#define REFR_TILE_Q 5         /* q of slot k − 1 (REFR_Q) */
+#define REFR_TILE_KPAR 6      /* κ∥ of slot k − 1 (REFR_KPAR) */
+#define REFR_TILE_KPERP 7     /* κ⊥ of slot k − 1 (REFR_KPERP) */
+/* pairs of the weight table's part, before the direction cache's */
+#define REFR_TILE_MS_PAIRS ((REFR_MS_NODES - 1) * MAX_INTERFACES * REFR_TILE_FIELDS)
+
+/* The interval of a table on n_nodes nodes μ_j = j / (n_nodes − 1) that holds cosine μ
+ * (clamped to [0, 1]): *o, the offset (in pairs) of its record within a slot's records,
+ * and *w, μ's weight toward node j + 1 (the last interval takes μ = 1 with w = 1, as
+ * refracted_record). */
+BRDFGEN_INLINE void refracted_tile_node(int n_nodes, real mu, int *o, real *w)
 {
     real t = clamp01(mu) * (real)(n_nodes - 1);
     int j = (int)t;
     j = j < n_nodes - 2 ? j : n_nodes - 2;
-    real w = t - (real)j;
-    /* one int offset per node (the gathers then take 32-bit indices: twice as wide) */
-    int o = j * (MAX_INTERFACES * REFR_RECORD) + slot * REFR_RECORD + field;
-    real lo = cache[o], hi = cache[o + MAX_INTERFACES * REFR_RECORD];
-    return lo + (hi - lo) * w;
+    *w = t - (real)j;
+    /* one int offset (the gathers then take 32-bit indices: twice as wide) */
+    *o = j * REFR_TILE_FIELDS;
+}
+
+/* value + difference · w of the pair at offset o (in pairs) of the tile records: in
+ * float32 one 64-bit load (a 64-bit gather in the loops over a tile: half the loads of
+ * two 32-bit ones; the little-endian low half is the value), in float64 two loads. */
+BRDFGEN_INLINE real refracted_tile_pair(__global const real *tile, int o, real w)
+{
+#if BRDFGEN_DOUBLE
+    return tile[2 * o] + tile[2 * o + 1] * w;
+#else
+    ulong v = ((__global const ulong *)tile)[o];
+    return as_float((uint)v) + as_float((uint)(v >> 32)) * w;
+#endif
+}
+
+/* Entry field (REFR_TILE_T ..) of slot k's direction-cache record at cosine μ, linear
+ * between the direction cache's n_nodes nodes: refracted_record's entry. */
+BRDFGEN_INLINE real refracted_tile_record_entry(__global const real *tile, int n_nodes,
+                                                real mu, int k, int field)
+{
+    int o;
+    real w;
+    refracted_tile_node(n_nodes, mu, &o, &w);
+    int slot = REFR_TILE_MS_PAIRS + k * ((n_nodes - 1) * REFR_TILE_FIELDS);
+    return refracted_tile_pair(tile, slot + o + field, w);
+}
+
+/* Entry field (0..5: b RGB, a RGB) of slot k's weights at cosine μ, linear between the
+ * weight table's REFR_MS_NODES nodes: refracted_ms_weight's entry. */
+BRDFGEN_INLINE real refracted_tile_ms_entry(__global const real *tile, real mu, int k,
+                                            int field)
+{
+    int o;
+    real w;
+    refracted_tile_node(REFR_MS_NODES, mu, &o, &w);
+    return refracted_tile_pair(tile, k * ((REFR_MS_NODES - 1) * REFR_TILE_FIELDS) + o + field,
+                               w);
 }
 
 /* (cos φ, sin φ) of a direction's azimuth, (1, 0) on the normal: spread_covariance's. */
@@ -255,19 +316,6 @@ BRDFGEN_INLINE void interface_fresnel_rgb_abc(real c, real eta_r, real eta_g, re
     }
 }
 
-/* One entry (field 0..5: b RGB, a RGB) of refracted_ms_weight's weights of slot k at
- * cosine μ, linear in μ. */
-BRDFGEN_INLINE real refracted_ms_entry(__global const real *ms, real mu, int k, int field)
-{
-    real t = clamp01(mu) * (real)(REFR_MS_NODES - 1);
-    int j = (int)t;
-    j = j < REFR_MS_NODES - 2 ? j : REFR_MS_NODES - 2;
-    real w = t - (real)j;
-    int o = (j * MAX_INTERFACES + k) * REFR_MS_RECORD + field;
-    real lo = ms[o], hi = ms[o + MAX_INTERFACES * REFR_MS_RECORD];
-    return lo + (hi - lo) * w;
-}
-
 /* atan2(y, x) in (−π, π] without the call in float32 (PoCL has no vector atan2): Cephes'
  * atanf reduction to |t| ≤ tan(π/8) and its degree-9 odd polynomial (Moshier 1989,
  * "Methods and Programs for Mathematical Functions", atanf.c; 1.2e-7 relative), then the
@@ -406,7 +454,7 @@ BRDFGEN_INLINE void refracted_lobe_dg_abc(real xi, real yi, real zi, real xo, re
  * transmittance product / n², w1 / w2 refracted_ms_weight's, F at wi_k·h_k); n the
  * medium's IOR, eta/k the interface's IOR relative to it, fresnel_case its case. */
 BRDFGEN_INLINE void refracted_row_interface_fixed(
-    __global const real *cache, int n_nodes, __global const real *ms, int k, real n,
+    __global const real *tile, int n_nodes, int k, real n,
     real eta_r, real eta_g, real eta_b, real k_r, real k_g, real k_b, int fresnel_case, int m,
     const real *xi, const real *yi, const real *zi, const real *xo, const real *yo,
     const real *zo, real *zik_, real *zok_, real *hinv_, real *hz_, int *ok_, real *a_r,
@@ -429,18 +477,24 @@ BRDFGEN_INLINE void refracted_row_interface_fixed(
         interface_fresnel_rgb_abc(xik * hx + yik * hy + zik * hz, eta_r, eta_g, eta_b, k_r,
                                   k_g, k_b, fresnel_case, &fr, &fg, &fb);
         real mi = zi[j], mo = zo[j];
-        real t_r = refracted_record_entry(cache, n_nodes, mi, k, REFR_T)
-            * refracted_record_entry(cache, n_nodes, mo, k, REFR_T) * inv_n2;
-        real t_g = refracted_record_entry(cache, n_nodes, mi, k, REFR_T + 1)
-            * refracted_record_entry(cache, n_nodes, mo, k, REFR_T + 1) * inv_n2;
-        real t_b = refracted_record_entry(cache, n_nodes, mi, k, REFR_T + 2)
-            * refracted_record_entry(cache, n_nodes, mo, k, REFR_T + 2) * inv_n2;
-        real w1_r = refracted_ms_entry(ms, mi, k, 0) * refracted_ms_entry(ms, mo, k, 0);
-        real w1_g = refracted_ms_entry(ms, mi, k, 1) * refracted_ms_entry(ms, mo, k, 1);
-        real w1_b = refracted_ms_entry(ms, mi, k, 2) * refracted_ms_entry(ms, mo, k, 2);
-        real w2_r = refracted_ms_entry(ms, mi, k, 3) * refracted_ms_entry(ms, mo, k, 3);
-        real w2_g = refracted_ms_entry(ms, mi, k, 4) * refracted_ms_entry(ms, mo, k, 4);
-        real w2_b = refracted_ms_entry(ms, mi, k, 5) * refracted_ms_entry(ms, mo, k, 5);
+        real t_r = refracted_tile_record_entry(tile, n_nodes, mi, k, REFR_TILE_T)
+            * refracted_tile_record_entry(tile, n_nodes, mo, k, REFR_TILE_T) * inv_n2;
+        real t_g = refracted_tile_record_entry(tile, n_nodes, mi, k, REFR_TILE_T + 1)
+            * refracted_tile_record_entry(tile, n_nodes, mo, k, REFR_TILE_T + 1) * inv_n2;
+        real t_b = refracted_tile_record_entry(tile, n_nodes, mi, k, REFR_TILE_T + 2)
+            * refracted_tile_record_entry(tile, n_nodes, mo, k, REFR_TILE_T + 2) * inv_n2;
+        real w1_r = refracted_tile_ms_entry(tile, mi, k, 0)
+            * refracted_tile_ms_entry(tile, mo, k, 0);
+        real w1_g = refracted_tile_ms_entry(tile, mi, k, 1)
+            * refracted_tile_ms_entry(tile, mo, k, 1);
+        real w1_b = refracted_tile_ms_entry(tile, mi, k, 2)
+            * refracted_tile_ms_entry(tile, mo, k, 2);
+        real w2_r = refracted_tile_ms_entry(tile, mi, k, 3)
+            * refracted_tile_ms_entry(tile, mo, k, 3);
+        real w2_g = refracted_tile_ms_entry(tile, mi, k, 4)
+            * refracted_tile_ms_entry(tile, mo, k, 4);
+        real w2_b = refracted_tile_ms_entry(tile, mi, k, 5)
+            * refracted_tile_ms_entry(tile, mo, k, 5);
         zik_[j] = zik;
         zok_[j] = zok;
         hinv_[j] = hinv;
@@ -518,7 +572,7 @@ BRDFGEN_INLINE void refracted_row_interface(
  * (brdfgen.refracted.refracted_cap_binds), so it is not evaluated (the same values). */
 BRDFGEN_TILE_FUNCTION
 inline void refracted_tile_deeper(__global const real *layers, int n_layers,
-                                  __global const real *cache, int n_nodes,
+                                  __global const real *tile, int n_nodes,
                                   __global const real *ms, int options, int cap_binds,
                                   int n_if, int mp,
                                   const real *restrict xi0, const real *restrict yi0,
@@ -555,19 +609,22 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
     for (int k = 1; k < n_if; ++k) {
         BRDFGEN_TILE_LOOP
         for (int j = 0; j < mp; ++j) {
-            iso_i[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_ISO);
-            iso_o[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_ISO);
-            p_i[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_P);
-            p_o[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_P);
+            iso_i[j] = refracted_tile_record_entry(tile, n_nodes, zi[j], k, REFR_TILE_ISO);
+            iso_o[j] = refracted_tile_record_entry(tile, n_nodes, zo[j], k, REFR_TILE_ISO);
+            p_i[j] = refracted_tile_record_entry(tile, n_nodes, zi[j], k, REFR_TILE_P);
+            p_o[j] = refracted_tile_record_entry(tile, n_nodes, zo[j], k, REFR_TILE_P);
         }
+        /* the crossing above k (slot k − 1): in slot k's record */
         BRDFGEN_TILE_LOOP
         for (int j = 0, c = k - 1; j < mp; ++j) {
-            cr[c][0][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_Q);
-            cr[c][1][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPAR);
-            cr[c][2][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPERP);
-            cr[c][3][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_Q);
-            cr[c][4][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPAR);
-            cr[c][5][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPERP);
+            cr[c][0][j] = refracted_tile_record_entry(tile, n_nodes, zi[j], k, REFR_TILE_Q);
+            cr[c][1][j] = refracted_tile_record_entry(tile, n_nodes, zi[j], k, REFR_TILE_KPAR);
+            cr[c][2][j] = refracted_tile_record_entry(tile, n_nodes, zi[j], k,
+                                                      REFR_TILE_KPERP);
+            cr[c][3][j] = refracted_tile_record_entry(tile, n_nodes, zo[j], k, REFR_TILE_Q);
+            cr[c][4][j] = refracted_tile_record_entry(tile, n_nodes, zo[j], k, REFR_TILE_KPAR);
+            cr[c][5][j] = refracted_tile_record_entry(tile, n_nodes, zo[j], k,
+                                                      REFR_TILE_KPERP);
         }
         __global const real *l = layers + interface_row(layers, n_layers, k) * LAYER_STRIDE;
         real nk = medium_ior_above(layers, n_layers, k);
@@ -582,17 +639,17 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
         int fc = fresnel_case(eta, kk);
         /* the case as a constant in each call: the loop over cells keeps no branch */
         if (fc == FRESNEL_CASE_CONDUCTOR)
-            refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+            refracted_row_interface_fixed(tile, n_nodes, k, nk, eta.x, eta.y, eta.z,
                                           kk.x, kk.y, kk.z, FRESNEL_CASE_CONDUCTOR, mp,
                                           xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv, hz,
                                           okk, a_r, a_g, a_b, b_r, b_g, b_b);
         else if (fc == FRESNEL_CASE_DIELECTRIC)
-            refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+            refracted_row_interface_fixed(tile, n_nodes, k, nk, eta.x, eta.y, eta.z,
                                           kk.x, kk.y, kk.z, FRESNEL_CASE_DIELECTRIC, mp,
                                           xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv, hz,
                                           okk, a_r, a_g, a_b, b_r, b_g, b_b);
         else
-            refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+            refracted_row_interface_fixed(tile, n_nodes, k, nk, eta.x, eta.y, eta.z,
                                           kk.x, kk.y, kk.z, FRESNEL_CASE_DIELECTRIC_RGB,
                                           mp, xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv,
                                           hz, okk, a_r, a_g, a_b, b_r, b_g, b_b);
@@ -654,7 +711,7 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
  * REFR_ROW_BLOCK. */
 BRDFGEN_TILE_FUNCTION
 inline void refracted_rows_add_deeper(__global const real *layers, int n_layers,
-                                      __global const real *cache, int n_nodes,
+                                      __global const real *tile, int n_nodes,
                                       __global const real *ms, int options,
                                       real cos_theta_h, real sin_theta_h,
                                       __global const real *restrict cos_phi_h,
@@ -707,7 +764,7 @@ inline void refracted_rows_add_deeper(__global const real *layers, int n_layers,
             yo0[j] = yo0[m - 1];
             zo[j] = zo[m - 1];
         }
-        refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, 1, n_if, mp, xi0,
+        refracted_tile_deeper(layers, n_layers, tile, n_nodes, ms, options, 1, n_if, mp, xi0,
                               yi0, zi, xo0, yo0, zo, n_rows, cph, sph, dr, dg, db);
         for (int r = 0; r < n_rows; ++r) {
             __global real *pr = f_r + (size_t)r * row_stride;

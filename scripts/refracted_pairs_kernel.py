@@ -12,11 +12,13 @@ TREE: a checkout (or any folder holding ``kernels/``) whose kernels are built an
 default: this checkout.  The material (``double_coated_brushed_gold``), its tables and the
 pairs come from this checkout's Python side, the pairs already planar float32 on the
 device, as the pair kernel reads them; a tree whose kernel takes no ``cap_binds`` argument
-(before it existed) is called without it.  The variants run interleaved, round after
-round, and each one's fastest round is kept, so a load spike on a shared machine hits
-all of them; POCL_MAX_PTHREAD_COUNT=1 keeps PoCL on one thread (steadier on a loaded
-machine; ns per pair are then one core's).  Prints ns per pair and each tree's largest
-difference from the first, relative to the largest value.
+(before it existed) is called without it, and one whose kernel takes no ``tile`` records
+(kernels/refracted_rows.h "The tile records": before they existed) without them.  The
+variants run interleaved, round after round, and each one's fastest round is kept, so a
+load spike on a shared machine hits all of them; POCL_MAX_PTHREAD_COUNT=1 keeps PoCL on
+one thread (steadier on a loaded machine; ns per pair are then one core's).  Prints ns
+per pair and each tree's largest difference from the first, relative to the largest
+value.
 """
 
 from __future__ import annotations
@@ -47,7 +49,10 @@ def _kernel(ctx, tree: Path):
         options=["-I", str(kd), "-I", str(_pyopencl_include_dir()), "-DBRDFGEN_DOUBLE=0"])
     tile = int(re.search(r"#define REFR_ROW_TILE (\d+)",
                          (kd / "refracted_rows.h").read_text()).group(1))
-    return cl.Kernel(prg, "eval_refracted_pairs_tiled"), tile, "cap_binds" in src
+    tiled = src[src.index("eval_refracted_pairs_tiled("):]
+    tiled = tiled[:tiled.index(")")]
+    return (cl.Kernel(prg, "eval_refracted_pairs_tiled"), tile, "cap_binds" in tiled,
+            " *restrict tile," in tiled)
 
 
 def main() -> int:
@@ -63,7 +68,8 @@ def main() -> int:
                                                 "double_coated_brushed_gold"))
     options = ModelOptions()
     luts = model_luts(options, material)
-    margs = material_args(material, options, rt, "float32", luts).kernel_args()
+    margs_all = material_args(material, options, rt, "float32", luts)
+    margs = margs_all.kernel_args()
     binds = np.int32(refracted_cap_binds(refracted_tables(material, options, luts)[1]))
     n = 1 << args.log2n
     rng = np.random.default_rng(14)
@@ -79,9 +85,10 @@ def main() -> int:
     times = {t: [] for t in args.trees}
     values = {}
     for r in range(args.rounds):
-        for t, (k, tile, has_flag) in kernels.items():
+        for t, (k, tile, has_flag, has_records) in kernels.items():
             items = -(-(-(-n // tile)) // 8) * 8          # launch.TILED_WORK_GROUP = 8
-            extra = (binds,) if has_flag else ()
+            extra = ((margs_all.tile_records,) if has_records else ()) + \
+                ((binds,) if has_flag else ())
             t0 = time.perf_counter()
             k(q, (items,), (8,), *planar, *margs, *extra, out, np.int32(n))
             q.finish()

@@ -18,13 +18,13 @@ from brdfgen.reference.refracted_rows import REFR_ROW_BLOCK
 from brdfgen.reference import table_rows as tr
 from brdfgen.reference.covariance import cov_principal
 from brdfgen.reference.layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, \
-    LAYER_SIN_PHI, layer_eta, layer_k
+    LAYER_SIN_PHI, MAX_INTERFACES, layer_eta, layer_k
 from brdfgen.reference.microfacet_interface import fresnel_case
 from brdfgen.reference.microfacet_interface import interface_fresnel_rgb
 from brdfgen.reference.refracted import REFR_CAP_DEEP, REFR_CAP_PHI, REFR_MS_SIZE, \
     refracted_brdf, refracted_cap
 from brdfgen.reference.table_param import half_diff_cs_to_directions, table_value
-from brdfgen.refracted import refracted_cap_binds, refracted_tables
+from brdfgen.refracted import refracted_cap_binds, refracted_tables, refracted_tile_records
 from brdfgen.tables import table_spec
 from brdfgen.tables.kernel import TableKernel, table_evaluation
 
@@ -43,6 +43,12 @@ NOTRAP = ModelOptions(trapped="none")
 def _tables(material, options):
     cache, ms = refracted_tables(material, options, model_luts(options, material))
     return cache, cache.shape[0], ms
+
+
+def _tile_tables(material, options):
+    """(tile records, direction-cache nodes, ms): what the tile functions read."""
+    cache, n_nodes, ms = _tables(material, options)
+    return refracted_tile_records(cache, ms), n_nodes, ms
 
 
 def test01_row_atan2_kernel_is_atan2(runtime, precision, rng):
@@ -160,6 +166,61 @@ def test01e_merged_divisions_dg_is_microfacet_dg(runtime, precision, rng):
     assert np.all(err_d <= 2.0 * err_m + 1e-6 * want)
 
 
+@pytest.mark.parametrize("material", [THREE, COATED], ids=lambda m: m.name)
+def test01f_tile_records_are_the_tables_interpolated(runtime, precision, material, rng):
+    """The tile records (brdfgen.refracted.refracted_tile_records) read through
+    refracted_tile_record_entry / refracted_tile_ms_entry, on the device and in the twin,
+    give every entry the tile code reads as the direction cache and the weight table
+    interpolate it (refracted.refracted_record, refracted_ms_weight): slot k's t, p, iso,
+    slot k − 1's q, κ∥, κ⊥, slot k's weights b, a; at random cosines, the nodes, the ends
+    and beyond them (clamped).  float64 to 1e-14, float32 to float32 rounding (4e-7 of the
+    field's largest value); slot 0 has no crossing above it (0)."""
+    from brdfgen.reference.refracted import REFR_ISO, REFR_KPAR, REFR_KPERP, REFR_P, REFR_Q, \
+        REFR_T, refracted_ms_weight, refracted_record
+    options = ModelOptions()
+    cache, n_nodes, ms = _tables(material, options)
+    tile = refracted_tile_records(cache, ms)
+    mu = np.concatenate([rng.uniform(0, 1, 200), np.arange(n_nodes) / (n_nodes - 1),
+                         np.arange(17) / 16, [0.0, 1.0, -0.5, 1.5]])
+    n_slots = len(material.interfaces)
+    rec = refracted_record(cache, n_nodes, mu, n_slots)
+    want = np.zeros((mu.size, MAX_INTERFACES, rr.REFR_TILE_FIELDS))
+    want[:, :, rr.REFR_TILE_T:rr.REFR_TILE_T + 3] = rec[:, :, REFR_T:REFR_T + 3]
+    want[:, :, rr.REFR_TILE_P] = rec[:, :, REFR_P]
+    want[:, :, rr.REFR_TILE_ISO] = rec[:, :, REFR_ISO]
+    for tf, f in ((rr.REFR_TILE_Q, REFR_Q), (rr.REFR_TILE_KPAR, REFR_KPAR),
+                  (rr.REFR_TILE_KPERP, REFR_KPERP)):
+        want[:, 1:, tf] = rec[:, :-1, f]
+    want_w = np.stack([np.concatenate(refracted_ms_weight(ms, mu, k), -1)
+                       for k in range(MAX_INTERFACES)], 1)
+    body = (f"for (int k = 0; k < {MAX_INTERFACES}; ++k) {{ for (int f = 0; f < {rr.REFR_TILE_FIELDS}; ++f) "
+            f"r[k * {rr.REFR_TILE_FIELDS} + f] = refracted_tile_record_entry(tile, {n_nodes}, "
+            "mu, k, f); for (int f = 0; f < 6; ++f) w[k * 6 + f] = "
+            "refracted_tile_ms_entry(tile, mu, k, f); }")
+    out = call_device(runtime, ["refracted_rows.h"], body, dict(mu=mu),
+                      {"r": f"real[{MAX_INTERFACES * rr.REFR_TILE_FIELDS}]",
+                       "w": f"real[{MAX_INTERFACES * 6}]"}, precision,
+                      rows=dict(tile=np.broadcast_to(tile, (mu.size, tile.size))))
+    got = out["r"].reshape(want.shape)
+    got_w = out["w"].reshape(want_w.shape)
+    twin = np.stack([np.stack([rr.refracted_tile_record_entry(tile, n_nodes, mu, k, f)
+                               for f in range(rr.REFR_TILE_FIELDS)], -1)
+                     for k in range(MAX_INTERFACES)], 1)
+    twin_w = np.stack([np.stack([rr.refracted_tile_ms_entry(tile, mu, k, f)
+                                 for f in range(6)], -1) for k in range(MAX_INTERFACES)], 1)
+    np.testing.assert_allclose(twin, want, rtol=1e-14, atol=1e-14 * np.max(np.abs(want)))
+    np.testing.assert_allclose(twin_w, want_w, rtol=1e-14,
+                               atol=1e-14 * np.max(np.abs(want_w)))
+    assert np.all(got[:, 0, rr.REFR_TILE_Q:] == 0.0)
+    tol = 1e-14 if precision == "float64" else 4e-7
+    # per slot and field: relative to the largest value the tables hold for it
+    scale = np.max(np.abs(want), axis=0, keepdims=True)
+    assert np.all(np.abs(got - want) <= tol * scale), np.max(np.abs(got - want) / scale)
+    # the weights as uploaded (float32: clipped, brdfgen.model.F32_WEIGHT_MAX)
+    scale_w = np.max(np.abs(want_w), axis=0, keepdims=True)
+    assert np.all(np.abs(got_w - want_w) <= tol * np.maximum(scale_w, 1e-300))
+
+
 def test02_scalar_covariance_helpers_match_twins(runtime, precision, rng):
     """cov_principal_abc, cov_principal_axis_abc and spread_to_h_abc (vsqrt, selects) against
     the twins and against
@@ -211,6 +272,7 @@ def test03_twin_rows_are_the_per_cell_model(material, options, rng):
     left out) gives what the per-cell twin refracted_brdf gives at the rows' direction
     pairs, for every row of the block."""
     cache, n_nodes, ms = _tables(material, options)
+    tile = refracted_tile_records(cache, ms)
     p = material.pack()
     n, n_rows, stride = 40, 5, 47
     pd = (np.arange(n) + 0.5) / n * 2 * math.pi
@@ -226,7 +288,7 @@ def test03_twin_rows_are_the_per_cell_model(material, options, rng):
             f = tr.row_add_lobe(top, p[0, 7], p[0, 8], p[0, 9], p[0, 10], ct, st, cph[r],
                                 sph[r], cd, sd, cos_pd, sin_pd, tr.row_clear(n))
             flat[:, r * stride:r * stride + n] = f
-        flat = np.stack(rr.refracted_rows_add_deeper(p, len(p), cache, n_nodes, ms,
+        flat = np.stack(rr.refracted_rows_add_deeper(p, len(p), tile, n_nodes, ms,
                                                      options.bits(), ct, st, cph, sph, n_rows,
                                                      cd, sd, cos_pd, sin_pd, n, stride, *flat))
         for r in range(n_rows):
@@ -393,7 +455,8 @@ def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material
 
     def tiled(cap_binds):
         return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled",
-                                (*args.kernel_args(), np.int32(cap_binds)), wi, wo, precision,
+                                (*args.kernel_args(), args.tile_records, np.int32(cap_binds)),
+                                wi, wo, precision,
                                 pairs_per_item=rr.REFR_ROW_TILE)
     got = tiled(binds)
     if not binds:
@@ -405,12 +468,12 @@ def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material
     np.testing.assert_allclose(got, want, rtol=tol, atol=tol * floor)
     # the twins of the kernel's two steps (refracted_tile_deeper, eval_brdf.tile_top_lobe)
     # over all pairs as one tile, with the flag as passed
-    cache, n_nodes, ms = _tables(material, options)
+    tile, n_nodes, ms = _tile_tables(material, options)
     p = material.pack()
     h = wi + wo
     h /= np.linalg.norm(h, axis=1, keepdims=True)
     h *= np.where(h[:, 2:] < 0, -1.0, 1.0)
-    deeper = rr.refracted_tile_deeper(p, len(p), cache, n_nodes, ms, options.bits(), binds,
+    deeper = rr.refracted_tile_deeper(p, len(p), tile, n_nodes, ms, options.bits(), binds,
                                       len(material.interfaces), n, *wi.T, *wo.T, 1, [1.0],
                                       [0.0])[0]
     eta, k = layer_eta(p[0]), layer_k(p[0])

@@ -16,14 +16,19 @@ from .layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_SIN
     MAX_INTERFACES, layer_eta, layer_k
 from .microfacet_interface import FRESNEL_CASE_CONDUCTOR, FRESNEL_CASE_DIELECTRIC, \
     fresnel_case, microfacet_reflection_dg_xyz
-from .refracted import REFR_ALPHA_MAX, REFR_ALPHA_MIN, REFR_ISO, \
-    REFR_KPAR, REFR_KPERP, REFR_MS_NODES, REFR_MS_RECORD, REFR_MS_SIZE, REFR_P, REFR_Q, \
-    REFR_RECORD, REFR_T, interface_row, medium_ior_above, refracted_cap_deep, \
+from .refracted import REFR_ALPHA_MAX, REFR_ALPHA_MIN, REFR_MS_NODES, REFR_MS_SIZE, \
+    interface_row, medium_ior_above, refracted_cap_deep, \
     refracted_cap_top, refracted_interfaces
 
 _DEFINES = header_defines("refracted_rows.h")
 REFR_ROW_TILE, REFR_ROW_LANES = _DEFINES["REFR_ROW_TILE"], _DEFINES["REFR_ROW_LANES"]
 REFR_ROW_BLOCK = _DEFINES["REFR_ROW_BLOCK"]
+REFR_TILE_FIELDS, REFR_TILE_T = _DEFINES["REFR_TILE_FIELDS"], _DEFINES["REFR_TILE_T"]
+REFR_TILE_P, REFR_TILE_ISO = _DEFINES["REFR_TILE_P"], _DEFINES["REFR_TILE_ISO"]
+REFR_TILE_Q, REFR_TILE_KPAR = _DEFINES["REFR_TILE_Q"], _DEFINES["REFR_TILE_KPAR"]
+REFR_TILE_KPERP = _DEFINES["REFR_TILE_KPERP"]
+#: pairs of the tile records' weight-table part (REFR_TILE_MS_PAIRS: an expression there)
+REFR_TILE_MS_PAIRS = (REFR_MS_NODES - 1) * MAX_INTERFACES * REFR_TILE_FIELDS
 
 
 def row_cell_directions(cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d,
@@ -39,15 +44,35 @@ def row_cell_directions(cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_thet
             cos_phi_h * axo + sin_phi_h * dy, sin_phi_h * axo - cos_phi_h * dy, zo)
 
 
-def refracted_record_entry(cache, n_nodes, mu, slot, field):
-    """Entry (slot, field) of the direction cache's records at cosines μ (clamped to
-    [0, 1]), linear between the nodes either side (refracted_record's one entry)."""
-    cache = np.asarray(cache, np.float64).reshape(n_nodes, MAX_INTERFACES * REFR_RECORD)
+def refracted_tile_node(n_nodes, mu):
+    """(o, w): the interval of a table on n_nodes nodes j / (n_nodes − 1) holding cosines μ
+    (clamped to [0, 1]) as the offset in pairs of its tile record within a slot's records,
+    and μ's weight toward its upper node."""
     t = np.clip(np.asarray(mu, np.float64), 0.0, 1.0) * (n_nodes - 1)
     j = np.minimum(t.astype(np.int64), n_nodes - 2)
-    w = t - j
-    lo, hi = cache[j, slot * REFR_RECORD + field], cache[j + 1, slot * REFR_RECORD + field]
-    return lo + (hi - lo) * w
+    return j * REFR_TILE_FIELDS, t - j
+
+
+def refracted_tile_pair(tile, o, w):
+    """value + difference · w of the tile records' pairs at offsets o (in pairs)."""
+    pairs = np.asarray(tile, np.float64).reshape(-1, 2)
+    return pairs[o, 0] + pairs[o, 1] * w
+
+
+def refracted_tile_record_entry(tile, n_nodes, mu, k, field):
+    """Entry field (REFR_TILE_T ..) of slot k's direction-cache tile record at cosines μ
+    (refracted_record's entry: linear between the n_nodes nodes)."""
+    o, w = refracted_tile_node(n_nodes, mu)
+    slot = REFR_TILE_MS_PAIRS + k * ((n_nodes - 1) * REFR_TILE_FIELDS)
+    return refracted_tile_pair(tile, slot + o + field, w)
+
+
+def refracted_tile_ms_entry(tile, mu, k, field):
+    """Entry field (0..5: b RGB, a RGB) of slot k's weights at cosines μ from the tile
+    records (refracted_ms_weight's entry: linear between the REFR_MS_NODES nodes)."""
+    o, w = refracted_tile_node(REFR_MS_NODES, mu)
+    return refracted_tile_pair(tile, k * ((REFR_MS_NODES - 1) * REFR_TILE_FIELDS) + o + field,
+                               w)
 
 
 def direction_azimuth_cs(x, y):
@@ -140,16 +165,6 @@ def interface_fresnel_rgb_abc(c, eta_r, eta_g, eta_b, k_r, k_g, k_b, fresnel_cas
         fresnel_dielectric(c, eta_b)
 
 
-def refracted_ms_entry(ms, mu, k, field):
-    """Entry field (0..5: b RGB, a RGB) of slot k's weights at cosines μ, linear in μ
-    (refracted_ms_weight's one entry)."""
-    ms = np.asarray(ms, np.float64).ravel()[:REFR_MS_SIZE].reshape(
-        REFR_MS_NODES, MAX_INTERFACES, REFR_MS_RECORD)
-    t = np.clip(np.asarray(mu, np.float64), 0.0, 1.0) * (REFR_MS_NODES - 1)
-    j = np.minimum(t.astype(np.int64), REFR_MS_NODES - 2)
-    return ms[j, k, field] + (ms[j + 1, k, field] - ms[j, k, field]) * (t - j)
-
-
 def row_atan2(y, x):
     """atan2(y, x) in (−π, π] (the kernel's float32 polynomial approximates it to 1.2e-7
     relative)."""
@@ -193,8 +208,8 @@ def refracted_lobe_dg_abc(xi, yi, zi, xo, yo, zo, hx, hy, hz, l1, l2, cos_psi, s
                                  sin_psi))
 
 
-def refracted_row_interface_fixed(cache, n_nodes, ms, k, n, eta_r, eta_g, eta_b, k_r, k_g,
-                                  k_b, fresnel_case, m, xi, yi, zi, xo, yo, zo):
+def refracted_row_interface_fixed(tile, n_nodes, k, n, eta_r, eta_g, eta_b, k_r, k_g, k_b,
+                                  fresnel_case, m, xi, yi, zi, xo, yo, zo):
     """(zik, zok, hinv, hz, ok, a_r, a_g, a_b, b_r, b_g, b_b): the φh-independent part of
     interface k's lobes at the first m cells of directions (xi.., xo..) at φh = 0 -- the
     refracted z components, 1 / |wi_k + wo_k|, the half vector's z, both refract, and the
@@ -211,10 +226,11 @@ def refracted_row_interface_fixed(cache, n_nodes, ms, k, n, eta_r, eta_g, eta_b,
                                    k_g, k_b, fresnel_case)
     a, b = [], []
     for ch in range(3):
-        t = refracted_record_entry(cache, n_nodes, zi, k, REFR_T + ch) \
-            * refracted_record_entry(cache, n_nodes, zo, k, REFR_T + ch) / (n * n)
-        w1 = refracted_ms_entry(ms, zi, k, ch) * refracted_ms_entry(ms, zo, k, ch)
-        w2 = refracted_ms_entry(ms, zi, k, 3 + ch) * refracted_ms_entry(ms, zo, k, 3 + ch)
+        t = refracted_tile_record_entry(tile, n_nodes, zi, k, REFR_TILE_T + ch) \
+            * refracted_tile_record_entry(tile, n_nodes, zo, k, REFR_TILE_T + ch) / (n * n)
+        w1 = refracted_tile_ms_entry(tile, zi, k, ch) * refracted_tile_ms_entry(tile, zo, k, ch)
+        w2 = refracted_tile_ms_entry(tile, zi, k, 3 + ch) \
+            * refracted_tile_ms_entry(tile, zo, k, 3 + ch)
         a.append(w1 * t * fr[ch])
         b.append(w2 * t * fr[ch])
     return (zik, zok, hinv, hz, ok_i & ok_o, *a, *b)
@@ -248,13 +264,15 @@ def refracted_row_interface(n, own_a, own_b, own_c, trapped, m, xi, yi, xo, yo, 
     return tuple(out)
 
 
-def refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, cap_binds, n_if, mp,
+def refracted_tile_deeper(layers, n_layers, tile, n_nodes, ms, options, cap_binds, n_if, mp,
                           xi0, yi0, zi, xo0, yo0, zo, n_rows, cos_phi_h, sin_phi_h, dr=None,
                           dg=None, db=None):
     """[(dr, dg, db) (mp,) per turn r < n_rows]: the deeper lobes, cap applied, of the mp
     cells of a tile of directions (xi0.., xo0..) turned about z by (cos_phi_h[r],
     sin_phi_h[r]) (refracted.refracted_deeper_brdf at the turned pairs; 0 before the cap
-    where a direction does not refract); n_if ≥ 2 interfaces; cap_binds false: the cap is
+    where a direction does not refract) from the tile records ``tile``
+    (brdfgen.refracted.refracted_tile_records) of a direction cache on n_nodes nodes and
+    the cap table in ms; n_if ≥ 2 interfaces; cap_binds false: the cap is
     1 everywhere (brdfgen.refracted.refracted_cap_binds) and not applied.  dr, dg, db: the
     kernel's output arrays (ignored: the values are returned)."""
     layers = np.asarray(layers, np.float64)[:n_layers]
@@ -272,33 +290,34 @@ def refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, cap_bin
                                roughness_to_variance(layer[LAYER_ALPHA_Y]),
                                layer[LAYER_COS_PHI], layer[LAYER_SIN_PHI])
         eta, kk = layer_eta(layer) / n_k, layer_k(layer) / n_k
-        fixed = refracted_row_interface_fixed(cache, n_nodes, ms, k, n_k, eta[0], eta[1],
+        fixed = refracted_row_interface_fixed(tile, n_nodes, k, n_k, eta[0], eta[1],
                                               eta[2], kk[0], kk[1], kk[2],
                                               fresnel_case(eta, kk), m, xi0, yi0, zi, xo0,
                                               yo0, zo)
         for r, ((xi, yi), (xo, yo)) in enumerate(turned):
             ci, si = direction_azimuth_cs(xi, yi)
             co, so = direction_azimuth_cs(xo, yo)
-            sai = refracted_record_entry(cache, n_nodes, zi, k, REFR_ISO)
-            sao = refracted_record_entry(cache, n_nodes, zo, k, REFR_ISO)
+            sai = refracted_tile_record_entry(tile, n_nodes, zi, k, REFR_TILE_ISO)
+            sao = refracted_tile_record_entry(tile, n_nodes, zo, k, REFR_TILE_ISO)
             sbi, sci, sbo, sco = np.zeros(m), sai.copy(), np.zeros(m), sao.copy()
             for c in range(k):
                 lc = layers[interface_row(layers, n_layers, c)]
                 ax, ay = lc[LAYER_ALPHA_X], lc[LAYER_ALPHA_Y]
                 s_a, s_b, s_c = cov_rotated_diag(ax * ax, ay * ay, lc[LAYER_COS_PHI],
                                                  lc[LAYER_SIN_PHI])
-                fi = refracted_record_entry(cache, n_nodes, zi, k, REFR_P) \
-                    * refracted_record_entry(cache, n_nodes, zi, c, REFR_Q)
-                fo = refracted_record_entry(cache, n_nodes, zo, k, REFR_P) \
-                    * refracted_record_entry(cache, n_nodes, zo, c, REFR_Q)
+                # crossing c's entries: in slot c + 1's record
+                fi = refracted_tile_record_entry(tile, n_nodes, zi, k, REFR_TILE_P) \
+                    * refracted_tile_record_entry(tile, n_nodes, zi, c + 1, REFR_TILE_Q)
+                fo = refracted_tile_record_entry(tile, n_nodes, zo, k, REFR_TILE_P) \
+                    * refracted_tile_record_entry(tile, n_nodes, zo, c + 1, REFR_TILE_Q)
                 sai, sbi, sci = spread_add_crossing(
-                    fi, refracted_record_entry(cache, n_nodes, zi, c, REFR_KPAR),
-                    refracted_record_entry(cache, n_nodes, zi, c, REFR_KPERP), ci, si, s_a,
-                    s_b, s_c, sai, sbi, sci)
+                    fi, refracted_tile_record_entry(tile, n_nodes, zi, c + 1, REFR_TILE_KPAR),
+                    refracted_tile_record_entry(tile, n_nodes, zi, c + 1, REFR_TILE_KPERP),
+                    ci, si, s_a, s_b, s_c, sai, sbi, sci)
                 sao, sbo, sco = spread_add_crossing(
-                    fo, refracted_record_entry(cache, n_nodes, zo, c, REFR_KPAR),
-                    refracted_record_entry(cache, n_nodes, zo, c, REFR_KPERP), co, so, s_a,
-                    s_b, s_c, sao, sbo, sco)
+                    fo, refracted_tile_record_entry(tile, n_nodes, zo, c + 1, REFR_TILE_KPAR),
+                    refracted_tile_record_entry(tile, n_nodes, zo, c + 1, REFR_TILE_KPERP),
+                    co, so, s_a, s_b, s_c, sao, sbo, sco)
             d[r] = refracted_row_interface(n_k, own[0], own[1], own[2], trapped, m, xi, yi,
                                            xo, yo, sai, sbi, sci, sao, sbo, sco, *fixed,
                                            *d[r])
@@ -311,7 +330,7 @@ def refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, cap_bin
     return out
 
 
-def refracted_rows_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cos_theta_h,
+def refracted_rows_add_deeper(layers, n_layers, tile, n_nodes, ms, options, cos_theta_h,
                               sin_theta_h, cos_phi_h, sin_phi_h, n_rows, cos_theta_d,
                               sin_theta_d, cos_pd, sin_pd, n, row_stride, f_r, f_g, f_b):
     """(f_r, f_g, f_b), flat arrays holding row r's n cells at r·row_stride, plus the deeper
@@ -331,7 +350,7 @@ def refracted_rows_add_deeper(layers, n_layers, cache, n_nodes, ms, options, cos
     cell = np.flatnonzero((zi > 0.0) & (zo > 0.0))
     if len(cell) == 0:
         return tuple(out)
-    d = refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, True, n_if,
+    d = refracted_tile_deeper(layers, n_layers, tile, n_nodes, ms, options, True, n_if,
                               len(cell), *(v[cell] for v in (xi0, yi0, zi, xo0, yo0, zo)),
                               n_rows, cos_phi_h, sin_phi_h)
     for r in range(n_rows):

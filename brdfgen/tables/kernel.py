@@ -151,15 +151,16 @@ class TableKernel:
 
     def _refracted_row_args(self, rt, material, options, precision, luts, trig) -> list:
         """bake_table_refracted_rows' fixed arguments: the top interface's Fresnel at
-        cos θd of every θd sample (:attr:`top_fresnel`) and the refracted lobes' direction
-        cache and weight/cap tables (brdfgen.model.material_args)."""
+        cos θd of every θd sample (:attr:`top_fresnel`), the tile records of the refracted
+        lobes' direction cache and weight table, and the weight/cap tables
+        (brdfgen.model.material_args)."""
         args = material_args(material, options, rt, precision, luts)
         n0, n1, n2, _ = self.sizes
         cos_td = self._buffer(rt, np.abs(trig[2 * (n0 + n1):2 * (n0 + n1) + n2]))
         self.top_fresnel = self._top_fresnel(rt, args, precision, cos_td, n2)
         return [np.uint32(n) for n in self.sizes] + [
             self._buffer(rt, trig), args.layers, args.n_layers, args.options,
-            self.top_fresnel, args.lobe_cache, args.lobe_cache_nodes, args.lobe_weights]
+            self.top_fresnel, args.tile_records, args.lobe_cache_nodes, args.lobe_weights]
 
     def _row_args(self, rt, material, options, precision, luts, trig) -> list:
         """bake_table_rows' fixed arguments, with the per-θd side tables computed here
