@@ -8,7 +8,7 @@
  * covariance, its IOR relative to the medium above and its Fresnel case.  The speed comes
  * from evaluating the rest -- records, spreads, refraction, Fresnel, the two lobes, the
  * energy cap -- for REFR_ROW_TILE cells at once in loops over cells whose bodies are scalar
- * arithmetic, selects, vsqrt/vexp/vlog (brdfgen_real.h) and gathers (PoCL widens such a
+ * arithmetic, selects, vsqrt/vlog (brdfgen_real.h), pow055_v / pow_inv11_v and gathers (PoCL widens such a
  * loop; an OpenCL builtin, a real3, an inner loop or an out-of-line call keeps it scalar: brdfgen_real.h,
  * docs/performance.md).  The loops over interfaces and over the crossings above one sit
  * outside the loops over cells.  One call evaluates up to REFR_ROW_BLOCK rows of the same
@@ -115,11 +115,11 @@ BRDFGEN_INLINE void refracted_tile_node(int n_nodes, real mu, int *o, real *w)
 }
 
 /* value + difference · w of the pair at offset o (in pairs) of the tile records: in
- * float32 one 64-bit load (a 64-bit gather in the loops over a tile: half the loads of
- * two 32-bit ones; the little-endian low half is the value), in float64 two loads. */
+ * float32 on a little-endian device one 64-bit load (a 64-bit gather in the loops over a
+ * tile: half the loads of two 32-bit ones; the low half is the value), else two loads. */
 BRDFGEN_INLINE real refracted_tile_pair(__global const real *tile, int o, real w)
 {
-#if BRDFGEN_DOUBLE
+#if BRDFGEN_DOUBLE || !defined(__ENDIAN_LITTLE__)
     return tile[2 * o] + tile[2 * o + 1] * w;
 #else
     ulong v = ((__global const ulong *)tile)[o];
@@ -212,26 +212,6 @@ BRDFGEN_INLINE void cov_principal_abc(real a, real b, real c, real *lmax, real *
     *sin_psi = ok ? vy * inv : R(0.0);
 }
 
-/* covariance.h roughness_to_variance of α = √λ with vexp/vlog: h(√λ) = λ^0.55 / (1 − λ^0.55),
- * λ clamped to [0, H_ALPHA_MAX²] (α^1.1 as exp(0.55 log λ): no square root). */
-BRDFGEN_INLINE real roughness2_to_variance_v(real lambda)
-{
-    real l = vfmin(vfmax(lambda, R(0.0)), H_ALPHA_MAX * H_ALPHA_MAX);
-    int pos = l > R(0.0);
-    real a11 = pos ? vexp(R(0.55) * vlog(pos ? l : R(1.0))) : R(0.0);
-    return a11 / (R(1.0) - a11);
-}
-
-/* covariance.h variance_to_roughness with vexp/vlog: (v / (1 + v))^(1/1.1) (the division
- * by 1.1 as a product with its reciprocal: one rounding more, no division). */
-BRDFGEN_INLINE real variance_to_roughness_v(real v)
-{
-    v = vfmax(v, R(0.0));
-    real x = v / (R(1.0) + v);
-    int pos = x > R(0.0);
-    return pos ? vexp(vlog(pos ? x : R(1.0)) * (R(1.0) / R(1.1))) : R(0.0);
-}
-
 /* y^(1/1.1) for y in [1, 2]: in float32 a degree-7 polynomial in 2y − 3 (the Chebyshev
  * fit of y^(1/1.1) on [1, 2], rewritten in powers; 1.1e-8 relative in exact arithmetic,
  * 1.1e-7 evaluated in float32); float64 keeps exp and log. */
@@ -247,16 +227,97 @@ BRDFGEN_INLINE real roughness_ratio_root(real y)
 #endif
 }
 
+/* The exponent part of x^p for positive normal x = 2^e y, y in [1, 2), and 0 < p < 1
+ * given as p_hi + p_lo (p_hi with at most 16 significant bits, so p_hi e is exact):
+ * returns 2^(p e) and writes y; x^p is then 2^(p e) y^p (pow055_v, pow_inv11_v).  In
+ * float32 2^(p e) = 2^n 2^f with n the integer nearest p_hi e and f = (p_hi e − n) +
+ * p_lo e, |f| ≤ 0.5 + 2e-4, 2^f the degree-6 Chebyshev fit of 2^f on [−0.5, 0.5] in
+ * powers of f (2.6e-9 relative in exact arithmetic, 1.0e-7 evaluated in float32): the
+ * bits of x and a polynomial, which widen, and none of vlog's error on log x carried into
+ * the result (exp(p log x) carries |p log x| ulp).  float64: the builtins. */
+BRDFGEN_INLINE real pow2_exponent_v(real x, real p_hi, real p_lo, real *y)
+{
+#if BRDFGEN_DOUBLE
+    real fe = floor(log2(x));
+    *y = x * exp2(-fe);
+    return exp2((p_hi + p_lo) * fe);
+#else
+    int ix = as_int(x);
+    *y = as_float((ix & 0x007fffff) | 0x3f800000);
+    float fe = (float)(((ix >> 23) & 0xff) - 127);
+    float hi = p_hi * fe;
+    int n = (int)(hi + (hi >= 0.0f ? 0.5f : -0.5f));
+    float f = (hi - (float)n) + p_lo * fe;
+    float q = (((((1.5469731982e-4f * f + 1.3400432165e-3f) * f + 9.6180256029e-3f) * f
+                 + 5.5503272142e-2f) * f + 2.4022651214e-1f) * f + 6.9314720671e-1f) * f
+              + 1.0f;
+    return q * as_float((n + 127) << 23);
+#endif
+}
+
+/* x^0.55 for positive normal x ≤ 1 (roughness2_to_variance_v's α^1.1 of α² = x): in
+ * float32 pow2_exponent_v times y^0.55 by the degree-7 Chebyshev fit on [1, 2] in powers of
+ * 2y − 3 (2.5e-8 relative in exact arithmetic, 1.0e-7 evaluated in float32); about 2e-7
+ * relative in all, fewer operations than vexp(0.55 vlog x) (docs/performance.md "Per-pair
+ * evaluation").  float64: exp and log. */
+BRDFGEN_INLINE real pow055_v(real x)
+{
+#if BRDFGEN_DOUBLE
+    return exp(R(0.55) * log(x));
+#else
+    float y;
+    float s = pow2_exponent_v(x, 0.5500030517578125f, -3.0517578125e-6f, &y);
+    float t = 2.0f * y - 3.0f;
+    return s * (((((((9.9262838995e-6f * t - 3.7171378776e-5f) * t + 1.2877483626e-4f) * t
+                    - 5.6201666037e-4f) * t + 2.7690674516e-3f) * t - 1.7185797644e-2f) * t
+                 + 2.2913507629e-1f) * t + 1.2498278556f);
+#endif
+}
+
+/* x^(1/1.1) for positive normal x ≤ 1 (variance_to_roughness's): in float32
+ * pow2_exponent_v times y^(1/1.1) by roughness_ratio_root (the same function on [1, 2]);
+ * float64: exp and log. */
+BRDFGEN_INLINE real pow_inv11_v(real x)
+{
+#if BRDFGEN_DOUBLE
+    return exp(log(x) / R(1.1));
+#else
+    float y;
+    float s = pow2_exponent_v(x, 0.909088134765625f, 2.7743252840606303e-6f, &y);
+    return s * roughness_ratio_root(y);
+#endif
+}
+
+/* covariance.h roughness_to_variance of α = √λ without calls: h(√λ) = λ^0.55 /
+ * (1 − λ^0.55), λ clamped to [0, H_ALPHA_MAX²] (α^1.1 as pow055_v(λ): no square root). */
+BRDFGEN_INLINE real roughness2_to_variance_v(real lambda)
+{
+    real l = vfmin(vfmax(lambda, R(0.0)), H_ALPHA_MAX * H_ALPHA_MAX);
+    int pos = l > R(0.0);
+    real a11 = pos ? pow055_v(pos ? l : R(1.0)) : R(0.0);
+    return a11 / (R(1.0) - a11);
+}
+
+/* covariance.h variance_to_roughness without calls: (v / (1 + v))^(1/1.1) by
+ * pow_inv11_v. */
+BRDFGEN_INLINE real variance_to_roughness_v(real v)
+{
+    v = vfmax(v, R(0.0));
+    real x = v / (R(1.0) + v);
+    int pos = x > R(0.0);
+    return pos ? pow_inv11_v(pos ? x : R(1.0)) : R(0.0);
+}
+
 /* variance_to_roughness_v of v and of 2v: α(2v) = α(v) (2 / (1 + x))^(1/1.1) with
  * x = v / (1 + v) = α(v)^1.1, since 2v / (1 + 2v) = 2x / (1 + x) (the trapped light's
- * lobe has twice the variance, refracted.h refracted_lobe_dg): one vexp/vlog pair for
- * both; 2 / (1 + x) is in [1, 2]. */
+ * lobe has twice the variance, refracted.h refracted_lobe_dg): one pow_inv11_v for both;
+ * 2 / (1 + x) is in [1, 2]. */
 BRDFGEN_INLINE void variance_to_roughness_twice_v(real v, real *alpha, real *alpha2)
 {
     v = vfmax(v, R(0.0));
     real x = v / (R(1.0) + v);
     int pos = x > R(0.0);
-    real a = pos ? vexp(vlog(pos ? x : R(1.0)) * (R(1.0) / R(1.1))) : R(0.0);
+    real a = pos ? pow_inv11_v(pos ? x : R(1.0)) : R(0.0);
     *alpha = a;
     *alpha2 = a * roughness_ratio_root(R(2.0) / (R(1.0) + x));
 }

@@ -83,6 +83,28 @@ def test01b_vexp_vlog_are_exp_and_log(runtime, precision, rng):
     assert np.all(np.abs(out["e"] - want_e)[:-1] <= tol * want_e[:-1])
 
 
+def test01b2_pows_are_powers(runtime, precision, rng):
+    """pow055_v and pow_inv11_v (float32: the exponent's 2^(p e) and y^p on [1, 2] by
+    polynomials, pow2_exponent_v) within 3e-7 relative of x^0.55 and x^(1/1.1) over the
+    normal numbers in (0, 1] they are given (powers of two, 1 and the float32 normal
+    minimum included); pow2_exponent_v's 2^(p e) y^p is x^p.  float64 (exp and log):
+    1e-13."""
+    x = np.concatenate([10.0 ** rng.uniform(-37.9, 0, 20000), rng.uniform(0.5, 1.0, 5000),
+                        2.0 ** -np.arange(126.0), [1.0, 0.99999994, 1.1754944e-38]])
+    out = call_device(runtime, ["refracted_rows.h"],
+                      "a = pow055_v(x); b = pow_inv11_v(x);"
+                      " s = pow2_exponent_v(x, R(0.5500030517578125), R(-3.0517578125e-6), &y);",
+                      dict(x=x), {k: "real" for k in ("a", "b", "s", "y")}, precision)
+    x = x.astype(np.dtype(precision)).astype(np.float64)
+    tol = 3e-7 if precision == "float32" else 1e-13
+    for got, want in ((out["a"], rr.pow055_v(x)), (out["b"], rr.pow_inv11_v(x))):
+        assert np.all(np.abs(got / want - 1.0) <= tol), np.max(np.abs(got / want - 1.0))
+    s, y = rr.pow2_exponent_v(x, 0.5500030517578125, -3.0517578125e-6)
+    np.testing.assert_array_equal(out["y"], y)
+    assert np.all(np.abs(out["s"] / s - 1.0) <= tol)
+    np.testing.assert_allclose(s * y ** 0.55, x ** 0.55, rtol=1e-14)
+
+
 def test01c_roughness2_to_variance_is_h_of_the_root(runtime, precision, rng):
     """roughness2_to_variance_v(λ) (λ^0.55 by vexp/vlog, no square root) is h(√λ) of
     covariance.h's roughness_to_variance within float32 rounding, 0 at λ ≤ 0 and clamped

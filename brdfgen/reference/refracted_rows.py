@@ -114,6 +114,28 @@ def cov_principal_abc(a, b, c):
     return cov_principal(np.stack(np.broadcast_arrays(a, b, c), -1))
 
 
+def roughness_ratio_root(y):
+    """y^(1/1.1) for y in [1, 2] (the kernel's float32 polynomial approximates it to
+    1.1e-7 relative)."""
+    return np.asarray(y, np.float64) ** (1.0 / 1.1)
+
+
+def pow2_exponent_v(x, p_hi, p_lo):
+    """(2^(p e), y): positive x = 2^e y with y in [1, 2), p = p_hi + p_lo."""
+    m, e = np.frexp(np.asarray(x, np.float64))
+    return 2.0 ** ((p_hi + p_lo) * (e - 1.0)), 2.0 * m
+
+
+def pow055_v(x):
+    """x^0.55 (the kernel's float32 polynomials approximate it to ~2e-7 relative)."""
+    return np.asarray(x, np.float64) ** 0.55
+
+
+def pow_inv11_v(x):
+    """x^(1/1.1) (the kernel's float32 polynomials approximate it to ~2e-7 relative)."""
+    return np.asarray(x, np.float64) ** (1.0 / 1.1)
+
+
 def roughness2_to_variance_v(lam):
     """h(√λ) = λ^0.55 / (1 − λ^0.55), λ = α² clamped to [0, H_ALPHA_MAX²]:
     covariance.roughness_to_variance of √λ."""
@@ -123,12 +145,6 @@ def roughness2_to_variance_v(lam):
 def variance_to_roughness_v(v):
     """h⁻¹(v) = (v / (1 + v))^(1/1.1): covariance.variance_to_roughness."""
     return variance_to_roughness(v)
-
-
-def roughness_ratio_root(y):
-    """y^(1/1.1) for y in [1, 2] (the kernel's float32 polynomial approximates it to
-    1.1e-7 relative)."""
-    return np.asarray(y, np.float64) ** (1.0 / 1.1)
 
 
 def variance_to_roughness_twice_v(v):
