@@ -161,20 +161,28 @@ BRDFGEN_INLINE void direction_azimuth_cs(real x, real y, real *cos_phi, real *si
     *sin_phi = y * inv;
 }
 
-/* One crossing's term of spread_covariance added to (*a, *b, *c): f J Σ J with
+/* One crossing's J Σ J of spread_covariance, (*m11, *m12, *m22), with
  * J = P(φ) diag(κ∥, κ⊥) P(φ)ᵀ at the azimuth (cos_phi, sin_phi), Σ = (s_a, s_b, s_c)
- * the crossing's slope covariance, f = p_k q_j. */
-BRDFGEN_INLINE void spread_add_crossing(real f, real kpar, real kperp, real cos_phi,
-                                        real sin_phi, real s_a, real s_b, real s_c, real *a,
-                                        real *b, real *c)
+ * the crossing's slope covariance: the same for every interface below the crossing
+ * (spread_add_term weights it by that interface's p_k). */
+BRDFGEN_INLINE void crossing_spread_term(real kpar, real kperp, real cos_phi, real sin_phi,
+                                         real s_a, real s_b, real s_c, real *m11, real *m12,
+                                         real *m22)
 {
     real cp = cos_phi, sp = sin_phi;
     real j11 = kpar * cp * cp + kperp * sp * sp;
     real j12 = (kpar - kperp) * cp * sp;
     real j22 = kpar * sp * sp + kperp * cp * cp;
-    real m11 = j11 * (j11 * s_a + j12 * s_b) + j12 * (j11 * s_b + j12 * s_c);
-    real m12 = j11 * (j12 * s_a + j22 * s_b) + j12 * (j12 * s_b + j22 * s_c);
-    real m22 = j12 * (j12 * s_a + j22 * s_b) + j22 * (j12 * s_b + j22 * s_c);
+    *m11 = j11 * (j11 * s_a + j12 * s_b) + j12 * (j11 * s_b + j12 * s_c);
+    *m12 = j11 * (j12 * s_a + j22 * s_b) + j12 * (j12 * s_b + j22 * s_c);
+    *m22 = j12 * (j12 * s_a + j22 * s_b) + j22 * (j12 * s_b + j22 * s_c);
+}
+
+/* One crossing's term of spread_covariance added to (*a, *b, *c): f J Σ J with the
+ * crossing's J Σ J (m11, m12, m22) (crossing_spread_term) and f = p_k q_j. */
+BRDFGEN_INLINE void spread_add_term(real f, real m11, real m12, real m22, real *a, real *b,
+                                    real *c)
+{
     *a += f * m11;
     *b += f * m12;
     *c += f * m22;
@@ -627,7 +635,11 @@ BRDFGEN_INLINE void refracted_row_interface(
  * k ≥ 1 its turn-independent part -- records, weights, Fresnel
  * (refracted_row_interface_fixed) and the crossings' record entries -- once, and per turn
  * the turned directions, the spreads (the crossings j < k one loop over the tile each) and
- * the lobes (refracted_row_interface); then per turn the cap min(c(wi), c(wo)).  n_if ≥ 2:
+ * the lobes (refracted_row_interface); with one turn (the pair kernel) the turned
+ * directions, their azimuths and each crossing's J Σ J are computed once, for the first
+ * interface below the crossing, and kept (the same operations on the same values, so the
+ * same results; for three interfaces 4 J Σ J a pair instead of 6, the azimuths once
+ * instead of twice); then per turn the cap min(c(wi), c(wo)).  n_if ≥ 2:
  * the stack's interfaces.  Cells with a direction at or below the surface get 0 before
  * the cap (ok = 0).  cap_binds = 0: the host found that the cap is 1 at every direction
  * (brdfgen.refracted.refracted_cap_binds), so it is not evaluated (the same values). */
@@ -660,6 +672,11 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
     /* crossing c's record entries along wi and wo: q_c, κ∥, κ⊥ (the same for every deeper
      * interface k, so gathered once, at k = c + 1; the factor p_k is interface k's) */
     real cr[MAX_INTERFACES - 1][6][REFR_ROW_TILE];
+    /* with one turn (n_rows = 1, the pair kernel): crossing c's J Σ J along wi and wo
+     * (crossing_spread_term), the same for every deeper interface, so computed once, at
+     * k = c + 1, and the turned directions and their azimuths, computed at k = 1 */
+    real mc[MAX_INTERFACES - 1][6][REFR_ROW_TILE];
+    int keep = n_rows == 1;
     for (int r = 0; r < n_rows; ++r)
         BRDFGEN_TILE_LOOP
         for (int j = 0; j < mp; ++j) {
@@ -716,17 +733,33 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
                                           hz, okk, a_r, a_g, a_b, b_r, b_g, b_b);
         for (int r = 0; r < n_rows; ++r) {
             real cph = cos_phi_h[r], sph = sin_phi_h[r];
+            if (!keep || k == 1) {
+                BRDFGEN_TILE_LOOP
+                for (int j = 0; j < mp; ++j) {
+                    row_turn_phi_h(cph, sph, xi0[j], yi0[j], &xi[j], &yi[j]);
+                    row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xo[j], &yo[j]);
+                    direction_azimuth_cs(xi[j], yi[j], &ci[j], &si[j]);
+                    direction_azimuth_cs(xo[j], yo[j], &co[j], &so[j]);
+                }
+            }
             BRDFGEN_TILE_LOOP
             for (int j = 0; j < mp; ++j) {
-                row_turn_phi_h(cph, sph, xi0[j], yi0[j], &xi[j], &yi[j]);
-                row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xo[j], &yo[j]);
-                direction_azimuth_cs(xi[j], yi[j], &ci[j], &si[j]);
-                direction_azimuth_cs(xo[j], yo[j], &co[j], &so[j]);
                 sai[j] = sci[j] = iso_i[j];
                 sao[j] = sco[j] = iso_o[j];
                 sbi[j] = sbo[j] = R(0.0);
             }
             for (int c = 0; c < k; ++c) {
+                if (keep && c < k - 1) {
+                    /* kept from interface c + 1's pass */
+                    BRDFGEN_TILE_LOOP
+                    for (int j = 0; j < mp; ++j) {
+                        spread_add_term(p_i[j] * cr[c][0][j], mc[c][0][j], mc[c][1][j],
+                                        mc[c][2][j], &sai[j], &sbi[j], &sci[j]);
+                        spread_add_term(p_o[j] * cr[c][3][j], mc[c][3][j], mc[c][4][j],
+                                        mc[c][5][j], &sao[j], &sbo[j], &sco[j]);
+                    }
+                    continue;
+                }
                 __global const real *lc = layers + interface_row(layers, n_layers, c)
                     * LAYER_STRIDE;
                 real ax = lc[LAYER_ALPHA_X], ay = lc[LAYER_ALPHA_Y];
@@ -735,10 +768,21 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
                 real s_a = s.x, s_b = s.y, s_c = s.z;
                 BRDFGEN_TILE_LOOP
                 for (int j = 0; j < mp; ++j) {
-                    spread_add_crossing(p_i[j] * cr[c][0][j], cr[c][1][j], cr[c][2][j], ci[j],
-                                        si[j], s_a, s_b, s_c, &sai[j], &sbi[j], &sci[j]);
-                    spread_add_crossing(p_o[j] * cr[c][3][j], cr[c][4][j], cr[c][5][j], co[j],
-                                        so[j], s_a, s_b, s_c, &sao[j], &sbo[j], &sco[j]);
+                    real mi11, mi12, mi22, mo11, mo12, mo22;
+                    crossing_spread_term(cr[c][1][j], cr[c][2][j], ci[j], si[j], s_a, s_b, s_c,
+                                         &mi11, &mi12, &mi22);
+                    crossing_spread_term(cr[c][4][j], cr[c][5][j], co[j], so[j], s_a, s_b, s_c,
+                                         &mo11, &mo12, &mo22);
+                    spread_add_term(p_i[j] * cr[c][0][j], mi11, mi12, mi22, &sai[j], &sbi[j],
+                                    &sci[j]);
+                    spread_add_term(p_o[j] * cr[c][3][j], mo11, mo12, mo22, &sao[j], &sbo[j],
+                                    &sco[j]);
+                    mc[c][0][j] = mi11;
+                    mc[c][1][j] = mi12;
+                    mc[c][2][j] = mi22;
+                    mc[c][3][j] = mo11;
+                    mc[c][4][j] = mo12;
+                    mc[c][5][j] = mo22;
                 }
             }
             refracted_row_interface(nk, own.x, own.y, own.z, trapped, mp, xi, yi, xo, yo,

@@ -84,8 +84,9 @@ def direction_azimuth_cs(x, y):
     return np.where(off, x * inv, 1.0), y * inv
 
 
-def spread_add_crossing(f, kpar, kperp, cos_phi, sin_phi, s_a, s_b, s_c, a, b, c):
-    """(a, b, c) plus one crossing's spread term f J Σ J (spread_covariance's loop body)."""
+def crossing_spread_term(kpar, kperp, cos_phi, sin_phi, s_a, s_b, s_c):
+    """(m11, m12, m22): one crossing's J Σ J (spread_covariance's loop body before the
+    factor p_k q_j)."""
     cp, sp = cos_phi, sin_phi
     j11 = kpar * cp * cp + kperp * sp * sp
     j12 = (kpar - kperp) * cp * sp
@@ -93,6 +94,11 @@ def spread_add_crossing(f, kpar, kperp, cos_phi, sin_phi, s_a, s_b, s_c, a, b, c
     m11 = j11 * (j11 * s_a + j12 * s_b) + j12 * (j11 * s_b + j12 * s_c)
     m12 = j11 * (j12 * s_a + j22 * s_b) + j12 * (j12 * s_b + j22 * s_c)
     m22 = j12 * (j12 * s_a + j22 * s_b) + j22 * (j12 * s_b + j22 * s_c)
+    return m11, m12, m22
+
+
+def spread_add_term(f, m11, m12, m22, a, b, c):
+    """(a, b, c) plus one crossing's spread term f J Σ J."""
     return a + f * m11, b + f * m12, c + f * m22
 
 
@@ -326,14 +332,16 @@ def refracted_tile_deeper(layers, n_layers, tile, n_nodes, ms, options, cap_bind
                     * refracted_tile_record_entry(tile, n_nodes, zi, c + 1, REFR_TILE_Q)
                 fo = refracted_tile_record_entry(tile, n_nodes, zo, k, REFR_TILE_P) \
                     * refracted_tile_record_entry(tile, n_nodes, zo, c + 1, REFR_TILE_Q)
-                sai, sbi, sci = spread_add_crossing(
-                    fi, refracted_tile_record_entry(tile, n_nodes, zi, c + 1, REFR_TILE_KPAR),
+                mi = crossing_spread_term(
+                    refracted_tile_record_entry(tile, n_nodes, zi, c + 1, REFR_TILE_KPAR),
                     refracted_tile_record_entry(tile, n_nodes, zi, c + 1, REFR_TILE_KPERP),
-                    ci, si, s_a, s_b, s_c, sai, sbi, sci)
-                sao, sbo, sco = spread_add_crossing(
-                    fo, refracted_tile_record_entry(tile, n_nodes, zo, c + 1, REFR_TILE_KPAR),
+                    ci, si, s_a, s_b, s_c)
+                mo = crossing_spread_term(
+                    refracted_tile_record_entry(tile, n_nodes, zo, c + 1, REFR_TILE_KPAR),
                     refracted_tile_record_entry(tile, n_nodes, zo, c + 1, REFR_TILE_KPERP),
-                    co, so, s_a, s_b, s_c, sao, sbo, sco)
+                    co, so, s_a, s_b, s_c)
+                sai, sbi, sci = spread_add_term(fi, *mi, sai, sbi, sci)
+                sao, sbo, sco = spread_add_term(fo, *mo, sao, sbo, sco)
             d[r] = refracted_row_interface(n_k, own[0], own[1], own[2], trapped, m, xi, yi,
                                            xo, yo, sai, sbi, sci, sao, sbo, sco, *fixed,
                                            *d[r])
