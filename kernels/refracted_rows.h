@@ -8,7 +8,7 @@
  * covariance, its IOR relative to the medium above and its Fresnel case.  The speed comes
  * from evaluating the rest -- records, spreads, refraction, Fresnel, the two lobes, the
  * energy cap -- for REFR_ROW_TILE cells at once in loops over cells whose bodies are scalar
- * arithmetic, selects, vsqrt/vexp/vlog (brdfgen_real.h) and gathers (PoCL widens such a
+ * arithmetic, selects, vsqrt/vlog (brdfgen_real.h), pow055_v / pow_inv11_v and gathers (PoCL widens such a
  * loop; an OpenCL builtin, a real3, an inner loop or an out-of-line call keeps it scalar: brdfgen_real.h,
  * docs/performance.md).  The loops over interfaces and over the crossings above one sit
  * outside the loops over cells.  One call evaluates up to REFR_ROW_BLOCK rows of the same
@@ -75,19 +75,80 @@ BRDFGEN_INLINE void row_cell_directions(real cos_theta_h, real sin_theta_h, real
     *yo = sin_phi_h * axo - cos_phi_h * dy;
 }
 
-/* One entry (slot, field) of refracted_record's records at cosine μ (clamped to [0, 1]):
- * the direction cache's nodes either side mixed linearly. */
-BRDFGEN_INLINE real refracted_record_entry(__global const real *cache, int n_nodes, real mu,
-                                           int slot, int field)
+/* The tile records: the direction cache's and the weight table's entries that the tile
+ * code reads, laid out for its gathers (brdfgen/refracted.py refracted_tile_records builds
+ * them on the host from the two tables, once per material).  Both tables are linear
+ * between nodes; a record of interval j (nodes j, j + 1) and slot k holds REFR_TILE_FIELDS
+ * pairs (value at node j, value at node j + 1 minus it), so one 64-bit gather of adjacent
+ * reals serves both nodes and the mix is value + difference · w (one fma), and a pair's
+ * eight entries of one cosine and slot share one 64-byte line; the two nodes' records
+ * were REFR_RECORD · MAX_INTERFACES reals apart (two lines, two 32-bit gathers per entry).
+ * Slot-major: slot k's records of all intervals are contiguous, so the loop over a tile
+ * for interface k reads 16 kB (float32) of the direction cache's part, which stays in L1,
+ * instead of a stride over every slot (139 kB).  First the weight table's part, per slot
+ * its (REFR_MS_NODES − 1) intervals (fields 0..5: b RGB, a RGB, refracted_ms_weight's;
+ * 6, 7 unused), then the direction cache's, per slot its (n_nodes − 1) intervals: slot k
+ * holds its t RGB, p_k and iso_k and the crossing above it (slot k − 1)'s q, κ∥, κ⊥ --
+ * what interface k's lobes read (refracted_tile_deeper). */
+#define REFR_TILE_FIELDS 8
+#define REFR_TILE_T 0         /* 3: t RGB of slot k (REFR_T) */
+#define REFR_TILE_P 3         /* p_k (REFR_P) */
+#define REFR_TILE_ISO 4       /* iso_k (REFR_ISO) */
+#define REFR_TILE_Q 5         /* q of slot k − 1 (REFR_Q) */
+#define REFR_TILE_KPAR 6      /* κ∥ of slot k − 1 (REFR_KPAR) */
+#define REFR_TILE_KPERP 7     /* κ⊥ of slot k − 1 (REFR_KPERP) */
+/* pairs of the weight table's part, before the direction cache's */
+#define REFR_TILE_MS_PAIRS ((REFR_MS_NODES - 1) * MAX_INTERFACES * REFR_TILE_FIELDS)
+
+/* The interval of a table on n_nodes nodes μ_j = j / (n_nodes − 1) that holds cosine μ
+ * (clamped to [0, 1]): *o, the offset (in pairs) of its record within a slot's records,
+ * and *w, μ's weight toward node j + 1 (the last interval takes μ = 1 with w = 1, as
+ * refracted_record). */
+BRDFGEN_INLINE void refracted_tile_node(int n_nodes, real mu, int *o, real *w)
 {
     real t = clamp01(mu) * (real)(n_nodes - 1);
     int j = (int)t;
     j = j < n_nodes - 2 ? j : n_nodes - 2;
-    real w = t - (real)j;
-    /* one int offset per node (the gathers then take 32-bit indices: twice as wide) */
-    int o = j * (MAX_INTERFACES * REFR_RECORD) + slot * REFR_RECORD + field;
-    real lo = cache[o], hi = cache[o + MAX_INTERFACES * REFR_RECORD];
-    return lo + (hi - lo) * w;
+    *w = t - (real)j;
+    /* one int offset (the gathers then take 32-bit indices: twice as wide) */
+    *o = j * REFR_TILE_FIELDS;
+}
+
+/* value + difference · w of the pair at offset o (in pairs) of the tile records: in
+ * float32 on a little-endian device one 64-bit load (a 64-bit gather in the loops over a
+ * tile: half the loads of two 32-bit ones; the low half is the value), else two loads. */
+BRDFGEN_INLINE real refracted_tile_pair(__global const real *tile, int o, real w)
+{
+#if BRDFGEN_DOUBLE || !defined(__ENDIAN_LITTLE__)
+    return tile[2 * o] + tile[2 * o + 1] * w;
+#else
+    ulong v = ((__global const ulong *)tile)[o];
+    return as_float((uint)v) + as_float((uint)(v >> 32)) * w;
+#endif
+}
+
+/* Entry field (REFR_TILE_T ..) of slot k's direction-cache record at cosine μ, linear
+ * between the direction cache's n_nodes nodes: refracted_record's entry. */
+BRDFGEN_INLINE real refracted_tile_record_entry(__global const real *tile, int n_nodes,
+                                                real mu, int k, int field)
+{
+    int o;
+    real w;
+    refracted_tile_node(n_nodes, mu, &o, &w);
+    int slot = REFR_TILE_MS_PAIRS + k * ((n_nodes - 1) * REFR_TILE_FIELDS);
+    return refracted_tile_pair(tile, slot + o + field, w);
+}
+
+/* Entry field (0..5: b RGB, a RGB) of slot k's weights at cosine μ, linear between the
+ * weight table's REFR_MS_NODES nodes: refracted_ms_weight's entry. */
+BRDFGEN_INLINE real refracted_tile_ms_entry(__global const real *tile, real mu, int k,
+                                            int field)
+{
+    int o;
+    real w;
+    refracted_tile_node(REFR_MS_NODES, mu, &o, &w);
+    return refracted_tile_pair(tile, k * ((REFR_MS_NODES - 1) * REFR_TILE_FIELDS) + o + field,
+                               w);
 }
 
 /* (cos φ, sin φ) of a direction's azimuth, (1, 0) on the normal: spread_covariance's. */
@@ -100,20 +161,28 @@ BRDFGEN_INLINE void direction_azimuth_cs(real x, real y, real *cos_phi, real *si
     *sin_phi = y * inv;
 }
 
-/* One crossing's term of spread_covariance added to (*a, *b, *c): f J Σ J with
+/* One crossing's J Σ J of spread_covariance, (*m11, *m12, *m22), with
  * J = P(φ) diag(κ∥, κ⊥) P(φ)ᵀ at the azimuth (cos_phi, sin_phi), Σ = (s_a, s_b, s_c)
- * the crossing's slope covariance, f = p_k q_j. */
-BRDFGEN_INLINE void spread_add_crossing(real f, real kpar, real kperp, real cos_phi,
-                                        real sin_phi, real s_a, real s_b, real s_c, real *a,
-                                        real *b, real *c)
+ * the crossing's slope covariance: the same for every interface below the crossing
+ * (spread_add_term weights it by that interface's p_k). */
+BRDFGEN_INLINE void crossing_spread_term(real kpar, real kperp, real cos_phi, real sin_phi,
+                                         real s_a, real s_b, real s_c, real *m11, real *m12,
+                                         real *m22)
 {
     real cp = cos_phi, sp = sin_phi;
     real j11 = kpar * cp * cp + kperp * sp * sp;
     real j12 = (kpar - kperp) * cp * sp;
     real j22 = kpar * sp * sp + kperp * cp * cp;
-    real m11 = j11 * (j11 * s_a + j12 * s_b) + j12 * (j11 * s_b + j12 * s_c);
-    real m12 = j11 * (j12 * s_a + j22 * s_b) + j12 * (j12 * s_b + j22 * s_c);
-    real m22 = j12 * (j12 * s_a + j22 * s_b) + j22 * (j12 * s_b + j22 * s_c);
+    *m11 = j11 * (j11 * s_a + j12 * s_b) + j12 * (j11 * s_b + j12 * s_c);
+    *m12 = j11 * (j12 * s_a + j22 * s_b) + j12 * (j12 * s_b + j22 * s_c);
+    *m22 = j12 * (j12 * s_a + j22 * s_b) + j22 * (j12 * s_b + j22 * s_c);
+}
+
+/* One crossing's term of spread_covariance added to (*a, *b, *c): f J Σ J with the
+ * crossing's J Σ J (m11, m12, m22) (crossing_spread_term) and f = p_k q_j. */
+BRDFGEN_INLINE void spread_add_term(real f, real m11, real m12, real m22, real *a, real *b,
+                                    real *c)
+{
     *a += f * m11;
     *b += f * m12;
     *c += f * m22;
@@ -151,26 +220,6 @@ BRDFGEN_INLINE void cov_principal_abc(real a, real b, real c, real *lmax, real *
     *sin_psi = ok ? vy * inv : R(0.0);
 }
 
-/* covariance.h roughness_to_variance of α = √λ with vexp/vlog: h(√λ) = λ^0.55 / (1 − λ^0.55),
- * λ clamped to [0, H_ALPHA_MAX²] (α^1.1 as exp(0.55 log λ): no square root). */
-BRDFGEN_INLINE real roughness2_to_variance_v(real lambda)
-{
-    real l = vfmin(vfmax(lambda, R(0.0)), H_ALPHA_MAX * H_ALPHA_MAX);
-    int pos = l > R(0.0);
-    real a11 = pos ? vexp(R(0.55) * vlog(pos ? l : R(1.0))) : R(0.0);
-    return a11 / (R(1.0) - a11);
-}
-
-/* covariance.h variance_to_roughness with vexp/vlog: (v / (1 + v))^(1/1.1) (the division
- * by 1.1 as a product with its reciprocal: one rounding more, no division). */
-BRDFGEN_INLINE real variance_to_roughness_v(real v)
-{
-    v = vfmax(v, R(0.0));
-    real x = v / (R(1.0) + v);
-    int pos = x > R(0.0);
-    return pos ? vexp(vlog(pos ? x : R(1.0)) * (R(1.0) / R(1.1))) : R(0.0);
-}
-
 /* y^(1/1.1) for y in [1, 2]: in float32 a degree-7 polynomial in 2y − 3 (the Chebyshev
  * fit of y^(1/1.1) on [1, 2], rewritten in powers; 1.1e-8 relative in exact arithmetic,
  * 1.1e-7 evaluated in float32); float64 keeps exp and log. */
@@ -186,16 +235,97 @@ BRDFGEN_INLINE real roughness_ratio_root(real y)
 #endif
 }
 
+/* The exponent part of x^p for positive normal x = 2^e y, y in [1, 2), and 0 < p < 1
+ * given as p_hi + p_lo (p_hi with at most 16 significant bits, so p_hi e is exact):
+ * returns 2^(p e) and writes y; x^p is then 2^(p e) y^p (pow055_v, pow_inv11_v).  In
+ * float32 2^(p e) = 2^n 2^f with n the integer nearest p_hi e and f = (p_hi e − n) +
+ * p_lo e, |f| ≤ 0.5 + 2e-4, 2^f the degree-6 Chebyshev fit of 2^f on [−0.5, 0.5] in
+ * powers of f (2.6e-9 relative in exact arithmetic, 1.0e-7 evaluated in float32): the
+ * bits of x and a polynomial, which widen, and none of vlog's error on log x carried into
+ * the result (exp(p log x) carries |p log x| ulp).  float64: the builtins. */
+BRDFGEN_INLINE real pow2_exponent_v(real x, real p_hi, real p_lo, real *y)
+{
+#if BRDFGEN_DOUBLE
+    real fe = floor(log2(x));
+    *y = x * exp2(-fe);
+    return exp2((p_hi + p_lo) * fe);
+#else
+    int ix = as_int(x);
+    *y = as_float((ix & 0x007fffff) | 0x3f800000);
+    float fe = (float)(((ix >> 23) & 0xff) - 127);
+    float hi = p_hi * fe;
+    int n = (int)(hi + (hi >= 0.0f ? 0.5f : -0.5f));
+    float f = (hi - (float)n) + p_lo * fe;
+    float q = (((((1.5469731982e-4f * f + 1.3400432165e-3f) * f + 9.6180256029e-3f) * f
+                 + 5.5503272142e-2f) * f + 2.4022651214e-1f) * f + 6.9314720671e-1f) * f
+              + 1.0f;
+    return q * as_float((n + 127) << 23);
+#endif
+}
+
+/* x^0.55 for positive normal x ≤ 1 (roughness2_to_variance_v's α^1.1 of α² = x): in
+ * float32 pow2_exponent_v times y^0.55 by the degree-7 Chebyshev fit on [1, 2] in powers of
+ * 2y − 3 (2.5e-8 relative in exact arithmetic, 1.0e-7 evaluated in float32); about 2e-7
+ * relative in all, fewer operations than vexp(0.55 vlog x) (docs/performance.md "Per-pair
+ * evaluation").  float64: exp and log. */
+BRDFGEN_INLINE real pow055_v(real x)
+{
+#if BRDFGEN_DOUBLE
+    return exp(R(0.55) * log(x));
+#else
+    float y;
+    float s = pow2_exponent_v(x, 0.5500030517578125f, -3.0517578125e-6f, &y);
+    float t = 2.0f * y - 3.0f;
+    return s * (((((((9.9262838995e-6f * t - 3.7171378776e-5f) * t + 1.2877483626e-4f) * t
+                    - 5.6201666037e-4f) * t + 2.7690674516e-3f) * t - 1.7185797644e-2f) * t
+                 + 2.2913507629e-1f) * t + 1.2498278556f);
+#endif
+}
+
+/* x^(1/1.1) for positive normal x ≤ 1 (variance_to_roughness's): in float32
+ * pow2_exponent_v times y^(1/1.1) by roughness_ratio_root (the same function on [1, 2]);
+ * float64: exp and log. */
+BRDFGEN_INLINE real pow_inv11_v(real x)
+{
+#if BRDFGEN_DOUBLE
+    return exp(log(x) / R(1.1));
+#else
+    float y;
+    float s = pow2_exponent_v(x, 0.909088134765625f, 2.7743252840606303e-6f, &y);
+    return s * roughness_ratio_root(y);
+#endif
+}
+
+/* covariance.h roughness_to_variance of α = √λ without calls: h(√λ) = λ^0.55 /
+ * (1 − λ^0.55), λ clamped to [0, H_ALPHA_MAX²] (α^1.1 as pow055_v(λ): no square root). */
+BRDFGEN_INLINE real roughness2_to_variance_v(real lambda)
+{
+    real l = vfmin(vfmax(lambda, R(0.0)), H_ALPHA_MAX * H_ALPHA_MAX);
+    int pos = l > R(0.0);
+    real a11 = pos ? pow055_v(pos ? l : R(1.0)) : R(0.0);
+    return a11 / (R(1.0) - a11);
+}
+
+/* covariance.h variance_to_roughness without calls: (v / (1 + v))^(1/1.1) by
+ * pow_inv11_v. */
+BRDFGEN_INLINE real variance_to_roughness_v(real v)
+{
+    v = vfmax(v, R(0.0));
+    real x = v / (R(1.0) + v);
+    int pos = x > R(0.0);
+    return pos ? pow_inv11_v(pos ? x : R(1.0)) : R(0.0);
+}
+
 /* variance_to_roughness_v of v and of 2v: α(2v) = α(v) (2 / (1 + x))^(1/1.1) with
  * x = v / (1 + v) = α(v)^1.1, since 2v / (1 + 2v) = 2x / (1 + x) (the trapped light's
- * lobe has twice the variance, refracted.h refracted_lobe_dg): one vexp/vlog pair for
- * both; 2 / (1 + x) is in [1, 2]. */
+ * lobe has twice the variance, refracted.h refracted_lobe_dg): one pow_inv11_v for both;
+ * 2 / (1 + x) is in [1, 2]. */
 BRDFGEN_INLINE void variance_to_roughness_twice_v(real v, real *alpha, real *alpha2)
 {
     v = vfmax(v, R(0.0));
     real x = v / (R(1.0) + v);
     int pos = x > R(0.0);
-    real a = pos ? vexp(vlog(pos ? x : R(1.0)) * (R(1.0) / R(1.1))) : R(0.0);
+    real a = pos ? pow_inv11_v(pos ? x : R(1.0)) : R(0.0);
     *alpha = a;
     *alpha2 = a * roughness_ratio_root(R(2.0) / (R(1.0) + x));
 }
@@ -253,19 +383,6 @@ BRDFGEN_INLINE void interface_fresnel_rgb_abc(real c, real eta_r, real eta_g, re
         *f_g = fresnel_dielectric(c, eta_g);
         *f_b = fresnel_dielectric(c, eta_b);
     }
-}
-
-/* One entry (field 0..5: b RGB, a RGB) of refracted_ms_weight's weights of slot k at
- * cosine μ, linear in μ. */
-BRDFGEN_INLINE real refracted_ms_entry(__global const real *ms, real mu, int k, int field)
-{
-    real t = clamp01(mu) * (real)(REFR_MS_NODES - 1);
-    int j = (int)t;
-    j = j < REFR_MS_NODES - 2 ? j : REFR_MS_NODES - 2;
-    real w = t - (real)j;
-    int o = (j * MAX_INTERFACES + k) * REFR_MS_RECORD + field;
-    real lo = ms[o], hi = ms[o + MAX_INTERFACES * REFR_MS_RECORD];
-    return lo + (hi - lo) * w;
 }
 
 /* atan2(y, x) in (−π, π] without the call in float32 (PoCL has no vector atan2): Cephes'
@@ -416,7 +533,7 @@ BRDFGEN_INLINE void refracted_lobe_dg_abc(real xi, real yi, real zi, real xo, re
  * transmittance product / n², w1 / w2 refracted_ms_weight's, F at wi_k·h_k); n the
  * medium's IOR, eta/k the interface's IOR relative to it, fresnel_case its case. */
 BRDFGEN_INLINE void refracted_row_interface_fixed(
-    __global const real *cache, int n_nodes, __global const real *ms, int k, real n,
+    __global const real *tile, int n_nodes, int k, real n,
     real eta_r, real eta_g, real eta_b, real k_r, real k_g, real k_b, int fresnel_case, int m,
     const real *xi, const real *yi, const real *zi, const real *xo, const real *yo,
     const real *zo, real *zik_, real *zok_, real *hinv_, real *hz_, int *ok_, real *a_r,
@@ -439,18 +556,24 @@ BRDFGEN_INLINE void refracted_row_interface_fixed(
         interface_fresnel_rgb_abc(xik * hx + yik * hy + zik * hz, eta_r, eta_g, eta_b, k_r,
                                   k_g, k_b, fresnel_case, &fr, &fg, &fb);
         real mi = zi[j], mo = zo[j];
-        real t_r = refracted_record_entry(cache, n_nodes, mi, k, REFR_T)
-            * refracted_record_entry(cache, n_nodes, mo, k, REFR_T) * inv_n2;
-        real t_g = refracted_record_entry(cache, n_nodes, mi, k, REFR_T + 1)
-            * refracted_record_entry(cache, n_nodes, mo, k, REFR_T + 1) * inv_n2;
-        real t_b = refracted_record_entry(cache, n_nodes, mi, k, REFR_T + 2)
-            * refracted_record_entry(cache, n_nodes, mo, k, REFR_T + 2) * inv_n2;
-        real w1_r = refracted_ms_entry(ms, mi, k, 0) * refracted_ms_entry(ms, mo, k, 0);
-        real w1_g = refracted_ms_entry(ms, mi, k, 1) * refracted_ms_entry(ms, mo, k, 1);
-        real w1_b = refracted_ms_entry(ms, mi, k, 2) * refracted_ms_entry(ms, mo, k, 2);
-        real w2_r = refracted_ms_entry(ms, mi, k, 3) * refracted_ms_entry(ms, mo, k, 3);
-        real w2_g = refracted_ms_entry(ms, mi, k, 4) * refracted_ms_entry(ms, mo, k, 4);
-        real w2_b = refracted_ms_entry(ms, mi, k, 5) * refracted_ms_entry(ms, mo, k, 5);
+        real t_r = refracted_tile_record_entry(tile, n_nodes, mi, k, REFR_TILE_T)
+            * refracted_tile_record_entry(tile, n_nodes, mo, k, REFR_TILE_T) * inv_n2;
+        real t_g = refracted_tile_record_entry(tile, n_nodes, mi, k, REFR_TILE_T + 1)
+            * refracted_tile_record_entry(tile, n_nodes, mo, k, REFR_TILE_T + 1) * inv_n2;
+        real t_b = refracted_tile_record_entry(tile, n_nodes, mi, k, REFR_TILE_T + 2)
+            * refracted_tile_record_entry(tile, n_nodes, mo, k, REFR_TILE_T + 2) * inv_n2;
+        real w1_r = refracted_tile_ms_entry(tile, mi, k, 0)
+            * refracted_tile_ms_entry(tile, mo, k, 0);
+        real w1_g = refracted_tile_ms_entry(tile, mi, k, 1)
+            * refracted_tile_ms_entry(tile, mo, k, 1);
+        real w1_b = refracted_tile_ms_entry(tile, mi, k, 2)
+            * refracted_tile_ms_entry(tile, mo, k, 2);
+        real w2_r = refracted_tile_ms_entry(tile, mi, k, 3)
+            * refracted_tile_ms_entry(tile, mo, k, 3);
+        real w2_g = refracted_tile_ms_entry(tile, mi, k, 4)
+            * refracted_tile_ms_entry(tile, mo, k, 4);
+        real w2_b = refracted_tile_ms_entry(tile, mi, k, 5)
+            * refracted_tile_ms_entry(tile, mo, k, 5);
         zik_[j] = zik;
         zok_[j] = zok;
         hinv_[j] = hinv;
@@ -522,13 +645,17 @@ BRDFGEN_INLINE void refracted_row_interface(
  * k ≥ 1 its turn-independent part -- records, weights, Fresnel
  * (refracted_row_interface_fixed) and the crossings' record entries -- once, and per turn
  * the turned directions, the spreads (the crossings j < k one loop over the tile each) and
- * the lobes (refracted_row_interface); then per turn the cap min(c(wi), c(wo)).  n_if ≥ 2:
+ * the lobes (refracted_row_interface); with one turn (the pair kernel) the turned
+ * directions, their azimuths and each crossing's J Σ J are computed once, for the first
+ * interface below the crossing, and kept (the same operations on the same values, so the
+ * same results; for three interfaces 4 J Σ J a pair instead of 6, the azimuths once
+ * instead of twice); then per turn the cap min(c(wi), c(wo)).  n_if ≥ 2:
  * the stack's interfaces.  Cells with a direction at or below the surface get 0 before
  * the cap (ok = 0).  cap_binds = 0: the host found that the cap is 1 at every direction
  * (brdfgen.refracted.refracted_cap_binds), so it is not evaluated (the same values). */
 BRDFGEN_TILE_FUNCTION
 inline void refracted_tile_deeper(__global const real *layers, int n_layers,
-                                  __global const real *cache, int n_nodes,
+                                  __global const real *tile, int n_nodes,
                                   __global const real *ms, int options, int cap_binds,
                                   int n_if, int mp,
                                   const real *restrict xi0, const real *restrict yi0,
@@ -555,6 +682,11 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
     /* crossing c's record entries along wi and wo: q_c, κ∥, κ⊥ (the same for every deeper
      * interface k, so gathered once, at k = c + 1; the factor p_k is interface k's) */
     real cr[MAX_INTERFACES - 1][6][REFR_ROW_TILE];
+    /* with one turn (n_rows = 1, the pair kernel): crossing c's J Σ J along wi and wo
+     * (crossing_spread_term), the same for every deeper interface, so computed once, at
+     * k = c + 1, and the turned directions and their azimuths, computed at k = 1 */
+    real mc[MAX_INTERFACES - 1][6][REFR_ROW_TILE];
+    int keep = n_rows == 1;
     for (int r = 0; r < n_rows; ++r)
         BRDFGEN_TILE_LOOP
         for (int j = 0; j < mp; ++j) {
@@ -565,19 +697,22 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
     for (int k = 1; k < n_if; ++k) {
         BRDFGEN_TILE_LOOP
         for (int j = 0; j < mp; ++j) {
-            iso_i[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_ISO);
-            iso_o[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_ISO);
-            p_i[j] = refracted_record_entry(cache, n_nodes, zi[j], k, REFR_P);
-            p_o[j] = refracted_record_entry(cache, n_nodes, zo[j], k, REFR_P);
+            iso_i[j] = refracted_tile_record_entry(tile, n_nodes, zi[j], k, REFR_TILE_ISO);
+            iso_o[j] = refracted_tile_record_entry(tile, n_nodes, zo[j], k, REFR_TILE_ISO);
+            p_i[j] = refracted_tile_record_entry(tile, n_nodes, zi[j], k, REFR_TILE_P);
+            p_o[j] = refracted_tile_record_entry(tile, n_nodes, zo[j], k, REFR_TILE_P);
         }
+        /* the crossing above k (slot k − 1): in slot k's record */
         BRDFGEN_TILE_LOOP
         for (int j = 0, c = k - 1; j < mp; ++j) {
-            cr[c][0][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_Q);
-            cr[c][1][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPAR);
-            cr[c][2][j] = refracted_record_entry(cache, n_nodes, zi[j], c, REFR_KPERP);
-            cr[c][3][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_Q);
-            cr[c][4][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPAR);
-            cr[c][5][j] = refracted_record_entry(cache, n_nodes, zo[j], c, REFR_KPERP);
+            cr[c][0][j] = refracted_tile_record_entry(tile, n_nodes, zi[j], k, REFR_TILE_Q);
+            cr[c][1][j] = refracted_tile_record_entry(tile, n_nodes, zi[j], k, REFR_TILE_KPAR);
+            cr[c][2][j] = refracted_tile_record_entry(tile, n_nodes, zi[j], k,
+                                                      REFR_TILE_KPERP);
+            cr[c][3][j] = refracted_tile_record_entry(tile, n_nodes, zo[j], k, REFR_TILE_Q);
+            cr[c][4][j] = refracted_tile_record_entry(tile, n_nodes, zo[j], k, REFR_TILE_KPAR);
+            cr[c][5][j] = refracted_tile_record_entry(tile, n_nodes, zo[j], k,
+                                                      REFR_TILE_KPERP);
         }
         __global const real *l = layers + interface_row(layers, n_layers, k) * LAYER_STRIDE;
         real nk = medium_ior_above(layers, n_layers, k);
@@ -592,33 +727,49 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
         int fc = fresnel_case(eta, kk);
         /* the case as a constant in each call: the loop over cells keeps no branch */
         if (fc == FRESNEL_CASE_CONDUCTOR)
-            refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+            refracted_row_interface_fixed(tile, n_nodes, k, nk, eta.x, eta.y, eta.z,
                                           kk.x, kk.y, kk.z, FRESNEL_CASE_CONDUCTOR, mp,
                                           xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv, hz,
                                           okk, a_r, a_g, a_b, b_r, b_g, b_b);
         else if (fc == FRESNEL_CASE_DIELECTRIC)
-            refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+            refracted_row_interface_fixed(tile, n_nodes, k, nk, eta.x, eta.y, eta.z,
                                           kk.x, kk.y, kk.z, FRESNEL_CASE_DIELECTRIC, mp,
                                           xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv, hz,
                                           okk, a_r, a_g, a_b, b_r, b_g, b_b);
         else
-            refracted_row_interface_fixed(cache, n_nodes, ms, k, nk, eta.x, eta.y, eta.z,
+            refracted_row_interface_fixed(tile, n_nodes, k, nk, eta.x, eta.y, eta.z,
                                           kk.x, kk.y, kk.z, FRESNEL_CASE_DIELECTRIC_RGB,
                                           mp, xi0, yi0, zi, xo0, yo0, zo, zik, zok, hinv,
                                           hz, okk, a_r, a_g, a_b, b_r, b_g, b_b);
         for (int r = 0; r < n_rows; ++r) {
             real cph = cos_phi_h[r], sph = sin_phi_h[r];
+            if (!keep || k == 1) {
+                BRDFGEN_TILE_LOOP
+                for (int j = 0; j < mp; ++j) {
+                    row_turn_phi_h(cph, sph, xi0[j], yi0[j], &xi[j], &yi[j]);
+                    row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xo[j], &yo[j]);
+                    direction_azimuth_cs(xi[j], yi[j], &ci[j], &si[j]);
+                    direction_azimuth_cs(xo[j], yo[j], &co[j], &so[j]);
+                }
+            }
             BRDFGEN_TILE_LOOP
             for (int j = 0; j < mp; ++j) {
-                row_turn_phi_h(cph, sph, xi0[j], yi0[j], &xi[j], &yi[j]);
-                row_turn_phi_h(cph, sph, xo0[j], yo0[j], &xo[j], &yo[j]);
-                direction_azimuth_cs(xi[j], yi[j], &ci[j], &si[j]);
-                direction_azimuth_cs(xo[j], yo[j], &co[j], &so[j]);
                 sai[j] = sci[j] = iso_i[j];
                 sao[j] = sco[j] = iso_o[j];
                 sbi[j] = sbo[j] = R(0.0);
             }
             for (int c = 0; c < k; ++c) {
+                if (keep && c < k - 1) {
+                    /* kept from interface c + 1's pass */
+                    BRDFGEN_TILE_LOOP
+                    for (int j = 0; j < mp; ++j) {
+                        spread_add_term(p_i[j] * cr[c][0][j], mc[c][0][j], mc[c][1][j],
+                                        mc[c][2][j], &sai[j], &sbi[j], &sci[j]);
+                        spread_add_term(p_o[j] * cr[c][3][j], mc[c][3][j], mc[c][4][j],
+                                        mc[c][5][j], &sao[j], &sbo[j], &sco[j]);
+                    }
+                    continue;
+                }
                 __global const real *lc = layers + interface_row(layers, n_layers, c)
                     * LAYER_STRIDE;
                 real ax = lc[LAYER_ALPHA_X], ay = lc[LAYER_ALPHA_Y];
@@ -627,10 +778,21 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
                 real s_a = s.x, s_b = s.y, s_c = s.z;
                 BRDFGEN_TILE_LOOP
                 for (int j = 0; j < mp; ++j) {
-                    spread_add_crossing(p_i[j] * cr[c][0][j], cr[c][1][j], cr[c][2][j], ci[j],
-                                        si[j], s_a, s_b, s_c, &sai[j], &sbi[j], &sci[j]);
-                    spread_add_crossing(p_o[j] * cr[c][3][j], cr[c][4][j], cr[c][5][j], co[j],
-                                        so[j], s_a, s_b, s_c, &sao[j], &sbo[j], &sco[j]);
+                    real mi11, mi12, mi22, mo11, mo12, mo22;
+                    crossing_spread_term(cr[c][1][j], cr[c][2][j], ci[j], si[j], s_a, s_b, s_c,
+                                         &mi11, &mi12, &mi22);
+                    crossing_spread_term(cr[c][4][j], cr[c][5][j], co[j], so[j], s_a, s_b, s_c,
+                                         &mo11, &mo12, &mo22);
+                    spread_add_term(p_i[j] * cr[c][0][j], mi11, mi12, mi22, &sai[j], &sbi[j],
+                                    &sci[j]);
+                    spread_add_term(p_o[j] * cr[c][3][j], mo11, mo12, mo22, &sao[j], &sbo[j],
+                                    &sco[j]);
+                    mc[c][0][j] = mi11;
+                    mc[c][1][j] = mi12;
+                    mc[c][2][j] = mi22;
+                    mc[c][3][j] = mo11;
+                    mc[c][4][j] = mo12;
+                    mc[c][5][j] = mo22;
                 }
             }
             refracted_row_interface(nk, own.x, own.y, own.z, trapped, mp, xi, yi, xo, yo,
@@ -664,7 +826,7 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
  * REFR_ROW_BLOCK. */
 BRDFGEN_TILE_FUNCTION
 inline void refracted_rows_add_deeper(__global const real *layers, int n_layers,
-                                      __global const real *cache, int n_nodes,
+                                      __global const real *tile, int n_nodes,
                                       __global const real *ms, int options,
                                       real cos_theta_h, real sin_theta_h,
                                       __global const real *restrict cos_phi_h,
@@ -717,7 +879,7 @@ inline void refracted_rows_add_deeper(__global const real *layers, int n_layers,
             yo0[j] = yo0[m - 1];
             zo[j] = zo[m - 1];
         }
-        refracted_tile_deeper(layers, n_layers, cache, n_nodes, ms, options, 1, n_if, mp, xi0,
+        refracted_tile_deeper(layers, n_layers, tile, n_nodes, ms, options, 1, n_if, mp, xi0,
                               yi0, zi, xo0, yo0, zo, n_rows, cph, sph, dr, dg, db);
         for (int r = 0; r < n_rows; ++r) {
             __global real *pr = f_r + (size_t)r * row_stride;
