@@ -32,7 +32,7 @@ import numpy as np
 
 from brdfgen import Material
 from brdfgen.bench import random_hemisphere
-from brdfgen.cl.runtime import _pyopencl_include_dir, get_runtime
+from brdfgen.cl.runtime import get_runtime
 from brdfgen.lut import model_luts
 from brdfgen.model import material_args, optical_stack
 from brdfgen.options import ModelOptions
@@ -41,14 +41,13 @@ from brdfgen.refracted import refracted_cap_binds, refracted_tables
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _kernel(ctx, tree: Path):
+def _kernel(rt, tree: Path):
+    """(kernel, its tile size, whether it takes cap_binds, whether it takes the tile
+    records) of ``tree``'s eval_brdf.cl."""
     import pyopencl as cl
-    kd = tree / "kernels"
-    src = (kd / "eval_brdf.cl").read_text()
-    prg = cl.Program(ctx, f"/* {tree} */\n{src}").build(
-        options=["-I", str(kd), "-I", str(_pyopencl_include_dir()), "-DBRDFGEN_DOUBLE=0"])
+    prg, src = rt.build_checkout(tree, "eval_brdf.cl")
     tile = int(re.search(r"#define REFR_ROW_TILE (\d+)",
-                         (kd / "refracted_rows.h").read_text()).group(1))
+                         (tree / "kernels" / "refracted_rows.h").read_text()).group(1))
     tiled = src[src.index("eval_refracted_pairs_tiled("):]
     tiled = tiled[:tiled.index(")")]
     return (cl.Kernel(prg, "eval_refracted_pairs_tiled"), tile, "cap_binds" in tiled,
@@ -81,7 +80,7 @@ def main() -> int:
                         hostbuf=np.ascontiguousarray(a[:, j], np.float32))
               for a in (wi, wo, h) for j in range(3)]
     out = cl.Buffer(ctx, mf.WRITE_ONLY, 3 * n * 4)
-    kernels = {t: _kernel(ctx, t) for t in args.trees}
+    kernels = {t: _kernel(rt, t) for t in args.trees}
     times = {t: [] for t in args.trees}
     values = {}
     for r in range(args.rounds):

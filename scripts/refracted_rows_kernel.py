@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from brdfgen import Material
-from brdfgen.cl.runtime import _pyopencl_include_dir, get_runtime
+from brdfgen.cl.runtime import get_runtime
 from brdfgen.lut import model_luts
 from brdfgen.model import material_args
 from brdfgen.options import ModelOptions
@@ -38,13 +38,10 @@ from brdfgen.tables.kernel import REFRACTED_ROW_GROUP, TableKernel, refracted_ro
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _kernel(ctx, tree: Path):
+def _kernel(rt, tree: Path):
     """(kernel, whether it takes the tile records) of ``tree``'s bake_table.cl."""
     import pyopencl as cl
-    kd = tree / "kernels"
-    src = (kd / "bake_table.cl").read_text()
-    prg = cl.Program(ctx, f"/* {tree} */\n{src}").build(
-        options=["-I", str(kd), "-I", str(_pyopencl_include_dir()), "-DBRDFGEN_DOUBLE=0"])
+    prg, src = rt.build_checkout(tree, "bake_table.cl")
     sig = src[src.index("bake_table_refracted_rows("):]
     sig = sig[:sig.index(")")]
     return cl.Kernel(prg, "bake_table_refracted_rows"), " *restrict tile," in sig
@@ -74,7 +71,7 @@ def main() -> int:
     n_rows = each // row
     bufs = [cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, 4 * tk.capacity(each))
             for _ in range(3)]
-    kernels = {t: _kernel(rt.context, t) for t in args.trees}
+    kernels = {t: _kernel(rt, t) for t in args.trees}
     times = {t: [] for t in args.trees}
     values = {}
 

@@ -189,6 +189,24 @@ class Runtime:
                 self._programs[key] = prg
             return prg
 
+    def build_checkout(self, tree, source_name: str, precision: str = "float32"):
+        """(program, source text) of ``kernels/<source_name>`` of another checkout ``tree``
+        (a folder holding a kernels/ folder), built with that folder on the include path
+        instead of ours and not cached: for timing two versions of a kernel side by side
+        in one process (scripts/refracted_pairs_kernel.py, scripts/refracted_rows_kernel.py)."""
+        self.check_precision(precision)
+        kd = Path(tree) / "kernels"
+        text = (kd / source_name).read_text()
+        options = ["-I", str(kd), "-I", str(_pyopencl_include_dir()),
+                   f"-DBRDFGEN_DOUBLE={int(precision == 'float64')}"]
+        cl = _cl()
+        try:
+            # the tree in the source keeps PoCL's program cache apart per checkout
+            return cl.Program(self.context, f"/* {tree} */\n{text}").build(options=options), text
+        except cl.RuntimeError as exc:
+            raise BuildError(f"building {kd / source_name} for {self.name} failed\n"
+                             f"options: {' '.join(options)}\n{exc}") from None
+
     def _build(self, text: str, options: list[str], label: str):
         cl = _cl()
         source = f"/* brdfgen kernels {kernels_digest()} */\n{text}"
