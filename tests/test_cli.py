@@ -107,7 +107,12 @@ def test06_bench_workloads_have_their_own_help(capsys):
         assert exc.value.code == 0
         out = capsys.readouterr().out
         assert f"usage: brdfgen bench {workload}" in out and needle in out
-        assert "(default 1048576)" in out
+        # -n's default is printed, unless the workload reads it as its own count and says
+        # which (then the shared number would contradict the help)
+        if workload == "accuracy":
+            assert "the default means" in out and "(default 1048576)" not in out
+        else:
+            assert "(default 1048576)" in out
     with pytest.raises(SystemExit):
         main(["bench", "perf", "--help"])
     out = capsys.readouterr().out

@@ -76,8 +76,11 @@ def register(sub):
         short, what, repeats, has_report = _WORKLOAD_ARGS.get(
             name, (_description(module), "evaluations per run", True, True))
         w = wsub.add_parser(name, help=short, description=_description(module))
+        # a workload that reads the shared default as its own count says which in `what`
+        # (printing DEFAULT_N there would contradict it)
         w.add_argument("-n", type=int, default=DEFAULT_N,
-                       help=f"{what} (default %(default)d)")
+                       help=what if "the default means" in what else
+                       f"{what} (default %(default)d)")
         if repeats:
             w.add_argument("--repeat", type=int, default=5,
                            help="timed runs per variant, the best is kept (default "
