@@ -110,7 +110,8 @@ def test06_bench_workloads_have_their_own_help(capsys):
         # -n's default is printed, unless the workload reads it as its own count and says
         # which (then the shared number would contradict the help)
         if workload == "accuracy":
-            assert "the default means" in out and "(default 1048576)" not in out
+            flat = " ".join(out.split())          # argparse wraps the help's lines
+            assert "the default means" in flat and "(default 1048576)" not in flat
         else:
             assert "(default 1048576)" in out
     with pytest.raises(SystemExit):
