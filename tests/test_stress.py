@@ -171,3 +171,27 @@ def test03_an_absorbed_deeper_lobe_stays_finite_in_float32():
     wo = np.stack([s * np.cos(phi[1]), s * np.sin(phi[1]), rng.permutation(z)], -1)
     wo /= np.linalg.norm(wo, axis=1, keepdims=True)
     check_case(layers, wi, wo)
+
+
+def test04_nearly_index_matched_dielectrics_agree_in_float32():
+    """Found by the slow draw (its worst case, 0.87 relative at wi 60°, wo 88.9°; 0.105 at
+    normal incidence): four dielectrics of IOR 1.0001 … 1.0001 + 1.3e-9 under the
+    statistical view-driven options.  The middle interfaces' relative IORs are 1 and
+    1 + 1.3e-9, which float32 rounds to 1: the two precisions saw different stacks.  Now
+    brdfgen.model.optical_stack removes interfaces matched within REFR_MATCHED in float64
+    before either precision runs, so they agree to the stress bound."""
+    layers = [{"type": "dielectric", "ior": 1.0001, "alpha": [0.018073378609503643, 1.0]},
+              {"type": "dielectric", "ior": 1.0001, "alpha": [1.0, 1.0]},
+              {"type": "dielectric", "ior": 1.000100001319956, "alpha": [1.0, 1.0]},
+              {"type": "dielectric", "ior": 1.0001, "alpha": [1.0, 1.0]}]
+    rng = np.random.default_rng(4)
+    theta = np.radians(np.concatenate([[60.0, 0.0], rng.uniform(0, 89.5, 30)]))
+    theta_o = np.concatenate([[np.arccos(0.019006063681114006), 0.0],
+                              np.radians(rng.uniform(0, 89.5, 30))])
+    phi = rng.uniform(0, 2 * np.pi, (2, theta.size))
+    phi[:, :2] = 0.0
+    wi = np.stack([np.sin(theta) * np.cos(phi[0]), np.sin(theta) * np.sin(phi[0]),
+                   np.cos(theta)], -1)
+    wo = np.stack([np.sin(theta_o) * np.cos(phi[1]), np.sin(theta_o) * np.sin(phi[1]),
+                   np.cos(theta_o)], -1)
+    check_case(layers, wi, wo)
