@@ -12,7 +12,6 @@ import numpy as np
 from ..cl.headers import header_defines
 from .energy_cap import REFR_CAP_SIZE, energy_cap
 from .frame import to_layer_frame
-from .refracted_rows import energy_cap_rgb
 from .table_param import half_diff_cs_to_directions
 
 __all__ = ["STAT_CAP_THRESHOLD", "STAT_CAP_FRAME", "STAT_CAP_SIZE", "STAT_CAP_LATTICE",
@@ -50,11 +49,13 @@ def statistical_cap(cap, wi, wo):
 
 def statistical_cap_rgb(cap, x, y, z):
     """energy_cap (c_r, c_g, c_b) of the table at directions (x, y, z) (arrays of one
-    shape) turned into the top interface's frame (refracted_rows.energy_cap_rgb there)."""
+    shape) turned into the top interface's frame (the kernel reads it through
+    refracted_rows.h energy_cap_rgb, whose twin is energy_cap too)."""
     cap = np.asarray(cap, np.float64).ravel()
-    fc, fs = cap[STAT_CAP_FRAME], cap[STAT_CAP_FRAME + 1]
-    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
-    return energy_cap_rgb(cap[:STAT_CAP_THRESHOLD], fc * x + fs * y, -fs * x + fc * y, z)
+    w = np.stack(np.broadcast_arrays(*(np.asarray(v, np.float64) for v in (x, y, z))), -1)
+    w = to_layer_frame(w, cap[STAT_CAP_FRAME], cap[STAT_CAP_FRAME + 1])
+    c = energy_cap(cap[:STAT_CAP_THRESHOLD], w)
+    return c[..., 0], c[..., 1], c[..., 2]
 
 
 def statistical_cap_pair(cap, xi, yi, zi, xo, yo, zo):
