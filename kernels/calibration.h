@@ -45,10 +45,20 @@
 #define CALIB_N_PHI 1         /* Nj: incident φ nodes over [0, π) (1 = isotropic stack) */
 #define CALIB_N_THETA_H 2     /* Nh: half-vector polar bins */
 #define CALIB_N_PHI_H 3       /* Np: half-vector azimuth bins over [0, 2π) */
-#define CALIB_RELATIVE 4      /* 1: φh from the incident azimuth (isotropic); 0: absolute */
+#define CALIB_RELATIVE 4      /* azimuth mode: CALIB_AZ_ABSOLUTE, _RELATIVE or _TURNED */
 #define CALIB_N_SCALE_THETA 5 /* Ns: energy-scale nodes in x = sqrt(cos θ) (0: no scale) */
 #define CALIB_N_SCALE_PHI 6   /* Nsp: energy-scale nodes over φ ∈ [0, π) */
 #define CALIB_HEADER 8
+/* Azimuth modes of the half-vector bins (header slot CALIB_RELATIVE).  ABSOLUTE: φh from
+ * x, incident φ nodes (anisotropic stacks, calibration format 1).  RELATIVE: φh from the
+ * incident azimuth and no φ nodes (isotropic stacks).  TURNED: φh from the incident
+ * azimuth and φ nodes over the half turn (anisotropic stacks): between two φ nodes the
+ * two tables are mixed in the frame of the incident direction, so a deeper lobe that turns
+ * with the light is not smeared over the angle between the nodes (docs/calibrated.md
+ * "Model"); the normal-incidence node, which has no azimuth, keeps absolute bins. */
+#define CALIB_AZ_ABSOLUTE 0
+#define CALIB_AZ_RELATIVE 1
+#define CALIB_AZ_TURNED 2
 /* The Philox tag of the calibration walks: their random numbers never coincide with the
  * reference estimators' (mc_rng.h MC_TAG_EVAL 0, MC_TAG_FORWARD 1) for any seed. */
 #define CALIB_MC_TAG 2u
@@ -87,14 +97,15 @@ inline real calibration_half_u(real3 h)
     return vsqrt(vsqrt(fmin(d, R(1.0))));
 }
 
-/* Table coordinates of a pair (wi incident): *phi_i ∈ [0, π] the incident azimuth after
- * the half-turn fold (absolute mode; 0 in relative mode), *u the half vector's polar
- * coordinate, *phi_h its azimuth in [0, 2π) -- from x, or from the incident azimuth when
- * `relative`.  The half turn (x, y) → (−x, −y) maps an anisotropic stack onto itself, so
+/* Table coordinates of a pair (wi incident) in azimuth mode `relative` (CALIB_AZ_*):
+ * *phi_i ∈ [0, π] the incident azimuth after the half-turn fold (absolute and turned
+ * modes; 0 in relative mode), *u the half vector's polar coordinate, *phi_h its azimuth
+ * in [0, 2π) -- from x (absolute), or from the incident azimuth (relative, turned).  The half turn (x, y) → (−x, −y) maps an anisotropic stack onto itself, so
  * an incident azimuth in [π, 2π) is turned by π together with h. */
 inline void calibration_coords(real3 wi, real3 wo, int relative, real *phi_i, real *u,
                                real *phi_h)
 {
+    real sg = (wi.y < R(0.0) || (wi.y == R(0.0) && wi.x < R(0.0))) ? R(-1.0) : R(1.0);
     real3 h = wi + wo;
     real len2 = dot(h, h);
     h = len2 > R(0.0) ? h * rsqrt(len2) : (real3)(R(1.0), R(0.0), R(0.0));
@@ -107,10 +118,10 @@ inline void calibration_coords(real3 wi, real3 wo, int relative, real *phi_i, re
             c = wi.x * inv;
             s = wi.y * inv;
         }
-        *phi_i = R(0.0);
+        *phi_i = relative == CALIB_AZ_TURNED ? calibration_azimuth(sg * wi.x, sg * wi.y)
+                                             : R(0.0);
         *phi_h = calibration_azimuth(c * h.x + s * h.y, c * h.y - s * h.x);
     } else {
-        real sg = (wi.y < R(0.0) || (wi.y == R(0.0) && wi.x < R(0.0))) ? R(-1.0) : R(1.0);
         *phi_i = calibration_azimuth(sg * wi.x, sg * wi.y);
         *phi_h = calibration_azimuth(sg * h.x, sg * h.y);
     }
@@ -207,8 +218,17 @@ inline real3 calibration_lookup(__global const real *calib, real3 wi, real3 wo)
         calibration_cell_periodic(phi_i * BRDFGEN_INV_PI + R(0.5) / (real)nj, nj, &k0, &k1,
                                   &tk);
     }
-    real3 r00 = calibration_node_value(res, j0, k0, nj, nh, np, a0, a1, ta, b0, b1, tb);
-    real3 r01 = calibration_node_value(res, j0, k1, nj, nh, np, a0, a1, ta, b0, b1, tb);
+    /* turned mode: normal incidence has no azimuth to turn with; its node was walked once,
+     * binned from x, so the rows of that node are looked up with absolute azimuths */
+    int n0 = b0, n1 = b1;
+    real tn = tb;
+    if (relative == CALIB_AZ_TURNED && j0 == 0 && mu[0] >= R(1.0)) {
+        real pa, ua, pha;
+        calibration_coords(wi, wo, CALIB_AZ_ABSOLUTE, &pa, &ua, &pha);
+        calibration_cell_periodic(pha * (R(1.0) / CALIB_TWO_PI), np, &n0, &n1, &tn);
+    }
+    real3 r00 = calibration_node_value(res, j0, k0, nj, nh, np, a0, a1, ta, n0, n1, tn);
+    real3 r01 = calibration_node_value(res, j0, k1, nj, nh, np, a0, a1, ta, n0, n1, tn);
     real3 r10 = calibration_node_value(res, j1, k0, nj, nh, np, a0, a1, ta, b0, b1, tb);
     real3 r11 = calibration_node_value(res, j1, k1, nj, nh, np, a0, a1, ta, b0, b1, tb);
     return (R(1.0) - tj) * ((R(1.0) - tk) * r00 + tk * r01) +

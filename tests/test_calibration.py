@@ -17,22 +17,29 @@ from conftest import random_directions
 
 def _table(rng, ni=5, nj=3, nh=6, np_=8, ns=7, nsp=3, relative=False):
     """A packed table with random residuals, certainties (a few bins unreachable) and
-    energy scales."""
+    energy scales; ``relative``: the azimuth mode (False/True: absolute/relative, or a
+    CALIB_AZ_* value)."""
+    mode = int(relative)
     theta = np.sort(rng.uniform(0, 88, ni))
     theta[0] = 0.0
+    iso = mode == C.CALIB_AZ_RELATIVE
+    nj = 1 if iso else nj
+    nsp = 1 if iso else nsp
     head = np.zeros(C.CALIB_HEADER)
-    head[C.CALIB_N_THETA], head[C.CALIB_N_PHI] = ni, (1 if relative else nj)
+    head[C.CALIB_N_THETA], head[C.CALIB_N_PHI] = ni, nj
     head[C.CALIB_N_THETA_H], head[C.CALIB_N_PHI_H] = nh, np_
-    head[C.CALIB_RELATIVE] = 1.0 if relative else 0.0
-    nsp = 1 if relative else nsp
+    head[C.CALIB_RELATIVE] = float(mode)
     head[C.CALIB_N_SCALE_THETA], head[C.CALIB_N_SCALE_PHI] = ns, nsp
-    nj = 1 if relative else nj
     res = rng.normal(0, 0.3, (ni, nj, nh, np_, 3))
     cert = rng.uniform(0.0, 0.02, (ni, nj, nh, np_))
     cert[rng.random(cert.shape) < 0.1] = 0.0
     bins = np.concatenate([res * cert[..., None], cert[..., None]], -1)
     scale = rng.uniform(0.5, 1.0, (ns, nsp, 3))
     return np.concatenate([head, np.cos(np.radians(theta)), bins.ravel(), scale.ravel()])
+
+
+MODES = [C.CALIB_AZ_ABSOLUTE, C.CALIB_AZ_RELATIVE, C.CALIB_AZ_TURNED]
+MODE_IDS = ["absolute", "relative", "turned"]
 
 
 def _probe(runtime, precision, calib, wi, wo, f, top, nh=6, np_=8, relative=False):
@@ -82,7 +89,7 @@ def test02_walk_tag_differs_from_the_reference_estimators():
     assert C.CALIB_MC_TAG not in (MC_TAG_EVAL, MC_TAG_FORWARD)
 
 
-@pytest.mark.parametrize("relative", [False, True], ids=["absolute", "relative"])
+@pytest.mark.parametrize("relative", MODES, ids=MODE_IDS)
 def test03_kernel_matches_twin(runtime, precision, rng, relative):
     calib = _table(rng, relative=relative)
     wi, wo = _pairs(rng, 6000)
@@ -109,7 +116,7 @@ def test03_kernel_matches_twin(runtime, precision, rng, relative):
 
 
 def test04_residual_is_reciprocal_and_clamped(rng):
-    for relative in (False, True):
+    for relative in MODES:
         calib = _table(rng, relative=relative)
         wi, wo = _pairs(rng, 4000)
         np.testing.assert_array_equal(C.calibration_residual(calib, wi, wo),

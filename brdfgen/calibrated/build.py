@@ -30,10 +30,11 @@ from .._version import __version__
 from ..errors import InputError
 from ..material import Material, Medium
 from ..options import ModelOptions
+from ..reference.calibration import CALIB_AZ_RELATIVE
 from .cache import cache_path, calibration_key
 from .quadrature import half_bin_quadrature, top_lobe_quadrature
 from .settings import CalibrationSettings, base_options, theta_nodes_deg
-from .table import Calibration
+from .table import Calibration, azimuth_mode
 from .walks import tally_nodes
 
 __all__ = ["calibrate", "compute_calibration", "resolve_calibration", "energy_scale",
@@ -157,8 +158,9 @@ def node_residual(wi, flux, flux_se, albedo, samples, bins, a, c, q, relative):
     se = (np.maximum(flux_se, np.asarray(albedo)[None, :] / samples) * inv).reshape(r.shape)
     mean = (a * inv).reshape(r.shape)
     cert = c.reshape(shape)
-    if relative:
-        # the mirror image of a bin has the same certainty (c is mirror symmetric)
+    if relative == CALIB_AZ_RELATIVE:
+        # isotropic: the lobe is symmetric about the plane of incidence, so a bin and its
+        # mirror image measure the same value (c is mirror symmetric too)
         r, mean = _mirror(r), _mirror(mean)
         se = np.sqrt(_mirror(se ** 2) / 2.0)
     r = shrink(r, se)
@@ -230,6 +232,7 @@ def _compute(material, settings, options, device, key, progress) -> Calibration:
     precision = "float32"
     iso = material.is_isotropic
     ni, nj = settings.nodes[0], settings.phi_nodes(iso)
+    mode = azimuth_mode(nj)
     bins = settings.bins
     theta = theta_nodes_deg(ni)
     dirs, index = _walk_directions(theta, nj)
@@ -243,7 +246,7 @@ def _compute(material, settings, options, device, key, progress) -> Calibration:
         done["n"] += n
         bar.update(done["n"])
     try:
-        tally = tally_nodes(material, dirs, settings.samples, settings.seed, bins, iso,
+        tally = tally_nodes(material, dirs, settings.samples, settings.seed, bins, mode,
                             1 if subtract_top else 0, device, on_walks=on_walks)
     finally:
         bar.close()
@@ -256,9 +259,9 @@ def _compute(material, settings, options, device, key, progress) -> Calibration:
     cert = np.zeros((len(dirs), bins[0], bins[1]))
     ev = _Evaluator(material, options, device, precision)
     for n, wi in enumerate(dirs):
-        a, c, q = _analytic_bins(ev, wi, bins, iso, subtract_top)
+        a, c, q = _analytic_bins(ev, wi, bins, mode, subtract_top)
         res[n], res_se[n], cert[n] = node_residual(wi, h[n], h_se[n], np.sum(e[n], axis=0),
-                                                   settings.samples, bins, a, c, q, iso)
+                                                   settings.samples, bins, a, c, q, mode)
     residual, residual_se, certainty = res[index], res_se[index], cert[index]
     t_residual = time.perf_counter() - t0
     t0 = time.perf_counter()

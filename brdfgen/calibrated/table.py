@@ -16,21 +16,32 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.atomic import atomic_write_bytes
-from ..reference.calibration import CALIB_HEADER, CALIB_N_PHI, CALIB_N_PHI_H, \
-    CALIB_N_SCALE_PHI, CALIB_N_SCALE_THETA, CALIB_N_THETA, CALIB_N_THETA_H, CALIB_RELATIVE
+from ..reference.calibration import CALIB_AZ_RELATIVE, CALIB_AZ_TURNED, CALIB_HEADER, \
+    CALIB_N_PHI, CALIB_N_PHI_H, CALIB_N_SCALE_PHI, CALIB_N_SCALE_THETA, CALIB_N_THETA, \
+    CALIB_N_THETA_H, CALIB_RELATIVE
 from .settings import CalibrationSettings
 
-__all__ = ["Calibration", "FORMAT_VERSION"]
+__all__ = ["Calibration", "FORMAT_VERSION", "azimuth_mode"]
 
-FORMAT_VERSION = 1
+#: 2: anisotropic stacks bin φh from the incident azimuth (CALIB_AZ_TURNED); format 1 binned
+#: it from x.  A file of another version is computed again (brdfgen.calibrated.build).
+FORMAT_VERSION = 2
+
+
+def azimuth_mode(n_phi: int) -> int:
+    """The half-vector bins' azimuth mode (kernels/calibration.h CALIB_AZ_*) of a table with
+    ``n_phi`` incident φ nodes: relative to the incident azimuth in both cases, with φ nodes
+    (turned) for anisotropic stacks, without (relative) for isotropic ones."""
+    return CALIB_AZ_RELATIVE if n_phi == 1 else CALIB_AZ_TURNED
 
 
 @dataclass(eq=False)
 class Calibration:
     """The calibration of one material under one set of analytic-model options.
 
-    theta_nodes_deg (Ni,): incident θ nodes; n_phi: φ nodes over [0, π) (1: isotropic,
-    residual azimuths relative to the incident one); residual (Ni, Nj, Nh, Np, 3): the
+    theta_nodes_deg (Ni,): incident θ nodes; n_phi: φ nodes over [0, π) (1: isotropic);
+    the residual's half-vector azimuths are measured from the incident one (:attr:`relative`);
+    residual (Ni, Nj, Nh, Np, 3): the
     residual of f (1/sr) per node and half-vector bin, residual_se its standard error,
     certainty (Ni, Nj, Nh, Np) the bin's ∫ cos θo dωo (sr; 0 where unreachable);
     scale (Ns, Nsp, 3): energy scale (RGB) at x = sqrt(cos θ) = i/(Ns − 1) and φ = kπ/Nsp;
@@ -51,9 +62,10 @@ class Calibration:
     meta: dict = field(default_factory=dict)
 
     @property
-    def relative(self) -> bool:
-        """Half-vector azimuths measured from the incident azimuth (isotropic stacks)."""
-        return self.n_phi == 1
+    def relative(self) -> int:
+        """The half-vector bins' azimuth mode (:func:`azimuth_mode`): CALIB_AZ_RELATIVE for
+        isotropic stacks, CALIB_AZ_TURNED for anisotropic ones."""
+        return azimuth_mode(self.n_phi)
 
     @property
     def albedo(self) -> np.ndarray:
@@ -75,7 +87,7 @@ class Calibration:
         head = np.zeros(CALIB_HEADER)
         head[CALIB_N_THETA], head[CALIB_N_PHI] = ni, nj
         head[CALIB_N_THETA_H], head[CALIB_N_PHI_H] = nh, np_
-        head[CALIB_RELATIVE] = 1.0 if self.relative else 0.0
+        head[CALIB_RELATIVE] = float(self.relative)
         head[CALIB_N_SCALE_THETA], head[CALIB_N_SCALE_PHI] = ns, nsp
         mu = np.cos(np.radians(self.theta_nodes_deg))
         bins = np.concatenate([self.residual * self.certainty[..., None],

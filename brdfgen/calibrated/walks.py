@@ -64,12 +64,12 @@ def _block_sums(key, weights, n_blocks, n_keys):
     return s.reshape(n_blocks, n_keys, 3), q.reshape(n_blocks, n_keys, 3)
 
 
-def tally_nodes(material, dirs, samples: int, seed: int, bins, relative: bool,
+def tally_nodes(material, dirs, samples: int, seed: int, bins, relative: int,
                 min_depth: int, device=None, chunk: int | None = None,
                 max_depth: int = twin.MC_MAX_DEPTH, on_walks=None) -> NodeTally:
     """Walk ``samples`` forward paths (float32 kernel) from each direction of ``dirs``
-    (n, 3) and tally their exits: bins = (θh bins, φh bins) of calibration_bin with
-    ``relative`` azimuths; paths whose deepest interface is below ``min_depth`` are left out
+    (n, 3) and tally their exits: bins = (θh bins, φh bins) of calibration_bin in azimuth
+    mode ``relative`` (kernels/calibration.h CALIB_AZ_*); paths whose deepest interface is below ``min_depth`` are left out
     of the bins (1: the top interface's own reflection, which the calibration takes from
     the exact microfacet BRDF instead).  on_walks(n): progress callback after each launch.
     """

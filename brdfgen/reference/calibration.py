@@ -12,7 +12,8 @@ import numpy as np
 from ..cl.headers import header_defines
 
 __all__ = ["CALIB_N_THETA", "CALIB_N_PHI", "CALIB_N_THETA_H", "CALIB_N_PHI_H",
-           "CALIB_RELATIVE", "CALIB_N_SCALE_THETA", "CALIB_N_SCALE_PHI", "CALIB_HEADER",
+           "CALIB_RELATIVE", "CALIB_AZ_ABSOLUTE", "CALIB_AZ_RELATIVE", "CALIB_AZ_TURNED",
+           "CALIB_N_SCALE_THETA", "CALIB_N_SCALE_PHI", "CALIB_HEADER",
            "CALIB_MC_TAG", "CALIB_TWO_PI", "CALIB_HALF_PI", "calibration_atan01", "calibration_azimuth", "calibration_half_u",
            "calibration_coords", "calibration_bin", "calibration_cell",
            "calibration_cell_periodic", "calibration_node", "calibration_node_value",
@@ -25,6 +26,11 @@ CALIB_N_PHI = _H["CALIB_N_PHI"]
 CALIB_N_THETA_H = _H["CALIB_N_THETA_H"]
 CALIB_N_PHI_H = _H["CALIB_N_PHI_H"]
 CALIB_RELATIVE = _H["CALIB_RELATIVE"]
+#: Azimuth modes of the half-vector bins (kernels/calibration.h): φh from x with φ nodes;
+#: from the incident azimuth without φ nodes (isotropic); from it with φ nodes.
+CALIB_AZ_ABSOLUTE = _H["CALIB_AZ_ABSOLUTE"]
+CALIB_AZ_RELATIVE = _H["CALIB_AZ_RELATIVE"]
+CALIB_AZ_TURNED = _H["CALIB_AZ_TURNED"]
 CALIB_N_SCALE_THETA = _H["CALIB_N_SCALE_THETA"]
 CALIB_N_SCALE_PHI = _H["CALIB_N_SCALE_PHI"]
 CALIB_HEADER = _H["CALIB_HEADER"]
@@ -67,9 +73,11 @@ def calibration_half_u(h):
 
 
 def calibration_coords(wi, wo, relative):
-    """(phi_i, u, phi_h) of pairs (wi incident): the half-turn-folded incident azimuth
-    (absolute mode; 0 when ``relative``), the half vector's polar coordinate and its
-    azimuth from x (absolute) or from the incident azimuth (relative)."""
+    """(phi_i, u, phi_h) of pairs (wi incident) in azimuth mode ``relative``
+    (CALIB_AZ_*; False/True read as absolute/relative): the half-turn-folded incident
+    azimuth (absolute and turned modes; 0 in relative mode), the half vector's polar
+    coordinate and its azimuth from x (absolute) or from the incident azimuth (relative,
+    turned)."""
     wi = np.asarray(wi, np.float64)
     wo = np.asarray(wo, np.float64)
     h = wi + wo
@@ -78,6 +86,7 @@ def calibration_coords(wi, wo, relative):
     h = np.where(ok[..., None], h / np.sqrt(np.where(ok, len2, 1.0))[..., None],
                  np.array([1.0, 0.0, 0.0]))
     u = calibration_half_u(h)
+    sg = np.where((wi[..., 1] < 0.0) | ((wi[..., 1] == 0.0) & (wi[..., 0] < 0.0)), -1.0, 1.0)
     if relative:
         r2 = wi[..., 0] ** 2 + wi[..., 1] ** 2
         has = r2 > 0.0
@@ -86,8 +95,9 @@ def calibration_coords(wi, wo, relative):
         s = np.where(has, wi[..., 1] * inv, 0.0)
         phi_h = calibration_azimuth(c * h[..., 0] + s * h[..., 1],
                                     c * h[..., 1] - s * h[..., 0])
-        return np.zeros(u.shape), u, phi_h
-    sg = np.where((wi[..., 1] < 0.0) | ((wi[..., 1] == 0.0) & (wi[..., 0] < 0.0)), -1.0, 1.0)
+        phi_i = calibration_azimuth(sg * wi[..., 0], sg * wi[..., 1]) \
+            if int(relative) == CALIB_AZ_TURNED else np.zeros(u.shape)
+        return phi_i, u, phi_h
     phi_i = calibration_azimuth(sg * wi[..., 0], sg * wi[..., 1])
     phi_h = calibration_azimuth(sg * h[..., 0], sg * h[..., 1])
     return phi_i, u, phi_h
@@ -176,11 +186,22 @@ def calibration_lookup(calib, wi, wo):
         k0 = k1 = np.zeros(u.shape, np.int64)
         tk = np.zeros(u.shape)
 
-    def node(j, k):
+    # turned mode: normal incidence has no azimuth to turn with; its node was walked once,
+    # binned from x, so the rows of that node are looked up with absolute azimuths
+    nb0, nb1, ntb = b0, b1, tb
+    if relative == CALIB_AZ_TURNED and mu[0] >= 1.0:
+        _, _, phi_abs = calibration_coords(wi, wo, CALIB_AZ_ABSOLUTE)
+        c0, c1, ct = calibration_cell_periodic(phi_abs / _TWO_PI, np_)
+        at_normal = j0 == 0
+        nb0, nb1, ntb = (np.where(at_normal, c0, b0), np.where(at_normal, c1, b1),
+                         np.where(at_normal, ct, tb))
+
+    def node(j, k, b0, b1, tb):
         return calibration_node_value(res, j, k, nj, nh, np_, a0, a1, ta, b0, b1, tb)
     tj, tk = tj[..., None], tk[..., None]
-    return ((1.0 - tj) * ((1.0 - tk) * node(j0, k0) + tk * node(j0, k1))
-            + tj * ((1.0 - tk) * node(j1, k0) + tk * node(j1, k1)))
+    return ((1.0 - tj) * ((1.0 - tk) * node(j0, k0, nb0, nb1, ntb)
+                          + tk * node(j0, k1, nb0, nb1, ntb))
+            + tj * ((1.0 - tk) * node(j1, k0, b0, b1, tb) + tk * node(j1, k1, b0, b1, tb)))
 
 
 def calibration_residual(calib, wi, wo):
