@@ -218,13 +218,14 @@ inline real3 calibration_lookup(__global const real *calib, real3 wi, real3 wo)
         calibration_cell_periodic(phi_i * BRDFGEN_INV_PI + R(0.5) / (real)nj, nj, &k0, &k1,
                                   &tk);
     }
-    /* turned mode: normal incidence has no azimuth to turn with; its node was walked once,
-     * binned from x, so the rows of that node are looked up with absolute azimuths */
+    /* turned mode: normal incidence has no azimuth to turn with; its node was walked once
+     * (at z, binned from x), so the rows of that node are looked up with the half vector's
+     * azimuth from x, not folded by the half turn (its table is the one walk's, for every
+     * incident azimuth) */
     int n0 = b0, n1 = b1;
     real tn = tb;
     if (relative == CALIB_AZ_TURNED && j0 == 0 && mu[0] >= R(1.0)) {
-        real pa, ua, pha;
-        calibration_coords(wi, wo, CALIB_AZ_ABSOLUTE, &pa, &ua, &pha);
+        real pha = calibration_azimuth(wi.x + wo.x, wi.y + wo.y);
         calibration_cell_periodic(pha * (R(1.0) / CALIB_TWO_PI), np, &n0, &n1, &tn);
     }
     real3 r00 = calibration_node_value(res, j0, k0, nj, nh, np, a0, a1, ta, n0, n1, tn);

@@ -287,6 +287,30 @@ def test10_energy_matches_the_walks_and_stays_at_most_one(runtime, cache, base_a
     assert worst_analytic <= 1.0 + 1e-3, worst_analytic
 
 
+def test10b_between_phi_nodes_at_grazing_light(runtime, cache, small_scale_grid):
+    """A coat rough along x only (α 0.5 × 0.01) over gold, lit at 86° halfway between two
+    incident φ nodes: the albedo matches an independent walk to 1.5 %.  The deeper lobe turns
+    with the light; mixing the two nodes' tables with half-vector azimuths measured from x
+    (calibration format 1) smeared it over the 45° between the nodes, and the clamp of
+    f + R at 0 lost its negative part: 4.4 % here, against 1.1 % in the turned mode
+    (kernels/calibration.h CALIB_AZ_TURNED) and 0.9 % at the φ node."""
+    from brdfgen.montecarlo import mc_albedo
+    from brdfgen.reference.calibration import CALIB_AZ_TURNED
+    m = Material.from_dict({"layers": [
+        {"type": "dielectric", "ior": 1.5, "alpha": [0.5, 0.01]},
+        {"type": "conductor", "ior": "Au", "alpha": 0.2}]}, "coat_x")
+    cal = calibrate(m, {"samples": 1 << 15, "nodes": [6, 4], "bins": [12, 24]},
+                    progress=False)
+    for phi in (0.0, 22.5):
+        t, p = np.radians(86.0), np.radians(phi)
+        w = np.array([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)])
+        got = _albedo(m, w, cal)
+        want = mc_albedo(m, w, samples=1 << 18, seed=5)["total"]
+        err = np.sum(np.abs(got - want)) / np.sum(want)
+        assert err < 0.015, (phi, got, want)
+    assert cal.relative == CALIB_AZ_TURNED and cal.pack()[4] == CALIB_AZ_TURNED
+
+
 @pytest.mark.slow
 def test11_held_out_accuracy_beats_the_analytic_model(runtime, cache):
     """Against a Monte Carlo reference of another seed at incident directions between the

@@ -146,18 +146,29 @@ def test04_residual_is_reciprocal_and_clamped(rng):
                                    np.maximum(top * (1.0 - s_io), 0.0)[above], rtol=1e-12, atol=1e-15)
 
 
+def _half_turn_symmetric_normal_node(calib, ni=5, nj=3, nh=6, np_=8):
+    """Make the θ = 0 node of a packed table one table, symmetric under φh → φh + π."""
+    bins = calib[C.CALIB_HEADER + ni:C.CALIB_HEADER + ni + ni * nj * nh * np_ * 4] \
+        .reshape(ni, nj, nh, np_, 4)
+    bins[0] = 0.5 * (bins[0, :1] + np.roll(bins[0, :1], np_ // 2, axis=-2))
+
+
 def test05_half_turn_and_isotropy(rng):
-    """Absolute tables: turning both directions by π about z changes nothing (the half
-    turn maps every anisotropic stack onto itself); relative (isotropic) tables: turning
-    both by any angle changes nothing."""
+    """Absolute and turned tables: turning both directions by π about z changes nothing
+    (the half turn maps every anisotropic stack onto itself; a turned table's
+    normal-incidence node is symmetric under it, as brdfgen.calibrated.build makes it);
+    relative (isotropic) tables: turning both by any angle changes nothing."""
     wi, wo = _pairs(rng, 3000)
     wi, wo = wi[40:], wo[40:]            # pairs with a defined incident azimuth
-    a = _table(rng, relative=False)
     flip = np.array([-1.0, -1.0, 1.0])
-    np.testing.assert_allclose(C.calibration_residual(a, wi * flip, wo * flip),
-                               C.calibration_residual(a, wi, wo), atol=1e-12)
-    np.testing.assert_allclose(C.calibration_energy_scale(a, wi * flip),
-                               C.calibration_energy_scale(a, wi), atol=1e-12)
+    for mode in (C.CALIB_AZ_ABSOLUTE, C.CALIB_AZ_TURNED):
+        a = _table(rng, relative=mode)
+        if mode == C.CALIB_AZ_TURNED:
+            _half_turn_symmetric_normal_node(a)
+        np.testing.assert_allclose(C.calibration_residual(a, wi * flip, wo * flip),
+                                   C.calibration_residual(a, wi, wo), atol=1e-12)
+        np.testing.assert_allclose(C.calibration_energy_scale(a, wi * flip),
+                                   C.calibration_energy_scale(a, wi), atol=1e-12)
     r = _table(rng, relative=True)
     t = rng.uniform(0, 2 * np.pi, wi.shape[0])[:, None]
 
@@ -166,6 +177,34 @@ def test05_half_turn_and_isotropy(rng):
                                np.sin(t) * w[:, :1] + np.cos(t) * w[:, 1:2], w[:, 2:]], -1)
     np.testing.assert_allclose(C.calibration_residual(r, rot(wi), rot(wo)),
                                C.calibration_residual(r, wi, wo), atol=1e-5)
+
+
+def test05b_turned_tables_are_continuous_at_normal_incidence(runtime, precision, rng):
+    """Turned mode: light at normal incidence has no azimuth, so its node (walked once,
+    binned from x) is read with absolute half-vector azimuths; a light tilted by 1e-6 rad
+    toward any azimuth reads the same value (measured from the light's azimuth, each φ node
+    of that row would be the normal table turned by a different angle)."""
+    calib = _table(rng, relative=C.CALIB_AZ_TURNED)
+    ni, nj, nh, np_ = 5, 3, 6, 8
+    n = 2000
+    res = calib[C.CALIB_HEADER + ni:C.CALIB_HEADER + ni + ni * nj * nh * np_ * 4] \
+        .reshape(ni, nj, nh, np_, 4)
+    res[0] = res[0, :1]                          # one normal-incidence table for every φ node
+    wo = random_directions(rng, n)
+    phi = rng.uniform(0, 2 * np.pi, n)
+    tilt = 1e-6
+    wi = np.stack([np.sin(tilt) * np.cos(phi), np.sin(tilt) * np.sin(phi),
+                   np.full(n, np.cos(tilt))], -1)
+    z = np.broadcast_to([0.0, 0.0, 1.0], wi.shape)
+    at_z = C.calibration_lookup(calib, z, wo)
+    # a tilt of 1e-6 moves h by ~1e-6: the lookup moves by that times its slope, which is
+    # large only where a bin's certainty is tiny
+    d = np.abs(C.calibration_lookup(calib, wi, wo) - at_z).max(axis=1)
+    assert np.quantile(d, 0.999) < 1e-4 and d.max() < 1e-3
+    f = np.zeros((n, 3))
+    got = _probe(runtime, precision, calib, wi, wo, f, f, relative=C.CALIB_AZ_TURNED)
+    err = np.abs(got["lookup"] - at_z).max(axis=1)
+    assert np.quantile(err, 0.999) < (1e-4 if precision == "float64" else 2e-3)
 
 
 def test06_interpolation_passes_through_nodes_and_bins(rng):

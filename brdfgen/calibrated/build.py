@@ -30,7 +30,7 @@ from .._version import __version__
 from ..errors import InputError
 from ..material import Material, Medium
 from ..options import ModelOptions
-from ..reference.calibration import CALIB_AZ_RELATIVE
+from ..reference.calibration import CALIB_AZ_RELATIVE, CALIB_AZ_TURNED
 from .cache import cache_path, calibration_key
 from .quadrature import half_bin_quadrature, top_lobe_quadrature
 from .settings import CalibrationSettings, base_options, theta_nodes_deg
@@ -163,6 +163,12 @@ def node_residual(wi, flux, flux_se, albedo, samples, bins, a, c, q, relative):
         # mirror image measure the same value (c is mirror symmetric too)
         r, mean = _mirror(r), _mirror(mean)
         se = np.sqrt(_mirror(se ** 2) / 2.0)
+    elif relative == CALIB_AZ_TURNED and wi[0] == 0.0 and wi[1] == 0.0 and shape[1] % 2 == 0:
+        # normal incidence, whose table is read for every incident azimuth unfolded
+        # (kernels/calibration.h): the half turn maps the stack onto itself, so a bin and
+        # its half-turned image measure the same value
+        r, mean = _half_turn(r), _half_turn(mean)
+        se = np.sqrt(_half_turn(se ** 2) / 2.0)
     r = shrink(r, se)
     target = np.sum(flux - a, axis=0)
     cos_w = q.wo[:, 2:3] * q.weight[:, None]
@@ -183,6 +189,12 @@ def shrink(residual, se):
     r2 = residual * residual
     keep = np.where(r2 > 0, np.maximum(1.0 - se * se / np.where(r2 > 0, r2, 1.0), 0.0), 0.0)
     return residual * keep
+
+
+def _half_turn(a):
+    """Average of a table (…, Np, 3) with its image under the half turn φh → φh + π (bin j
+    ↔ j + Np/2; Np even)."""
+    return 0.5 * (a + np.roll(a, a.shape[-2] // 2, axis=-2))
 
 
 def _mirror(a):

@@ -186,11 +186,13 @@ def calibration_lookup(calib, wi, wo):
         k0 = k1 = np.zeros(u.shape, np.int64)
         tk = np.zeros(u.shape)
 
-    # turned mode: normal incidence has no azimuth to turn with; its node was walked once,
-    # binned from x, so the rows of that node are looked up with absolute azimuths
+    # turned mode: normal incidence has no azimuth to turn with; its node was walked once
+    # (at z, binned from x), so the rows of that node are looked up with the half vector's
+    # azimuth from x, not folded by the half turn
     nb0, nb1, ntb = b0, b1, tb
     if relative == CALIB_AZ_TURNED and mu[0] >= 1.0:
-        _, _, phi_abs = calibration_coords(wi, wo, CALIB_AZ_ABSOLUTE)
+        wo = np.asarray(wo, np.float64)
+        phi_abs = calibration_azimuth(wi[..., 0] + wo[..., 0], wi[..., 1] + wo[..., 1])
         c0, c1, ct = calibration_cell_periodic(phi_abs / _TWO_PI, np_)
         at_normal = j0 == 0
         nb0, nb1, ntb = (np.where(at_normal, c0, b0), np.where(at_normal, c1, b1),
