@@ -78,11 +78,28 @@ def test03_preview_of_a_material(scene, tmp_path, capsys):
     assert p.is_file() and "mean radiance" in capsys.readouterr().out
 
 
-def test04_figures(tmp_path):
-    # the full default grids are the slow test below; this checks the command's wiring
-    assert main(["plot", "figures", "-o", str(tmp_path / "f"), "--only", "rotation",
-                 "--size", "16", "--samples", "4", "--no-progress"]) == 0
-    assert read_png(tmp_path / "f" / "rotation.png").shape[1] > 3 * 5 * 16
+def test04_figures(tmp_path, monkeypatch, capsys):
+    """The command's wiring: with no --only it plans both figures on their full default
+    grids (5 x 5, figure_materials' defaults), and what it renders reaches the files.
+    Only a 1 x 2 corner of each grid is rendered here (the full grids are test07, slow)."""
+    import brdfgen.plot.figures as figures
+    planned = {}
+    real_render = figures._render_figure
+
+    def corner(name, mats, rows, cols, *rest):
+        planned[name] = [[m.to_dict() for m in row] for row in mats]
+        return real_render(name, [mats[0][:2]], rows[:1], cols[:2], *rest)
+    monkeypatch.setattr(figures, "_render_figure", corner)
+    assert main(["plot", "figures", "-o", str(tmp_path / "f"), "--size", "16",
+                 "--samples", "4", "--no-progress"]) == 0
+    assert list(planned) == list(figures.FIGURES)
+    for name in figures.FIGURES:
+        want = [[m.to_dict() for m in row] for row in figures.figure_materials(name)[0]]
+        assert len(want) == 5 and all(len(row) == 5 for row in want)
+        assert planned[name] == want
+        assert read_png(tmp_path / "f" / f"{name}.png").shape[1] > 3 * 2 * 16
+    out = capsys.readouterr().out
+    assert "rotation: 1 x 2 cells" in out and "coat_roughness: 1 x 2 cells" in out
 
 
 @pytest.mark.parametrize("args,needle", [
