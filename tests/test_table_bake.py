@@ -489,3 +489,35 @@ def test12_table_bake_driven_step_by_step_is_bake_table(tmp_path, runtime):
                            runtime.name, plan, resume=False)
     gone.open()
     assert gone.abandon() is False and not list(tmp_path.glob(TEMP_PREFIX + "*"))
+
+
+@pytest.mark.parametrize("evaluation, options", [
+    ("rows", PAPER_DEFAULTS),                                        # bake_table_rows
+    ("cells", brdfgen.ModelOptions(**{**PAPER_DEFAULTS.to_dict(), "cosine": "view"})),
+    ("rows", brdfgen.ModelOptions())])                               # refracted rows
+def test13_work_group_size_changes_no_value(runtime, evaluation, options):
+    """Each work item computes its cells alone: the launch's local size (None: the
+    driver's choice; brdfgen/tables/kernel.py ROW_GROUP, CELL_GROUP) changes no bit, also
+    for a chunk that is not a multiple of it."""
+    import pyopencl as cl
+    from brdfgen.lut import model_luts
+    from brdfgen.model import TABLE_LOBE_CACHE_NODES
+    from brdfgen.tables.kernel import TableKernel
+    spec = table_spec(COATED, (6, 12, 6, 12), options=options, format="merl4d")
+    tk = TableKernel(runtime, COATED, spec, options, "float32", model_luts(options, COATED),
+                     lobe_cache_nodes=TABLE_LOBE_CACHE_NODES, evaluation=evaluation)
+    start, n = 12 * 7, 12 * 23 + (5 if evaluation == "cells" else 0)
+    out = {}
+    for group in (None, 1, 8, 64):
+        tk.group = group
+        assert tk._work(n)[1] == (None if group is None else (group,))
+        bufs = [cl.Buffer(runtime.context, cl.mem_flags.READ_WRITE, 4 * tk.capacity(n))
+                for _ in range(3)]
+        at = tk.enqueue(start, n, bufs)
+        host = np.empty((3, tk.capacity(n)), np.float32)
+        for c in range(3):
+            cl.enqueue_copy(runtime.queue, host[c], bufs[c])
+        out[group] = host[:, at:at + n]
+    assert np.all(np.isfinite(out[None])) and np.any(out[None] > 0)
+    for group in (1, 8, 64):
+        assert out[group].tobytes() == out[None].tobytes(), group

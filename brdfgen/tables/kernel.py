@@ -52,6 +52,12 @@ EVALUATIONS = ("rows", "cells")
 #: of very unequal cost; left to PoCL, the run used one of the two cores (measured on the
 #: 2-core machine: 57 ns per cell against 30 ns with groups of 8 to 90 items).
 REFRACTED_ROW_GROUP = 16
+#: Work-group size of bake_table_rows (the statistical lobes' rows, one work item a row) and
+#: of bake_table (one work item a cell): None leaves it to the driver, which
+#: scripts/table_kernels_group.py measured against explicit sizes (docs/performance.md,
+#: "Dense tables", work-group sizes).
+ROW_GROUP = None
+CELL_GROUP = None
 
 
 def _cl():
@@ -96,6 +102,9 @@ class TableKernel:
                              "a single interface with the exact top lobe")
         self.evaluation = evaluation
         self.refracted_rows = False
+        #: work-group size of the launches (None: the driver's choice); it never changes a
+        #: value (each work item computes its cells alone; tests/test_table_bake.py)
+        self.group = CELL_GROUP if evaluation == "cells" else ROW_GROUP
         self.queue = rt.queue
         self.dtype = rt.check_precision(precision)
         self.sizes = [int(n) for n in spec.logical_sizes()]
@@ -112,6 +121,7 @@ class TableKernel:
             self.fixed = self._refracted_row_args(rt, material, options, precision, luts,
                                                   trig)
             self.refracted_rows = True
+            self.group = REFRACTED_ROW_GROUP
         else:
             self.kernel = rt.kernel("bake_table.cl", "bake_table_rows", precision,
                                     fast_math=fast_math)
@@ -200,21 +210,24 @@ class TableKernel:
         """Launch cells [start, start + n) into the channel buffers ``out``; returns the
         index of cell ``start`` in them."""
         if self.evaluation == "cells":
-            self.kernel(self.queue, (n,), None, np.uint32(start), np.int32(n), *self.fixed,
-                        *out)
+            self.kernel(self.queue, *self._work(n), np.uint32(start), np.int32(n),
+                        *self.fixed, *out)
             self._correct(start, n, out)
             return 0
         r0, r1 = start // self.row, -(-(start + n) // self.row)
-        if self.refracted_rows:
-            items = refracted_row_items(r0, r1 - r0, *self.sizes[1:3])
-            items, local = -(-items // REFRACTED_ROW_GROUP) * REFRACTED_ROW_GROUP, \
-                (REFRACTED_ROW_GROUP,)
-        else:
-            items, local = r1 - r0, None
-        self.kernel(self.queue, (items,), local, np.uint32(r0), np.uint32(r1 - r0),
+        items = refracted_row_items(r0, r1 - r0, *self.sizes[1:3]) if self.refracted_rows \
+            else r1 - r0
+        self.kernel(self.queue, *self._work(items), np.uint32(r0), np.uint32(r1 - r0),
                     *self.fixed, *out)
         self._correct(r0 * self.row, (r1 - r0) * self.row, out)
         return start - r0 * self.row
+
+    def _work(self, items: int) -> tuple:
+        """(global size, local size) for ``items`` work items: the global size rounded up
+        to the work-group size (the kernels skip items past their cells or rows)."""
+        if self.group is None:
+            return (items,), None
+        return (-(-items // self.group) * self.group,), (self.group,)
 
     def _correct(self, first: int, n: int, out) -> None:
         """The calibrated model's residual added to buffer cells 0 .. n - 1, which hold
