@@ -12,6 +12,7 @@
  *   fgd         F(c; η, κ) G2(wi, wr)                       exact Fresnel
  *   dielectric  F(c; η) G2(wi, wr),  (1 − F) G2(wi, wt)     wt.z < 0, no TIR
  *   tir (L)     G1(wi)                                      0 < c < cos θc, τ = 1 − L
+ *   dielectric_rt  as dielectric; for η < 1 the cell's μ is the transmitted cosine
  *
  * G2 is the height-correlated Smith term of docs/design.md §1; the tir integrand with G1 is the
  * visible-normal density D_wi(h) = G1 c D/μ (Heitz 2014 eq. 2), so L is the share of the
@@ -46,6 +47,16 @@ inline real smith_g1_over_cos_i(real3 wi, real alpha)
     return den > R(0.0) ? R(2.0) / den : R(0.0);
 }
 
+/* G2(wi, −wi) / |cos θi| = 1 / si: an index-matched interface (η = 1) transmits along
+ * −wi, where 2|zo| / (|zo| si + |zi| so) is 1/si for every zi > 0; written so, its limit
+ * zi → 0+ (1/α) is also its value at grazing incidence.  0 if si = 0. */
+inline real lut_matched_g2_over_cos_i(real3 wi, real alpha)
+{
+    real zi = fabs(wi.z);
+    real si = sqrt(zi * zi + ggx_projected_q(wi, alpha, alpha));
+    return si > R(0.0) ? R(1.0) / si : R(0.0);
+}
+
 /* Fc = (1 − c)^5, c = VoH clamped to [0, 1]: Schlick 1994 as Karis 2013 and Filament use
  * it in their DFG LUTs (F = F0 (1 − Fc) + F90 Fc); multiplied out, no pow. */
 inline real schlick_weight(real c)
@@ -74,7 +85,10 @@ inline real2 lut_integrand(int kind, real3 wi, real3 h, real alpha, real eta, re
         return (real2)((R(1.0) - fc) * g_r, fc * g_r);
     }
     if (kind == LUT_KIND_FGD) return (real2)(lut_fresnel(c, eta, kappa) * g_r, R(0.0));
-    if (kind == LUT_KIND_DIELECTRIC) {
+    if (kind == LUT_KIND_DIELECTRIC_RT && eta == R(1.0))
+        /* no interface: F = 0, wt = −wi (the limit μ → 0+ at grazing incidence) */
+        return (real2)(R(0.0), c > R(0.0) ? lut_matched_g2_over_cos_i(wi, alpha) : R(0.0));
+    if (kind == LUT_KIND_DIELECTRIC || kind == LUT_KIND_DIELECTRIC_RT) {
         real f = fresnel_dielectric(fmax(c, R(0.0)), eta);
         real3 wt;
         real g_t = R(0.0);
@@ -104,6 +118,31 @@ inline real2 lut_smooth_limit(int kind, real mu, real eta, real kappa)
     return (real2)((!(eta < R(1.0)) || mu > lut_critical_cos(eta)) ? R(1.0) : R(0.0), R(0.0));
 }
 
+/* The incident cosine of a dielectric_rt cell: μ for η >= 1; for η < 1 μ is the cosine
+ * of the transmitted direction (docs/luts.md, fgt), so by Snell's law the light meets the
+ * interface at sqrt(1 − η² (1 − μ²)): the critical cosine at μ = 0. */
+inline real lut_exit_incident_cosine(real mu, real eta)
+{
+    return eta < R(1.0) ? safe_sqrt(R(1.0) - eta * eta * (R(1.0) - mu * mu)) : mu;
+}
+
+/* (R, T) = (F, 1 − F) of a dielectric_rt cell at α = 0, Fresnel from the incident cosine
+ * c and g = η cos θt: r_s = (c − g)/(c + g), r_p = (η² c − g)/(η² c + g) (Born & Wolf
+ * §1.5).  For η < 1 g = η μ exactly (μ is the transmitted cosine), so the μ = 0 node is
+ * the limit μ → 0+ at the critical angle, F = 1, instead of a Fresnel evaluated at a
+ * rounded critical cosine (where 1 − F grows as the square root of the rounding); for
+ * η >= 1 g = sqrt(η² − 1 + μ²), and at η = 1, μ = 0 (c = g = 0) the limit F = 0. */
+inline real2 lut_exit_smooth_limit(real mu, real eta)
+{
+    real c = lut_exit_incident_cosine(mu, eta);
+    real g = eta < R(1.0) ? eta * mu : sqrt((eta - R(1.0)) * (eta + R(1.0)) + mu * mu);
+    real eta2c = eta * eta * c;
+    real r_s = c + g > R(0.0) ? (c - g) / (c + g) : R(0.0);
+    real r_p = eta2c + g > R(0.0) ? (eta2c - g) / (eta2c + g) : R(0.0);
+    real f = clamp01(R(0.5) * (r_s * r_s + r_p * r_p));
+    return (real2)(f, R(1.0) - f);
+}
+
 /* (v0, v1) of one LUT cell: the piecewise product rule of lut_quadrature.h with the host's
  * rule (gl_x, gl_w; `order` nodes on [0, 1], lut_rule) in every piece.  tir returns
  * τ = 1 − L, exactly 1 for η >= 1 (no critical angle).  Sums run in a fixed order, so a
@@ -112,12 +151,17 @@ inline real2 lut_cell_integral(int kind, real mu, real alpha, real eta, real kap
                                __global const real *gl_x, __global const real *gl_w, int order)
 {
     if (kind == LUT_KIND_TIR && !(eta < R(1.0))) return (real2)(R(1.0), R(0.0));
-    if (!(alpha > R(0.0))) return lut_smooth_limit(kind, mu, eta, kappa);
+    int rt = kind == LUT_KIND_DIELECTRIC_RT;
+    if (!(alpha > R(0.0)))
+        return rt ? lut_exit_smooth_limit(mu, eta) : lut_smooth_limit(kind, mu, eta, kappa);
+    /* a dielectric_rt cell is a dielectric one at its incident cosine: the same breaks */
+    int shape = rt ? LUT_KIND_DIELECTRIC : kind;
+    if (rt) mu = lut_exit_incident_cosine(mu, eta);
     real3 wi = lut_incident(mu);
     real s = wi.x;
     real ue[LUT_PHI_BREAKS + 2];
     real te[LUT_PSI_BREAKS + 2];
-    lut_azimuth_breaks(kind, mu, eta, kappa, ue);
+    lut_azimuth_breaks(shape, mu, eta, kappa, ue);
     real v0 = R(0.0), v1 = R(0.0);
     for (int quarter = 0; quarter < 2; ++quarter) {
         for (int p = 0; p <= LUT_PHI_BREAKS; ++p) {
@@ -127,7 +171,7 @@ inline real2 lut_cell_integral(int kind, real mu, real alpha, real eta, real kap
                 real cphi, sphi;
                 real dphi = lut_azimuth_node(u_lo + u_span * gl_x[j], quarter, &cphi, &sphi);
                 real w_phi = u_span * gl_w[j] * dphi;
-                lut_radial_breaks(kind, mu, alpha, eta, kappa, s * cphi, sphi, te);
+                lut_radial_breaks(shape, mu, alpha, eta, kappa, s * cphi, sphi, te);
                 real acc0 = R(0.0), acc1 = R(0.0);
                 for (int q = 0; q <= LUT_PSI_BREAKS; ++q) {
                     real t_lo = te[q], t_span = te[q + 1] - te[q];

@@ -33,6 +33,8 @@
 #define LUT_KIND_FGD 2          /* ∫F(VoH; η, κ) … */
 #define LUT_KIND_DIELECTRIC 3   /* (reflected, transmitted) albedo of a dielectric */
 #define LUT_KIND_TIR 4          /* escaping fraction τ */
+#define LUT_KIND_DIELECTRIC_RT 5 /* the dielectric's (R, T) with μ the transmitted cosine
+                                   for η < 1 (the fgt LUT, lut_integrands.h) */
 
 #define LUT_PHI_BREAKS 8        /* interior azimuth breakpoints per quarter turn */
 #define LUT_PSI_BREAKS 13       /* interior radial breakpoints per ray */

@@ -55,8 +55,6 @@ def _twin_channels(name, coords, order):
         out[direct] = I.lut_cell_integral(kind, mu[direct], alpha[direct], eta[direct],
                                           kappa[direct], x, w)[0]
         return [out]
-    if spec.kind == "dielectric_rt":
-        mu = bake.exit_incident_cosine(mu, eta)
     v0, v1 = I.lut_cell_integral(kind, mu, alpha, eta, kappa, x, w)
     if spec.kind == "dielectric_rt":
         return [v0, v1]
@@ -71,20 +69,40 @@ def test03_bake_matches_twin(runtime, precision, name):
     grids = np.meshgrid(*[a.values for a in ds.axes], indexing="ij")
     coords = {a.name: g.ravel() for a, g in zip(ds.axes, grids)}
     want = np.stack(_twin_channels(name, coords, 6), -1).reshape(ds.data.shape)
-    tol = 1e-12 if precision == "float64" else 3e-5
-    if name == "fgt":
-        # the μ = 0 node of fgt: for η < 1 the transmitted direction exactly at the horizon
-        # (the total-internal-reflection edge), for η = 1 light skimming a non-interface
-        # (the model never looks that up: REFR_MATCHED); kernel and twin differ there by
-        # the quadrature's rounding at the edge (1e-7 at α = 0), and at η = 1 by 0.09
-        # (in float32 the smooth interface's exact edge, α = 0, falls on either side of it)
-        eta_one = np.isclose(ds.axes[2].values, 1.0)
-        a0 = 1 if precision == "float32" else 0
-        np.testing.assert_allclose(ds.data[0][a0:, ~eta_one], want[0][a0:, ~eta_one], rtol=0,
-                                   atol=max(tol, 1e-6))
-        np.testing.assert_allclose(ds.data[1:], want[1:], rtol=0, atol=tol)
-        return
-    np.testing.assert_allclose(ds.data, want, rtol=0, atol=tol)
+    tol = np.full(ds.data.shape, 1e-12 if precision == "float64" else 3e-5)
+    if name == "fgt" and precision == "float64":
+        # the μ = 0 node for η < 1 and α > 0 sits at the critical angle, where 1 − F grows
+        # as the square root of the distance to it: next to that edge the last-bit
+        # differences of the two float64 evaluations of c = wi·h (the device's and
+        # NumPy's) reach about 1e-11 of the integral (float32's 3e-5 covers it)
+        tol[0][1:, ds.axes[2].values < 1.0] = 1e-9
+    np.testing.assert_array_less(np.abs(ds.data - want), tol)
+
+
+def test03b_fgt_mu0_node_is_the_limit(runtime, precision):
+    """fgt's μ = 0 node holds the limit μ → 0+ (docs/luts.md, fgt): for η < 1 the smooth
+    interface totally reflects at the critical angle (R = 1, T = 0) and the rough one is
+    continuous there; for η = 1 nothing reflects (R = 0), the smooth interface transmits
+    all (T = 1) and the rough one's T tends to (1 + Λ)/(1 + 2Λ) -> 1/2 at grazing light
+    (Λ -> ∞); for η > 1 grazing light is reflected whole at α = 0."""
+    from brdfgen.lut.bake import run_cells
+    from brdfgen.reference.lut_quadrature import LUT_KIND_DIELECTRIC_RT
+    ds = bake_lut("fgt", resolution=(5, 4, 5), samples=12, precision=precision,
+                  dtype="float64")
+    alpha, eta = ds.axes[1].values, ds.axes[2].values
+    node = ds.data[0]                                       # (alpha, eta, channel)
+    one, below = np.isclose(eta, 1.0), eta < 1.0
+    np.testing.assert_array_equal(node[0, below], [[1.0, 0.0]] * int(below.sum()))
+    np.testing.assert_array_equal(node[0, one], [[0.0, 1.0]])
+    np.testing.assert_array_equal(node[0, ~(below | one), 0], 1.0)
+    np.testing.assert_array_equal(node[1:, one, 0], 0.0)
+    np.testing.assert_allclose(node[1:, one, 1], 0.5, atol=1e-12 if precision == "float64"
+                               else 1e-5)
+    # continuity: the node against cells just above it (μ = 1e-7), rough interfaces
+    a, e = (g.ravel() for g in np.meshgrid(alpha[1:], eta, indexing="ij"))
+    near = np.stack(run_cells(LUT_KIND_DIELECTRIC_RT, np.full(a.size, 1e-7), a, e,
+                              np.zeros(a.size), 12, precision), -1).reshape(node[1:].shape)
+    np.testing.assert_allclose(node[1:], near, rtol=0, atol=1e-5)
 
 
 def test04_spec_travels_in_the_metadata(runtime):

@@ -76,15 +76,20 @@ def test02_integrand_and_limit(runtime, precision, rng, kind):
                                    atol=_tol(precision) * 10, err_msg=k)
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", KINDS + [Q.LUT_KIND_DIELECTRIC_RT])
 def test03_cell_integral_kernel_matches_twin(runtime, precision, rng, kind):
     mu, alpha, eta, kappa = _cells(rng, 60, kind)
     x, w = Q.lut_rule(8)
     got = run_cells(kind, mu, alpha, eta, kappa, 8, precision)
     want = I.lut_cell_integral(kind, mu, alpha, eta, kappa, x, w)
-    tol = 1e-12 if precision == "float64" else 2e-5
+    tol = np.full(mu.shape, 1e-12 if precision == "float64" else 2e-5)
+    if kind == Q.LUT_KIND_DIELECTRIC_RT and precision == "float64":
+        # μ = 0, η < 1 is the critical angle, where 1 − F grows as the square root of the
+        # distance to it: the two evaluations' last-bit differences of c = wi·h next to
+        # that edge reach about 1e-11 (tests/test_lut_bake.py test03)
+        tol[(mu == 0.0) & (eta < 1.0)] = 1e-9
     for g, v in zip(got, want):
-        np.testing.assert_allclose(g, v, rtol=0, atol=tol)
+        np.testing.assert_array_less(np.abs(g - v), tol)
 
 
 def test04_legendre_accumulate(runtime, precision, rng):
@@ -154,3 +159,39 @@ def test07_convergence_rate(references):
             got = np.array([v[0] for v in run_cells(kind, [mu], [alpha], [eta], [kappa], order)])
             err.append(np.max(np.abs(got - ref)))
         assert err[1] < 1e-6 and err[1] < 1e-2 * err[0] + 1e-9, (cell, err)
+
+
+def test08_exit_cells_and_the_matched_interface(runtime, precision, rng):
+    """The dielectric_rt cells' incident cosine and smooth limit, and the index-matched
+    transmission term, against their twins; the limits they are written for hold."""
+    n = 3000
+    mu = np.concatenate([[0.0, 0.0, 0.0, 1.0], rng.random(n - 4) ** 2])
+    eta = np.concatenate([[0.5, 1.0, 2.0, 0.5], rng.uniform(0.25, 4.0, n - 4)])
+    eta[rng.random(n) < 0.1] = 1.0
+    wi = random_directions(rng, n, grazing_fraction=0.1)
+    alpha = 10 ** rng.uniform(-3, 0, n)
+    body = """c = lut_exit_incident_cosine(mu, eta); real2 s = lut_exit_smooth_limit(mu, eta);
+              s0 = s.x; s1 = s.y; m = lut_matched_g2_over_cos_i(wi, al);"""
+    got = call_device(runtime, HDR, body, dict(mu=mu, eta=eta, wi=wi, al=alpha),
+                      {k: "real" for k in ("c", "s0", "s1", "m")}, precision)
+    s0, s1 = I.lut_exit_smooth_limit(mu, eta)
+    want = dict(c=I.lut_exit_incident_cosine(mu, eta), s0=s0, s1=s1,
+                m=I.lut_matched_g2_over_cos_i(wi, alpha))
+    for k, v in want.items():
+        scale = np.maximum(1.0, np.abs(v))               # 1/si reaches 1/α
+        np.testing.assert_allclose(got[k] / scale, v / scale, rtol=0,
+                                   atol=_tol(precision) * 10, err_msg=k)
+    # μ = 0: the critical angle (F = 1) for η < 1, grazing (F = 1) for η > 1, no interface
+    # (F = 0) for η = 1; elsewhere the Fresnel reflectance at the incident cosine
+    np.testing.assert_array_equal(s0[:3], [1.0, 0.0, 1.0])
+    np.testing.assert_allclose(want["c"][:4], [np.sqrt(0.75), 0.0, 0.0, 1.0], rtol=1e-15)
+    from brdfgen.reference.fresnel import fresnel_dielectric
+    # (fresnel_dielectric takes g from c, which rounds near the critical angle: 1e-11)
+    inner = mu > 1e-3
+    np.testing.assert_allclose(s0[inner], fresnel_dielectric(want["c"][inner], eta[inner]),
+                               rtol=0, atol=1e-9)
+    # the matched term is G2(wi, −wi)/|cos θi| wherever the general form is defined
+    ok = np.abs(wi[:, 2]) > 1e-3
+    np.testing.assert_allclose(want["m"][ok], I.smith_g2_over_cos_i(wi, -wi, alpha)[ok],
+                               rtol=1e-12)
+

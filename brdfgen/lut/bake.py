@@ -28,7 +28,7 @@ __all__ = ["bake_lut", "bake_spec", "evaluate_spec", "resolve", "dataset_axes", 
 
 #: spec kind -> (kernel LUT_KIND, channel assembly)
 KIND_CODES = {"albedo": 0, "dfg": 1, "dfg_multiscatter": 1, "fgd": 2, "dielectric": 3,
-              "tir": 4, "albedo_avg": 0, "dielectric_avg": 3, "dielectric_rt": 3}
+              "tir": 4, "albedo_avg": 0, "dielectric_avg": 3, "dielectric_rt": 5}
 #: kinds computed on the host (NumPy), not by the LUT kernels
 HOST_KINDS = ("transmission_spread",)
 
@@ -232,9 +232,9 @@ def evaluate_spec(spec: LUTSpec, device=None, progress=None, **coords) -> np.nda
         e = (v0 + v1).reshape(n, mu_j.size)
         chans = [np.array([math.fsum(w_j * row) for row in e])]
     else:
+        # dielectric_rt cells take the axis cosine: for η < 1 the kernel turns it into the
+        # incident one itself (lut_integrands.h lut_exit_incident_cosine)
         mu, alpha, eta, kappa = _coords(spec, grids, (n,))
-        if kind == "dielectric_rt":
-            mu = exit_incident_cosine(mu, eta)
         v0, v1 = run_cells(code, mu, alpha, eta, kappa, spec.samples, precision, device,
                            progress)
         chans = {"albedo": lambda: [v0], "dfg": lambda: [v0, v1],

@@ -14,6 +14,7 @@ dfg                (1 − Fc) G2(wi, wr), Fc G2(wi, wr)           Fc = (1 − c)
 fgd                F(c; η, κ) G2(wi, wr)                        exact Fresnel
 dielectric         F(c; η) G2(wi, wr),  (1 − F) G2(wi, wt)      [wt.z < 0, no TIR]
 tir (loss L)       G1(wi)                                       [0 < c < cos θc]
+dielectric_rt      as dielectric; for η < 1 the cell's μ is the transmitted cosine
 =================  ====================================================================
 
 (the tir integrand with G1 instead of G2 is the visible-normal distribution D_wi(h) of
@@ -31,13 +32,15 @@ from .fresnel import fresnel_conductor, fresnel_dielectric
 from .frame import dot, refract
 from .microfacet_ggx import ggx_projected_q
 from .lut_quadrature import (
-    LUT_KIND_ALBEDO, LUT_KIND_DFG, LUT_KIND_DIELECTRIC, LUT_KIND_FGD, LUT_KIND_TIR,
+    LUT_KIND_ALBEDO, LUT_KIND_DFG, LUT_KIND_DIELECTRIC, LUT_KIND_DIELECTRIC_RT, LUT_KIND_FGD,
+    LUT_KIND_TIR,
     lut_azimuth_breaks, lut_azimuth_node, lut_critical_cos, lut_geometric_weight,
     lut_half_vector, lut_incident, lut_radial_breaks, lut_radial_node,
 )
 
-__all__ = ["smith_g2_over_cos_i", "smith_g1_over_cos_i", "schlick_weight", "lut_fresnel",
-           "lut_integrand", "lut_smooth_limit", "lut_cell_integral", "LUT_FGD_MOMENTS",
+__all__ = ["smith_g2_over_cos_i", "smith_g1_over_cos_i", "lut_matched_g2_over_cos_i",
+           "schlick_weight", "lut_fresnel", "lut_integrand", "lut_smooth_limit",
+           "lut_exit_incident_cosine", "lut_exit_smooth_limit", "lut_cell_integral", "LUT_FGD_MOMENTS",
            "lut_fgd_c_rule", "lut_legendre_accumulate", "lut_cell_moments", "lut_fgd_weights",
            "lut_fgd_from_weights"]
 
@@ -61,6 +64,17 @@ def smith_g1_over_cos_i(wi, alpha):
     den = zi + np.sqrt(zi * zi + ggx_projected_q(wi, alpha, alpha))
     with np.errstate(divide="ignore"):
         return np.where(den > 0.0, 2.0 / np.where(den > 0.0, den, 1.0), 0.0)
+
+
+def lut_matched_g2_over_cos_i(wi, alpha):
+    """G2(wi, −wi) / |cos θi| = 1 / si, the transmission of an index-matched interface
+    (η = 1, wt = −wi); its value at grazing incidence is its limit zi → 0+ (1/α); 0 if
+    si = 0."""
+    wi = np.asarray(wi, np.float64)
+    zi = np.abs(wi[..., 2])
+    si = np.sqrt(zi * zi + ggx_projected_q(wi, alpha, alpha))
+    with np.errstate(divide="ignore"):
+        return np.where(si > 0.0, 1.0 / np.where(si > 0.0, si, 1.0), 0.0)
 
 
 def schlick_weight(c):
@@ -92,11 +106,17 @@ def lut_integrand(kind, wi, h, alpha, eta, kappa):
         return (1.0 - fc) * g_r, fc * g_r
     if kind == LUT_KIND_FGD:
         return lut_fresnel(c, eta, kappa) * g_r, zero
-    if kind == LUT_KIND_DIELECTRIC:
+    if kind in (LUT_KIND_DIELECTRIC, LUT_KIND_DIELECTRIC_RT):
         f = fresnel_dielectric(np.maximum(c, 0.0), eta)
         ok, wt = refract(wi, h, np.broadcast_to(eta, c.shape))
         g_t = np.where(ok & (wt[..., 2] < 0.0) & (c > 0.0), smith_g2_over_cos_i(wi, wt, alpha),
                        0.0)
+        if kind == LUT_KIND_DIELECTRIC_RT:
+            # no interface at η = 1: F = 0, wt = −wi (the limit μ → 0+ at grazing incidence)
+            matched = np.broadcast_to(np.asarray(eta) == 1.0, c.shape)
+            g_t = np.where(matched, np.where(c > 0.0, lut_matched_g2_over_cos_i(wi, alpha),
+                                             0.0), g_t)
+            return np.where(matched, 0.0, f * g_r), np.where(matched, 1.0, 1.0 - f) * g_t
         return f * g_r, (1.0 - f) * g_t
     if kind == LUT_KIND_TIR:
         cc = lut_critical_cos(eta)
@@ -124,6 +144,32 @@ def lut_smooth_limit(kind, mu, eta, kappa):
         escapes = ~(eta < 1.0) | (mu > lut_critical_cos(eta))
         return zero + np.where(escapes, 1.0, 0.0), zero
     raise ValueError(f"unknown LUT kind {kind}")
+
+
+def lut_exit_incident_cosine(mu, eta):
+    """The incident cosine of a dielectric_rt cell: μ for η ≥ 1; for η < 1 μ is the cosine
+    of the transmitted direction, so (Snell) the light meets the interface at
+    sqrt(1 − η² (1 − μ²)), the critical cosine at μ = 0."""
+    mu, eta = np.asarray(mu, np.float64), np.asarray(eta, np.float64)
+    return np.where(eta < 1.0, np.sqrt(np.maximum(1.0 - eta * eta * (1.0 - mu * mu), 0.0)), mu)
+
+
+def lut_exit_smooth_limit(mu, eta):
+    """(R, T) = (F, 1 − F) of a dielectric_rt cell at α = 0, F from the incident cosine c
+    and g = η cos θt (r_s = (c − g)/(c + g), r_p = (η² c − g)/(η² c + g), Born & Wolf
+    §1.5): g = η μ for η < 1, so the μ = 0 node is the limit μ → 0+ at the critical angle
+    (F = 1); g = sqrt(η² − 1 + μ²) for η ≥ 1, F = 0 in the limit c = g = 0 (η = 1, μ = 0)."""
+    mu, eta = np.broadcast_arrays(np.asarray(mu, np.float64), np.asarray(eta, np.float64))
+    c = lut_exit_incident_cosine(mu, eta)
+    g = np.where(eta < 1.0, eta * mu,
+                 np.sqrt(np.maximum((eta - 1.0) * (eta + 1.0) + mu * mu, 0.0)))
+    eta2c = eta * eta * c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r_s = np.where(c + g > 0.0, (c - g) / np.where(c + g > 0.0, c + g, 1.0), 0.0)
+        r_p = np.where(eta2c + g > 0.0, (eta2c - g) / np.where(eta2c + g > 0.0, eta2c + g, 1.0),
+                       0.0)
+    f = np.clip(0.5 * (r_s * r_s + r_p * r_p), 0.0, 1.0)
+    return f, 1.0 - f
 
 
 def lut_cell_integral(kind, mu, alpha, eta, kappa, gl_x, gl_w):
@@ -169,14 +215,19 @@ def _cell_nodes(kind, mu, alpha, eta, kappa, gl_x, gl_w):
 
 
 def _cells(kind, mu, alpha, eta, kappa, gl_x, gl_w):
-    wi, h, w = _cell_nodes(kind, mu, alpha, eta, kappa, gl_x, gl_w)
+    rt = kind == LUT_KIND_DIELECTRIC_RT
+    # a dielectric_rt cell is a dielectric one at its incident cosine: the same breaks
+    mu_i = lut_exit_incident_cosine(mu, eta) if rt else mu
+    wi, h, w = _cell_nodes(LUT_KIND_DIELECTRIC if rt else kind, mu_i, alpha, eta, kappa,
+                           gl_x, gl_w)
     ex = (lambda v: v[:, None, None, None])                                     # noqa: E731
     g0, g1 = lut_integrand(kind, wi, h, ex(alpha), ex(eta), ex(kappa))
     v0 = np.sum((w * g0).reshape(mu.size, -1), axis=-1)
     v1 = np.sum((w * g1).reshape(mu.size, -1), axis=-1)
     if kind == LUT_KIND_TIR:
         v0 = np.where(eta < 1.0, 1.0 - v0, 1.0)
-    lim0, lim1 = lut_smooth_limit(kind, mu, eta, kappa)
+    lim0, lim1 = lut_exit_smooth_limit(mu, eta) if rt else \
+        lut_smooth_limit(kind, mu, eta, kappa)
     smooth = ~(alpha > 0.0)
     return np.where(smooth, lim0, v0), np.where(smooth, lim1, v1)
 

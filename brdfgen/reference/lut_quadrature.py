@@ -27,6 +27,7 @@ from ..cl.headers import header_defines
 
 __all__ = [
     "LUT_KIND_ALBEDO", "LUT_KIND_DFG", "LUT_KIND_FGD", "LUT_KIND_DIELECTRIC", "LUT_KIND_TIR",
+    "LUT_KIND_DIELECTRIC_RT",
     "LUT_PHI_BREAKS", "LUT_PSI_BREAKS", "LUT_GRADED", "LUT_GRADING", "lut_smoothstep",
     "lut_rule", "lut_incident", "lut_critical_cos", "lut_half_angle_tan",
     "lut_azimuth_tan", "lut_reflection_horizon_t", "lut_facing_t", "lut_grazing_layer_t",
@@ -43,6 +44,8 @@ LUT_KIND_DFG = _H["LUT_KIND_DFG"]                 # (∫(1 − Fc) …, ∫Fc �
 LUT_KIND_FGD = _H["LUT_KIND_FGD"]                 # ∫F(VoH; η, κ) …
 LUT_KIND_DIELECTRIC = _H["LUT_KIND_DIELECTRIC"]   # (reflected, transmitted) albedo
 LUT_KIND_TIR = _H["LUT_KIND_TIR"]                 # escaping fraction τ
+#: the dielectric's (R, T), μ the transmitted cosine for η < 1 (fgt; lut_integrands)
+LUT_KIND_DIELECTRIC_RT = _H["LUT_KIND_DIELECTRIC_RT"]
 
 #: interior azimuth breakpoints per quarter turn and interior radial breakpoints per ray
 LUT_PHI_BREAKS = _H["LUT_PHI_BREAKS"]
