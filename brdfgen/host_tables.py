@@ -9,6 +9,8 @@ option bits, the model LUTs and the code that computes them, so they are cached 
 model LUTs (brdfgen/lut/model.py): ``<cache>/host-tables/<kind>-<key>.npz``, ``<cache>``
 being $BRDFGEN_CACHE_DIR, else $XDG_CACHE_HOME/brdfgen, else ~/.cache/brdfgen; the key is
 the SHA-256 of the inputs and of the source of brdfgen/reference/ and the caller's module.
+The folder is kept within its size limit, least recently used tables evicted
+(brdfgen/caches.py); a table evicted under a reader is computed again.
 A damaged or foreign file is computed again; a folder that cannot be written keeps the
 tables in memory only (one warning per folder).
 """
@@ -36,9 +38,9 @@ _WARNED: set = set()
 
 
 def host_tables_dir() -> Path:
-    """The host tables' folder, beside the model LUTs'."""
-    from .lut.model import cache_dir
-    return cache_dir().parent / "host-tables"
+    """The host tables' folder, beside the model LUTs' (brdfgen/caches.py)."""
+    from .caches import cache_folder
+    return cache_folder("host-tables")
 
 
 @functools.lru_cache(maxsize=None)
@@ -97,12 +99,14 @@ def _read(path: Path, names) -> tuple | None:
 
 
 def _store(path: Path, names, arrays) -> None:
+    from .caches import entry_written
     from .errors import display_path, external_stacklevel
     from .io.atomic import atomic_write_bytes
     buf = io.BytesIO()
     np.savez(buf, **dict(zip(names, arrays)))
     try:
         atomic_write_bytes(path, buf.getvalue())
+        entry_written(path)
     except OSError as exc:
         if path.parent not in _WARNED:
             _WARNED.add(path.parent)
@@ -125,7 +129,10 @@ def cached_host_tables(kind: str, parts, names, compute, module_file: str) -> tu
         tables = _MEMO.pop(key, None)
         if tables is None:
             tables = _read(path, names) if path.is_file() else None
-            if tables is None:
+            if tables is not None:
+                from .caches import entry_used
+                entry_used(path)
+            else:
                 tables = tuple(np.asarray(a, np.float64) for a in compute())
                 _store(path, names, tables)
             for a in tables:

@@ -27,6 +27,7 @@ import time
 import numpy as np
 
 from .._version import __version__
+from ..caches import entry_used, entry_written
 from ..errors import InputError
 from ..material import Material, Medium
 from ..options import ModelOptions
@@ -307,10 +308,13 @@ def calibrate(material, settings=None, options=None, device=None, progress: bool
                 cal = None          # a damaged cache file is computed again
             if cal is not None and cal.key != key:
                 cal = None
+            if cal is not None:
+                entry_used(path)            # least recently used goes first (brdfgen/caches.py)
         if cal is None:
             cal = _compute(material, settings, options, device, key, progress)
             if cache:
                 cal.save(path)
+                entry_written(path)         # keeps the folder within its size limit
         _MEMO[key] = cal
         return cal
 

@@ -22,10 +22,11 @@ __all__ = ["cache_dir", "cache_path", "calibration_key", "code_digest"]
 
 
 def cache_dir() -> Path:
-    """The calibrations' folder, beside the model LUTs' (brdfgen/lut/model.py cache_dir:
-    $BRDFGEN_CACHE_DIR, else $XDG_CACHE_HOME/brdfgen, else ~/.cache/brdfgen)."""
-    from ..lut.model import cache_dir as lut_cache_dir
-    return lut_cache_dir().parent / "calibrations"
+    """The calibrations' folder, beside the model LUTs' (brdfgen/caches.py: under
+    $BRDFGEN_CACHE_DIR, else $XDG_CACHE_HOME/brdfgen, else ~/.cache/brdfgen; bounded,
+    least recently used calibrations evicted)."""
+    from ..caches import cache_folder
+    return cache_folder("calibrations")
 
 
 def cache_path(key: str) -> Path:

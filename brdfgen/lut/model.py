@@ -8,7 +8,8 @@ every evaluation takes them.  The file is
 SHA-256 of the data), written atomically; the hash covers the resolved spec and the LUT
 code (kernels and rule), so a change of either bakes anew instead of reading stale data.
 ``<cache>`` is ``$BRDFGEN_CACHE_DIR/luts``, else ``$XDG_CACHE_HOME/brdfgen/luts``, else
-``~/.cache/brdfgen/luts``.  Within a process the Dataset is also kept in memory.  A
+``~/.cache/brdfgen/luts``, kept within its size limit by brdfgen/caches.py (least
+recently used LUTs evicted).  Within a process the Dataset is also kept in memory.  A
 cache folder that cannot be written (read-only, a file in its place, no space) is not an
 error: the LUT is baked, kept in memory for this process and a BrdfgenWarning says so
 once per folder; a damaged cache file is baked again.
@@ -16,7 +17,6 @@ once per folder; a damaged cache file is baked again.
 
 from __future__ import annotations
 
-import os
 import threading
 import warnings
 from functools import lru_cache
@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..caches import entry_used, entry_written
 from ..errors import InputError, display_path, external_stacklevel
 from ..io import Dataset, read, write
 from .bake import bake_spec, code_digest, resolve
@@ -41,12 +42,9 @@ _WARNED: set = set()
 
 
 def cache_dir() -> Path:
-    root = os.environ.get("BRDFGEN_CACHE_DIR")
-    if root:
-        return Path(root) / "luts"
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg) if xdg else Path.home() / ".cache"
-    return base / "brdfgen" / "luts"
+    """The model LUTs' folder (brdfgen/caches.py: bounded, least recently used evicted)."""
+    from ..caches import cache_folder
+    return cache_folder("luts")
 
 
 def cache_path(name: str, resolution=None, samples=None) -> Path:
@@ -83,7 +81,9 @@ def model_lut(name: str, resolution=None, samples=None, device=None,
         if ds is not None and (path in _UNCACHED or path.is_file()):
             return ds
         ds = _read(path, spec_hash) if path.is_file() else None
-        if ds is None:
+        if ds is not None:
+            entry_used(path)
+        else:
             if progress is None:
                 # the first use bakes for seconds inside whatever asked for the model
                 from ..progress import Progress
@@ -113,6 +113,7 @@ def _store(path: Path, ds: Dataset) -> None:
                           "folder)", BrdfgenWarning, stacklevel=external_stacklevel())
     else:
         _UNCACHED.discard(path)
+        entry_written(path)
 
 
 @lru_cache(maxsize=None)
