@@ -120,7 +120,7 @@ def evaluate_layered_pairs(material: Material, wi, wo, precision, device, option
         return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled",
                                 _refracted_pair_args(material, options, rt, precision, luts),
                                 wi, wo, precision, device, pairs_per_item=REFR_ROW_TILE,
-                                **check)
+                                reads_rows=True, **check)
     if n < LOBE_CACHE_MIN_PAIRS:
         args = material_args(material, options, rt, precision, luts)
         return run_pairs_kernel("eval_brdf.cl", "eval_layered_pairs",

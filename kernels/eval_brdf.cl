@@ -2,12 +2,15 @@
  * pairs, and the lobe-cache tables they read.  Work item i reads wi[i], wo[i]
  * (structure-of-arrays: PoCL does not vectorise float4 loads, docs/performance.md) and
  * writes f(wi, wo) as row i of RGB.  Inputs: unit directions in the surface frame and
- * their half vectors, as kernels/eval_pairs.cl load_pairs writes them; layers: the packed stack
- * (layer_layout.h).  The single interface's per-pair kernel is in eval_pairs.cl.
+ * their half vectors, as kernels/eval_pairs.cl load_pairs writes them -- except the tiled
+ * refracted pair kernels, which read the caller's rows themselves (pair_rows.h); layers:
+ * the packed stack (layer_layout.h).  The single interface's per-pair kernel is in
+ * eval_pairs.cl.
  */
 #include "brdfgen_real.h"
 #include "layer_layout.h"
 #include "material.h"
+#include "pair_rows.h"
 #include "refracted_rows.h"
 
 /* Any material stack (material.h): the exact per-pair path (the recursion in every pair)
@@ -185,77 +188,34 @@ BRDFGEN_INLINE void tile_top_lobe(int mp, const real *restrict xi, const real *r
     }
 }
 
-/* eval_refracted_pairs for REFR_ROW_TILE pairs per work item: work item g takes pairs
- * [g·REFR_ROW_TILE, (g + 1)·REFR_ROW_TILE) ∩ [0, n), the exact top lobe per pair as
- * eval_refracted_pairs renders it, the deeper lobes of the tile at once by
- * refracted_rows.h refracted_tile_deeper (the same values to rounding: scalar arithmetic
- * in loops over the tile, which PoCL widens, instead of refracted.h's per-pair real3
- * code); 0 where a direction is at or below the horizon.  The tile is padded to a multiple
- * of REFR_ROW_LANES by repeating its last pair, so every loop over it is whole vectors.
- * tile: the material's tile records (refracted_rows.h, from lobe_cache and lobe_weights:
- * brdfgen/refracted.py refracted_tile_records); cap_binds: 0 where the energy cap is 1 at
- * every direction (refracted_tile_deeper). */
+/* The deeper lobes (refracted_rows.h refracted_tile_deeper) plus the exact top lobe
+ * (tile_top_lobe) of the mp pairs of a tile (xi.., h..; mp a multiple of REFR_ROW_LANES),
+ * the first m of them written as rows of RGB to f (f[3 j .. 3 j + 2]); 0 where a direction
+ * is at or below the horizon.  layers .. options: MATERIAL_PARAMS' (lobe_cache_nodes,
+ * lobe_weights: n_nodes, ms); tile, cap_binds: as eval_refracted_pairs_tiled_f32's.  The
+ * body of the tiled pair kernels, after they have read their tile. */
 BRDFGEN_TILE_FUNCTION
-__kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
-                                         __global const real *restrict wi_y,
-                                         __global const real *restrict wi_z,
-                                         __global const real *restrict wo_x,
-                                         __global const real *restrict wo_y,
-                                         __global const real *restrict wo_z,
-                                         __global const real *restrict h_x,
-                                         __global const real *restrict h_y,
-                                         __global const real *restrict h_z, MATERIAL_PARAMS,
-                                         __global const real *restrict tile,
-                                         const int cap_binds, __global real *restrict f,
-                                         const int n)
+BRDFGEN_INLINE void tile_refracted_pairs(__global const real *layers, int n_layers,
+                                         __global const real *tile, int n_nodes,
+                                         __global const real *ms, int options,
+                                         int cap_binds, int m, int mp,
+                                         const real *restrict xi, const real *restrict yi,
+                                         const real *restrict zi, const real *restrict xo,
+                                         const real *restrict yo, const real *restrict zo,
+                                         const real *restrict hx, const real *restrict hy,
+                                         const real *restrict hz, __global real *restrict f)
 {
-    int t0 = get_global_id(0) * REFR_ROW_TILE;
-    if (t0 >= n) return;
-    int m = n - t0 < REFR_ROW_TILE ? n - t0 : REFR_ROW_TILE;
-    int mp = (m + REFR_ROW_LANES - 1) / REFR_ROW_LANES * REFR_ROW_LANES;
-    real xi[REFR_ROW_TILE], yi[REFR_ROW_TILE], zi[REFR_ROW_TILE];
-    real xo[REFR_ROW_TILE], yo[REFR_ROW_TILE], zo[REFR_ROW_TILE];
-    real hx[REFR_ROW_TILE], hy[REFR_ROW_TILE], hz[REFR_ROW_TILE];
     real dr[1][REFR_ROW_TILE], dg[1][REFR_ROW_TILE], db[1][REFR_ROW_TILE];
     real fr[REFR_ROW_TILE], fg[REFR_ROW_TILE], fb[REFR_ROW_TILE];
     /* one turn by 0: the tile as it is (row_turn_phi_h is exact for it) */
     real no_turn_c[1] = {R(1.0)}, no_turn_s[1] = {R(0.0)};
-    if (m == REFR_ROW_TILE) {
-        /* a whole tile: contiguous loads */
-        BRDFGEN_TILE_LOOP
-        for (int j = 0; j < REFR_ROW_TILE; ++j) {
-            xi[j] = wi_x[t0 + j];
-            yi[j] = wi_y[t0 + j];
-            zi[j] = wi_z[t0 + j];
-            xo[j] = wo_x[t0 + j];
-            yo[j] = wo_y[t0 + j];
-            zo[j] = wo_z[t0 + j];
-            hx[j] = h_x[t0 + j];
-            hy[j] = h_y[t0 + j];
-            hz[j] = h_z[t0 + j];
-        }
-    } else {
-        BRDFGEN_TILE_LOOP
-        for (int j = 0; j < mp; ++j) {
-            int c = t0 + (j < m ? j : m - 1);     /* padded by repeating the last pair */
-            xi[j] = wi_x[c];
-            yi[j] = wi_y[c];
-            zi[j] = wi_z[c];
-            xo[j] = wo_x[c];
-            yo[j] = wo_y[c];
-            zo[j] = wo_z[c];
-            hx[j] = h_x[c];
-            hy[j] = h_y[c];
-            hz[j] = h_z[c];
-        }
-    }
     int n_if = 0;
     for (int l = 0; l < n_layers; ++l)
         n_if += (int)layers[l * LAYER_STRIDE + LAYER_KIND] != LAYER_KIND_MEDIUM;
     if (n_if >= 2)
-        refracted_tile_deeper(layers, n_layers, tile, lobe_cache_nodes, lobe_weights,
-                              options, cap_binds, n_if, mp, xi, yi, zi, xo, yo, zo, 1,
-                              no_turn_c, no_turn_s, dr, dg, db);
+        refracted_tile_deeper(layers, n_layers, tile, n_nodes, ms, options, cap_binds, n_if,
+                              mp, xi, yi, zi, xo, yo, zo, 1, no_turn_c, no_turn_s, dr, dg,
+                              db);
     else
         BRDFGEN_TILE_LOOP
         for (int j = 0; j < mp; ++j)
@@ -279,11 +239,71 @@ __kernel void eval_refracted_pairs_tiled(__global const real *restrict wi_x,
                       dg[0], db[0], fr, fg, fb);
     BRDFGEN_TILE_LOOP
     for (int j = 0; j < m; ++j) {
-        f[3 * (t0 + j)] = fr[j];
-        f[3 * (t0 + j) + 1] = fg[j];
-        f[3 * (t0 + j) + 2] = fb[j];
+        f[3 * j] = fr[j];
+        f[3 * j + 1] = fg[j];
+        f[3 * j + 2] = fb[j];
     }
 }
+
+/* eval_refracted_pairs for REFR_ROW_TILE pairs per work item, reading the caller's (n, 3)
+ * direction rows itself: work item g takes pairs [g·REFR_ROW_TILE, (g + 1)·REFR_ROW_TILE)
+ * ∩ [0, n), reads them as load_pairs does (pair_rows.h PAIR_ROW: the unit check into bad
+ * and the half vector, in the input's precision IN, computed in W) into the tile's private
+ * arrays -- no planar arrays written and read again -- and evaluates them by
+ * tile_refracted_pairs: the exact top lobe per pair as eval_refracted_pairs renders it,
+ * the deeper lobes of the tile at once by refracted_rows.h refracted_tile_deeper (the same
+ * values to rounding: scalar arithmetic in loops over the tile, which PoCL widens, instead
+ * of refracted.h's per-pair real3 code).  The tile is padded to a multiple of
+ * REFR_ROW_LANES by repeating its last pair, so every loop over it is whole vectors; bad
+ * gets the padding's flags too (the caller's bad buffer holds the global size's
+ * REFR_ROW_TILE pairs an item).  wi, wo: row i at w + i·stride (stride 3, or 0 for one
+ * direction for every pair); lo2, hi2: the bounds of |w|² (load_pairs'); tile: the
+ * material's tile records (refracted_rows.h, from lobe_cache and lobe_weights:
+ * brdfgen/refracted.py refracted_tile_records); cap_binds: 0 where the energy cap is 1 at
+ * every direction (refracted_tile_deeper); f: n rows of RGB. */
+#define EVAL_REFRACTED_PAIRS_TILED(NAME, IN, W, SQRT)                                        \
+BRDFGEN_TILE_FUNCTION                                                                      \
+__kernel void NAME(__global const IN *restrict wi, const int stride_i,                     \
+                   __global const IN *restrict wo, const int stride_o,                     \
+                   const W lo2, const W hi2, __global uchar *restrict bad,                 \
+                   MATERIAL_PARAMS, __global const real *restrict tile,                    \
+                   const int cap_binds, __global real *restrict f, const int n)            \
+{                                                                                          \
+    int t0 = get_global_id(0) * REFR_ROW_TILE;                                             \
+    if (t0 >= n) return;                                                                   \
+    int m = n - t0 < REFR_ROW_TILE ? n - t0 : REFR_ROW_TILE;                               \
+    int mp = (m + REFR_ROW_LANES - 1) / REFR_ROW_LANES * REFR_ROW_LANES;                   \
+    real xi[REFR_ROW_TILE], yi[REFR_ROW_TILE], zi[REFR_ROW_TILE];                          \
+    real xo[REFR_ROW_TILE], yo[REFR_ROW_TILE], zo[REFR_ROW_TILE];                          \
+    real hx[REFR_ROW_TILE], hy[REFR_ROW_TILE], hz[REFR_ROW_TILE];                          \
+    if (m == REFR_ROW_TILE && stride_i == 3 && stride_o == 3) {                            \
+        /* a whole tile of rows: a constant stride (interleaved loads, not gathers) */     \
+        BRDFGEN_TILE_LOOP                                                                  \
+        for (int j = 0; j < REFR_ROW_TILE; ++j)                                            \
+            PAIR_ROW(W, SQRT, wi, 3, wo, 3, t0 + j, lo2, hi2, xi[j], yi[j], zi[j], xo[j],  \
+                     yo[j], zo[j], hx[j], hy[j], hz[j], bad[t0 + j])                       \
+    } else {                                                                               \
+        BRDFGEN_TILE_LOOP                                                                  \
+        for (int j = 0; j < mp; ++j) {                                                     \
+            int c = t0 + (j < m ? j : m - 1);     /* padded by repeating the last pair */  \
+            PAIR_ROW(W, SQRT, wi, stride_i, wo, stride_o, c, lo2, hi2, xi[j], yi[j],       \
+                     zi[j], xo[j], yo[j], zo[j], hx[j], hy[j], hz[j], bad[t0 + j])         \
+        }                                                                                  \
+    }                                                                                      \
+    tile_refracted_pairs(layers, n_layers, tile, lobe_cache_nodes, lobe_weights, options,  \
+                         cap_binds, m, mp, xi, yi, zi, xo, yo, zo, hx, hy, hz,             \
+                         f + 3 * t0);                                                      \
+}
+
+#if BRDFGEN_DOUBLE
+EVAL_REFRACTED_PAIRS_TILED(eval_refracted_pairs_tiled_f32, float, double, SQRT_F64)
+#else
+EVAL_REFRACTED_PAIRS_TILED(eval_refracted_pairs_tiled_f32, float, float, SQRT_F32)
+#endif
+#if BRDFGEN_DOUBLE || defined(cl_khr_fp64)
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+EVAL_REFRACTED_PAIRS_TILED(eval_refracted_pairs_tiled_f64, double, double, SQRT_F64)
+#endif
 
 /* f(wi, wo) of a layered stack from its lobe cache (layered.h layered_brdf_cached, the
  * same values) at n pairs given as planar arrays; f: n rows of RGB.  The build defines

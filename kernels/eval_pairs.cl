@@ -14,19 +14,15 @@
  */
 #include "brdfgen_real.h"
 #include "microfacet_interface.h"
+#include "pair_rows.h"
 
 /* load_pairs for rows of float (IN_F32) and, where the device has doubles, of double: the
  * caller's (n, 3) arrays are read as they are (row i at w + i·stride; stride 0 broadcasts
  * one direction) and written as planar `real` arrays wi, wo and h, the unit half vector of
- * the pair on the side of +z (frame.h half_vector; 0 for wi = −wo), computed in the
- * input's own precision: at grazing specular pairs wi + wo cancels in x and y, and summed
- * after rounding to float32 the rounding of |x| ≈ 1 (6e-8) is not small against the
- * tilt of h (cos θ ~ 1e-6 at θ = 89.9999°) -- float32 gave 0.57 relative there
- * (tests/test_float32_horizon.py).  W: the type the norms and h are computed in, the
- * wider of the input's and `real`.  bad[i]: bit 0 set where wi_i, bit 1 where wo_i is not a
- * unit vector, |w|² outside [lo2, hi2] (brdfgen.evaluate passes (1 ∓ UNIT_TOLERANCE)²), in
- * the input's precision; NaN and ±inf fail both comparisons.  One pass over the input: the
- * validation and the half vector cost no extra read. */
+ * the pair on the side of +z, with bad[i] the unit-vector check of the pair (pair_rows.h
+ * PAIR_ROW: both in the input's precision; W, the type they are computed in, the wider of
+ * the input's and `real`).  brdfgen.evaluate passes lo2, hi2 = (1 ∓ UNIT_TOLERANCE)².  One
+ * pass over the input: the validation and the half vector cost no extra read. */
 #define LOAD_PAIRS(NAME, IN, W, SQRT)                                                         \
 __kernel void NAME(__global const IN *restrict wi, const int stride_i,                     \
                    __global const IN *restrict wo, const int stride_o,                     \
@@ -39,31 +35,9 @@ __kernel void NAME(__global const IN *restrict wi, const int stride_i,          
 {                                                                                          \
     int i = (int)get_global_id(0);                                                         \
     int j = i < n ? i : n - 1;                                                             \
-    W xi = wi[j * stride_i], yi = wi[j * stride_i + 1], zi = wi[j * stride_i + 2];        \
-    W xo = wo[j * stride_o], yo = wo[j * stride_o + 1], zo = wo[j * stride_o + 2];        \
-    W ni = xi * xi + yi * yi + zi * zi, no = xo * xo + yo * yo + zo * zo;                 \
-    W x = xi + xo, y = yi + yo, z = zi + zo;                                              \
-    W len2 = x * x + y * y + z * z;                                                       \
-    int ok = len2 > (W)0;                                                                 \
-    W inv = (W)1 / SQRT(ok ? len2 : (W)1);                                                \
-    inv = z < (W)0 ? -inv : inv;                                                          \
-    inv = ok ? inv : (W)0;                                                                \
-    wi_x[i] = (real)xi; wi_y[i] = (real)yi; wi_z[i] = (real)zi;                            \
-    wo_x[i] = (real)xo; wo_y[i] = (real)yo; wo_z[i] = (real)zo;                            \
-    h_x[i] = (real)(x * inv); h_y[i] = (real)(y * inv); h_z[i] = (real)(z * inv);          \
-    bad[i] = (uchar)(((ni >= lo2) & (ni <= hi2) ? 0 : 1) | ((no >= lo2) & (no <= hi2) ? 0 : 2)); \
+    PAIR_ROW(W, SQRT, wi, stride_i, wo, stride_o, j, lo2, hi2, wi_x[i], wi_y[i], wi_z[i],  \
+             wo_x[i], wo_y[i], wo_z[i], h_x[i], h_y[i], h_z[i], bad[i])                    \
 }
-
-#if defined(__clang__) && defined(__has_builtin)
-#if __has_builtin(__builtin_sqrtf) && __has_builtin(__builtin_sqrt)
-#define SQRT_F32(x) __builtin_sqrtf(x)
-#define SQRT_F64(x) __builtin_sqrt(x)
-#endif
-#endif
-#ifndef SQRT_F32
-#define SQRT_F32(x) sqrt(x)
-#define SQRT_F64(x) sqrt(x)
-#endif
 
 #if BRDFGEN_DOUBLE
 LOAD_PAIRS(load_pairs_f32, float, double, SQRT_F64)

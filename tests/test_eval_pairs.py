@@ -1,12 +1,15 @@
 """The per-pair paths of brdfgen.evaluate (kernels/eval_pairs.cl, eval_brdf.cl's cached
-pair kernel, brdfgen/cl/launch.py): inputs read in place and validated in the same pass,
-chunks, the vectorised kernels against their twins, the NumPy back-end's chunks."""
+pair kernel and its tiled refracted pair kernels, which read the rows themselves,
+brdfgen/cl/launch.py): inputs read in place and validated in the same pass, chunks, the
+vectorised kernels against their twins, the NumPy back-end's chunks."""
+
+import functools
+import importlib
 
 import numpy as np
 import pytest
 
 import brdfgen
-import importlib
 from brdfgen.cl.launch import run_pairs_kernel
 from brdfgen.errors import InputError
 from brdfgen.layered import LOBE_CACHE_MIN_PAIRS
@@ -173,3 +176,57 @@ def test09_cached_lobe_twin_sums_to_the_cached_brdf(runtime, rng):
                                     rec[j + 1, k], t - j)
     np.testing.assert_allclose(f, L.layered_brdf_cached(wi, wo, m.pack(), opts.bits(), rec),
                                rtol=1e-12, atol=1e-14)
+
+
+THREE = brdfgen.Material.from_toml(SCENE, "double_coated_brushed_gold")
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, 1.01])
+@pytest.mark.parametrize("which", ["wi", "wo", "wi-broadcast"])
+@pytest.mark.parametrize("row", [2345, 2999], ids=["whole-tile", "partial-tile"])
+def test10_refracted_kernel_refuses_invalid_rows_as_it_reads_them(runtime, rng, bad, which,
+                                                                  row):
+    """The tiled refracted pair kernels read the caller's rows themselves (no load_pairs):
+    a row that is not a unit vector, in a whole tile (stride-3 rows) or in the last, partial
+    one, is refused naming the array, for float32 and float64 input."""
+    assert ModelOptions().lobes == "refracted"
+    for dtype in (np.float64, np.float32):
+        wi, wo = (random_directions(rng, 3000).astype(dtype) for _ in range(2))
+        if which == "wi-broadcast":
+            wi = wi[0] * (bad if np.isfinite(bad) else 1.0)
+            if not np.isfinite(bad):
+                wi[1] = bad
+            name = "wi"
+        else:
+            target = wi if which == "wi" else wo
+            target[row] = target[row] * bad if np.isfinite(bad) else (bad, 0.0, 0.0)
+            name = which
+        with pytest.raises(InputError, match=name):
+            brdfgen.evaluate(THREE, wi, wo, precision="float32")
+
+
+def test11_refracted_kernel_rows_chunks_and_broadcasts(runtime, precision, rng,
+                                                        monkeypatch):
+    """The row-reading tiled kernel: chunks join seamlessly (a chunk that is not a multiple
+    of the tile included), one direction broadcast (stride 0) gives the bits of the same
+    direction repeated in every row, and float32 rows give the float64 rows' values to
+    float32 rounding."""
+    from brdfgen.layered import evaluate_layered_pairs
+    n = 2500
+    wi, wo = random_directions(rng, n), random_directions(rng, n)
+
+    def run(a, b, **kw):
+        return evaluate_layered_pairs(THREE, a, b, precision, None, ModelOptions(), **kw)
+    whole = run(wi, wo)
+    layered = importlib.import_module("brdfgen.layered")
+    monkeypatch.setattr(layered, "run_pairs_kernel",
+                        functools.partial(run_pairs_kernel, chunk=700))
+    np.testing.assert_array_equal(run(wi, wo), whole)
+    monkeypatch.undo()
+    one = wo[7:8]
+    np.testing.assert_array_equal(run(wi, one), run(wi, np.repeat(one, n, axis=0)))
+    np.testing.assert_array_equal(run(one, wo), run(np.repeat(one, n, axis=0), wo))
+    a, b = wi.astype(np.float32), wo.astype(np.float32)
+    tol = 1e-4 if precision == "float32" else 1e-6
+    ref = run(a.astype(np.float64), b.astype(np.float64))
+    np.testing.assert_allclose(run(a, b), ref, rtol=tol, atol=tol * np.max(np.abs(ref)))

@@ -18,9 +18,7 @@ from brdfgen.reference.refracted_rows import REFR_ROW_BLOCK
 from brdfgen.reference import table_rows as tr
 from brdfgen.reference.covariance import cov_principal
 from brdfgen.reference.energy_cap import energy_cap
-from brdfgen.reference.layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, \
-    LAYER_SIN_PHI, MAX_INTERFACES, layer_eta, layer_k
-from brdfgen.reference.microfacet_interface import fresnel_case
+from brdfgen.reference.layer_layout import MAX_INTERFACES, layer_eta, layer_k
 from brdfgen.reference.microfacet_interface import interface_fresnel_rgb
 from brdfgen.reference.refracted import REFR_CAP_DEEP, REFR_CAP_PHI, REFR_MS_SIZE, \
     refracted_brdf, refracted_cap
@@ -506,7 +504,7 @@ def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material
         return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled",
                                 (*args.kernel_args(), args.tile_records, np.int32(cap_binds)),
                                 wi, wo, precision,
-                                pairs_per_item=rr.REFR_ROW_TILE)
+                                pairs_per_item=rr.REFR_ROW_TILE, reads_rows=True)
     got = tiled(binds)
     if not binds:
         np.testing.assert_array_equal(tiled(True), got)
@@ -515,18 +513,14 @@ def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material
     tol = 1e-11 if precision == "float64" else 1e-5
     floor = 1e-3 * np.max(np.abs(want))
     np.testing.assert_allclose(got, want, rtol=tol, atol=tol * floor)
-    # the twins of the kernel's two steps (refracted_tile_deeper, eval_brdf.tile_top_lobe)
-    # over all pairs as one tile, with the flag as passed
+    # the twin of the kernel's body (eval_brdf.tile_refracted_pairs: refracted_tile_deeper
+    # and tile_top_lobe) over all pairs as one tile, with the flag as passed
     tile, n_nodes, ms = _tile_tables(material, options)
     p = material.pack()
     h = wi + wo
     h /= np.linalg.norm(h, axis=1, keepdims=True)
     h *= np.where(h[:, 2:] < 0, -1.0, 1.0)
-    deeper = rr.refracted_tile_deeper(p, len(p), tile, n_nodes, ms, options.bits(), binds,
-                                      len(material.interfaces), n, *wi.T, *wo.T, 1, [1.0],
-                                      [0.0])[0]
-    eta, k = layer_eta(p[0]), layer_k(p[0])
-    twin = EB.tile_top_lobe(n, *wi.T, *wo.T, *h.T, p[0][LAYER_ALPHA_X], p[0][LAYER_ALPHA_Y],
-                            p[0][LAYER_COS_PHI], p[0][LAYER_SIN_PHI], *eta, *k,
-                            fresnel_case(eta, k), *deeper)
-    np.testing.assert_allclose(got, np.stack(twin, -1), rtol=tol, atol=tol * floor)
+    twin = EB.tile_refracted_pairs(p, len(p), tile, n_nodes, ms, options.bits(), binds, n - 3,
+                                   n, *wi.T, *wo.T, *h.T)
+    assert twin.shape == (n - 3, 3)
+    np.testing.assert_allclose(got[:n - 3], twin, rtol=tol, atol=tol * floor)

@@ -6,8 +6,10 @@ NumPy memory itself, no copies), elsewhere each chunk is copied to the device an
 Per chunk, ``load_pairs`` (kernels/eval_pairs.cl) turns both direction arrays into planar
 ``real`` arrays, forms the pairs' half vectors in the input's precision and flags the rows
 that are not unit vectors, in the same read; the pair kernel then writes RGB rows straight
-into the (N, 3) result.  Memory beyond the
-caller's input and the result: the planar scratch of one chunk.
+into the (N, 3) result.  A kernel that reads the rows itself (``reads_rows``: the tiled
+refracted pair kernels, kernels/eval_brdf.cl, which do load_pairs' work a tile at a time)
+runs alone, without the planar arrays' write and re-read.  Memory beyond the caller's
+input and the result: the planar scratch of one chunk (none for ``reads_rows``).
 
 """
 
@@ -36,7 +38,7 @@ def _round_up(n: int, m: int) -> int:
 def run_pairs_kernel(source: str, kernel_name: str, middle_args, wi, wo, precision: str,
                      device=None, chunk: int = CHUNK, defines: dict | None = None,
                      unit_bounds=None, on_not_unit=None,
-                     pairs_per_item: int = 1) -> np.ndarray:
+                     pairs_per_item: int = 1, reads_rows: bool = False) -> np.ndarray:
     """Run a pair kernel with signature (wi_x, wi_y, wi_z, wo_x, wo_y, wo_z, h_x, h_y, h_z,
     *middle_args, f, n) -- planar directions and their half vector as load_pairs
     (kernels/eval_pairs.cl) writes them, f: n rows of RGB -- over direction arrays, in
@@ -50,12 +52,15 @@ def run_pairs_kernel(source: str, kernel_name: str, middle_args, wi, wo, precisi
     row) after the chunk, which is expected to raise.  None accepts every row.
     pairs_per_item: pairs each work item of the kernel evaluates (a tiled kernel takes
     pairs [g·k, (g + 1)·k) ∩ [0, n)).
+    reads_rows: the kernel reads the rows itself: its signature is (wi, stride_i, wo,
+    stride_o, lo², hi², bad, *middle_args, f, n) -- load_pairs' inputs and flags, f as
+    above -- and its name is ``kernel_name`` + "_f32" or "_f64" after the rows' dtype
+    (kernels/eval_brdf.cl eval_refracted_pairs_tiled_f32/_f64); no load_pairs runs.
     """
     import pyopencl as cl
 
     rt = get_runtime(device)
     dtype = rt.check_precision(precision)
-    kernel = rt.kernel(source, kernel_name, precision, defines)
     q, ctx = rt.queue, rt.context
     mf = cl.mem_flags
     rows_in = []
@@ -73,15 +78,22 @@ def run_pairs_kernel(source: str, kernel_name: str, middle_args, wi, wo, precisi
     if n_total == 0:
         return out
     in_place = bool(rt.device.type & cl.device_type.CPU)
-    load = rt.kernel("eval_pairs.cl", "load_pairs_f64" if wi.dtype == np.float64
-                     else "load_pairs_f32", precision)
+    rows_type = "f64" if wi.dtype == np.float64 else "f32"
+    if reads_rows:
+        kernel = rt.kernel(source, f"{kernel_name}_{rows_type}", precision, defines)
+    else:
+        kernel = rt.kernel(source, kernel_name, precision, defines)
+        load = rt.kernel("eval_pairs.cl", f"load_pairs_{rows_type}", precision)
     lo, hi = unit_bounds if unit_bounds is not None else (-np.inf, np.inf)
     wide = np.float64 if wi.dtype == np.float64 or dtype == np.float64 else np.float32
     lo, hi = wide(lo), wide(hi)
     m = min(_round_up(chunk, WORK_GROUP), _round_up(n_total, WORK_GROUP))
-    planar = [cl.Buffer(ctx, mf.READ_WRITE, m * dtype.itemsize) for _ in range(9)]
-    bad_dev = cl.Buffer(ctx, mf.READ_WRITE, m)
+    # a tiled kernel's items flag their whole (padded) tiles: the global size's pairs
+    bad_dev = cl.Buffer(ctx, mf.READ_WRITE,
+                        _round_up(m, max(WORK_GROUP, pairs_per_item * TILED_WORK_GROUP)))
     bad_host = np.zeros(m, np.uint8)
+    planar = [] if reads_rows else \
+        [cl.Buffer(ctx, mf.READ_WRITE, m * dtype.itemsize) for _ in range(9)]
 
     def source_buffer(w, start, n):
         rows = w if w.shape[0] == 1 else w[start:start + n]
@@ -94,21 +106,25 @@ def run_pairs_kernel(source: str, kernel_name: str, middle_args, wi, wo, precisi
     for start in range(0, n_total, m):
         n = min(m, n_total - start)
         g = _round_up(n, WORK_GROUP)
-        load(q, (g,), None, source_buffer(wi, start, n), np.int32(3 * (wi.shape[0] > 1)),
-             source_buffer(wo, start, n), np.int32(3 * (wo.shape[0] > 1)), lo, hi, *planar,
-             bad_dev, np.int32(n))
+        rows_args = (source_buffer(wi, start, n), np.int32(3 * (wi.shape[0] > 1)),
+                     source_buffer(wo, start, n), np.int32(3 * (wo.shape[0] > 1)), lo, hi)
+        if reads_rows:
+            pair_args = (*rows_args, bad_dev)
+        else:
+            load(q, (g,), None, *rows_args, *planar, bad_dev, np.int32(n))
+            pair_args = planar
         rows = out[start:start + n]
         if in_place:
             dst = cl.Buffer(ctx, mf.WRITE_ONLY | mf.USE_HOST_PTR, hostbuf=rows)
         else:
             dst = cl.Buffer(ctx, mf.WRITE_ONLY, rows.nbytes)
         if pairs_per_item == 1:
-            kernel(q, (g,), None, *planar, *middle_args, dst, np.int32(n))
+            kernel(q, (g,), None, *pair_args, *middle_args, dst, np.int32(n))
         else:
             # a tiled kernel holds a tile of private arrays per work item: small work
             # groups, or PoCL's choice (thousands of items) overflows the threads' stacks
             items = _round_up(-(-n // pairs_per_item), TILED_WORK_GROUP)
-            kernel(q, (items,), (TILED_WORK_GROUP,), *planar, *middle_args, dst,
+            kernel(q, (items,), (TILED_WORK_GROUP,), *pair_args, *middle_args, dst,
                    np.int32(n))
         if in_place:
             # the spec's way to see a USE_HOST_PTR buffer's contents; PoCL maps in place

@@ -5,9 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .microfacet_interface import interface_reflection_rgb_xyz, microfacet_reflection_dg_xyz
+from .layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, LAYER_KIND, \
+    LAYER_KIND_MEDIUM, LAYER_SIN_PHI, layer_eta, layer_k
+from .microfacet_interface import fresnel_case, interface_reflection_rgb_xyz, \
+    microfacet_reflection_dg_xyz
+from .refracted_rows import refracted_tile_deeper
 
-__all__ = ["lobe_brdf_xyz", "cached_lobe_brdf", "tile_top_lobe"]
+__all__ = ["lobe_brdf_xyz", "cached_lobe_brdf", "tile_top_lobe", "tile_refracted_pairs"]
 
 
 def lobe_brdf_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, e_r, e_g, e_b, alpha_u, alpha_v,
@@ -49,3 +53,27 @@ def tile_top_lobe(mp, xi, yi, zi, xo, yo, zo, hx, hy, hz, alpha_x, alpha_y, cos_
     above = (zi > 0.0) & (zo > 0.0)
     return tuple(np.where(above, t + np.asarray(d, np.float64)[sl], 0.0)
                  for t, d in zip(top, (dr, dg, db)))
+
+
+def tile_refracted_pairs(layers, n_layers, tile, n_nodes, ms, options, cap_binds, m, mp, xi,
+                         yi, zi, xo, yo, zo, hx, hy, hz):
+    """RGB (m, 3) of the first m of the mp pairs of a tile: the deeper lobes
+    (:func:`brdfgen.reference.refracted_rows.refracted_tile_deeper`, from the tile records
+    ``tile`` of a direction cache on n_nodes nodes and the cap table in ms; none for one
+    interface) plus the exact top lobe (:func:`tile_top_lobe`, the top layer's parameters
+    and Fresnel case); 0 where a direction is at or below the horizon.  layers: the packed
+    stack (n_layers, LAYER_STRIDE); directions and half vectors by component (mp,)."""
+    layers = np.asarray(layers, np.float64).reshape(n_layers, -1)
+    n_if = int(np.sum(layers[:, LAYER_KIND].astype(int) != LAYER_KIND_MEDIUM))
+    if n_if >= 2:
+        deeper = refracted_tile_deeper(layers, n_layers, tile, n_nodes, ms, options,
+                                       cap_binds, n_if, mp, xi, yi, zi, xo, yo, zo, 1,
+                                       [1.0], [0.0])[0]
+    else:
+        deeper = (np.zeros(mp),) * 3
+    top = layers[0]
+    eta, k = layer_eta(top), layer_k(top)
+    out = tile_top_lobe(mp, xi, yi, zi, xo, yo, zo, hx, hy, hz, top[LAYER_ALPHA_X],
+                        top[LAYER_ALPHA_Y], top[LAYER_COS_PHI], top[LAYER_SIN_PHI], *eta,
+                        *k, fresnel_case(eta, k), *deeper)
+    return np.stack(out, -1)[:m]
