@@ -57,6 +57,18 @@
  * samples that share a tile's φh-independent part (its records, weights and Fresnel). */
 #define REFR_ROW_BLOCK 16
 
+/* min, max and the clamp to [0, 1] of the tile loops as selects: x86's vminps / vmaxps
+ * (a < b ? a : b) alone, where the builtins' fmin / fmax (brdfgen_real.h vfmin, vfmax)
+ * add an unordered compare and a blend per call for their NaN rule (measured: 3-4 % of
+ * the pair kernel, docs/performance.md "Fifth pass").  The same values for ordered
+ * operands; a NaN in a gives b, as fmin / fmax do: every call here puts the computed value
+ * first and a bound or a second computed value that is never NaN second. */
+BRDFGEN_INLINE real tile_min(real a, real b) { return a < b ? a : b; }
+
+BRDFGEN_INLINE real tile_max(real a, real b) { return a > b ? a : b; }
+
+BRDFGEN_INLINE real tile_clamp01(real x) { return tile_min(tile_max(x, R(0.0)), R(1.0)); }
+
 /* wi and wo of cell j of a row in the surface frame: half_diff_cs_to_directions
  * (table_param.h) written out per component, as table_rows.h row_add_lobe does. */
 BRDFGEN_INLINE void row_cell_directions(real cos_theta_h, real sin_theta_h, real cos_phi_h,
@@ -106,7 +118,7 @@ BRDFGEN_INLINE void row_cell_directions(real cos_theta_h, real sin_theta_h, real
  * refracted_record). */
 BRDFGEN_INLINE void refracted_tile_node(int n_nodes, real mu, int *o, real *w)
 {
-    real t = clamp01(mu) * (real)(n_nodes - 1);
+    real t = tile_clamp01(mu) * (real)(n_nodes - 1);
     int j = (int)t;
     j = j < n_nodes - 2 ? j : n_nodes - 2;
     *w = t - (real)j;
@@ -195,15 +207,15 @@ BRDFGEN_INLINE void cov_principal_axis_abc(real a, real b, real c, real *lmax, r
                                            real *vx, real *vy)
 {
     real m = R(0.5) * (a + c);
-    real det = vfmax(a * c - b * b, R(0.0));
+    real det = tile_max(a * c - b * b, R(0.0));
     real hd = R(0.5) * (a - c);
     real l1 = m + vsqrt(hd * hd + b * b);
     int pos = l1 > R(0.0);
-    real l2 = pos ? vfmin(det / (pos ? l1 : R(1.0)), m) : R(0.0);
+    real l2 = pos ? tile_min(det / (pos ? l1 : R(1.0)), m) : R(0.0);
     *vx = a < c ? b : l1 - c;
     *vy = a < c ? l1 - a : b;
     *lmax = l1;
-    *lmin = vfmax(l2, R(0.0));
+    *lmin = tile_max(l2, R(0.0));
 }
 
 /* covariance.h cov_principal on scalars: cov_principal_axis_abc's axis normalised, rsqrt
@@ -300,7 +312,7 @@ BRDFGEN_INLINE real pow_inv11_v(real x)
  * (1 − λ^0.55), λ clamped to [0, H_ALPHA_MAX²] (α^1.1 as pow055_v(λ): no square root). */
 BRDFGEN_INLINE real roughness2_to_variance_v(real lambda)
 {
-    real l = vfmin(vfmax(lambda, R(0.0)), H_ALPHA_MAX * H_ALPHA_MAX);
+    real l = tile_min(tile_max(lambda, R(0.0)), H_ALPHA_MAX * H_ALPHA_MAX);
     int pos = l > R(0.0);
     real a11 = pos ? pow055_v(pos ? l : R(1.0)) : R(0.0);
     return a11 / (R(1.0) - a11);
@@ -310,7 +322,7 @@ BRDFGEN_INLINE real roughness2_to_variance_v(real lambda)
  * pow_inv11_v. */
 BRDFGEN_INLINE real variance_to_roughness_v(real v)
 {
-    v = vfmax(v, R(0.0));
+    v = tile_max(v, R(0.0));
     real x = v / (R(1.0) + v);
     int pos = x > R(0.0);
     return pos ? pow_inv11_v(pos ? x : R(1.0)) : R(0.0);
@@ -322,7 +334,7 @@ BRDFGEN_INLINE real variance_to_roughness_v(real v)
  * 2 / (1 + x) is in [1, 2]. */
 BRDFGEN_INLINE void variance_to_roughness_twice_v(real v, real *alpha, real *alpha2)
 {
-    v = vfmax(v, R(0.0));
+    v = tile_max(v, R(0.0));
     real x = v / (R(1.0) + v);
     int pos = x > R(0.0);
     real a = pos ? pow_inv11_v(pos ? x : R(1.0)) : R(0.0);
@@ -358,7 +370,7 @@ BRDFGEN_INLINE int refract_into_xyz(real x, real y, real z, real n, real *xn, re
     real z2 = ((n - R(1.0)) * (n + R(1.0)) + z * z) * (R(1.0) / (n * n));
     *xn = x * inv;
     *yn = y * inv;
-    *zn = vsqrt(vfmax(z2, R(0.0)));
+    *zn = vsqrt(tile_max(z2, R(0.0)));
     return (z2 > R(0.0)) & (z > R(0.0));
 }
 
@@ -397,7 +409,7 @@ BRDFGEN_INLINE real row_atan2(real y, real x)
     return atan2(y, x);
 #else
     real ax = vfabs(x), ay = vfabs(y);
-    real hi = vfmax(ax, ay), lo = vfmin(ax, ay);
+    real hi = tile_max(ax, ay), lo = tile_min(ax, ay);
     int big = lo > R(0.41421356237309504880) * hi;      /* q = lo / hi > tan(π/8) */
     real num = big ? lo - hi : lo, den = big ? lo + hi : hi;
     real t = num / (den > R(0.0) ? den : R(1.0));
@@ -423,7 +435,7 @@ BRDFGEN_INLINE real row_atan2(real y, real x)
 BRDFGEN_INLINE void energy_cap_rgb(__global const real *cap, real x, real y, real z,
                                    real *c_r, real *c_g, real *c_b)
 {
-    real u = vsqrt(clamp01(z)) * (real)(REFR_CAP_MU - 1);
+    real u = vsqrt(tile_clamp01(z)) * (real)(REFR_CAP_MU - 1);
     int i = (int)u;
     i = i < REFR_CAP_MU - 2 ? i : REFR_CAP_MU - 2;
     real wu = u - (real)i;
@@ -432,7 +444,7 @@ BRDFGEN_INLINE void energy_cap_rgb(__global const real *cap, real x, real y, rea
     real r2 = xl * xl + yl * yl;
     real c2 = r2 > R(0.0) ? xl * xl / (r2 > R(0.0) ? r2 : R(1.0)) : R(1.0);
     real a2 = cap[2] * c2 + cap[3] * (R(1.0) - c2);
-    real t = clamp01((R(0.5) * vlog(a2) - cap[4]) * cap[5]) * (real)(REFR_CAP_T - 1);
+    real t = tile_clamp01((R(0.5) * vlog(a2) - cap[4]) * cap[5]) * (real)(REFR_CAP_T - 1);
     int jt = (int)t;
     jt = jt < REFR_CAP_T - 2 ? jt : REFR_CAP_T - 2;
     real wt = t - (real)jt;
@@ -459,7 +471,7 @@ BRDFGEN_INLINE void energy_cap_rgb(__global const real *cap, real x, real y, rea
         real lo = deep[e00] + (deep[e01] - deep[e00]) * wp;                               \
         real hi = deep[e10] + (deep[e11] - deep[e10]) * wp;                               \
         real a_lobes = lo + (hi - lo) * wu;                                               \
-        real room = vfmax(R(1.0) - a_top, R(0.0));                                        \
+        real room = tile_max(R(1.0) - a_top, R(0.0));                                        \
         real q = room / (a_lobes > room ? a_lobes : R(1.0));                              \
         *(out) = a_lobes > room ? q : R(1.0);                                             \
     }
@@ -513,10 +525,10 @@ BRDFGEN_INLINE void refracted_lobe_dg_abc(real xi, real yi, real zi, real xo, re
     real au, au2, av, av2;
     variance_to_roughness_twice_v(l1, &au, &au2);
     variance_to_roughness_twice_v(l2, &av, &av2);
-    au = vfmin(vfmax(au, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
-    av = vfmin(vfmax(av, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
-    au2 = vfmin(vfmax(au2, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
-    av2 = vfmin(vfmax(av2, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
+    au = tile_min(tile_max(au, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
+    av = tile_min(tile_max(av, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
+    au2 = tile_min(tile_max(au2, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
+    av2 = tile_min(tile_max(av2, REFR_ALPHA_MIN), REFR_ALPHA_MAX);
     *dg1 = refracted_ggx_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, au, av, cos_psi,
                                 sin_psi);
     *dg2 = refracted_ggx_dg_xyz(xi, yi, zi, xo, yo, zo, hx, hy, hz, au2, av2, cos_psi,
@@ -811,9 +823,9 @@ inline void refracted_tile_deeper(__global const real *layers, int n_layers,
             real ci_r, ci_g, ci_b, co_r, co_g, co_b;
             refracted_cap_rgb(ms, x, y, zi[j], &ci_r, &ci_g, &ci_b);
             refracted_cap_rgb(ms, xq, yq, zo[j], &co_r, &co_g, &co_b);
-            dr[r][j] *= vfmin(ci_r, co_r);
-            dg[r][j] *= vfmin(ci_g, co_g);
-            db[r][j] *= vfmin(ci_b, co_b);
+            dr[r][j] *= tile_min(ci_r, co_r);
+            dg[r][j] *= tile_min(ci_g, co_g);
+            db[r][j] *= tile_min(ci_b, co_b);
         }
     }
 }

@@ -50,6 +50,24 @@ def _tile_tables(material, options):
     return refracted_tile_records(cache, ms), n_nodes, ms
 
 
+def test00_tile_min_max_clamp_are_fmin_fmax(runtime, precision, rng):
+    """tile_min / tile_max / tile_clamp01 (selects) give fmin / fmax / clip on ordered
+    operands, infinities and signed values included, and the second operand (0 for the
+    clamp) where the first is NaN, as fmin / fmax do; the twins agree to the bit."""
+    a = np.concatenate([rng.normal(size=5000) * 3, [np.nan, np.inf, -np.inf, 0.0, 1.0, 2.0]])
+    b = np.concatenate([rng.normal(size=5000) * 3, [0.5, 1.0, 0.0, 1.0, 1.0, np.inf]])
+    out = call_device(runtime, ["refracted_rows.h"],
+                      "lo = tile_min(a, b); hi = tile_max(a, b); c = tile_clamp01(a);",
+                      dict(a=a, b=b), {"lo": "real", "hi": "real", "c": "real"}, precision)
+    a, b = (np.asarray(v, np.dtype(precision)) for v in (a, b))
+    np.testing.assert_array_equal(out["lo"], np.fmin(a, b))
+    np.testing.assert_array_equal(out["hi"], np.fmax(a, b))
+    np.testing.assert_array_equal(out["c"], np.nan_to_num(np.clip(a, 0.0, 1.0), nan=0.0))
+    np.testing.assert_array_equal(out["lo"], rr.tile_min(a, b))
+    np.testing.assert_array_equal(out["hi"], rr.tile_max(a, b))
+    np.testing.assert_array_equal(out["c"], rr.tile_clamp01(a))
+
+
 def test01_row_atan2_kernel_is_atan2(runtime, precision, rng):
     """The float32 polynomial atan2 within 2.5e-7 rad of atan2 on every quadrant, axes and
     the origin included; float64 is the builtin."""

@@ -31,6 +31,23 @@ REFR_TILE_KPERP = _DEFINES["REFR_TILE_KPERP"]
 REFR_TILE_MS_PAIRS = (REFR_MS_NODES - 1) * MAX_INTERFACES * REFR_TILE_FIELDS
 
 
+
+def tile_min(a, b):
+    """min(a, b) as the select a < b ? a : b (b where a is NaN, as fmin)."""
+    a, b = np.broadcast_arrays(np.asarray(a, np.float64), np.asarray(b, np.float64))
+    return np.where(a < b, a, b)
+
+
+def tile_max(a, b):
+    """max(a, b) as the select a > b ? a : b (b where a is NaN, as fmax)."""
+    a, b = np.broadcast_arrays(np.asarray(a, np.float64), np.asarray(b, np.float64))
+    return np.where(a > b, a, b)
+
+
+def tile_clamp01(x):
+    """x clamped to [0, 1] by :func:`tile_max` then :func:`tile_min` (0 for NaN)."""
+    return tile_min(tile_max(x, 0.0), 1.0)
+
 def row_cell_directions(cos_theta_h, sin_theta_h, cos_phi_h, sin_phi_h, cos_theta_d,
                         sin_theta_d, cos_phi_d, sin_phi_d):
     """(xi, yi, zi, xo, yo, zo): wi and wo of the row's cells (cos_phi_d, sin_phi_d per
