@@ -84,10 +84,10 @@ _CAP_BINDS: dict = {}
 
 
 def _refracted_pair_args(material, options, rt, precision, luts) -> tuple:
-    """The arguments of eval_refracted_pairs_tiled between the pairs and the result:
-    MATERIAL_PARAMS with the material's tables (_lobe_cache), their tile records and
-    whether their energy cap binds (brdfgen.refracted.refracted_cap_binds, found once per
-    material)."""
+    """The arguments of eval_refracted_pairs_tiled_f32/_f64 between the caller's rows (and
+    their unit flags) and the result: MATERIAL_PARAMS with the material's tables
+    (_lobe_cache), their tile records and whether their energy cap binds
+    (brdfgen.refracted.refracted_cap_binds, found once per material)."""
     args = _lobe_cache(material, options, rt, precision, luts)
     key = (material.pack().tobytes(), options.bits())
     binds = _CAP_BINDS.pop(key, None)
@@ -102,10 +102,10 @@ def _refracted_pair_args(material, options, rt, precision, luts) -> tuple:
 def evaluate_layered_pairs(material: Material, wi, wo, precision, device, options,
                            unit_bounds=None, on_not_unit=None) -> np.ndarray:
     """f(wi, wo) (N, 3) of a layered stack on the OpenCL device by the pair kernels of
-    kernels/eval_brdf.cl: the refracted lobes by eval_refracted_pairs_tiled from the
-    material's tables; the statistical lobes with the recursion per pair below LOBE_CACHE_MIN_PAIRS
-    pairs (eval_layered_pairs), else from the lobe cache (eval_layered_cached_pairs,
-    vectorised).
+    kernels/eval_brdf.cl: the refracted lobes by eval_refracted_pairs_tiled_* (which read the
+    rows themselves, no load_pairs) from the material's tables; the statistical lobes with
+    the recursion per pair below LOBE_CACHE_MIN_PAIRS pairs (eval_layered_pairs), else from
+    the lobe cache (eval_layered_cached_pairs, vectorised).
     wi, wo: (N, 3) or (1, 3) direction rows read in place and checked against unit_bounds
     as they are read (brdfgen.cl.launch.run_pairs_kernel)."""
     rt = get_runtime(device)
@@ -115,7 +115,7 @@ def evaluate_layered_pairs(material: Material, wi, wo, precision, device, option
     if options.lobes == "refracted":
         # the exact top lobe from the float64 half vector plus the deeper lobes from the
         # material's refracted-lobe tables (kept on the device), REFR_ROW_TILE pairs per
-        # work item (eval_refracted_pairs_tiled; the per-pair eval_refracted_pairs gives the
+        # work item (eval_refracted_pairs_tiled_*; the per-pair eval_refracted_pairs gives the
         # same values to rounding, tests/test_refracted_rows.py)
         return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled",
                                 _refracted_pair_args(material, options, rt, precision, luts),

@@ -81,20 +81,26 @@ def test03_input_dtypes_and_broadcasting(runtime, rng, dtype):
     np.testing.assert_allclose(brdfgen.evaluate(m, both, wo), want, rtol=1e-10, atol=1e-14)
 
 
+def _spoiled(wi, wo, which, bad, row=2345):
+    """(wi, wo, name): row ``row`` of "wi" or "wo" scaled by ``bad`` (or set to (bad, 0, 0)
+    where bad is not finite), or for "wi-broadcast" wi made one such direction; name: the
+    array an InputError must name."""
+    if which == "wi-broadcast":
+        wi = wi[0] * (bad if np.isfinite(bad) else 1.0)
+        if not np.isfinite(bad):
+            wi[1] = bad
+        return wi, wo, "wi"
+    target = wi if which == "wi" else wo
+    target[row] = target[row] * bad if np.isfinite(bad) else (bad, 0.0, 0.0)
+    return wi, wo, which
+
+
 @pytest.mark.parametrize("bad", [np.nan, np.inf, 1.01, 1e200])
 @pytest.mark.parametrize("which", ["wi", "wo", "wi-broadcast"])
 def test04_invalid_rows_are_refused_in_the_fused_pass(runtime, rng, bad, which):
     m = brdfgen.Material.from_dict(CONDUCTOR)
     wi, wo = random_directions(rng, 3000), random_directions(rng, 3000)
-    if which == "wi-broadcast":
-        wi = wi[0] * (bad if np.isfinite(bad) else 1.0)
-        if not np.isfinite(bad):
-            wi[1] = bad
-        name = "wi"
-    else:
-        target = wi if which == "wi" else wo
-        target[2345] = target[2345] * bad if np.isfinite(bad) else (bad, 0.0, 0.0)
-        name = which
+    wi, wo, name = _spoiled(wi, wo, which, bad)
     with pytest.raises(InputError, match=name):
         brdfgen.evaluate(m, wi, wo, precision="float32")
     with pytest.raises(InputError, match=name):
@@ -192,15 +198,7 @@ def test10_refracted_kernel_refuses_invalid_rows_as_it_reads_them(runtime, rng, 
     assert ModelOptions().lobes == "refracted"
     for dtype in (np.float64, np.float32):
         wi, wo = (random_directions(rng, 3000).astype(dtype) for _ in range(2))
-        if which == "wi-broadcast":
-            wi = wi[0] * (bad if np.isfinite(bad) else 1.0)
-            if not np.isfinite(bad):
-                wi[1] = bad
-            name = "wi"
-        else:
-            target = wi if which == "wi" else wo
-            target[row] = target[row] * bad if np.isfinite(bad) else (bad, 0.0, 0.0)
-            name = which
+        wi, wo, name = _spoiled(wi, wo, which, bad, row)
         with pytest.raises(InputError, match=name):
             brdfgen.evaluate(THREE, wi, wo, precision="float32")
 

@@ -497,8 +497,9 @@ def test06b_cap_binds_flag(runtime, precision, material, rng):
 
 @pytest.mark.parametrize("material", [THREE, COATED, ISO_COATED, CAPPED], ids=lambda m: m.name)
 def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material, rng):
-    """eval_refracted_pairs_tiled (REFR_ROW_TILE pairs per work item through
-    refracted_tile_deeper, what brdfgen.evaluate runs for the refracted lobes) against the
+    """eval_refracted_pairs_tiled_f64 (REFR_ROW_TILE pairs per work item, reading the rows
+    itself, through refracted_tile_deeper: what brdfgen.evaluate runs for the refracted
+    lobes) against the
     per-pair eval_refracted_pairs (refracted.h) on random pairs, below-horizon ones and a
     count that leaves a partial tile included: float64 to 1e-11, float32 to 1e-5 (floored
     at 1e-3 of the largest value); 0 below the horizon.  The cap flag as brdfgen.evaluate
