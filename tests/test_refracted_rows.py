@@ -18,9 +18,7 @@ from brdfgen.reference.refracted_rows import REFR_ROW_BLOCK
 from brdfgen.reference import table_rows as tr
 from brdfgen.reference.covariance import cov_principal
 from brdfgen.reference.energy_cap import energy_cap
-from brdfgen.reference.layer_layout import LAYER_ALPHA_X, LAYER_ALPHA_Y, LAYER_COS_PHI, \
-    LAYER_SIN_PHI, MAX_INTERFACES, layer_eta, layer_k
-from brdfgen.reference.microfacet_interface import fresnel_case
+from brdfgen.reference.layer_layout import MAX_INTERFACES, layer_eta, layer_k
 from brdfgen.reference.microfacet_interface import interface_fresnel_rgb
 from brdfgen.reference.refracted import REFR_CAP_DEEP, REFR_CAP_PHI, REFR_MS_SIZE, \
     refracted_brdf, refracted_cap
@@ -50,6 +48,24 @@ def _tile_tables(material, options):
     """(tile records, direction-cache nodes, ms): what the tile functions read."""
     cache, n_nodes, ms = _tables(material, options)
     return refracted_tile_records(cache, ms), n_nodes, ms
+
+
+def test00_tile_min_max_clamp_are_fmin_fmax(runtime, precision, rng):
+    """tile_min / tile_max / tile_clamp01 (selects) give fmin / fmax / clip on ordered
+    operands, infinities and signed values included, and the second operand (0 for the
+    clamp) where the first is NaN, as fmin / fmax do; the twins agree to the bit."""
+    a = np.concatenate([rng.normal(size=5000) * 3, [np.nan, np.inf, -np.inf, 0.0, 1.0, 2.0]])
+    b = np.concatenate([rng.normal(size=5000) * 3, [0.5, 1.0, 0.0, 1.0, 1.0, np.inf]])
+    out = call_device(runtime, ["refracted_rows.h"],
+                      "lo = tile_min(a, b); hi = tile_max(a, b); c = tile_clamp01(a);",
+                      dict(a=a, b=b), {"lo": "real", "hi": "real", "c": "real"}, precision)
+    a, b = (np.asarray(v, np.dtype(precision)) for v in (a, b))
+    np.testing.assert_array_equal(out["lo"], np.fmin(a, b))
+    np.testing.assert_array_equal(out["hi"], np.fmax(a, b))
+    np.testing.assert_array_equal(out["c"], np.nan_to_num(np.clip(a, 0.0, 1.0), nan=0.0))
+    np.testing.assert_array_equal(out["lo"], rr.tile_min(a, b))
+    np.testing.assert_array_equal(out["hi"], rr.tile_max(a, b))
+    np.testing.assert_array_equal(out["c"], rr.tile_clamp01(a))
 
 
 def test01_row_atan2_kernel_is_atan2(runtime, precision, rng):
@@ -481,8 +497,9 @@ def test06b_cap_binds_flag(runtime, precision, material, rng):
 
 @pytest.mark.parametrize("material", [THREE, COATED, ISO_COATED, CAPPED], ids=lambda m: m.name)
 def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material, rng):
-    """eval_refracted_pairs_tiled (REFR_ROW_TILE pairs per work item through
-    refracted_tile_deeper, what brdfgen.evaluate runs for the refracted lobes) against the
+    """eval_refracted_pairs_tiled_f64 (REFR_ROW_TILE pairs per work item, reading the rows
+    itself, through refracted_tile_deeper: what brdfgen.evaluate runs for the refracted
+    lobes) against the
     per-pair eval_refracted_pairs (refracted.h) on random pairs, below-horizon ones and a
     count that leaves a partial tile included: float64 to 1e-11, float32 to 1e-5 (floored
     at 1e-3 of the largest value); 0 below the horizon.  The cap flag as brdfgen.evaluate
@@ -506,7 +523,7 @@ def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material
         return run_pairs_kernel("eval_brdf.cl", "eval_refracted_pairs_tiled",
                                 (*args.kernel_args(), args.tile_records, np.int32(cap_binds)),
                                 wi, wo, precision,
-                                pairs_per_item=rr.REFR_ROW_TILE)
+                                pairs_per_item=rr.REFR_ROW_TILE, reads_rows=True)
     got = tiled(binds)
     if not binds:
         np.testing.assert_array_equal(tiled(True), got)
@@ -515,18 +532,14 @@ def test07_tiled_pair_kernel_is_the_per_pair_kernel(runtime, precision, material
     tol = 1e-11 if precision == "float64" else 1e-5
     floor = 1e-3 * np.max(np.abs(want))
     np.testing.assert_allclose(got, want, rtol=tol, atol=tol * floor)
-    # the twins of the kernel's two steps (refracted_tile_deeper, eval_brdf.tile_top_lobe)
-    # over all pairs as one tile, with the flag as passed
+    # the twin of the kernel's body (eval_brdf.tile_refracted_pairs: refracted_tile_deeper
+    # and tile_top_lobe) over all pairs as one tile, with the flag as passed
     tile, n_nodes, ms = _tile_tables(material, options)
     p = material.pack()
     h = wi + wo
     h /= np.linalg.norm(h, axis=1, keepdims=True)
     h *= np.where(h[:, 2:] < 0, -1.0, 1.0)
-    deeper = rr.refracted_tile_deeper(p, len(p), tile, n_nodes, ms, options.bits(), binds,
-                                      len(material.interfaces), n, *wi.T, *wo.T, 1, [1.0],
-                                      [0.0])[0]
-    eta, k = layer_eta(p[0]), layer_k(p[0])
-    twin = EB.tile_top_lobe(n, *wi.T, *wo.T, *h.T, p[0][LAYER_ALPHA_X], p[0][LAYER_ALPHA_Y],
-                            p[0][LAYER_COS_PHI], p[0][LAYER_SIN_PHI], *eta, *k,
-                            fresnel_case(eta, k), *deeper)
-    np.testing.assert_allclose(got, np.stack(twin, -1), rtol=tol, atol=tol * floor)
+    twin = EB.tile_refracted_pairs(p, len(p), tile, n_nodes, ms, options.bits(), binds, n - 3,
+                                   n, *wi.T, *wo.T, *h.T)
+    assert twin.shape == (n - 3, 3)
+    np.testing.assert_allclose(got[:n - 3], twin, rtol=tol, atol=tol * floor)
