@@ -105,7 +105,7 @@ def _store(path: Path, names, arrays) -> None:
     buf = io.BytesIO()
     np.savez(buf, **dict(zip(names, arrays)))
     try:
-        atomic_write_bytes(path, buf.getvalue())
+        atomic_write_bytes(path, buf.getvalue(), shared=True)
         entry_written(path)
     except OSError as exc:
         if path.parent not in _WARNED:

@@ -164,6 +164,39 @@ def test04_the_rename_never_publishes_a_swapped_file(tmp_path):
     assert not (tmp_path / "y.bin").exists() and victim.read_text() == "precious"
 
 
+@pytest.mark.parametrize("other", ["file", "gone", "link"])
+def test04b_a_shared_cache_entry_may_be_replaced_or_evicted_by_another_process(
+        tmp_path, monkeypatch, other):
+    """In the instant after the rename another process may write the same cache entry (a
+    regular file under the name) or evict it (no file): for a ``shared`` write that is
+    their entry, kept as it is; for any other write it is an error and a foreign file is
+    removed; a link under the name is removed in both cases."""
+    import brdfgen.io.atomic as atomic
+    victim = tmp_path / "victim"
+    victim.write_text("precious")
+    real_replace = os.replace
+
+    def replace_then_race(src, dst):
+        real_replace(src, dst)
+        real_replace(dst, str(dst) + ".ours")   # kept: a new file may not reuse its inode
+        if other == "file":
+            Path(dst).write_bytes(b"their entry")
+        elif other == "link":
+            os.symlink(victim, dst)
+    monkeypatch.setattr(atomic.os, "replace", replace_then_race)
+    for shared in (True, False):
+        final = tmp_path / f"entry-{shared}.bin"
+        if shared and other != "link":
+            atomic_write_bytes(final, b"ours", shared=True)
+            assert (final.read_bytes() == b"their entry") if other == "file" \
+                else not final.exists()
+        else:
+            with pytest.raises(InputError, match="swapped|removed"):
+                atomic_write_bytes(final, b"ours", shared=shared)
+            assert not final.exists() and not final.is_symlink()
+    assert victim.read_text() == "precious"
+
+
 @pytest.mark.parametrize("fmt,ext", [("merl4d", ".brdf4d"), ("npy", ".npy"),
                                      ("exr", ".exr"), ("header", ".h")])
 def test05_long_legal_file_names(tmp_path, fmt, ext):

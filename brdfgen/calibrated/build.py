@@ -328,7 +328,7 @@ def calibrate(material, settings=None, options=None, device=None, progress: bool
         if cal is None:
             cal = _compute(material, settings, options, device, key, progress)
             if cache:
-                cal.save(path)
+                cal.save(path, shared=True)
                 entry_written(path)         # keeps the folder within its size limit
         _MEMO[key] = cal
         return cal

@@ -109,9 +109,10 @@ class Calibration:
                  **{k: getattr(self, k) for k in self._ARRAYS})
         return buf.getvalue()
 
-    def save(self, path) -> None:
-        """Write atomically (temporary file, then rename)."""
-        atomic_write_bytes(path, self.to_bytes())
+    def save(self, path, shared: bool = False) -> None:
+        """Write atomically (temporary file, then rename); ``shared``: ``path`` is an entry
+        of the calibration cache, which other processes write and prune too."""
+        atomic_write_bytes(path, self.to_bytes(), shared=shared)
 
     @classmethod
     def load(cls, path) -> "Calibration":

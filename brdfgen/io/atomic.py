@@ -128,12 +128,16 @@ def is_private_file(st: os.stat_result) -> bool:
     return stat.S_ISREG(st.st_mode) and st.st_uid == os.geteuid() and st.st_nlink == 1
 
 
-def publish(tmp, path, ident: tuple) -> None:
+def publish(tmp, path, ident: tuple, shared: bool = False) -> None:
     """Rename the temporary file ``tmp`` over ``path`` if ``tmp`` is still the regular
     file with (st_dev, st_ino) ``ident`` that was created; else InputError and nothing is
     renamed.  Should ``path`` not be that file after the rename (the name was swapped in
     the instant between check and rename), it is removed and InputError raised: the
-    final name never ends up a symbolic link or someone else's file."""
+    final name never ends up a symbolic link or someone else's file.
+
+    ``shared``: ``path`` is an entry of a cache that other processes write and prune too
+    (brdfgen.caches): another regular file under the name, or none, is then their entry
+    for the same key (or their eviction) and is left alone; a link is still removed."""
     tmp, path = Path(tmp), Path(path)
     try:
         st = os.lstat(tmp)
@@ -145,7 +149,17 @@ def publish(tmp, path, ident: tuple) -> None:
                          "was replaced while it was written (by a link or another file); "
                          "nothing was renamed")
     os.replace(tmp, path)
-    st = os.lstat(path)
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        if not shared:
+            raise InputError(display_path(path), "the result was removed by another process "
+                             "right after it was renamed") from None
+        _fsync_dir(path.parent)
+        return
+    if shared and stat.S_ISREG(st.st_mode):
+        _fsync_dir(path.parent)        # ours, or another process's entry for the same key
+        return
     if not stat.S_ISREG(st.st_mode) or (st.st_dev, st.st_ino) != tuple(ident):
         with contextlib.suppress(OSError):
             os.unlink(path)
@@ -184,12 +198,13 @@ def _sync_same_file(tmp: Path, ident: tuple) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(path, suffix: str | None = None):
+def atomic_path(path, suffix: str | None = None, shared: bool = False):
     """Yield a temporary path next to ``path``; on success fsync it and rename it over
     ``path``; on failure remove it.  ``suffix`` keeps an extension that writers need
     (the OpenEXR library picks nothing from it, but numpy's save appends .npy).  The
     temporary file is created exclusively (mkstemp: O_EXCL, O_NOFOLLOW, a random name)
-    and must still be that file when it is renamed (:func:`publish`)."""
+    and must still be that file when it is renamed (:func:`publish`; ``shared``: a cache
+    entry that other processes may replace or evict at the same time)."""
     path = Path(check_path(path, "path"))
     path.parent.mkdir(parents=True, exist_ok=True)
     suffix = path.suffix if suffix is None else suffix
@@ -209,16 +224,16 @@ def atomic_path(path, suffix: str | None = None):
     try:
         yield tmp
         _sync_same_file(tmp, ident)
-        publish(tmp, path, ident)
+        publish(tmp, path, ident, shared)
     except BaseException:
         with contextlib.suppress(OSError):
             tmp.unlink()          # unlink removes a link itself, never what it points to
         raise
 
 
-def atomic_write_bytes(path, data: bytes):
-    """Write ``data`` to ``path`` atomically."""
-    with atomic_path(path) as tmp:
+def atomic_write_bytes(path, data: bytes, shared: bool = False):
+    """Write ``data`` to ``path`` atomically (``shared``: see :func:`atomic_path`)."""
+    with atomic_path(path, shared=shared) as tmp:
         fd = os.open(tmp, os.O_WRONLY | os.O_TRUNC | os.O_NOFOLLOW | os.O_CLOEXEC)
         with open(fd, "wb") as f:
             f.write(data)

@@ -38,12 +38,15 @@ def _digest(a: np.ndarray) -> str:
     return hashlib.sha256(memoryview(np.ascontiguousarray(a)).cast("B")).hexdigest()
 
 
-def write(path, ds: Dataset, **_):
+def write(path, ds: Dataset, shared: bool = False, **_):
+    """``shared``: a cache entry other processes may replace or evict meanwhile
+    (brdfgen.io.atomic.atomic_path)."""
     data = np.ascontiguousarray(ds.data)
     doc = {"brdfgen_format": "npy", "format_version": 1, "layout": ds.layout_json(),
            "meta": ds.meta, "sha256": _digest(data)}
-    atomic_write_bytes(sidecar(path), json.dumps(doc, indent=1, sort_keys=True).encode())
-    with atomic_path(path, suffix=".npy") as tmp:
+    atomic_write_bytes(sidecar(path), json.dumps(doc, indent=1, sort_keys=True).encode(),
+                       shared=shared)
+    with atomic_path(path, suffix=".npy", shared=shared) as tmp:
         np.save(tmp, data, allow_pickle=False)
 
 

@@ -101,7 +101,7 @@ def _store(path: Path, ds: Dataset) -> None:
     """Write ``ds`` to the cache; when the folder cannot be written, keep it in memory
     only and warn (once per folder) instead of failing the bake that needed it."""
     try:
-        write(path, ds, format="npy")
+        write(path, ds, format="npy", shared=True)
     except OSError as exc:
         _UNCACHED.add(path)
         if path.parent not in _WARNED:
