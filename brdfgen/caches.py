@@ -29,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import threading
 import time
 from pathlib import Path
 
@@ -166,6 +167,11 @@ def prune(folder, limit: int | None = None, keep: str | None = None) -> list:
     ``limit`` bytes (default :func:`cache_limit`); the entry ``keep`` (an
     :func:`entry_key`) is never deleted.  Returns the keys deleted, oldest first.  Safe
     against other processes reading, writing or pruning the same folder at once."""
+    return _prune(folder, limit, keep)[0]
+
+
+def _prune(folder, limit, keep):
+    """:func:`prune`, and the bytes the folder holds after it."""
     limit = cache_limit() if limit is None else limit
     folder = Path(folder)
     _remove_stale_temps(folder, time.time())
@@ -185,18 +191,45 @@ def prune(folder, limit: int | None = None, keep: str | None = None) -> list:
                 p.unlink()
         total -= size
         deleted.append(key)
-    return deleted
+    return deleted, total
+
+
+#: A folder is listed (the cost of a prune: one stat per file, ~10⁴ files in a cache used
+#: for months) at most once per RESCAN_SECONDS per process, unless the bytes this process
+#: wrote since the last listing could take it over the limit: writes by other processes
+#: are seen at the next listing, so a folder shared by k busy processes can exceed the
+#: limit by what the others wrote within that time.
+RESCAN_SECONDS = 60.0
+_LISTED: dict = {}             # folder -> [bytes after the last prune, bytes written since, time]
+_LISTED_LOCK = threading.Lock()
 
 
 def entry_written(path, limit: int | None = None) -> list:
     """Call after writing the cache file ``path``: prunes its folder to the limit, keeping
-    that entry.  Returns the keys deleted.  A folder that cannot be listed or pruned
-    (read-only, gone) is left as it is: pruning never fails the computation that wrote."""
+    that entry (see :data:`RESCAN_SECONDS` for when the folder is listed again).  Returns
+    the keys deleted.  A folder that cannot be listed or pruned (read-only, gone) is left
+    as it is: pruning never fails the computation that wrote."""
     path = Path(path)
+    limit = cache_limit() if limit is None else limit
+    folder = path.parent
     try:
-        return prune(path.parent, limit, keep=entry_key(path.name))
+        size = os.stat(path).st_size
+    except OSError:
+        size = 0
+    now = time.monotonic()
+    with _LISTED_LOCK:
+        state = _LISTED.get(folder)
+        if state is not None:
+            state[1] += size
+            if now - state[2] < RESCAN_SECONDS and state[0] + state[1] <= limit:
+                return []
+    try:
+        deleted, total = _prune(folder, limit, entry_key(path.name))
     except OSError:
         return []
+    with _LISTED_LOCK:
+        _LISTED[folder] = [total, 0, now]
+    return deleted
 
 
 def cache_info() -> list:

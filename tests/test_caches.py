@@ -211,3 +211,24 @@ def test12_cli_bad_name_or_limit_exits_2(tmp_path, monkeypatch, capsys):
     assert main(["cache", "info"]) == 2
     assert caches.LIMIT_ENV in capsys.readouterr().err
     assert (tmp_path / "luts" / "fgd-1.npz").exists()       # nothing lost
+
+
+def test12_a_write_lists_the_folder_only_when_it_may_be_over_the_limit(tmp_path, monkeypatch):
+    """Listing a folder is one stat per file (a cache used for months holds ~10⁴): after
+    one listing a process lists it again only once RESCAN_SECONDS have passed or what it
+    wrote since could take it over the limit -- the limit still holds for its own writes."""
+    monkeypatch.setenv(caches.LIMIT_ENV, "1M")
+    listed = []
+    real = caches.entries
+    monkeypatch.setattr(caches, "entries", lambda folder: listed.append(1) or real(folder))
+    first = _entry(tmp_path, "first", 100_000, 1000)
+    assert caches.entry_written(first) == [] and len(listed) == 1
+    for k in range(5):                                   # 5 × 100 kB more: under 1 MiB
+        assert caches.entry_written(_entry(tmp_path, f"e{k}", 100_000, 1001 + k)) == []
+    assert len(listed) == 1
+    big = _entry(tmp_path, "big", 600_000, 2000)         # 1.2 MB with it: listed, pruned
+    assert caches.entry_written(big) == ["first", "e0"] and len(listed) == 2
+    assert sum(f.stat().st_size for f in tmp_path.iterdir()) <= MIB
+    monkeypatch.setattr(caches.time, "monotonic", lambda: 1e12)   # the interval is over
+    caches.entry_written(_entry(tmp_path, "late", 10, 3000))
+    assert len(listed) == 3
