@@ -11,7 +11,7 @@ Every key covers the code that computes an entry, so each code change leaves the
 entries behind; nothing would ever delete them.  So each cache folder is kept at most
 :func:`cache_limit` bytes (``$BRDFGEN_CACHE_LIMIT``, default :data:`DEFAULT_LIMIT`): after
 an entry is written, the least recently used entries of its folder are deleted until the
-folder fits.  "Used" is the file's modification time, set by the write and touched on
+folder fits (the folder is listed again only when needed: :data:`RESCAN_SECONDS`).  "Used" is the file's modification time, set by the write and touched on
 every read from disk (:func:`entry_used`) -- not the access time, which ``relatime`` and
 ``noatime`` mounts (the Linux default) do not update on every read.
 
