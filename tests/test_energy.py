@@ -21,6 +21,7 @@ stack (docs/accuracy.md "Energy and limits").
 from __future__ import annotations
 
 import os
+import time
 import warnings
 
 import numpy as np
@@ -29,7 +30,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import brdfgen
-from albedo_quadrature import directional_albedos
+from albedo_quadrature import directional_albedos, escalating_albedos
 from brdfgen.accuracy.optionsets import all_option_sets
 from brdfgen.material import BrdfgenWarning, Material
 from brdfgen.model import optical_stack
@@ -158,28 +159,133 @@ def test02b_the_slow_draws_counterexample_is_bounded_under_the_defaults():
     assert np.all(a <= 1.0 + ENERGY_TOL), (wi[np.argmax(a)].tolist(), float(a.max()))
 
 
-#: the slow draw: stacks × incident directions per option set (≥ 10⁶ cases).  Each case
-#: is a quadrature of ~10⁵ evaluations (30-50 s per stack of 64 directions on the 2-core
-#: reference machine), so the full draw is days of CPU; BRDFGEN_ENERGY_SLOW_STACKS sets a
-#: smaller draw for a run that must fit in hours (the closing notes say which ran).
-SLOW_STACKS = int(os.environ.get("BRDFGEN_ENERGY_SLOW_STACKS", "16384"))
+#: the slow draw (test03): cases (stacks × SLOW_DIRECTIONS incident directions) per option
+#: set -- the defaults and PAPER_DEFAULTS 2^17 each, every other set 2^15: 1 179 648 cases
+#: in all over the 30 sets.  BRDFGEN_ENERGY_SLOW_STACKS caps the stacks per set for a
+#: smaller draw (the closing notes and docs/accuracy.md say which ran).
 SLOW_DIRECTIONS = 64
+SLOW_CASES_MAIN = 2 ** 17
+SLOW_CASES_OTHER = 2 ** 15
+SLOW_CASES = {o: SLOW_CASES_MAIN if o in (ModelOptions(), PAPER_DEFAULTS) else SLOW_CASES_OTHER
+              for o in OPTION_SETS}
+assert sum(SLOW_CASES.values()) >= 10 ** 6
+SLOW_STACKS_CAP = int(os.environ.get("BRDFGEN_ENERGY_SLOW_STACKS", "0")) or None
+
+#: the slow draw's escalating rule (albedo_quadrature.escalating_albedos): every case by
+#: the cheap quadrature (CHEAP_N, without the per-direction lobe components, f in
+#: float32), every case whose cheap albedo exceeds 1 + ENERGY_TOL − CHEAP_MARGIN by the
+#: full one (ALBEDO_N, the default suite's, float64), and every case whose full albedo
+#: exceeds 1 + ENERGY_TOL − FULL_MARGIN by REFERENCE_N (float64).  Each margin is SAFETY
+#: × that level's largest under-estimate against n = 128 over scripts/energy_two_level.py's
+#: validation draw (5 option sets × 4 hard stacks -- SLOW_DRAW_STACK, ISSUE_STACK, two
+#: anisotropic coats over anisotropic bases -- and 12 drawn ones, 0°–89.99°): the cheap
+#: level 2.23e-2, the full one 2.14e-2 (both on the first anisotropic stack at 89.9°–89.99°
+#: under statistical sets; median 2e-4 / 6e-5).  n = 192 is within 6e-4 of n = 256 there.
+#: float32 evaluations move the full level's albedo by up to 1.15e-4 (median 4e-8), so the
+#: levels that judge evaluate in float64; the cheap level's float32 is inside its margin.
+CHEAP_N = 24
+REFERENCE_N = 192
+CHEAP_UNDER_ESTIMATE = 2.23e-2
+FULL_UNDER_ESTIMATE = 2.14e-2
+SAFETY = 2.0
+CHEAP_MARGIN = SAFETY * CHEAP_UNDER_ESTIMATE
+FULL_MARGIN = SAFETY * FULL_UNDER_ESTIMATE
+SLOW_LEVELS = ((CHEAP_N, False, "float32", 1.0 + ENERGY_TOL - CHEAP_MARGIN),
+               (ALBEDO_N, True, "float64", 1.0 + ENERGY_TOL - FULL_MARGIN),
+               (REFERENCE_N, True, "float64", None))
+
+
+def slow_albedos(layers, wi, options):
+    """:func:`max_albedos` by the slow draw's escalating rule: (K,) and the level that
+    judged each case (K,): 0 cheap, 1 full, 2 reference."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BrdfgenWarning)
+        m = Material.from_dict({"layers": layers}, name="energy")
+    return escalating_albedos(m, np.atleast_2d(wi), options, SLOW_LEVELS)
+
+
+def slow_directions(seed, issue=False):
+    """SLOW_DIRECTIONS incident directions (a quarter of them within 1° of the horizon,
+    down to 89.99°), drawn from ``seed``; the first at 89° for the issue's stack."""
+    rng = np.random.default_rng(seed)
+    theta = np.concatenate([rng.uniform(0.0, 89.0, 3 * SLOW_DIRECTIONS // 4),
+                            89.99 - rng.uniform(0.0, 0.99, SLOW_DIRECTIONS // 4)])
+    theta[0] = 89.0 if issue else theta[0]
+    return _incident(theta, rng.uniform(0, 2 * np.pi, theta.size))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("options", OPTION_SETS, ids=_oid)
-@settings(max_examples=SLOW_STACKS, deadline=None, database=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(layers=stacks(), seed=st.integers(0, 2 ** 32 - 1))
-@example(layers=ISSUE_STACK, seed=0)
-def test03_directional_albedo_large_draw(options, layers, seed):
-    """SLOW_STACKS stacks × SLOW_DIRECTIONS incident directions (a quarter of them within
-    1° of the horizon, down to 89.99°) = 1 048 576 cases per option set by default."""
-    rng = np.random.default_rng(seed)
-    theta = np.concatenate([rng.uniform(0.0, 89.0, 3 * SLOW_DIRECTIONS // 4),
-                            89.99 - rng.uniform(0.0, 0.99, SLOW_DIRECTIONS // 4)])
-    theta[0] = 89.0 if layers is ISSUE_STACK else theta[0]
-    _energy_case(options, layers, _incident(theta, rng.uniform(0, 2 * np.pi, theta.size)))
+def test03_directional_albedo_large_draw(options):
+    """SLOW_CASES[options] / SLOW_DIRECTIONS stacks (hypothesis, derandomized; capped by
+    BRDFGEN_ENERGY_SLOW_STACKS) + the issue's example, SLOW_DIRECTIONS directions each,
+    every case ≤ 1 + ENERGY_TOL by the escalating rule (SLOW_LEVELS); prints the stacks,
+    the cases, how many each level judged, the largest albedo and the rate."""
+    count = SLOW_CASES[options] // SLOW_DIRECTIONS
+    count = min(count, SLOW_STACKS_CAP) if SLOW_STACKS_CAP else count
+    seen = {"stacks": 0, "cases": 0, "levels": [0] * len(SLOW_LEVELS), "max": 0.0,
+            "where": None}
+    start = time.perf_counter()
+
+    @settings(max_examples=count, deadline=None, database=None, derandomize=True,
+              suppress_health_check=list(HealthCheck))
+    @given(layers=stacks(), seed=st.integers(0, 2 ** 32 - 1))
+    @example(layers=ISSUE_STACK, seed=0)
+    def draw(layers, seed):
+        wi = slow_directions(seed, layers is ISSUE_STACK)
+        a, level = slow_albedos(layers, wi, options)
+        i = int(np.argmax(a))
+        seen["stacks"] += 1
+        seen["cases"] += a.size
+        for j in range(len(SLOW_LEVELS)):
+            seen["levels"][j] += int(np.sum(level == j))
+        if a[i] > seen["max"]:
+            seen.update(max=float(a[i]), where=(layers, wi[i].tolist(), int(level[i])))
+        assert np.all(a <= 1.0 + ENERGY_TOL), (layers, wi[i].tolist(), float(a[i]),
+                                               f"level {level[i]}")
+
+    try:
+        draw()
+    finally:
+        wall = time.perf_counter() - start
+        judged = ", ".join(f"{c} at n = {lv[0]}" for c, lv in zip(seen["levels"], SLOW_LEVELS))
+        print(f"\n[test03 {_oid(options)}] {seen['stacks']} stacks, {seen['cases']} cases "
+              f"judged {judged}; largest albedo {seen['max']:.5f} at {seen['where']}; "
+              f"{wall:.0f} s, {seen['cases'] / max(wall, 1e-9):.2f} cases/s", flush=True)
+
+
+@pytest.mark.parametrize("options", [ModelOptions(), PAPER_DEFAULTS, WORST_STATISTICAL],
+                         ids=["defaults", "paper", "worst-statistical"])
+def test03b_the_escalating_rule_escalates_the_hard_cases(options):
+    """On the hard stacks' hard directions (the slow draw's counterexample, the issue's
+    example at grazing light) the slow draw's cheap level stays within its measured
+    under-estimate of the full level, so a case above the bound cannot pass on the cheap
+    level alone; each level passes a case on exactly when its albedo exceeds its
+    threshold; no case within the cheap margin of the bound stays on the cheap level (the
+    issue's example at 89.99° under PAPER_DEFAULTS and the worst statistical set, ≈ 0.99,
+    is one); and the full level's value is the default suite's (max_albedos)."""
+    for layers, wi in ((SLOW_DRAW_STACK, np.concatenate(
+            [[[-0.0557, 0.9984, 0.00716]], _incident([0.0, 89.0, 89.99], np.radians(93.2))])),
+                       (ISSUE_STACK, _incident([0.0, 89.0, 89.9, 89.99], 0.3))):
+        wi = wi / np.linalg.norm(wi, axis=-1, keepdims=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", BrdfgenWarning)
+            m = Material.from_dict({"layers": layers}, name="energy")
+        cheap = directional_albedos(m, wi, options, CHEAP_N, SLOW_LEVELS[0][2],
+                                    follow_lobes=False).max(-1)
+        full = max_albedos(layers, wi, options)
+        assert np.all(full - cheap <= CHEAP_UNDER_ESTIMATE), (full - cheap).tolist()
+        a, level = slow_albedos(layers, wi, options)
+        np.testing.assert_array_equal(level >= 1, cheap > SLOW_LEVELS[0][3])
+        np.testing.assert_array_equal(level >= 2, (level >= 1) & (full > SLOW_LEVELS[1][3]))
+        np.testing.assert_allclose(a[level == 1], full[level == 1], rtol=1e-9, atol=0)
+        # no case whose (full) albedo is within the cheap margin of the bound stays on the
+        # cheap level: under PAPER_DEFAULTS and the worst statistical set the issue's
+        # example at 89.9°–89.99° (≈ 0.99) is such a case
+        near = full > SLOW_LEVELS[0][3]
+        assert np.all(level[near] >= 1), (full.tolist(), cheap.tolist())
+        if layers is ISSUE_STACK and options != ModelOptions():
+            assert near[3], full.tolist()
 
 
 # -- limits --------------------------------------------------------------------------------

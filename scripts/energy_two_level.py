@@ -1,0 +1,164 @@
+#!/usr/bin/env python3
+"""The validation draw behind tests/test_energy.py's two-level albedo rule (the slow draw,
+test03): the cheap quadrature's error against the full one, the full one's against n = 128
+and float32 evaluations' against float64.
+
+Usage (from the repository root)::
+
+    .venv/bin/python scripts/energy_two_level.py validate --out rows.jsonl [--stacks 16]
+    .venv/bin/python scripts/energy_two_level.py summary rows.jsonl
+
+``validate`` integrates, for the hard stacks (SLOW_DRAW_STACK, ISSUE_STACK and two
+anisotropic coats over anisotropic bases, whose normal incidence needs n = 64) and
+``--stacks`` stacks of the test's own strategy (a hypothesis draw of its own,
+derandomized), at nine incident angles from 0° to 89.99° (four more around the slow
+draw's counterexample for its stack), under the option sets VALIDATION_SETS, the
+largest-channel directional albedo by
+
+- ``c16``, ``c24``: the cheap level (tests/albedo_quadrature.py ``directional_albedos`` at
+  n = 16 / 24 without the per-direction lobe components, float32 evaluations);
+- ``c16l``, ``c24l``: the cheap lattices with the lobe components (float32);
+- ``f64``, ``f32``: the full level (n = 64, every component; float64 / float32);
+- ``r128``: n = 128, float64 (the hard stacks only with ``--r128-hard-only``);
+
+one JSON line per (stack, set, direction).  ``summary`` prints, for every column, the
+largest under-estimate of the albedo against ``f64`` (f64 − column: the error that could
+let a violating case pass) and the largest over-estimate, overall and on the hard stacks
+and grazing directions (θ ≥ 89°).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+import warnings
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+
+#: two anisotropic coats over anisotropic bases: the hardest draws at normal incidence
+#: (narrow lobes crossing at an angle: the coat's, the base's seen through it)
+ANISO_STACKS = [
+    [{"type": "dielectric", "ior": 1.5, "alpha": [0.002, 0.3], "rotation_deg": 25},
+     {"type": "conductor", "ior": [0.2, 0.4, 1.2], "k": [3.5, 2.6, 1.9],
+      "alpha": [0.4, 0.003], "rotation_deg": -50}],
+    [{"type": "dielectric", "ior": 2.2, "alpha": [0.01, 0.5], "rotation_deg": -70},
+     {"type": "medium", "thickness": 0.05, "sigma_a": [0.0] * 3},
+     {"type": "dielectric", "ior": 1.3, "alpha": [0.6, 0.004], "rotation_deg": 10},
+     {"type": "conductor", "ior": [1.0] * 3, "k": [1000.0] * 3, "alpha": [0.001, 0.2],
+      "rotation_deg": 80}],
+]
+THETAS = (0.0, 0.0, 30.0, 60.0, 80.0, 89.0, 89.5, 89.9, 89.99)
+
+
+def validation_sets():
+    """The defaults, PAPER_DEFAULTS, the statistical set that created the most energy, a
+    statistical set without the exact top lobe and a second refracted set."""
+    from test_energy import WORST_STATISTICAL
+    from brdfgen.options import PAPER_DEFAULTS, ModelOptions
+    return [ModelOptions(), PAPER_DEFAULTS, WORST_STATISTICAL,
+            ModelOptions(lobes="statistical", energy="fgd", s_mode="angular", cosine="half",
+                         exact_top=False),
+            ModelOptions(energy="fresnel")]
+
+
+def drawn_stacks(count):
+    """``count`` stacks of test_energy.stacks() (derandomized; its own sequence)."""
+    from hypothesis import HealthCheck, given, settings
+    from test_energy import stacks
+    out = []
+
+    @settings(max_examples=count, database=None, derandomize=True, deadline=None,
+              suppress_health_check=list(HealthCheck))
+    @given(layers=stacks())
+    def validation_draw(layers):
+        out.append(layers)
+
+    validation_draw()
+    return out[:count]
+
+
+def validate(out_path, count, r128_hard_only=False):
+    from albedo_quadrature import directional_albedos, lobe_sets as lobes_of
+    from test_energy import ISSUE_STACK, SLOW_DRAW_STACK, _incident, _oid
+    from brdfgen.material import Material
+    hard = [("slow_draw", SLOW_DRAW_STACK), ("issue", ISSUE_STACK)] + \
+        [(f"aniso{i}", s) for i, s in enumerate(ANISO_STACKS)]
+    cases = hard + [(f"drawn{i}", s) for i, s in enumerate(drawn_stacks(count))]
+    rng = np.random.default_rng(2026)
+    with open(out_path, "a") as out:
+        for name, layers in cases:
+            theta = np.array(THETAS)
+            phi = rng.uniform(0, 2 * np.pi, theta.size)
+            if name == "slow_draw":
+                theta = np.concatenate([theta, [89.0, 89.59, 89.99, 89.59]])
+                phi = np.concatenate([phi, np.radians([90.0, 93.2, 96.0, 91.0])])
+            wi = _incident(theta, phi)
+            m = Material.from_dict({"layers": layers}, name="energy")
+            for options in validation_sets():
+                t0 = time.perf_counter()
+                lobes = lobes_of(m, wi, options)
+                col = {}
+                for key, n, prec, follow in (("c16", 16, "float32", False),
+                                            ("c24", 24, "float32", False),
+                                            ("c16l", 16, "float32", True),
+                                            ("c24l", 24, "float32", True),
+                                            ("f32", 64, "float32", True),
+                                            ("f64", 64, "float64", True)):
+                    col[key] = directional_albedos(m, wi, options, n, prec, lobes,
+                                                   follow_lobes=follow).max(-1)
+                if name in dict(hard) or not r128_hard_only:
+                    col["r128"] = directional_albedos(m, wi, options, 128, "float64",
+                                                      lobes).max(-1)
+                for j in range(wi.shape[0]):
+                    out.write(json.dumps({"stack": name, "set": _oid(options),
+                                          "theta": float(theta[j]), "phi": float(phi[j]),
+                                          **{k: float(v[j]) for k, v in col.items()}}) + "\n")
+                out.flush()
+                print(f"{name} {_oid(options)} {time.perf_counter() - t0:.1f}s "
+                      f"f64 max {col['f64'].max():.4f}", flush=True)
+
+
+def summary(path):
+    rows = [json.loads(line) for line in open(path)]
+    print(f"{len(rows)} rows, {len({(r['stack']) for r in rows})} stacks, "
+          f"largest f64 albedo {max(r['f64'] for r in rows):.5f}")
+    groups = {"all": rows, "hard": [r for r in rows if not r["stack"].startswith("drawn")],
+              "theta>=89": [r for r in rows if r["theta"] >= 89.0],
+              "theta<1": [r for r in rows if r["theta"] < 1.0]}
+    for key in ("c16", "c24", "c16l", "c24l", "f32", "r128"):
+        for g, rs in groups.items():
+            rs = [r for r in rs if key in r]
+            if not rs:
+                continue
+            d = np.array([r["f64"] - r[key] for r in rs])
+            i = int(np.argmax(d))
+            print(f"{key:5s} {g:10s} n={len(rs):4d}  under-estimate max {d.max():+.2e} "
+                  f"({rs[i]['stack']} {rs[i]['set']} θ {rs[i]['theta']:.2f})  "
+                  f"over-estimate max {-d.min():.2e}  median |d| {np.median(np.abs(d)):.1e}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="what", required=True)
+    v = sub.add_parser("validate")
+    v.add_argument("--out", required=True)
+    v.add_argument("--stacks", type=int, default=16)
+    v.add_argument("--r128-hard-only", action="store_true")
+    s = sub.add_parser("summary")
+    s.add_argument("path")
+    args = parser.parse_args()
+    warnings.simplefilter("ignore")
+    if args.what == "validate":
+        validate(args.out, args.stacks, args.r128_hard_only)
+    else:
+        summary(args.path)
+
+
+if __name__ == "__main__":
+    main()
