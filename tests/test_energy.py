@@ -20,6 +20,7 @@ stack (docs/accuracy.md "Energy and limits").
 
 from __future__ import annotations
 
+import json
 import os
 import time
 import warnings
@@ -43,9 +44,12 @@ OPTION_SETS = list(dict.fromkeys(s.options for s in all_option_sets(precisions=(
 assert ModelOptions() in OPTION_SETS and PAPER_DEFAULTS in OPTION_SETS
 
 ENERGY_TOL = 1e-3
-#: quadrature points per component and axis (albedo_quadrature): 64 resolves the hardest
-#: draws (anisotropic coat over an anisotropic base at normal incidence) to 1e-3 -- 32 was
-#: 3 % high there, 64 agrees with 128 to 4e-4
+#: quadrature points per component and axis (albedo_quadrature): 64 resolved the hardest
+#: draw seen first (an anisotropic coat over an anisotropic base at normal incidence) to
+#: 4e-4 against 128 (32 was 3 % high there); over scripts/energy_two_level.py's validation
+#: draw n = 64 is within 1.1e-4 of n = 128 on the drawn stacks, median 5e-5, but 2.1e-2
+#: below it on its narrowest crossed anisotropic stack at grazing light (and n = 128 within
+#: 1e-2 of n = 192 … 256 there): the slow draw escalates such cases (SLOW_LEVELS)
 ALBEDO_N = 64
 
 
@@ -170,6 +174,9 @@ SLOW_CASES = {o: SLOW_CASES_MAIN if o in (ModelOptions(), PAPER_DEFAULTS) else S
               for o in OPTION_SETS}
 assert sum(SLOW_CASES.values()) >= 10 ** 6
 SLOW_STACKS_CAP = int(os.environ.get("BRDFGEN_ENERGY_SLOW_STACKS", "0")) or None
+#: a file the slow draw appends one JSON line per stack to (set, stack, its largest albedo,
+#: the cases each level judged, seconds): the record of what ran, even of a run cut short
+SLOW_LOG = os.environ.get("BRDFGEN_ENERGY_SLOW_LOG")
 
 #: the slow draw's escalating rule (albedo_quadrature.escalating_albedos): every case by
 #: the cheap quadrature (CHEAP_N, without the per-direction lobe components, f in
@@ -181,7 +188,7 @@ SLOW_STACKS_CAP = int(os.environ.get("BRDFGEN_ENERGY_SLOW_STACKS", "0")) or None
 #: anisotropic coats over anisotropic bases -- and 12 drawn ones, 0°–89.99°): the cheap
 #: level 2.23e-2, the full one 2.14e-2 (both on the first anisotropic stack at 89.9°–89.99°
 #: under statistical sets; median 2e-4 / 6e-5).  n = 192 is within 6e-4 of n = 256 there.
-#: float32 evaluations move the full level's albedo by up to 1.15e-4 (median 4e-8), so the
+#: float32 evaluations move the full level's albedo by up to 1.3e-4 (median 3e-8), so the
 #: levels that judge evaluate in float64; the cheap level's float32 is inside its margin.
 CHEAP_N = 24
 REFERENCE_N = 192
@@ -241,6 +248,12 @@ def test03_directional_albedo_large_draw(options):
             seen["levels"][j] += int(np.sum(level == j))
         if a[i] > seen["max"]:
             seen.update(max=float(a[i]), where=(layers, wi[i].tolist(), int(level[i])))
+        if SLOW_LOG:
+            with open(SLOW_LOG, "a") as log:
+                log.write(json.dumps({
+                    "set": _oid(options), "stack": layers, "max": float(a[i]),
+                    "wi": wi[i].tolist(), "levels": np.bincount(level, minlength=len(
+                        SLOW_LEVELS)).tolist(), "t": time.perf_counter() - start}) + "\n")
         assert np.all(a <= 1.0 + ENERGY_TOL), (layers, wi[i].tolist(), float(a[i]),
                                                f"level {level[i]}")
 
