@@ -27,7 +27,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
 
 import brdfgen
@@ -234,8 +234,9 @@ def test03_directional_albedo_large_draw(options):
             "where": None}
     start = time.perf_counter()
 
+    # no shrinking: each step would be a quadrature; a counterexample is reported as drawn
     @settings(max_examples=count, deadline=None, database=None, derandomize=True,
-              suppress_health_check=list(HealthCheck))
+              suppress_health_check=list(HealthCheck), phases=(Phase.explicit, Phase.generate))
     @given(layers=stacks(), seed=st.integers(0, 2 ** 32 - 1))
     @example(layers=ISSUE_STACK, seed=0)
     def draw(layers, seed):
