@@ -7,6 +7,7 @@ Usage (from the repository root)::
 
     .venv/bin/python scripts/energy_two_level.py validate --out rows.jsonl [--stacks 16]
     .venv/bin/python scripts/energy_two_level.py summary rows.jsonl
+    .venv/bin/python scripts/energy_two_level.py counterexamples
 
 ``validate`` integrates, for the hard stacks (SLOW_DRAW_STACK, ISSUE_STACK and two
 anisotropic coats over anisotropic bases, whose normal incidence needs n = 64) and
@@ -24,7 +25,9 @@ largest-channel directional albedo by
 one JSON line per (stack, set, direction).  ``summary`` prints, for every column, the
 largest under-estimate of the albedo against ``f64`` (f64 − column: the error that could
 let a violating case pass) and the largest over-estimate, overall and on the hard stacks
-and grazing directions (θ ≥ 89°).
+and grazing directions (θ ≥ 89°).  ``counterexamples`` prints the albedo of the slow
+draw's counterexamples (SLOW_COUNTEREXAMPLES: stack, incident direction, the option sets
+that exceed the bound there) at n = 64, 128, 192 and 256 (float64).
 """
 
 from __future__ import annotations
@@ -52,6 +55,42 @@ ANISO_STACKS = [
      {"type": "dielectric", "ior": 1.3, "alpha": [0.6, 0.004], "rotation_deg": 10},
      {"type": "conductor", "ior": [1.0] * 3, "k": [1000.0] * 3, "alpha": [0.001, 0.2],
       "rotation_deg": 80}],
+]
+#: the counterexamples of the slow draw of 2026-12-17 (BRDFGEN_ENERGY_SLOW_STACKS=64; the
+#: stack, the incident direction, the option sets whose albedo there exceeds 1 + 1e-3 --
+#: each set's first; rotations below 1e-23° of the drawn stacks written as 0): every one
+#: has an interface of α ≈ 0.7 … 1 along one axis and ≈ 2e-3 along the other
+SLOW_COUNTEREXAMPLES = [
+    ([{"type": "dielectric", "ior": 1.725760969458832,
+       "alpha": [0.005901381576998355, 0.08135399842301853]},
+      {"type": "medium", "thickness": 1.0, "sigma_a": [0.3, 0.3, 0.3]},
+      {"type": "dielectric", "ior": 1.50652472263174, "alpha": [1.0, 0.01201365130007961],
+       "rotation_deg": 0.5},
+      {"type": "conductor", "ior": [0.6295565926319272, 0.99999, 1.921834432659922],
+       "k": [193.84711777841997, 0.5932332379177068, 151.04890729450062],
+       "alpha": [1.0, 0.0016453644532733278]}],
+     [-0.999815532891415, 0.018792558477002425, 0.00396735868611772],
+     ["statistical-fresnel-normal-view-top", "statistical-fresnel-normal-view-stat",
+      "statistical-fresnel-normal-half-top", "statistical-fresnel-normal-half-stat",
+      "statistical-fresnel-angular-view-top", "statistical-fresnel-angular-half-top",
+      "statistical-fresnel-angular-half-stat"]),
+    ([{"type": "dielectric", "ior": 2.30293778929196,
+       "alpha": [0.0017464373585091557, 0.0017464373585091557]},
+      {"type": "dielectric", "ior": 1.0, "alpha": [0.0017464373585091557, 0.6849806733314262]}],
+     [-0.0309606761487119, 0.99943067372976, 0.01340764485257249],
+     ["statistical-fresnel-angular-view-stat", "statistical-fgd-normal-view-top",
+      "statistical-fgd-normal-view-stat", "statistical-fgd-normal-half-top",
+      "statistical-fgd-normal-half-stat", "statistical-fgd-angular-half-top",
+      "statistical-fgd-angular-view-top", "statistical-fgd-angular-view-stat",
+      "statistical-fgd-angular-half-stat", "statistical-fgd_tir-normal-view-top",
+      "statistical-fgd_tir-normal-half-top", "statistical-fgd_tir-angular-view-top",
+      "statistical-fgd_tir-angular-half-top"]),
+    ([{"type": "dielectric", "ior": 1.7981655966771524,
+       "alpha": [0.0015950620607111676, 0.9733766636932254]},
+      {"type": "conductor", "ior": [0.07142802947595028, 2.7481588889486166, 0.6456945915360136],
+       "k": [1.0, 39.74411690769149, 5.791508564680911], "alpha": [0.0052386565130233004, 1.0]}],
+     [0.20499167584870995, -0.966611815714239, 0.15375308307269653],
+     ["refracted-fresnel-measured-recycled"]),
 ]
 THETAS = (0.0, 0.0, 30.0, 60.0, 80.0, 89.0, 89.5, 89.9, 89.99)
 
@@ -143,6 +182,22 @@ def summary(path):
                   f"over-estimate max {-d.min():.2e}  median |d| {np.median(np.abs(d)):.1e}")
 
 
+def counterexamples():
+    from albedo_quadrature import directional_albedos
+    from test_energy import OPTION_SETS, _oid
+    from brdfgen.material import Material
+    sets = {_oid(o): o for o in OPTION_SETS}
+    for layers, wi, names in SLOW_COUNTEREXAMPLES:
+        m = Material.from_dict({"layers": layers}, name="energy")
+        wi = np.array([wi])
+        theta, phi = np.degrees(np.arccos(wi[0, 2])), np.degrees(np.arctan2(wi[0, 1], wi[0, 0]))
+        print(f"{len(m.interfaces)} interfaces, θ {theta:.3f}°, φ {phi:.2f}°")
+        for name in names:
+            a = [directional_albedos(m, wi, sets[name], n, "float64")[0] for n in (64, 128, 192, 256)]
+            print(f"  {name:40s} " + "  ".join(f"n={n}: {x.max():.4f} (channel {int(np.argmax(x))})"
+                                            for n, x in zip((64, 128, 192, 256), a)))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="what", required=True)
@@ -152,12 +207,15 @@ def main() -> None:
     v.add_argument("--r128-hard-only", action="store_true")
     s = sub.add_parser("summary")
     s.add_argument("path")
+    sub.add_parser("counterexamples")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     if args.what == "validate":
         validate(args.out, args.stacks, args.r128_hard_only)
-    else:
+    elif args.what == "summary":
         summary(args.path)
+    else:
+        counterexamples()
 
 
 if __name__ == "__main__":
