@@ -8,6 +8,7 @@ Usage (from the repository root)::
     .venv/bin/python scripts/energy_two_level.py validate --out rows.jsonl [--stacks 16]
     .venv/bin/python scripts/energy_two_level.py summary rows.jsonl
     .venv/bin/python scripts/energy_two_level.py counterexamples
+    .venv/bin/python scripts/energy_two_level.py profile [--n 64] [--precision float64]
 
 ``validate`` integrates, for the hard stacks (SLOW_DRAW_STACK, ISSUE_STACK and two
 anisotropic coats over anisotropic bases, whose normal incidence needs n = 64) and
@@ -27,7 +28,10 @@ largest under-estimate of the albedo against ``f64`` (f64 − column: the error 
 let a violating case pass) and the largest over-estimate, overall and on the hard stacks
 and grazing directions (θ ≥ 89°).  ``counterexamples`` prints the albedo of the slow
 draw's counterexamples (SLOW_COUNTEREXAMPLES: stack, incident direction, the option sets
-that exceed the bound there) at n = 64, 128, 192 and 256 (float64).
+that exceed the bound there) at n = 64, 128, 192 and 256 (float64).  ``profile`` times
+one quadrature of PROFILE_STACK (three interfaces, anisotropic, rotated) at 64 incident
+directions under the defaults and splits it into the lattices, the mixture pdf,
+brdfgen.lobes and the device evaluations.
 """
 
 from __future__ import annotations
@@ -92,6 +96,13 @@ SLOW_COUNTEREXAMPLES = [
      [0.20499167584870995, -0.966611815714239, 0.15375308307269653],
      ["refracted-fresnel-measured-recycled"]),
 ]
+#: profile's stack: three anisotropic, rotated interfaces and an absorbing medium
+PROFILE_STACK = [
+    {"type": "dielectric", "ior": 1.5, "alpha": [0.05, 0.3], "rotation_deg": 20},
+    {"type": "medium", "thickness": 0.1, "sigma_a": [0.3] * 3},
+    {"type": "dielectric", "ior": 1.8, "alpha": [0.2, 0.02], "rotation_deg": -40},
+    {"type": "conductor", "ior": [1.0, 0.5, 0.3], "k": [3.0, 2.0, 5.0], "alpha": [0.1, 0.4],
+     "rotation_deg": 70}]
 THETAS = (0.0, 0.0, 30.0, 60.0, 80.0, 89.0, 89.5, 89.9, 89.99)
 
 
@@ -198,6 +209,44 @@ def counterexamples():
                                             for n, x in zip((64, 128, 192, 256), a)))
 
 
+def profile(n, precision):
+    import albedo_quadrature as aq
+    from test_energy import _incident
+    import brdfgen
+    from brdfgen.material import Material
+    spent = {"lattices": 0.0, "mixture pdf": 0.0, "brdfgen.lobes": 0.0, "evaluate": 0.0}
+
+    def timed(key, f):
+        def g(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                spent[key] += time.perf_counter() - t
+        return g
+
+    rng = np.random.default_rng(1)
+    theta = np.concatenate([rng.uniform(0, 89, 48), 89.99 - rng.uniform(0, 0.99, 16)])
+    wi = _incident(theta, rng.uniform(0, 2 * np.pi, 64))
+    m = Material.from_dict({"layers": PROFILE_STACK})
+    aq.directional_albedos(m, wi[:2], None, 8, precision)      # tables, kernels: once
+    originals = (aq._GGX.__init__, aq._GGX.pdf, aq._Cosine.pdf, brdfgen.lobes, brdfgen.evaluate)
+    aq._GGX.__init__ = timed("lattices", aq._GGX.__init__)
+    aq._GGX.pdf = timed("mixture pdf", aq._GGX.pdf)
+    aq._Cosine.pdf = timed("mixture pdf", aq._Cosine.pdf)
+    aq.brdfgen.lobes = timed("brdfgen.lobes", brdfgen.lobes)
+    aq.brdfgen.evaluate = timed("evaluate", brdfgen.evaluate)
+    try:
+        t = time.perf_counter()
+        aq.directional_albedos(m, wi, None, n, precision)
+        total = time.perf_counter() - t
+    finally:
+        (aq._GGX.__init__, aq._GGX.pdf, aq._Cosine.pdf, aq.brdfgen.lobes,
+         aq.brdfgen.evaluate) = originals
+    print(f"64 directions, n = {n}, {precision}: {total:.1f} s; " + ", ".join(
+        f"{k} {v:.1f} s ({100 * v / total:.0f} %)" for k, v in spent.items()))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="what", required=True)
@@ -208,12 +257,17 @@ def main() -> None:
     s = sub.add_parser("summary")
     s.add_argument("path")
     sub.add_parser("counterexamples")
+    pr = sub.add_parser("profile")
+    pr.add_argument("--n", type=int, default=64)
+    pr.add_argument("--precision", default="float64")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     if args.what == "validate":
         validate(args.out, args.stacks, args.r128_hard_only)
     elif args.what == "summary":
         summary(args.path)
+    elif args.what == "profile":
+        profile(args.n, args.precision)
     else:
         counterexamples()
 
