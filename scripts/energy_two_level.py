@@ -9,6 +9,7 @@ Usage (from the repository root)::
     .venv/bin/python scripts/energy_two_level.py summary rows.jsonl
     .venv/bin/python scripts/energy_two_level.py counterexamples
     .venv/bin/python scripts/energy_two_level.py profile [--n 64] [--precision float64]
+    .venv/bin/python scripts/energy_two_level.py convergence
 
 ``validate`` integrates, for the hard stacks (SLOW_DRAW_STACK, ISSUE_STACK and two
 anisotropic coats over anisotropic bases, whose normal incidence needs n = 64) and
@@ -31,7 +32,9 @@ draw's counterexamples (SLOW_COUNTEREXAMPLES: stack, incident direction, the opt
 that exceed the bound there) at n = 64, 128, 192 and 256 (float64).  ``profile`` times
 one quadrature of PROFILE_STACK (three interfaces, anisotropic, rotated) at 64 incident
 directions under the defaults and splits it into the lattices, the mixture pdf,
-brdfgen.lobes and the device evaluations.
+brdfgen.lobes and the device evaluations.  ``convergence`` prints the validation draw's
+hardest case (ANISO_STACKS[0] at 0° and 89.9° under a statistical set) at n = 24 … 256,
+with and without the per-direction lobe components.
 """
 
 from __future__ import annotations
@@ -247,6 +250,22 @@ def profile(n, precision):
         f"{k} {v:.1f} s ({100 * v / total:.0f} %)" for k, v in spent.items()))
 
 
+def convergence():
+    from albedo_quadrature import directional_albedos
+    from test_energy import _incident
+    from brdfgen.material import Material
+    from brdfgen.options import ModelOptions
+    options = ModelOptions(lobes="statistical", energy="fgd", s_mode="angular", cosine="half",
+                           exact_top=False)
+    m = Material.from_dict({"layers": ANISO_STACKS[0]}, name="energy")
+    wi = _incident([0.0, 89.9], [1.746092267707333, 2.2944986441391118])
+    for follow in (False, True):
+        print(f"statistical-fgd-angular-half-stat, lobe components: {follow}")
+        for n in (24, 64, 128, 192, 256):
+            a = directional_albedos(m, wi, options, n, "float64", follow_lobes=follow)
+            print(f"  n = {n:3d}: θ 0° {a[0].max():.5f}, θ 89.9° {a[1].max():.5f}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="what", required=True)
@@ -260,12 +279,15 @@ def main() -> None:
     pr = sub.add_parser("profile")
     pr.add_argument("--n", type=int, default=64)
     pr.add_argument("--precision", default="float64")
+    sub.add_parser("convergence")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     if args.what == "validate":
         validate(args.out, args.stacks, args.r128_hard_only)
     elif args.what == "summary":
         summary(args.path)
+    elif args.what == "convergence":
+        convergence()
     elif args.what == "profile":
         profile(args.n, args.precision)
     else:

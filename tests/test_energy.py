@@ -49,7 +49,8 @@ ENERGY_TOL = 1e-3
 #: 4e-4 against 128 (32 was 3 % high there); over scripts/energy_two_level.py's validation
 #: draw n = 64 is within 1.1e-4 of n = 128 on the drawn stacks, median 5e-5, but 2.1e-2
 #: below it on its narrowest crossed anisotropic stack at grazing light (and n = 128 within
-#: 1e-2 of n = 192 … 256 there): the slow draw escalates such cases (SLOW_LEVELS)
+#: 1e-2 of n = 192 … 256 there: scripts/energy_two_level.py convergence): the slow draw
+#: escalates such cases (SLOW_LEVELS)
 ALBEDO_N = 64
 
 
@@ -187,7 +188,8 @@ SLOW_LOG = os.environ.get("BRDFGEN_ENERGY_SLOW_LOG")
 #: validation draw (5 option sets × 4 hard stacks -- SLOW_DRAW_STACK, ISSUE_STACK, two
 #: anisotropic coats over anisotropic bases -- and 12 drawn ones, 0°–89.99°): the cheap
 #: level 2.23e-2, the full one 2.14e-2 (both on the first anisotropic stack at 89.9°–89.99°
-#: under statistical sets; median 2e-4 / 6e-5).  n = 192 is within 6e-4 of n = 256 there.
+#: under statistical sets; median 2e-4 / 5e-5).  n = 192 is within 6e-4 of n = 256 there
+#: (convergence) and on the slow draw's counterexamples (counterexamples).
 #: float32 evaluations move the full level's albedo by up to 1.3e-4 (median 3e-8), so the
 #: levels that judge evaluate in float64; the cheap level's float32 is inside its margin.
 CHEAP_N = 24
