@@ -234,6 +234,7 @@ def test03_directional_albedo_large_draw(options):
     count = min(count, SLOW_STACKS_CAP) if SLOW_STACKS_CAP else count
     seen = {"stacks": 0, "cases": 0, "levels": [0] * len(SLOW_LEVELS), "max": 0.0,
             "where": None}
+    done = set()
     start = time.perf_counter()
 
     # no shrinking: each step would be a quadrature; a counterexample is reported as drawn
@@ -245,18 +246,21 @@ def test03_directional_albedo_large_draw(options):
         wi = slow_directions(seed, layers is ISSUE_STACK)
         a, level = slow_albedos(layers, wi, options)
         i = int(np.argmax(a))
-        seen["stacks"] += 1
-        seen["cases"] += a.size
-        for j in range(len(SLOW_LEVELS)):
-            seen["levels"][j] += int(np.sum(level == j))
-        if a[i] > seen["max"]:
-            seen.update(max=float(a[i]), where=(layers, wi[i].tolist(), int(level[i])))
-        if SLOW_LOG:
-            with open(SLOW_LOG, "a") as log:
-                log.write(json.dumps({
-                    "set": _oid(options), "stack": layers, "max": float(a[i]),
-                    "wi": wi[i].tolist(), "levels": np.bincount(level, minlength=len(
-                        SLOW_LEVELS)).tolist(), "t": time.perf_counter() - start}) + "\n")
+        case = json.dumps([layers, seed])
+        if case not in done:    # hypothesis runs a failing example again to report it
+            done.add(case)
+            seen["stacks"] += 1
+            seen["cases"] += a.size
+            for j in range(len(SLOW_LEVELS)):
+                seen["levels"][j] += int(np.sum(level == j))
+            if a[i] > seen["max"]:
+                seen.update(max=float(a[i]), where=(layers, wi[i].tolist(), int(level[i])))
+            if SLOW_LOG:
+                with open(SLOW_LOG, "a") as log:
+                    log.write(json.dumps({
+                        "set": _oid(options), "stack": layers, "max": float(a[i]),
+                        "wi": wi[i].tolist(), "levels": np.bincount(level, minlength=len(
+                            SLOW_LEVELS)).tolist(), "t": time.perf_counter() - start}) + "\n")
         assert np.all(a <= 1.0 + ENERGY_TOL), (layers, wi[i].tolist(), float(a[i]),
                                                f"level {level[i]}")
 
