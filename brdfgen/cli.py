@@ -48,6 +48,10 @@ def main(argv=None) -> int:
     saved = warnings.showwarning
     warnings.showwarning = _show_warning
     try:
+        # a bad cache limit is an error before any work, not at the first cache write
+        # (which may come minutes into a bake)
+        from .caches import cache_limit
+        cache_limit()
         return args.func(args)
     except BrdfgenError as exc:
         print(f"brdfgen: error: {exc}", file=sys.stderr)

@@ -213,6 +213,20 @@ def test12_cli_bad_name_or_limit_exits_2(tmp_path, monkeypatch, capsys):
     assert (tmp_path / "luts" / "fgd-1.npz").exists()       # nothing lost
 
 
+def test12b_a_bad_limit_stops_a_bake_before_any_work(tmp_path, monkeypatch, capsys):
+    """The limit is checked when a command starts: a bake with a bad limit exits 2 naming
+    the variable and writes nothing (before, it failed only at the first cache write)."""
+    from pathlib import Path
+    scene = tmp_path / "scene.toml"
+    scene.write_text((Path(__file__).resolve().parents[1] / "examples" / "scene.toml")
+                     .read_text())
+    monkeypatch.setenv("BRDFGEN_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv(caches.LIMIT_ENV, "2X")
+    assert main(["bake", str(scene), "--no-progress"]) == 2
+    assert caches.LIMIT_ENV in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]
+
+
 def test12_a_write_lists_the_folder_only_when_it_may_be_over_the_limit(tmp_path, monkeypatch):
     """Listing a folder is one stat per file (a cache used for months holds ~10⁴): after
     one listing a process lists it again only once RESCAN_SECONDS have passed or what it
