@@ -254,9 +254,12 @@ class _BlockSummary:
         with np.errstate(invalid="ignore"):
             for c, piece in enumerate(pieces):
                 acc = self.acc[c]
-                acc[0] = min(acc[0], piece.min())
+                low = piece.min()
+                acc[0] = min(acc[0], low)
                 acc[1] = max(acc[1], piece.max())
-                acc[2] += int(np.count_nonzero(piece < 0))
+                # no negative value when the min is not below 0 (a NaN min counts)
+                if not low >= 0:
+                    acc[2] += int(np.count_nonzero(piece < 0))
                 if self.kept is not None:
                     self.kept[c][self.filled:self.filled + k] = piece
         leaf, fill, at = self.leaf, self.leaf_fill, 0
