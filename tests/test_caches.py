@@ -155,6 +155,26 @@ def test09_a_model_lut_evicted_under_its_reader_is_baked_again(runtime, tmp_path
     assert b.data.tobytes() == a.data.tobytes() and path.is_file()
 
 
+def test09b_a_model_lut_in_memory_is_written_back_not_baked_again(runtime, tmp_path,
+                                                                   monkeypatch):
+    """A LUT this process holds in memory whose cache file was evicted is written back
+    from memory (before: baked again, seconds for the default sizes)."""
+    import brdfgen.lut.model as model
+    monkeypatch.setenv("BRDFGEN_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(model, "_MEMO", {})
+    a = model.model_lut("tir", resolution=(5, 4, 3), samples=6)
+    path = model.cache_path("tir", (5, 4, 3), 6)
+    for f in (path, path.with_name(path.name + ".json")):
+        f.unlink()
+
+    def no_bake(*args, **kwargs):
+        raise AssertionError("baked again")
+    monkeypatch.setattr(model, "bake_spec", no_bake)
+    b = model.model_lut("tir", resolution=(5, 4, 3), samples=6)
+    assert b is a and path.is_file()
+    assert model._read(path, a.meta["spec_hash"]).data.tobytes() == a.data.tobytes()
+
+
 _WORKER = """
 import sys
 from pathlib import Path

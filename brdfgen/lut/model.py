@@ -78,7 +78,11 @@ def model_lut(name: str, resolution=None, samples=None, device=None,
     path = cache_dir() / f"{name}-{spec_hash}.npy"
     with _LOCK:
         ds = _MEMO.get(path)
-        if ds is not None and (path in _UNCACHED or path.is_file()):
+        if ds is not None:
+            if path not in _UNCACHED and not path.is_file():
+                # evicted (another process's prune, `brdfgen cache clear`): write the
+                # copy in memory back rather than baking it again
+                _store(path, ds)
             return ds
         ds = _read(path, spec_hash) if path.is_file() else None
         if ds is not None:
