@@ -12,7 +12,9 @@ pages (a memory-mapped read-back) included.
   summary apart): CPU seconds per GB, what the bake must hide behind its disk writes.
 
 Runs alternate between the variants and each is repeated; the report gives the best and
-the spread (max / min) of every variant.  ``brdfgen bench bake`` runs these rows alone
+the spread (max / min) of every variant.  The two standard-table variants run under equal
+conditions: each replaces its own previous output (an unmeasured first run makes it), and
+the page cache is synced before each run, so no run inherits the other's write-back.  ``brdfgen bench bake`` runs these rows alone
 (``-n 262440000``: the full 90×180×90×180 table and 250 / 1000 outputs; less: 45×90×45×90
 and 50 / 200; ``--repeat`` runs, at most 3).
 """
@@ -179,13 +181,22 @@ def pipeline_rows(lines, tmp: Path, resolution, outputs=(250, 1000), repeat: int
     fields = standard_options(options)
     scene = standard_scene(tmp / "standard", resolution, fields)
     alone_out = tmp / "standard" / "alone.brdf4d"
+    alone_argv = [sys.executable, "-c", _TABLE_ALONE, str(_EXAMPLES), STANDARD_MATERIAL, res,
+                  str(alone_out), json.dumps(fields)]
+    bake_argv = _brdfgen("bake", scene, "--force", "--no-progress")
+    # Equal conditions for both variants: each replaces its own output of the same size
+    # from an unmeasured first run (a re-bake: freeing the old 3 GB file costs this
+    # machine's file system 1-2 s, which the bake must not pay alone), and each starts
+    # with no dirty pages left by the other (os.sync, untimed): the write-back of the run
+    # before otherwise competes with the run measured.
+    run_measured(alone_argv)
+    run_measured(bake_argv)
     alone, bake = [], []
     for _ in range(repeat):
-        alone.append(run_measured([sys.executable, "-c", _TABLE_ALONE, str(_EXAMPLES),
-                                   STANDARD_MATERIAL, res, str(alone_out),
-                                   json.dumps(fields)]))
-        alone_out.unlink()
-        bake.append(run_measured(_brdfgen("bake", scene, "--force", "--no-progress")))
+        os.sync()
+        alone.append(run_measured(alone_argv))
+        os.sync()
+        bake.append(run_measured(bake_argv))
     shutil.rmtree(tmp / "standard")
     t_alone = [w for w, _, _ in alone]
     t_bake = [w for w, _, _ in bake]
@@ -222,9 +233,10 @@ def pipeline_rows(lines, tmp: Path, resolution, outputs=(250, 1000), repeat: int
     lines.append("| path | time | peak RSS | ratio |")
     lines.append("|---|---|---|---|")
     lines.append(f"| standard table {res.replace(',', '×')} merl4d ({options} options), "
-                 f"`bake_table` alone | "
+                 f"`bake_table` alone, over its previous output | "
                  f"{_spread(t_alone)} | {rss_alone:.0f} MiB | 1 |")
-    lines.append(f"| the same table by `brdfgen bake --force` (plan, fingerprint, manifest) | "
+    lines.append(f"| the same table by `brdfgen bake --force` over its previous output "
+                 f"(plan, fingerprint, manifest) | "
                  f"{_spread(t_bake)} | {rss_bake:.0f} MiB | {d['ratio']:.2f}× the table alone |")
     lines.append(f"| scene of {n0} small outputs (4×8×4×8 merl4d) | {_spread(many[n0])} | | 1 |")
     lines.append(f"| scene of {n1} small outputs | {_spread(many[n1])} | | "
