@@ -83,6 +83,11 @@ _CREATE_TRIES = 3
 #: A journal larger than this is not read (not one brdfgen wrote: a line per synced
 #: range, about one a second); the bake starts afresh.
 MAX_JOURNAL_BYTES = 64 << 20
+#: Bytes of cells written between two syncs at most (besides PartialFile.sync_interval):
+#: each sync drops the synced pages from the page cache (drop_cached_pages), so the cache
+#: a bake fills stays this small -- the fewer pages a write needs fresh, the cheaper it is
+#: (docs/performance.md "Scene bakes").
+SYNC_BYTES = 64 << 20
 
 
 def partial_names(path, key: str) -> tuple:
@@ -140,6 +145,16 @@ def _open_journal(path: Path):
     return os.fdopen(fd, "a+")
 
 
+def drop_cached_pages(fd: int) -> None:
+    """Ask the kernel to drop the file's cached pages (clean once synced; a table is not
+    read back while it is baked).  Without it a table's gigabytes stay in the page cache
+    and every further write() pays for growing it, several times the copy itself on the
+    reference machine (docs/performance.md "Scene bakes", measured by ``brdfgen bench
+    bake``).  Advisory: a file system without a page cache to drop (tmpfs) ignores it."""
+    with contextlib.suppress(OSError, AttributeError):
+        os.posix_fadvise(fd, 0, 0, os.POSIX_FADV_DONTNEED)
+
+
 class PartialFile:
     """The temporary output of one bake.  ``open()`` creates it (writing ``header`` and
     sizing it to ``size`` bytes) or, with ``resume`` and a matching journal, reopens it;
@@ -160,6 +175,7 @@ class PartialFile:
         self._ident = None
         self.done: list = []
         self._pending: list = []
+        self._pending_cells = 0
         self._last_sync = time.monotonic()
 
     # -- opening ----------------------------------------------------------------------
@@ -246,22 +262,28 @@ class PartialFile:
             offset += n
 
     def record(self, start: int, end: int, force: bool = False) -> None:
-        """Note that cells [start, end) are written; journal them (after fdatasync) at
-        most every ``sync_interval`` seconds, or now with ``force``."""
+        """Note that cells [start, end) are written; journal them (after fdatasync) once
+        ``sync_interval`` seconds have passed or SYNC_BYTES of cells are pending, or now
+        with ``force``."""
         self._pending.append((start, end))
+        self._pending_cells += end - start
         now = time.monotonic()
-        if force or now - self._last_sync >= self.sync_interval:
+        cell_bytes = (self.size - len(self.header)) / max(self.cells, 1)
+        if force or now - self._last_sync >= self.sync_interval or \
+                self._pending_cells * cell_bytes >= SYNC_BYTES:
             self.sync()
 
     def sync(self) -> None:
         if not self._pending:
             return
         os.fdatasync(self.fd)
+        drop_cached_pages(self.fd)
         self.jf.write("".join(f"{s} {e}\n" for s, e in self._pending))
         self.jf.flush()
         os.fsync(self.jf.fileno())
         self.done = merge_ranges(self.done + self._pending)
         self._pending = []
+        self._pending_cells = 0
         self._last_sync = time.monotonic()
 
     def read_range(self, offset: int, n: int) -> bytes:
