@@ -7,7 +7,9 @@ A table being baked is fingerprinted while it is written
 (:meth:`brdfgen.tables.bake.TableBake.fingerprint`); this module fingerprints files
 already on disk: LUTs and copies before they are renamed into place, skip checks and
 verification.  A merl4d or npy file is read in pieces (bounded memory, no memory map
-whose pages would count in the process's resident set); the others through brdfgen.io.
+whose pages would count in the process's resident set), each piece's pages dropped from
+the page cache once read (a fingerprint reads every byte once); the others through
+brdfgen.io.
 
 :func:`read_existing` and :func:`fingerprint_existing` are the one place the scene
 pipeline reads an output that is already on disk: whatever a reader raises for a
@@ -30,6 +32,7 @@ from ..io import formats, merl, merl4d, npy, read, rgl
 from ..io.checks import exact_product, read_json_file
 from ..io.dataset import Axis, Dataset
 from ..manifest import FingerprintStream, fingerprint
+from .journal import drop_cached_pages
 
 __all__ = ["fingerprint_file", "read_quietly", "readable_by_io", "read_existing",
            "readable_shape",
@@ -73,8 +76,11 @@ def readable_by_io(path: Path) -> bool:
 def _file_hash(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
+        at = 0
         for block in iter(lambda: f.read(1 << 22), b""):
             h.update(block)
+            drop_cached_pages(f.fileno(), at, len(block))
+            at += len(block)
     return h.hexdigest()
 
 
@@ -97,8 +103,9 @@ def _merl4d_fingerprint(path: Path) -> tuple:
                 k = min(step, n - start)
                 planes = []
                 for ch in range(c):
-                    raw = os.pread(f.fileno(), k * le.itemsize,
-                                   h + (ch * n + start) * le.itemsize)
+                    at = h + (ch * n + start) * le.itemsize
+                    raw = os.pread(f.fileno(), k * le.itemsize, at)
+                    drop_cached_pages(f.fileno(), at, len(raw))
                     if len(raw) != k * le.itemsize:
                         raise InputError(str(path), "merl4d file shrank while it was read")
                     planes.append(np.frombuffer(raw, le))
@@ -134,7 +141,9 @@ def _npy_fingerprint(path: Path) -> tuple:
             for start in range(0, n, step):
                 k = min(step, n - start)
                 size = k * c * le.itemsize
-                raw = os.pread(f.fileno(), size, offset + start * c * le.itemsize)
+                at = offset + start * c * le.itemsize
+                raw = os.pread(f.fileno(), size, at)
+                drop_cached_pages(f.fileno(), at, len(raw))
                 if len(raw) != size:
                     raise InputError(str(path), "npy file shrank while it was read")
                 data_sha.update(raw)

@@ -145,14 +145,16 @@ def _open_journal(path: Path):
     return os.fdopen(fd, "a+")
 
 
-def drop_cached_pages(fd: int) -> None:
-    """Ask the kernel to drop the file's cached pages (clean once synced; a table is not
-    read back while it is baked).  Without it a table's gigabytes stay in the page cache
-    and every further write() pays for growing it, several times the copy itself on the
+def drop_cached_pages(fd: int, offset: int = 0, length: int = 0) -> None:
+    """Ask the kernel to drop the cached pages of bytes [offset, offset + length) of the
+    file (length 0: to its end) -- clean pages of a table written and synced, or read
+    once: a table is not read back while it is baked, nor twice while it is
+    fingerprinted.  Without it a table's gigabytes stay in the page cache and every
+    further write() or read() pays for growing it, several times the copy itself on the
     reference machine (docs/performance.md "Scene bakes", measured by ``brdfgen bench
     bake``).  Advisory: a file system without a page cache to drop (tmpfs) ignores it."""
     with contextlib.suppress(OSError, AttributeError):
-        os.posix_fadvise(fd, 0, 0, os.POSIX_FADV_DONTNEED)
+        os.posix_fadvise(fd, offset, length, os.POSIX_FADV_DONTNEED)
 
 
 class PartialFile:
