@@ -582,7 +582,7 @@ def test14_bench_pipeline_rows(tmp_path):
                       noop_scene=_scene(tmp_path))
     assert d["alone_s"] > 0 and d["bake_s"] > 0 and d["ratio"] > 0
     assert d["rss_bake_mib"] > 0 and d["many"][2] > 0 and d["many_ratio"] > 0
-    assert d["noop_s"] > 0
+    assert d["noop_s"] > 0 and d["cpu_bake_s"] > 0 and d["cpu_alone_s"] > 0
     text = "\n".join(lines)
     for row in ("`bake_table` alone", "by `brdfgen bake --force`", "scene of 2 small outputs",
                 "scene of 6 small outputs", "no-op `brdfgen bake`"):

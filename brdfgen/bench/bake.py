@@ -75,8 +75,9 @@ def _toml_inline(d: dict) -> str:
 
 
 def run_measured(argv, cwd=None) -> tuple:
-    """Run ``argv``; (wall seconds, peak RSS MiB, return code).  The peak RSS is the
-    child's ru_maxrss from wait4 (kB on Linux), as /usr/bin/time -v reports it."""
+    """Run ``argv``; (wall seconds, peak RSS MiB, return code, CPU seconds).  The peak RSS
+    is the child's ru_maxrss from wait4 (kB on Linux), as /usr/bin/time -v reports it;
+    the CPU seconds its user + system time (all its threads)."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(argv, cwd=cwd, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)
@@ -87,7 +88,7 @@ def run_measured(argv, cwd=None) -> tuple:
     proc.stderr.close()
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(map(str, argv))} exited {proc.returncode}: {err[-2000:]}")
-    return wall, usage.ru_maxrss / 1024, proc.returncode
+    return wall, usage.ru_maxrss / 1024, proc.returncode, usage.ru_utime + usage.ru_stime
 
 
 def _brdfgen(*args) -> list:
@@ -198,12 +199,15 @@ def pipeline_rows(lines, tmp: Path, resolution, outputs=(250, 1000), repeat: int
         os.sync()
         bake.append(run_measured(bake_argv))
     shutil.rmtree(tmp / "standard")
-    t_alone = [w for w, _, _ in alone]
-    t_bake = [w for w, _, _ in bake]
-    rss_alone = max(r for _, r, _ in alone)
-    rss_bake = max(r for _, r, _ in bake)
+    t_alone = [run[0] for run in alone]
+    t_bake = [run[0] for run in bake]
+    rss_alone = max(run[1] for run in alone)
+    rss_bake = max(run[1] for run in bake)
+    cpu_alone = sorted(run[3] for run in alone)
+    cpu_bake = sorted(run[3] for run in bake)
     d = {"alone_s": min(t_alone), "bake_s": min(t_bake), "ratio": min(t_bake) / min(t_alone),
-         "rss_alone_mib": rss_alone, "rss_bake_mib": rss_bake}
+         "rss_alone_mib": rss_alone, "rss_bake_mib": rss_bake,
+         "cpu_alone_s": cpu_alone[len(cpu_alone) // 2], "cpu_bake_s": cpu_bake[len(cpu_bake) // 2]}
 
     many = {}
     for n in outputs:
@@ -230,19 +234,21 @@ def pipeline_rows(lines, tmp: Path, resolution, outputs=(250, 1000), repeat: int
 
     lines.append(f"### The scene pipeline (`brdfgen bake`, fresh processes, best of {repeat})")
     lines.append("")
-    lines.append("| path | time | peak RSS | ratio |")
-    lines.append("|---|---|---|---|")
+    lines.append("| path | time | peak RSS | CPU (median) | ratio |")
+    lines.append("|---|---|---|---|---|")
     lines.append(f"| standard table {res.replace(',', '×')} merl4d ({options} options), "
                  f"`bake_table` alone, over its previous output | "
-                 f"{_spread(t_alone)} | {rss_alone:.0f} MiB | 1 |")
+                 f"{_spread(t_alone)} | {rss_alone:.0f} MiB | {d['cpu_alone_s']:.1f} s | 1 |")
     lines.append(f"| the same table by `brdfgen bake --force` over its previous output "
                  f"(plan, fingerprint, manifest) | "
-                 f"{_spread(t_bake)} | {rss_bake:.0f} MiB | {d['ratio']:.2f}× the table alone |")
-    lines.append(f"| scene of {n0} small outputs (4×8×4×8 merl4d) | {_spread(many[n0])} | | 1 |")
-    lines.append(f"| scene of {n1} small outputs | {_spread(many[n1])} | | "
+                 f"{_spread(t_bake)} | {rss_bake:.0f} MiB | {d['cpu_bake_s']:.1f} s | "
+                 f"{d['ratio']:.2f}× the table alone |")
+    lines.append(f"| scene of {n0} small outputs (4×8×4×8 merl4d) | {_spread(many[n0])} | | | "
+                 f"1 |")
+    lines.append(f"| scene of {n1} small outputs | {_spread(many[n1])} | | | "
                  f"{d['many_ratio']:.2f}× ({n1 // n0}× the outputs) |")
     lines.append(f"| no-op `brdfgen bake` of {noop_name} (everything up to date) | "
-                 f"{_spread(noop)} | | |")
+                 f"{_spread(noop)} | | | |")
     lines.append("")
     cost = fingerprint_cost()
     d["fingerprint_cpu_s_per_gb"] = cost
