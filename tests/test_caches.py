@@ -155,6 +155,26 @@ def test09_a_model_lut_evicted_under_its_reader_is_baked_again(runtime, tmp_path
     assert b.data.tobytes() == a.data.tobytes() and path.is_file()
 
 
+def test09b_a_model_lut_in_memory_is_written_back_not_baked_again(runtime, tmp_path,
+                                                                   monkeypatch):
+    """A LUT this process holds in memory whose cache file was evicted is written back
+    from memory (before: baked again, seconds for the default sizes)."""
+    import brdfgen.lut.model as model
+    monkeypatch.setenv("BRDFGEN_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(model, "_MEMO", {})
+    a = model.model_lut("tir", resolution=(5, 4, 3), samples=6)
+    path = model.cache_path("tir", (5, 4, 3), 6)
+    for f in (path, path.with_name(path.name + ".json")):
+        f.unlink()
+
+    def no_bake(*args, **kwargs):
+        raise AssertionError("baked again")
+    monkeypatch.setattr(model, "bake_spec", no_bake)
+    b = model.model_lut("tir", resolution=(5, 4, 3), samples=6)
+    assert b is a and path.is_file()
+    assert model._read(path, a.meta["spec_hash"]).data.tobytes() == a.data.tobytes()
+
+
 _WORKER = """
 import sys
 from pathlib import Path
@@ -211,6 +231,20 @@ def test12_cli_bad_name_or_limit_exits_2(tmp_path, monkeypatch, capsys):
     assert main(["cache", "info"]) == 2
     assert caches.LIMIT_ENV in capsys.readouterr().err
     assert (tmp_path / "luts" / "fgd-1.npz").exists()       # nothing lost
+
+
+def test12b_a_bad_limit_stops_a_bake_before_any_work(tmp_path, monkeypatch, capsys):
+    """The limit is checked when a command starts: a bake with a bad limit exits 2 naming
+    the variable and writes nothing (before, it failed only at the first cache write)."""
+    from pathlib import Path
+    scene = tmp_path / "scene.toml"
+    scene.write_text((Path(__file__).resolve().parents[1] / "examples" / "scene.toml")
+                     .read_text())
+    monkeypatch.setenv("BRDFGEN_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv(caches.LIMIT_ENV, "2X")
+    assert main(["bake", str(scene), "--no-progress"]) == 2
+    assert caches.LIMIT_ENV in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]
 
 
 def test12_a_write_lists_the_folder_only_when_it_may_be_over_the_limit(tmp_path, monkeypatch):
