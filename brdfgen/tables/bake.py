@@ -68,8 +68,11 @@ __all__ = ["bake_table", "check_bake", "check_request", "TableBake", "BakeResult
            "table_file_meta", "estimate_table_bake", "disk_full", "DISK_FULL"]
 
 FORMATS = ("merl", "merl4d", "exr", "npy")
-#: Default budget of the chunk buffers (device and host, both slots, scratch).
-DEFAULT_CHUNK_BYTES = 256 << 20
+#: Default budget of the chunk buffers (device and host, both slots, scratch).  32 MiB
+#: rather than 256: the same wall time on the standard table, about 2 CPU-s less and half
+#: the peak RSS (``brdfgen bench bake``, docs/performance.md "Scene bakes") -- chunks whose
+#: planes stay in cache between the device's copy and the write, and fewer fresh pages.
+DEFAULT_CHUNK_BYTES = 32 << 20
 #: Default limit on what a bake may hold in memory at once (OpenEXR's whole table).
 IN_MEMORY_LIMIT = 1 << 30
 #: Host plane sets of a bake on one device: the chunk being copied from the device, the
